@@ -1,0 +1,462 @@
+//! The fixed-layout samples of a run. Every sample starts with a [`Header`], has fixed capacity
+//! (arrays plus a length) and holds no pointers.
+use crate::{Header, NodeRole, Topic, MAX_LINKS, MAX_STATES, MAX_SURFACES};
+use serde::{Deserialize, Serialize};
+
+/// What every sample type shares: its topic, schema version and header.
+pub trait Sample:
+    Copy + Default + core::fmt::Debug + Serialize + for<'de> Deserialize<'de>
+{
+    /// The topic this type is published on.
+    const TOPIC: Topic;
+    /// The schema version of this layout.
+    const VERSION: u16;
+    /// The header.
+    fn header(&self) -> &Header;
+    /// The header, for the shell that stamps it.
+    fn header_mut(&mut self) -> &mut Header;
+
+    /// An all-zero sample whose header names this type's schema and the given source.
+    #[must_use]
+    fn blank(source: NodeRole) -> Self {
+        let mut s = Self::default();
+        let h = s.header_mut();
+        h.schema_id = Self::TOPIC as u16;
+        h.schema_version = Self::VERSION;
+        h.source = source as u16;
+        s
+    }
+}
+
+macro_rules! sample {
+    ($ty:ty, $topic:expr, $version:expr) => {
+        impl Sample for $ty {
+            const TOPIC: Topic = $topic;
+            const VERSION: u16 = $version;
+            fn header(&self) -> &Header {
+                &self.header
+            }
+            fn header_mut(&mut self) -> &mut Header {
+                &mut self.header
+            }
+        }
+    };
+}
+
+/// Returned when a slice does not fit a sample's fixed capacity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("{len} values do not fit the capacity of {capacity}")]
+pub struct CapacityError {
+    /// Values offered.
+    pub len: usize,
+    /// Capacity of the array.
+    pub capacity: usize,
+}
+
+fn copy_in<const N: usize>(dst: &mut [f64; N], src: &[f64]) -> Result<u32, CapacityError> {
+    if src.len() > N {
+        return Err(CapacityError {
+            len: src.len(),
+            capacity: N,
+        });
+    }
+    dst[..src.len()].copy_from_slice(src);
+    dst[src.len()..].fill(0.0);
+    // N is at most a few dozen, so the length always fits.
+    Ok(src.len() as u32)
+}
+
+/// "No sample released on this link this tick": the consumer holds its last valid input.
+pub const NO_RELEASE: u64 = u64::MAX;
+
+/// One entry of a tick's link table: on link (`topic` → `consumer`), the consumer sees this tick the
+/// upstream sample produced in frame `frame` (or [`NO_RELEASE`]).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "zero-copy", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
+pub struct LinkRelease {
+    /// The upstream topic ([`Topic`] as a number).
+    pub topic: u16,
+    /// The consuming node ([`NodeRole`] as a number).
+    pub consumer: u16,
+    /// Padding, always 0.
+    pub _pad: u32,
+    /// The frame of the upstream sample released to the consumer this tick.
+    pub frame: u64,
+}
+
+/// Tick flag: this is the last tick of the run; nodes finish after it.
+pub const TICK_END: u32 = 1 << 0;
+
+/// The scheduler's base frame: which nodes run and, per link, which upstream sample each
+/// consumer sees.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "zero-copy", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
+pub struct Tick {
+    /// Common header; `frame` is the tick number.
+    pub header: Header,
+    /// Base tick period in nanoseconds.
+    pub dt_ns: u64,
+    /// Bit per [`NodeRole`] ([`NodeRole::bit`]): the nodes scheduled this tick.
+    pub run_mask: u32,
+    /// Tick flags ([`TICK_END`]).
+    pub tick_flags: u32,
+    /// Entries used in `links`.
+    pub link_count: u32,
+    /// Padding, always 0.
+    pub _pad: u32,
+    /// The link table.
+    pub links: [LinkRelease; MAX_LINKS],
+}
+sample!(Tick, Topic::Tick, 1);
+
+impl Tick {
+    /// Whether `role` runs this tick.
+    #[must_use]
+    pub fn runs(&self, role: NodeRole) -> bool {
+        self.run_mask & role.bit() != 0
+    }
+
+    /// The used part of the link table.
+    #[must_use]
+    pub fn links(&self) -> &[LinkRelease] {
+        let n = (self.link_count as usize).min(MAX_LINKS);
+        &self.links[..n]
+    }
+
+    /// The frame released to `consumer` on `topic` this tick, if that link exists and released one.
+    #[must_use]
+    pub fn release(&self, topic: Topic, consumer: NodeRole) -> Option<u64> {
+        self.links()
+            .iter()
+            .find(|l| l.topic == topic as u16 && l.consumer == consumer as u16)
+            .map(|l| l.frame)
+            .filter(|f| *f != NO_RELEASE)
+    }
+
+    /// Whether this is the run's last tick.
+    #[must_use]
+    pub fn is_end(&self) -> bool {
+        self.tick_flags & TICK_END != 0
+    }
+}
+
+/// The plant's measured outputs.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "zero-copy", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
+pub struct Sensors {
+    /// Common header.
+    pub header: Header,
+    /// Entries used in `y`.
+    pub len: u32,
+    /// Padding, always 0.
+    pub _pad: u32,
+    /// Measurements.
+    pub y: [f64; MAX_STATES],
+}
+sample!(Sensors, Topic::Sensors, 1);
+
+impl Sensors {
+    /// Sets the measurements.
+    pub fn set(&mut self, y: &[f64]) -> Result<(), CapacityError> {
+        self.len = copy_in(&mut self.y, y)?;
+        Ok(())
+    }
+    /// The used measurements.
+    #[must_use]
+    pub fn values(&self) -> &[f64] {
+        &self.y[..(self.len as usize).min(MAX_STATES)]
+    }
+}
+
+/// The estimator's state estimate.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "zero-copy", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
+pub struct Estimate {
+    /// Common header.
+    pub header: Header,
+    /// Entries used in `x`.
+    pub len: u32,
+    /// Padding, always 0.
+    pub _pad: u32,
+    /// Estimated state.
+    pub x: [f64; MAX_STATES],
+}
+sample!(Estimate, Topic::Estimate, 1);
+
+impl Estimate {
+    /// Sets the state estimate.
+    pub fn set(&mut self, x: &[f64]) -> Result<(), CapacityError> {
+        self.len = copy_in(&mut self.x, x)?;
+        Ok(())
+    }
+    /// The used state entries.
+    #[must_use]
+    pub fn values(&self) -> &[f64] {
+        &self.x[..(self.len as usize).min(MAX_STATES)]
+    }
+}
+
+/// The controller's command to the actuators.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "zero-copy", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
+pub struct ActuatorCommand {
+    /// Common header.
+    pub header: Header,
+    /// Entries used in `u_c`.
+    pub len: u32,
+    /// Padding, always 0.
+    pub _pad: u32,
+    /// Commanded surface positions.
+    pub u_c: [f64; MAX_SURFACES],
+}
+sample!(ActuatorCommand, Topic::ActuatorCommand, 1);
+
+impl ActuatorCommand {
+    /// Sets the commands.
+    pub fn set(&mut self, u_c: &[f64]) -> Result<(), CapacityError> {
+        self.len = copy_in(&mut self.u_c, u_c)?;
+        Ok(())
+    }
+    /// The used commands.
+    #[must_use]
+    pub fn values(&self) -> &[f64] {
+        &self.u_c[..(self.len as usize).min(MAX_SURFACES)]
+    }
+}
+
+/// The actuators' surface positions, with rates and saturation flags.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "zero-copy", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
+pub struct SurfacePositions {
+    /// Common header.
+    pub header: Header,
+    /// Entries used in `u` and `rate`.
+    pub len: u32,
+    /// Bit i set: surface i is at a position or rate limit (for anti-windup laws).
+    pub saturated: u32,
+    /// Surface positions.
+    pub u: [f64; MAX_SURFACES],
+    /// Surface rates.
+    pub rate: [f64; MAX_SURFACES],
+}
+sample!(SurfacePositions, Topic::SurfacePositions, 1);
+
+impl SurfacePositions {
+    /// Sets positions and rates (equal lengths).
+    pub fn set(&mut self, u: &[f64], rate: &[f64]) -> Result<(), CapacityError> {
+        if rate.len() != u.len() {
+            return Err(CapacityError {
+                len: rate.len(),
+                capacity: u.len(),
+            });
+        }
+        self.len = copy_in(&mut self.u, u)?;
+        copy_in(&mut self.rate, rate)?;
+        Ok(())
+    }
+    /// The used positions.
+    #[must_use]
+    pub fn values(&self) -> &[f64] {
+        &self.u[..(self.len as usize).min(MAX_SURFACES)]
+    }
+}
+
+/// What the controller knows that the log needs: reference, reference-model state, tracking error,
+/// adaptive weights' size.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "zero-copy", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
+pub struct ControllerTelemetry {
+    /// Common header.
+    pub header: Header,
+    /// Entries used in `x_m` and `e`.
+    pub len: u32,
+    /// Entries used in `r`.
+    pub r_len: u32,
+    /// Reference-model state.
+    pub x_m: [f64; MAX_STATES],
+    /// Tracking error `e = x_m − x`.
+    pub e: [f64; MAX_STATES],
+    /// Reference input.
+    pub r: [f64; MAX_SURFACES],
+    /// Frobenius norm of the adaptive weights.
+    pub theta_norm: f64,
+    /// Size of the adaptive part of the command, ‖u_ad‖.
+    pub u_ad_norm: f64,
+    /// 1 while adaptation is on.
+    pub adaptation_on: u32,
+    /// Padding, always 0.
+    pub _pad: u32,
+}
+sample!(ControllerTelemetry, Topic::ControllerTelemetry, 1);
+
+/// Health states a heartbeat reports.
+pub mod health {
+    /// Starting up; not yet stepping.
+    pub const STARTING: u16 = 0;
+    /// Stepping normally.
+    pub const RUNNING: u16 = 1;
+    /// Finished the run cleanly.
+    pub const FINISHED: u16 = 2;
+    /// Failed; the node is about to exit.
+    pub const FAILED: u16 = 3;
+    /// Largest valid state.
+    pub const MAX: u16 = FAILED;
+}
+
+/// A node's heartbeat, doubling as its "done with frame k" report to the scheduler.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "zero-copy", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
+pub struct Heartbeat {
+    /// Common header (`source` is the reporting node).
+    pub header: Header,
+    /// Health state, see [`health`].
+    pub state: u16,
+    /// Padding, always 0.
+    pub _pad: [u16; 3],
+    /// The last frame this node completed.
+    pub frame_done: u64,
+    /// Steps taken so far.
+    pub steps: u64,
+    /// Input samples rejected by validation so far.
+    pub rejected_inputs: u64,
+    /// Frames in which an input was held (no valid released sample) so far.
+    pub held_inputs: u64,
+}
+sample!(Heartbeat, Topic::Heartbeat, 1);
+
+/// Event severities.
+pub mod severity {
+    /// Informational.
+    pub const INFO: u16 = 0;
+    /// Something degraded but the node goes on.
+    pub const WARNING: u16 = 1;
+    /// The node cannot go on.
+    pub const ERROR: u16 = 2;
+}
+
+/// Event codes.
+pub mod event_code {
+    /// An input sample failed validation and was rejected; `value` is the offending topic id.
+    pub const INPUT_REJECTED: u32 = 1;
+    /// A released input was missing; the last valid one was held; `value` is the topic id.
+    pub const INPUT_HELD: u32 = 2;
+    /// Adaptation was switched off (divergence or schedule); `value` is the weight norm.
+    pub const ADAPTATION_OFF: u32 = 3;
+    /// Adaptation was switched on.
+    pub const ADAPTATION_ON: u32 = 4;
+    /// A core produced a non-finite output; the last valid output was republished.
+    pub const OUTPUT_NON_FINITE: u32 = 5;
+}
+
+/// Capacity of an event's text.
+pub const EVENT_TEXT_LEN: usize = 32;
+
+/// A discrete event: a rejected input, a mode change, a fault.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "zero-copy", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
+pub struct Event {
+    /// Common header.
+    pub header: Header,
+    /// See [`severity`].
+    pub severity: u16,
+    /// Padding, always 0.
+    pub _pad: u16,
+    /// See [`event_code`].
+    pub code: u32,
+    /// A value whose meaning depends on `code`.
+    pub value: f64,
+    /// Short text, UTF-8, NUL padded.
+    pub text: [u8; EVENT_TEXT_LEN],
+}
+sample!(Event, Topic::Event, 1);
+
+impl Event {
+    /// Makes an event; `text` is cut to [`EVENT_TEXT_LEN`] bytes at a character boundary.
+    #[must_use]
+    pub fn new(severity: u16, code: u32, value: f64, text: &str) -> Self {
+        let mut e = Event {
+            severity,
+            code,
+            value,
+            ..Default::default()
+        };
+        let mut end = text.len().min(EVENT_TEXT_LEN);
+        while !text.is_char_boundary(end) {
+            end -= 1;
+        }
+        e.text[..end].copy_from_slice(&text.as_bytes()[..end]);
+        e
+    }
+
+    /// The text, up to the first NUL.
+    #[must_use]
+    pub fn text(&self) -> &str {
+        let end = self
+            .text
+            .iter()
+            .position(|b| *b == 0)
+            .unwrap_or(EVENT_TEXT_LEN);
+        core::str::from_utf8(&self.text[..end]).unwrap_or("<invalid utf-8>")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn set_checks_capacity_and_clears_the_tail() {
+        let mut s = Sensors::default();
+        s.set(&[1.0, 2.0, 3.0]).unwrap();
+        s.set(&[4.0]).unwrap();
+        assert_eq!(s.values(), &[4.0]);
+        assert_eq!(s.y[1], 0.0);
+        let too_many = [0.0; MAX_STATES + 1];
+        assert_eq!(
+            s.set(&too_many),
+            Err(CapacityError {
+                len: MAX_STATES + 1,
+                capacity: MAX_STATES
+            })
+        );
+        let mut p = SurfacePositions::default();
+        assert!(p.set(&[1.0, 2.0], &[0.0]).is_err());
+    }
+
+    #[test]
+    fn tick_release_finds_the_link() {
+        let mut t = Tick::default();
+        t.links[0] = LinkRelease {
+            topic: Topic::Sensors as u16,
+            consumer: NodeRole::Estimator as u16,
+            _pad: 0,
+            frame: 7,
+        };
+        t.links[1] = LinkRelease {
+            topic: Topic::Estimate as u16,
+            consumer: NodeRole::Controller as u16,
+            _pad: 0,
+            frame: NO_RELEASE,
+        };
+        t.link_count = 2;
+        assert_eq!(t.release(Topic::Sensors, NodeRole::Estimator), Some(7));
+        assert_eq!(t.release(Topic::Estimate, NodeRole::Controller), None);
+        assert_eq!(t.release(Topic::Sensors, NodeRole::Logger), None);
+    }
+
+    #[test]
+    fn event_text_is_cut_at_a_char_boundary() {
+        let e = Event::new(0, 1, 0.0, "ééééééééééééééééé"); // 34 bytes
+        assert_eq!(e.text().chars().count(), 16);
+        assert_eq!(Event::new(0, 1, 0.0, "hi").text(), "hi");
+    }
+}
