@@ -57,6 +57,10 @@ impl EventQueue {
     pub fn as_slice(&self) -> &[Event] {
         &self.events[..self.len]
     }
+    /// The queued events, for the shell that stamps their headers.
+    pub fn as_mut_slice(&mut self) -> &mut [Event] {
+        &mut self.events[..self.len]
+    }
     /// Events that did not fit since the last clear.
     #[must_use]
     pub fn dropped(&self) -> u32 {

@@ -1,4 +1,6 @@
 //! The common header every sample starts with.
+#[cfg(feature = "zero-copy")]
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
 /// Validity flag bits of [`Header::flags`].

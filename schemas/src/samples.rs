@@ -1,6 +1,8 @@
 //! The fixed-layout samples of a run. Every sample starts with a [`Header`], has fixed capacity
 //! (arrays plus a length) and holds no pointers.
 use crate::{Header, NodeRole, Topic, MAX_LINKS, MAX_STATES, MAX_SURFACES};
+#[cfg(feature = "zero-copy")]
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use serde::{Deserialize, Serialize};
 
 /// What every sample type shares: its topic, schema version and header.

@@ -1,0 +1,283 @@
+//! The study-001 scalar adaptive controller: reference model, command law, adaptive law.
+//!
+//! Why one core holds all four variants (two command forms × two adaptive laws): the study is a
+//! comparison of exactly these variants on one plant, and a scenario switches between them by
+//! config. They share the reference model, the tracking error and the weight update's shape;
+//! splitting them into four cores would copy that shared part four times.
+//!
+//! Discretisation (stated once, tested below):
+//! - the reference model is propagated **exactly** for the sine reference ([`ReferenceConfig`]);
+//! - the weights are updated by **forward Euler**: `Θ(t + dt) = Θ(t) + dt · Θ̇(t)`, with `Θ̇`
+//!   evaluated from `e(t)`, `Φ(t)` and `Θ(t)`;
+//! - the command at `t` uses `Θ(t)` (the weights before the update), so the command never depends
+//!   on the measurement through the update of the same step.
+use crate::config::{into_result, Checks, ConfigError, InvalidConfig};
+use crate::reference::{ReferenceConfig, ReferenceModel};
+use serde::{Deserialize, Serialize};
+
+/// Which command law the controller uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CommandForm {
+    /// The singular-perturbation (slow-actuator) command, model matching in slow time:
+    /// `u_c = (a/b)(a_m/(ελ) − 1) x + (a b_m/(b ε λ)) r − Θᵀ Φ`, `Φ = [x, r]`.
+    SlowActuator,
+    /// The standard (fast-actuator) model-matching command:
+    /// `u_c = ((a_m − a)/b) x + (b_m/b) r − Θ x`, `Φ = [x]`.
+    Unmodified,
+}
+
+/// Which adaptive law updates the weights (`e = x_m − x`, `p = −1/(2 a_m)`, `g` per [`LawGain`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AdaptiveLaw {
+    /// Model-reference adaptive control: `Θ̇ = −Γ Φ e p g`.
+    Mrac,
+    /// Optimal control modification: `Θ̇ = −Γ Φ (e p g − ν Φᵀ Θ p g² / a_m)`.
+    Ocm,
+}
+
+/// The input gain `g` the adaptive law uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+pub enum LawGain {
+    /// `g = b₁ = ε λ b / a`: the singular-perturbation form of study 001 (the slow-time input
+    /// gain). It scales the effective adaptive gain by about ε relative to `b`.
+    #[serde(rename = "b1")]
+    B1,
+    /// `g = b`: the plant's own input gain (the standard form).
+    #[serde(rename = "b")]
+    B,
+}
+
+/// Parameters of the scalar adaptive controller of study 001.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScalarControllerConfig {
+    /// Nominal plant state coefficient `a` (nonzero for the slow-actuator form and for `b1`).
+    pub a: f64,
+    /// Nominal plant input coefficient `b` (nonzero).
+    pub b: f64,
+    /// Reference-model pole `a_m` (< 0).
+    pub a_m: f64,
+    /// Reference-model input gain `b_m`.
+    pub b_m: f64,
+    /// The actuator's time-scale separation `ε` as the controller assumes it (> 0).
+    pub epsilon: f64,
+    /// The actuator's eigenvalue `λ` as the controller assumes it (< 0).
+    pub lambda: f64,
+    /// Initial reference-model state.
+    #[serde(default)]
+    pub x_m0: f64,
+    /// The reference input.
+    #[serde(default)]
+    pub reference: ReferenceConfig,
+    /// The command law.
+    pub command: CommandForm,
+    /// The adaptive law.
+    pub law: AdaptiveLaw,
+    /// Adaptive gain `Γ` (> 0).
+    pub gamma: f64,
+    /// OCM modification weight `ν` (≥ 0); required by `law = "ocm"`, rejected otherwise.
+    #[serde(default)]
+    pub nu: Option<f64>,
+    /// The input gain of the adaptive law; required, so a scenario always says which form it uses.
+    pub law_input_gain: LawGain,
+}
+
+impl ScalarControllerConfig {
+    /// Every problem of this config (empty when valid).
+    #[must_use]
+    pub fn validate(&self) -> Vec<ConfigError> {
+        let mut c = Checks::default();
+        let needs_a =
+            self.command == CommandForm::SlowActuator || self.law_input_gain == LawGain::B1;
+        if needs_a {
+            c.finite_and(
+                "a",
+                self.a,
+                self.a != 0.0,
+                "must be nonzero for command = \"slow_actuator\" or law_input_gain = \"b1\"",
+            );
+        } else {
+            c.finite("a", self.a);
+        }
+        c.nonzero("b", self.b);
+        c.finite_and(
+            "a_m",
+            self.a_m,
+            self.a_m < 0.0,
+            "must be < 0 (the reference model must be stable)",
+        );
+        c.finite("b_m", self.b_m);
+        c.positive("epsilon", self.epsilon);
+        c.finite_and(
+            "lambda",
+            self.lambda,
+            self.lambda < 0.0,
+            "must be < 0 (u̇ = ελ(u − u_c) is stable only for ελ < 0)",
+        );
+        c.finite("x_m0", self.x_m0);
+        c.nested("reference", self.reference.validate());
+        c.positive("gamma", self.gamma);
+        match (self.law, self.nu) {
+            (AdaptiveLaw::Ocm, Some(nu)) => c.non_negative("nu", nu),
+            (AdaptiveLaw::Ocm, None) => c.fail("nu", "is required by law = \"ocm\""),
+            (AdaptiveLaw::Mrac, Some(_)) => c.fail("nu", "is only used by law = \"ocm\""),
+            (AdaptiveLaw::Mrac, None) => {}
+        }
+        c.finish()
+    }
+}
+
+/// What the controller computes in one step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerOutput {
+    /// The actuator command `u_c`.
+    pub u_c: f64,
+    /// Reference-model state `x_m(t)`.
+    pub x_m: f64,
+    /// Tracking error `e = x_m(t) − x`.
+    pub e: f64,
+    /// Reference input `r(t)`.
+    pub r: f64,
+    /// Euclidean norm of the weights `‖Θ‖` used for this command.
+    pub theta_norm: f64,
+    /// Size of the adaptive part of the command, `|Θᵀ Φ|`.
+    pub u_ad_norm: f64,
+}
+
+/// Largest basis: `Φ = [x, r]`.
+const MAX_BASIS: usize = 2;
+
+/// The scalar adaptive controller of study 001 (paper's scalar example: command laws as in
+/// [`CommandForm`], adaptive laws as in [`AdaptiveLaw`], `p = −1/(2 a_m)` from `Q = 1`).
+///
+/// Call contract:
+/// - [`ScalarController::new`] validates the config; `Θ = 0`, `x_m = x_m0` at the time of the
+///   first call.
+/// - [`ScalarController::step`]`(x, t, dt)` computes `e = x_m(t) − x`, `r(t)` and the command
+///   from the current `Θ`, then advances `Θ` (forward Euler) and `x_m` (exact) over `[t, t + dt]`.
+///   Successive calls must be contiguous: the next call's `t` is this call's `t + dt`.
+/// - The same step split in two, for callers that learn `dt` only when the next frame arrives:
+///   [`ScalarController::command`]`(x, t)` (compute, remember `e`, `Φ`, `t`) and
+///   [`ScalarController::advance`]`(dt)` (advance from the remembered `t`). `step` is exactly
+///   `command` followed by `advance`.
+/// - [`ScalarController::reset`] returns to `Θ = 0`, `x_m = x_m0`.
+///
+/// No allocation, no clock. A non-finite `x` gives a non-finite command; the caller must not
+/// forward it (the controller node withholds it and raises an event).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScalarController {
+    k_x: f64,
+    k_r: f64,
+    /// Number of basis entries used (1 or 2).
+    n: usize,
+    reference: ReferenceConfig,
+    model: ReferenceModel,
+    x_m0: f64,
+    /// `Γ p g` and `Γ ν p g² / a_m` (0 for MRAC): `Θ̇ = −Φ (c_e e − c_θ Φᵀ Θ)`.
+    c_e: f64,
+    c_theta: f64,
+    theta: [f64; MAX_BASIS],
+    /// Remembered by `command` for `advance`: `Φ`, `e`, `t`.
+    phi: [f64; MAX_BASIS],
+    e: f64,
+    t: f64,
+}
+
+impl ScalarController {
+    /// A controller at `Θ = 0`, `x_m = x_m0`, or every problem of `config`.
+    pub fn new(config: &ScalarControllerConfig) -> Result<Self, InvalidConfig> {
+        into_result(config.validate())?;
+        let ScalarControllerConfig { a, b, a_m, b_m, .. } = *config;
+        let el = config.epsilon * config.lambda;
+        let (k_x, k_r, n) = match config.command {
+            CommandForm::SlowActuator => ((a / b) * (a_m / el - 1.0), a * b_m / (b * el), 2),
+            CommandForm::Unmodified => ((a_m - a) / b, b_m / b, 1),
+        };
+        let g = match config.law_input_gain {
+            LawGain::B1 => el * b / a,
+            LawGain::B => b,
+        };
+        let p = -1.0 / (2.0 * a_m);
+        let c_theta = match config.law {
+            AdaptiveLaw::Mrac => 0.0,
+            AdaptiveLaw::Ocm => config.gamma * config.nu.unwrap_or(0.0) * p * g * g / a_m,
+        };
+        Ok(ScalarController {
+            k_x,
+            k_r,
+            n,
+            reference: config.reference.clone(),
+            model: ReferenceModel::new(a_m, b_m, &config.reference, config.x_m0),
+            x_m0: config.x_m0,
+            c_e: config.gamma * p * g,
+            c_theta,
+            theta: [0.0; MAX_BASIS],
+            phi: [0.0; MAX_BASIS],
+            e: 0.0,
+            t: 0.0,
+        })
+    }
+
+    /// The weights `Θ` (length 1 for the unmodified command, 2 for the slow-actuator one).
+    #[must_use]
+    pub fn weights(&self) -> &[f64] {
+        &self.theta[..self.n]
+    }
+
+    /// Back to `Θ = 0`, `x_m = x_m0`.
+    pub fn reset(&mut self) {
+        self.theta = [0.0; MAX_BASIS];
+        self.model.set_state(self.x_m0);
+    }
+
+    /// Computes the command at `t` for the measured state `x`, then advances over `[t, t + dt]`.
+    #[must_use]
+    pub fn step(&mut self, x: f64, t: f64, dt: f64) -> ControllerOutput {
+        let out = self.command(x, t);
+        self.advance(dt);
+        out
+    }
+
+    /// Computes the command at `t` for the measured state `x` from the current `Θ`, `x_m`, and
+    /// remembers `e`, `Φ`, `t` for the next [`ScalarController::advance`].
+    #[must_use]
+    pub fn command(&mut self, x: f64, t: f64) -> ControllerOutput {
+        let r = self.reference.at(t);
+        let x_m = self.model.state();
+        let e = x_m - x;
+        self.phi = [x, r];
+        self.e = e;
+        self.t = t;
+        let u_ad = self.phi_dot_theta();
+        let theta_norm = self.weights().iter().map(|w| w * w).sum::<f64>().sqrt();
+        ControllerOutput {
+            u_c: self.k_x * x + self.k_r * r - u_ad,
+            x_m,
+            e,
+            r,
+            theta_norm,
+            u_ad_norm: u_ad.abs(),
+        }
+    }
+
+    /// Advances `Θ` (forward Euler with the remembered `e`, `Φ`) and `x_m` (exact) from the time
+    /// of the last [`ScalarController::command`] over `dt`. Called again without a new command,
+    /// it goes on from where it stopped with `e` and `Φ` held.
+    pub fn advance(&mut self, dt: f64) {
+        let s = self.c_e * self.e - self.c_theta * self.phi_dot_theta();
+        for i in 0..self.n {
+            self.theta[i] -= dt * self.phi[i] * s;
+        }
+        self.model.advance(self.t, dt);
+        self.t += dt;
+    }
+
+    fn phi_dot_theta(&self) -> f64 {
+        (0..self.n).map(|i| self.phi[i] * self.theta[i]).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests;

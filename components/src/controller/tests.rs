@@ -1,0 +1,266 @@
+use super::*;
+use crate::plant::{ScalarPlant, ScalarPlantConfig};
+
+/// Study 001's controller: slow-actuator command, OCM, `g = b₁`.
+fn study() -> ScalarControllerConfig {
+    ScalarControllerConfig {
+        a: -1.0,
+        b: 1.0,
+        a_m: -5.0,
+        b_m: 1.0,
+        epsilon: 0.1,
+        lambda: -1.0,
+        x_m0: 0.0,
+        reference: ReferenceConfig::default(),
+        command: CommandForm::SlowActuator,
+        law: AdaptiveLaw::Ocm,
+        gamma: 1000.0,
+        nu: Some(0.5),
+        law_input_gain: LawGain::B1,
+    }
+}
+
+fn mrac(c: ScalarControllerConfig) -> ScalarControllerConfig {
+    ScalarControllerConfig {
+        law: AdaptiveLaw::Mrac,
+        nu: None,
+        ..c
+    }
+}
+
+/// Builds a controller and checks one command: `(x, t)` → expected `u_c`.
+fn check(c: &ScalarControllerConfig, x: f64, t: f64, u_c: f64) {
+    let mut k = ScalarController::new(c).unwrap();
+    let out = k.command(x, t);
+    assert!((out.u_c - u_c).abs() < 1e-12, "u_c {} vs {u_c}", out.u_c);
+}
+
+#[test]
+fn command_gains_are_the_papers() {
+    // Slow-actuator form with the study's numbers: (a/b)(a_m/(ελ) − 1) = −49, a b_m/(bελ) = 10.
+    check(&study(), 1.0, 0.0, -49.0);
+    let t = std::f64::consts::FRAC_PI_2; // r = 1
+    check(&study(), 0.0, t, 10.0);
+    // Unmodified: (a_m − a)/b = −4, b_m/b = 1.
+    let unmod = ScalarControllerConfig {
+        command: CommandForm::Unmodified,
+        ..study()
+    };
+    check(&unmod, 1.0, 0.0, -4.0);
+    check(&unmod, 0.0, t, 1.0);
+}
+
+#[test]
+fn mrac_and_ocm_updates_are_forward_euler_of_the_laws() {
+    let (dt, x, t) = (1e-3, 0.3, 0.4);
+    let p = 0.1; // −1/(2 a_m)
+    for gain in [LawGain::B1, LawGain::B] {
+        let g = if gain == LawGain::B1 { 0.1 } else { 1.0 };
+        // MRAC: Θ₁ = −dt Γ Φ e p g with e = x_m0 − x = −x.
+        let mut k = ScalarController::new(&ScalarControllerConfig {
+            law_input_gain: gain,
+            ..mrac(study())
+        })
+        .unwrap();
+        let out = k.step(x, t, dt);
+        let phi = [x, out.r];
+        for (w, f) in k.weights().iter().zip(phi) {
+            let want = -dt * 1000.0 * f * (-x) * p * g;
+            assert!((w - want).abs() < 1e-15);
+        }
+        // OCM, second step (Θ ≠ 0): Θ₂ = Θ₁ − dt Γ Φ (e p g − ν ΦᵀΘ₁ p g²/a_m).
+        let mut k = ScalarController::new(&ScalarControllerConfig {
+            law_input_gain: gain,
+            ..study()
+        })
+        .unwrap();
+        let _ = k.step(x, t, dt);
+        let th1 = [k.weights()[0], k.weights()[1]];
+        let out = k.step(x, t + dt, dt);
+        let phi = [x, out.r];
+        let ptt = phi[0] * th1[0] + phi[1] * th1[1];
+        assert!((out.u_ad_norm - ptt.abs()).abs() < 1e-15);
+        let s = out.e * p * g - 0.5 * ptt * p * g * g / -5.0;
+        for ((w, w1), f) in k.weights().iter().zip(th1).zip(phi) {
+            let want = w1 - dt * 1000.0 * f * s;
+            assert!((w - want).abs() < 1e-15);
+        }
+    }
+}
+
+#[test]
+fn reference_model_follows_its_closed_form_for_100_s() {
+    // ẋ_m = −5 x_m + sin t from x_m(0) = 0.3:
+    // x_m = (5 sin t − cos t)/26 + (0.3 + 1/26) e^{−5t}.
+    let c = ScalarControllerConfig {
+        x_m0: 0.3,
+        ..study()
+    };
+    let mut k = ScalarController::new(&c).unwrap();
+    let dt = 1e-3;
+    for i in 0..100_000 {
+        let t = i as f64 * dt;
+        let exact = (5.0 * t.sin() - t.cos()) / 26.0 + (0.3 + 1.0 / 26.0) * (-5.0 * t).exp();
+        let out = k.step(0.0, t, dt);
+        assert!((out.x_m - exact).abs() < 1e-12, "t = {t}");
+        assert!((out.r - t.sin()).abs() < 1e-15);
+    }
+}
+
+#[test]
+fn step_is_command_then_advance_and_reset_restarts() {
+    let mut a = ScalarController::new(&study()).unwrap();
+    let mut b = a.clone();
+    for i in 0..100 {
+        let (t, x) = (i as f64 * 0.01, (i as f64 * 0.1).cos());
+        let oa = a.step(x, t, 0.01);
+        let ob = b.command(x, t);
+        b.advance(0.01);
+        assert_eq!(oa, ob);
+    }
+    a.reset();
+    assert_eq!(a.weights(), &[0.0, 0.0]);
+    assert_eq!(a.command(0.0, 0.0).x_m, 0.0);
+}
+
+#[test]
+fn mrac_with_an_ideal_actuator_learns_theta_star() {
+    // Sign check of the whole derivation: unmodified command, u = u_c (no actuator),
+    // plant ẋ = a x + b u + θ* x. Then ė = a_m e + b Θ̃ x and MRAC drives Θ → θ*/b.
+    let plant = ScalarPlantConfig {
+        a: -1.0,
+        b: 2.0,
+        theta_star: 0.6,
+        x0: 0.0,
+        disturbance_amplitude: 0.0,
+        disturbance_frequency_rad_s: 0.0,
+    };
+    let ctl = ScalarControllerConfig {
+        b: 2.0,
+        command: CommandForm::Unmodified,
+        gamma: 50.0,
+        law_input_gain: LawGain::B,
+        ..mrac(study())
+    };
+    let mut p = ScalarPlant::new(&plant).unwrap();
+    let mut k = ScalarController::new(&ctl).unwrap();
+    let (dt, mut x, mut e_late) = (1e-3, 0.0, 0.0f64);
+    for i in 0..100_000 {
+        let t = i as f64 * dt;
+        let out = k.step(x, t, dt);
+        if t > 90.0 {
+            e_late = e_late.max(out.e.abs());
+        }
+        x = p.step(out.u_c, t, dt);
+    }
+    assert!((k.weights()[0] - 0.3).abs() < 1e-3, "Θ = {:?}", k.weights());
+    assert!(e_late < 1e-3, "late |e| {e_late}");
+}
+
+#[test]
+fn validation_names_every_bad_key() {
+    let bad = ScalarControllerConfig {
+        a: 0.0,
+        b: 0.0,
+        a_m: 0.0,
+        b_m: f64::NAN,
+        epsilon: -0.1,
+        lambda: 0.0,
+        x_m0: f64::INFINITY,
+        reference: ReferenceConfig {
+            amplitude: f64::NAN,
+            frequency_rad_s: -1.0,
+        },
+        command: CommandForm::SlowActuator,
+        law: AdaptiveLaw::Ocm,
+        gamma: 0.0,
+        nu: Some(-0.5),
+        law_input_gain: LawGain::B1,
+    };
+    let keys: Vec<_> = bad.validate().into_iter().map(|e| e.key).collect();
+    let want = [
+        "a",
+        "b",
+        "a_m",
+        "b_m",
+        "epsilon",
+        "lambda",
+        "x_m0",
+        "reference.amplitude",
+        "reference.frequency_rad_s",
+        "gamma",
+        "nu",
+    ];
+    assert_eq!(keys, want);
+    assert_eq!(
+        ScalarController::new(&bad).unwrap_err().errors.len(),
+        want.len()
+    );
+    assert!(study().validate().is_empty());
+    assert!(mrac(study()).validate().is_empty());
+
+    // ν is required by OCM and rejected by MRAC.
+    let no_nu = ScalarControllerConfig {
+        nu: None,
+        ..study()
+    };
+    assert_eq!(no_nu.validate()[0].key, "nu");
+    let mrac_nu = ScalarControllerConfig {
+        law: AdaptiveLaw::Mrac,
+        ..study()
+    };
+    assert_eq!(mrac_nu.validate()[0].key, "nu");
+
+    // a = 0 is fine for the unmodified command with g = b, not otherwise.
+    let a0 = ScalarControllerConfig {
+        a: 0.0,
+        command: CommandForm::Unmodified,
+        law_input_gain: LawGain::B,
+        ..study()
+    };
+    assert!(a0.validate().is_empty());
+    let a0_b1 = ScalarControllerConfig {
+        law_input_gain: LawGain::B1,
+        ..a0
+    };
+    assert_eq!(a0_b1.validate()[0].key, "a");
+}
+
+#[test]
+fn config_parses_from_toml() {
+    let text = r#"
+        a = -1.0
+        b = 1.0
+        a_m = -5.0
+        b_m = 1.0
+        epsilon = 0.1
+        lambda = -1.0
+        command = "slow_actuator"
+        law = "ocm"
+        gamma = 1000.0
+        nu = 0.5
+        law_input_gain = "b1"
+    "#;
+    let c: ScalarControllerConfig = toml::from_str(text).unwrap();
+    assert_eq!(c, study());
+    let b: ScalarControllerConfig = toml::from_str(
+        &text
+            .replace("\"b1\"", "\"b\"")
+            .replace("\"ocm\"", "\"mrac\"")
+            .replace("nu = 0.5", ""),
+    )
+    .unwrap();
+    assert_eq!((b.law_input_gain, b.law), (LawGain::B, AdaptiveLaw::Mrac));
+    let with_ref = format!("{text}\n[reference]\nfrequency_rad_s = 2.0\n");
+    let r: ScalarControllerConfig = toml::from_str(&with_ref).unwrap();
+    assert_eq!(
+        (r.reference.amplitude, r.reference.frequency_rad_s),
+        (1.0, 2.0)
+    );
+    assert!(toml::from_str::<ScalarControllerConfig>(&format!("{text}\nsigma = 1.0")).is_err());
+    assert!(toml::from_str::<ScalarControllerConfig>(&text.replace("\"b1\"", "\"B1\"")).is_err());
+    assert!(toml::from_str::<ScalarControllerConfig>(&format!(
+        "{text}\n[reference]\nphase = 1.0\n"
+    ))
+    .is_err());
+}

@@ -1,0 +1,227 @@
+//! The launcher: starts a run's process group, watches it, stops it when a node fails, reaps every
+//! child and removes the run's iceoryx2 resources — whatever happened.
+//!
+//! Children are started with `PR_SET_PDEATHSIG`, so a launcher killed outright does not leave them
+//! running. A child that exits with an error (or is killed by a signal) stops the group: the others
+//! get SIGTERM (the logger flushes every completed frame), and SIGKILL after [`STOP_GRACE`].
+use crate::signals;
+use crate::transport::{cleanup_run, CleanupReport, RunId, TransportBuilder};
+use aeroloop_schemas::{NodeRole, Tick};
+use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::process::{Child, Command, ExitStatus};
+use std::time::{Duration, Instant};
+
+/// How long stopped nodes get to exit after SIGTERM before SIGKILL.
+pub const STOP_GRACE: Duration = Duration::from_secs(3);
+/// How often the launcher looks at its children.
+pub const SUPERVISE_EVERY: Duration = Duration::from_millis(20);
+
+/// How one node ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum NodeExit {
+    /// Exited with this code.
+    Code(i32),
+    /// Killed by this signal.
+    Signal(i32),
+}
+
+impl NodeExit {
+    fn of(status: ExitStatus) -> Self {
+        match (status.code(), status.signal()) {
+            (Some(c), _) => NodeExit::Code(c),
+            (None, Some(s)) => NodeExit::Signal(s),
+            (None, None) => NodeExit::Code(-1),
+        }
+    }
+
+    /// Whether the node ended cleanly.
+    #[must_use]
+    pub fn success(&self) -> bool {
+        *self == NodeExit::Code(0)
+    }
+}
+
+impl core::fmt::Display for NodeExit {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            NodeExit::Code(c) => write!(f, "exit code {c}"),
+            NodeExit::Signal(s) => write!(f, "killed by signal {s}"),
+        }
+    }
+}
+
+/// One node of the group after the run.
+#[derive(Debug, Clone)]
+pub struct NodeReport {
+    /// Role.
+    pub role: NodeRole,
+    /// Its process id.
+    pub pid: u32,
+    /// How it ended.
+    pub exit: NodeExit,
+    /// Whether the launcher stopped it (after another node failed).
+    pub stopped_by_launcher: bool,
+}
+
+/// What a run of the group came to.
+#[derive(Debug, Clone)]
+pub struct GroupOutcome {
+    /// Every node, in launch order.
+    pub nodes: Vec<NodeReport>,
+    /// The first node that failed, if any.
+    pub first_failure: Option<NodeRole>,
+    /// The launcher itself was asked to stop (SIGINT/SIGTERM).
+    pub interrupted: bool,
+    /// The last frame the launcher saw ticked.
+    pub last_frame_seen: Option<u64>,
+    /// Wall time of the run.
+    pub wall: Duration,
+    /// What cleanup removed.
+    pub cleanup: CleanupReport,
+}
+
+impl GroupOutcome {
+    /// Whether every node ended cleanly.
+    #[must_use]
+    pub fn success(&self) -> bool {
+        self.first_failure.is_none()
+            && !self.interrupted
+            && self.nodes.iter().all(|n| n.exit.success())
+    }
+}
+
+/// Why the group could not be started.
+#[derive(Debug, thiserror::Error)]
+pub enum LaunchError {
+    /// A node process could not be spawned.
+    #[error("spawning {role}: {source}")]
+    Spawn {
+        /// Role.
+        role: NodeRole,
+        /// OS error.
+        source: std::io::Error,
+    },
+    /// The launcher's signal handlers could not be installed.
+    #[error("installing signal handlers: {0}")]
+    Signals(std::io::Error),
+}
+
+/// Starts `nodes` (role and fully prepared command each), supervises them to the end, reaps them
+/// and cleans the run's resources. `progress` is called with the newest frame ticked.
+pub fn launch(
+    run: &RunId,
+    nodes: Vec<(NodeRole, Command)>,
+    mut progress: impl FnMut(u64),
+) -> Result<GroupOutcome, LaunchError> {
+    signals::install().map_err(LaunchError::Signals)?;
+    let started = Instant::now();
+    crate::transport::quiet_iceoryx2();
+    // The launcher watches ticks for progress only; if that fails the run goes on without it.
+    let watcher = TransportBuilder::new(run.clone(), "launcher").create().ok();
+    let ticks = watcher
+        .as_ref()
+        .and_then(|t| t.subscriber::<Tick>(NodeRole::Scheduler).ok());
+
+    let mut children: Vec<(NodeRole, Child)> = Vec::new();
+    let mut spawn_error = None;
+    for (role, mut cmd) in nodes {
+        // SAFETY: prctl is async-signal-safe and touches no memory of the parent; it only asks the
+        // kernel to signal this child when the launcher dies.
+        unsafe {
+            cmd.pre_exec(|| {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+        match cmd.spawn() {
+            Ok(child) => children.push((role, child)),
+            Err(source) => {
+                spawn_error = Some(LaunchError::Spawn { role, source });
+                break;
+            }
+        }
+    }
+
+    let mut exits: Vec<Option<NodeExit>> = vec![None; children.len()];
+    let mut stopped = vec![false; children.len()];
+    let mut first_failure = None;
+    let mut interrupted = false;
+    let mut stop_at: Option<Instant> = if spawn_error.is_some() {
+        Some(Instant::now())
+    } else {
+        None
+    };
+    let mut last_frame_seen = None;
+    loop {
+        for (i, (role, child)) in children.iter_mut().enumerate() {
+            if exits[i].is_none() {
+                if let Ok(Some(status)) = child.try_wait() {
+                    let exit = NodeExit::of(status);
+                    if !exit.success() && first_failure.is_none() && stop_at.is_none() {
+                        first_failure = Some(*role);
+                    }
+                    exits[i] = Some(exit);
+                }
+            }
+        }
+        if let Some(sub) = &ticks {
+            while let Ok(Some(t)) = sub.receive() {
+                last_frame_seen = Some(t.header.frame);
+                progress(t.header.frame);
+            }
+        }
+        if exits.iter().all(Option::is_some) {
+            break;
+        }
+        if signals::termination_requested() && !interrupted {
+            interrupted = true;
+        }
+        if stop_at.is_none() && (first_failure.is_some() || interrupted) {
+            stop_at = Some(Instant::now());
+        }
+        if let Some(at) = stop_at {
+            let signal = if at.elapsed() < STOP_GRACE {
+                libc::SIGTERM
+            } else {
+                libc::SIGKILL
+            };
+            for (i, (_, child)) in children.iter().enumerate() {
+                if exits[i].is_none() && (!stopped[i] || signal == libc::SIGKILL) {
+                    // SAFETY: kill(2) on our own, not yet reaped child: the pid cannot be reused.
+                    unsafe {
+                        libc::kill(child.id() as libc::pid_t, signal);
+                    }
+                    stopped[i] = true;
+                }
+            }
+        }
+        std::thread::sleep(SUPERVISE_EVERY);
+    }
+    drop(ticks);
+    drop(watcher);
+    let cleanup = cleanup_run(run);
+    if let Some(e) = spawn_error {
+        return Err(e);
+    }
+    let nodes = children
+        .iter()
+        .zip(exits)
+        .zip(stopped)
+        .map(|(((role, child), exit), stopped_by_launcher)| NodeReport {
+            role: *role,
+            pid: child.id(),
+            exit: exit.unwrap_or(NodeExit::Code(-1)),
+            stopped_by_launcher,
+        })
+        .collect();
+    Ok(GroupOutcome {
+        nodes,
+        first_failure,
+        interrupted,
+        last_frame_seen,
+        wall: started.elapsed(),
+        cleanup,
+    })
+}

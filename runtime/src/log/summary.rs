@@ -1,0 +1,515 @@
+//! What a log says about its run, in a few numbers: duration, sample counts, sequence gaps,
+//! tracking error, control effort, events, and how the file ends.
+//!
+//! The summary is computed in one streaming pass ([`SummaryBuilder`]) so that it works on logs of
+//! any length and can also be fed in process (tests, the in-process mode) without a file.
+use super::reader::{Damage, LogReadError, LogReader, TailState};
+use aeroloop_schemas::record::{LogHeader, Record};
+use aeroloop_schemas::{event_code, NodeRole, Topic};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// How many gaps per stream the summary lists (all are counted).
+pub const FIRST_GAPS: usize = 5;
+/// The early window of [`Tracking::rms_e_first_10s`], in nanoseconds of sample time.
+const EARLY_WINDOW_NS: i64 = 10_000_000_000;
+
+/// Samples of one topic.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct TopicCount {
+    /// Topic name.
+    pub topic: String,
+    /// Samples in the log.
+    pub samples: u64,
+}
+
+/// Samples from one source (for topics every node publishes).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct SourceCount {
+    /// Source node name (`#n` for an unknown id).
+    pub source: String,
+    /// Samples in the log.
+    pub samples: u64,
+}
+
+/// One break in a stream's sequence numbers: `next` followed `after` instead of `after + 1`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Gap {
+    /// The sequence number before the break.
+    pub after: u64,
+    /// The sequence number after it.
+    pub next: u64,
+}
+
+/// The samples of one (topic, source) stream and the breaks in its sequence numbers.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct StreamStats {
+    /// Topic name.
+    pub topic: String,
+    /// Source node name.
+    pub source: String,
+    /// Samples in the log.
+    pub samples: u64,
+    /// First sequence number.
+    pub first_seq: u64,
+    /// Last sequence number.
+    pub last_seq: u64,
+    /// Breaks: consecutive samples whose sequence numbers do not differ by exactly one
+    /// (a repeat or a step back counts too).
+    pub gaps: u64,
+    /// Sequence numbers skipped over by forward breaks.
+    pub missing: u64,
+    /// The first [`FIRST_GAPS`] breaks.
+    pub first_gaps: Vec<Gap>,
+}
+
+/// Tracking error (from controller telemetry) and control effort (from actuator commands).
+/// `None` where the log has no sample to compute a value from.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Tracking {
+    /// Controller telemetry samples.
+    pub telemetry_samples: u64,
+    /// Error entries `e[i]`, `i < len`, over all telemetry samples.
+    pub e_entries: u64,
+    /// Root mean square over every error entry of every telemetry sample.
+    pub rms_e: Option<f64>,
+    /// The same over telemetry samples whose sample time is below 10 s (the transient).
+    pub rms_e_first_10s: Option<f64>,
+    /// Largest `|e[i]|`.
+    pub max_abs_e: Option<f64>,
+    /// Actuator command samples.
+    pub command_samples: u64,
+    /// Largest `|u_c[i]|` over every command.
+    pub max_abs_u_c: Option<f64>,
+    /// Total variation Σ_k Σ_i |u_c,i(k) − u_c,i(k−1)| over consecutive commands (entries present in
+    /// both); 0 with fewer than two commands.
+    pub control_tv: f64,
+}
+
+/// Events of one code.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct EventCount {
+    /// The event code.
+    pub code: u32,
+    /// Its name (`code n` when unknown).
+    pub name: String,
+    /// Events in the log.
+    pub count: u64,
+}
+
+/// The summary of one log. Serialize it with `serde_json` for `--json`; print
+/// [`Summary::render_table`] for people.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Summary {
+    /// The scenario file's path as given to the run.
+    pub scenario_path: String,
+    /// The run's seed.
+    pub seed: u64,
+    /// The run id.
+    pub run_id: String,
+    /// "lockstep" or "in-process".
+    pub mode: String,
+    /// Host the run was made on.
+    pub host: String,
+    /// aeroloop version of the writer.
+    pub aeroloop_version: String,
+    /// Sample time of the last tick, seconds (0 without ticks).
+    pub duration_s: f64,
+    /// Ticks in the log.
+    pub ticks: u64,
+    /// Sample records (wall-clock records not counted).
+    pub sample_records: u64,
+    /// Wall-clock records.
+    pub wall_clock_records: u64,
+    /// Samples per topic, every topic listed, in canonical order.
+    pub samples: Vec<TopicCount>,
+    /// Heartbeats per source.
+    pub heartbeats: Vec<SourceCount>,
+    /// Events per source.
+    pub events_by_source: Vec<SourceCount>,
+    /// Every (topic, source) stream with its sequence breaks.
+    pub streams: Vec<StreamStats>,
+    /// Tracking error and control effort.
+    pub tracking: Tracking,
+    /// Events per code.
+    pub events: Vec<EventCount>,
+    /// How the log ends.
+    pub tail: TailState,
+    /// Records skipped in the middle of the log.
+    pub damaged: Vec<Damage>,
+}
+
+fn source_name(id: u16) -> String {
+    NodeRole::from_id(id).map_or_else(|| format!("#{id}"), |r| r.name().to_string())
+}
+
+fn topic_name(id: u16) -> String {
+    Topic::from_id(id).map_or_else(|| format!("#{id}"), |t| t.name().to_string())
+}
+
+fn event_name(code: u32) -> String {
+    match code {
+        event_code::INPUT_REJECTED => "input_rejected".into(),
+        event_code::INPUT_HELD => "input_held".into(),
+        event_code::ADAPTATION_OFF => "adaptation_off".into(),
+        event_code::ADAPTATION_ON => "adaptation_on".into(),
+        event_code::OUTPUT_NON_FINITE => "output_non_finite".into(),
+        other => format!("code {other}"),
+    }
+}
+
+#[derive(Debug, Default)]
+struct Stream {
+    samples: u64,
+    first: u64,
+    last: u64,
+    gaps: u64,
+    missing: u64,
+    first_gaps: Vec<Gap>,
+}
+
+/// Builds a [`Summary`] one record at a time.
+#[derive(Debug)]
+pub struct SummaryBuilder {
+    header: LogHeader,
+    last_tick_ns: i64,
+    ticks: u64,
+    sample_records: u64,
+    wall_clock_records: u64,
+    per_topic: BTreeMap<u16, u64>,
+    heartbeats: BTreeMap<u16, u64>,
+    events_by_source: BTreeMap<u16, u64>,
+    streams: BTreeMap<(u16, u16), Stream>,
+    events: BTreeMap<u32, u64>,
+    telemetry: u64,
+    e_entries: u64,
+    e_sq: f64,
+    early_entries: u64,
+    early_sq: f64,
+    max_e: Option<f64>,
+    commands: u64,
+    max_u_c: Option<f64>,
+    tv: f64,
+    last_u_c: Vec<f64>,
+}
+
+fn max_opt(cur: Option<f64>, v: f64) -> Option<f64> {
+    Some(cur.map_or(v, |c| c.max(v)))
+}
+
+impl SummaryBuilder {
+    /// A builder for the log with this header.
+    #[must_use]
+    pub fn new(header: &LogHeader) -> Self {
+        SummaryBuilder {
+            header: header.clone(),
+            last_tick_ns: 0,
+            ticks: 0,
+            sample_records: 0,
+            wall_clock_records: 0,
+            per_topic: BTreeMap::new(),
+            heartbeats: BTreeMap::new(),
+            events_by_source: BTreeMap::new(),
+            streams: BTreeMap::new(),
+            events: BTreeMap::new(),
+            telemetry: 0,
+            e_entries: 0,
+            e_sq: 0.0,
+            early_entries: 0,
+            early_sq: 0.0,
+            max_e: None,
+            commands: 0,
+            max_u_c: None,
+            tv: 0.0,
+            last_u_c: Vec::new(),
+        }
+    }
+
+    /// Accounts for one record, in log order.
+    pub fn push(&mut self, record: &Record) {
+        let (Some(topic), Some(h)) = (record.topic(), record.header()) else {
+            self.wall_clock_records += 1;
+            return;
+        };
+        self.sample_records += 1;
+        *self.per_topic.entry(topic as u16).or_default() += 1;
+        let s = self.streams.entry((topic as u16, h.source)).or_default();
+        if s.samples == 0 {
+            s.first = h.seq;
+        } else if h.seq != s.last.wrapping_add(1) {
+            s.gaps += 1;
+            if h.seq > s.last {
+                s.missing += h.seq - s.last - 1;
+            }
+            if s.first_gaps.len() < FIRST_GAPS {
+                s.first_gaps.push(Gap {
+                    after: s.last,
+                    next: h.seq,
+                });
+            }
+        }
+        s.samples += 1;
+        s.last = h.seq;
+        match record {
+            Record::Tick(_) => {
+                self.ticks += 1;
+                self.last_tick_ns = h.sample_time_ns;
+            }
+            Record::Heartbeat(_) => *self.heartbeats.entry(h.source).or_default() += 1,
+            Record::Event(ev) => {
+                *self.events_by_source.entry(h.source).or_default() += 1;
+                *self.events.entry(ev.code).or_default() += 1;
+            }
+            Record::ControllerTelemetry(t) => {
+                self.telemetry += 1;
+                let n = (t.len as usize).min(t.e.len());
+                let early = h.sample_time_ns < EARLY_WINDOW_NS;
+                for &e in &t.e[..n] {
+                    self.e_entries += 1;
+                    self.e_sq += e * e;
+                    if early {
+                        self.early_entries += 1;
+                        self.early_sq += e * e;
+                    }
+                    self.max_e = max_opt(self.max_e, e.abs());
+                }
+            }
+            Record::ActuatorCommand(c) => {
+                self.commands += 1;
+                let u = c.values();
+                for &v in u {
+                    self.max_u_c = max_opt(self.max_u_c, v.abs());
+                }
+                if self.commands > 1 {
+                    self.tv += u
+                        .iter()
+                        .zip(&self.last_u_c)
+                        .map(|(a, b)| (a - b).abs())
+                        .sum::<f64>();
+                }
+                self.last_u_c.clear();
+                self.last_u_c.extend_from_slice(u);
+            }
+            _ => {}
+        }
+    }
+
+    /// The summary, given how the log ended and what was skipped in it.
+    #[must_use]
+    pub fn finish(self, tail: TailState, damaged: Vec<Damage>) -> Summary {
+        let rms = |sq: f64, n: u64| (n > 0).then(|| (sq / n as f64).sqrt());
+        let p = &self.header.provenance;
+        let counts = |m: &BTreeMap<u16, u64>| {
+            m.iter()
+                .map(|(s, n)| SourceCount {
+                    source: source_name(*s),
+                    samples: *n,
+                })
+                .collect()
+        };
+        Summary {
+            scenario_path: self.header.scenario_path.clone(),
+            seed: self.header.seed,
+            run_id: p.run_id.clone(),
+            mode: p.mode.clone(),
+            host: p.host.clone(),
+            aeroloop_version: p.aeroloop_version.clone(),
+            duration_s: self.last_tick_ns as f64 / 1e9,
+            ticks: self.ticks,
+            sample_records: self.sample_records,
+            wall_clock_records: self.wall_clock_records,
+            samples: Topic::ALL
+                .iter()
+                .map(|t| TopicCount {
+                    topic: t.name().to_string(),
+                    samples: self.per_topic.get(&(*t as u16)).copied().unwrap_or(0),
+                })
+                .collect(),
+            heartbeats: counts(&self.heartbeats),
+            events_by_source: counts(&self.events_by_source),
+            streams: self
+                .streams
+                .iter()
+                .map(|((t, s), st)| StreamStats {
+                    topic: topic_name(*t),
+                    source: source_name(*s),
+                    samples: st.samples,
+                    first_seq: st.first,
+                    last_seq: st.last,
+                    gaps: st.gaps,
+                    missing: st.missing,
+                    first_gaps: st.first_gaps.clone(),
+                })
+                .collect(),
+            tracking: Tracking {
+                telemetry_samples: self.telemetry,
+                e_entries: self.e_entries,
+                rms_e: rms(self.e_sq, self.e_entries),
+                rms_e_first_10s: rms(self.early_sq, self.early_entries),
+                max_abs_e: self.max_e,
+                command_samples: self.commands,
+                max_abs_u_c: self.max_u_c,
+                control_tv: self.tv,
+            },
+            events: self
+                .events
+                .iter()
+                .map(|(c, n)| EventCount {
+                    code: *c,
+                    name: event_name(*c),
+                    count: *n,
+                })
+                .collect(),
+            tail,
+            damaged,
+        }
+    }
+}
+
+/// A number for people: up to six decimals, trailing zeros cut, scientific when tiny or huge.
+fn human(x: f64) -> String {
+    let a = x.abs();
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    if (1e-3..1e6).contains(&a) {
+        let s = format!("{x:.6}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{x:.4e}")
+    }
+}
+
+fn human_opt(x: Option<f64>) -> String {
+    x.map_or_else(|| "-".to_string(), human)
+}
+
+impl Summary {
+    /// Reads the rest of the log from `reader` and summarises it.
+    pub fn from_reader(reader: &mut LogReader) -> Result<Summary, LogReadError> {
+        let mut b = SummaryBuilder::new(reader.header());
+        for entry in reader.records() {
+            b.push(&entry?.record);
+        }
+        let tail = reader.tail().cloned().unwrap_or(TailState::Clean);
+        Ok(b.finish(tail, reader.damaged().to_vec()))
+    }
+
+    /// Opens the log at `path` and summarises it.
+    pub fn from_path(path: &Path) -> Result<Summary, LogReadError> {
+        Summary::from_reader(&mut LogReader::open(path)?)
+    }
+
+    /// The summary as pretty JSON.
+    pub fn to_json(&self) -> Result<String, serde_json::Error> {
+        serde_json::to_string_pretty(self)
+    }
+
+    /// The summary as a table for a terminal.
+    #[must_use]
+    pub fn render_table(&self) -> String {
+        let mut o = String::new();
+        // Writing to a String cannot fail; the results are ignored on purpose.
+        let _ = writeln!(o, "scenario    {}", self.scenario_path);
+        let _ = writeln!(
+            o,
+            "run         {} (mode {}, seed {}, host {}, aeroloop {})",
+            dash(&self.run_id),
+            dash(&self.mode),
+            self.seed,
+            dash(&self.host),
+            dash(&self.aeroloop_version)
+        );
+        let _ = writeln!(
+            o,
+            "duration    {} s, {} ticks, {} sample records, {} wall-clock records",
+            human(self.duration_s),
+            self.ticks,
+            self.sample_records,
+            self.wall_clock_records
+        );
+        let _ = writeln!(o, "tail        {}", self.tail);
+        let _ = writeln!(o, "damaged     {} records skipped", self.damaged.len());
+        for d in &self.damaged {
+            let _ = writeln!(o, "            at byte {}: {}", d.offset, d.reason);
+        }
+        let _ = writeln!(o);
+        let _ = writeln!(
+            o,
+            "{:<34} {:>9} {:>21} {:>6} {:>8}",
+            "stream (topic/source)", "samples", "seq first..last", "gaps", "missing"
+        );
+        for s in &self.streams {
+            let _ = writeln!(
+                o,
+                "{:<34} {:>9} {:>21} {:>6} {:>8}",
+                format!("{}/{}", s.topic, s.source),
+                s.samples,
+                format!("{}..{}", s.first_seq, s.last_seq),
+                s.gaps,
+                s.missing
+            );
+            if !s.first_gaps.is_empty() {
+                let list: Vec<String> = s
+                    .first_gaps
+                    .iter()
+                    .map(|g| format!("{}->{}", g.after, g.next))
+                    .collect();
+                let _ = writeln!(o, "    first gaps: {}", list.join(", "));
+            }
+        }
+        let empty: Vec<&str> = self
+            .samples
+            .iter()
+            .filter(|t| t.samples == 0)
+            .map(|t| t.topic.as_str())
+            .collect();
+        if !empty.is_empty() {
+            let _ = writeln!(o, "no samples: {}", empty.join(", "));
+        }
+        let t = &self.tracking;
+        let _ = writeln!(o);
+        let _ = writeln!(
+            o,
+            "tracking    rms |e| {} (first 10 s: {}), max |e| {}, over {} telemetry samples",
+            human_opt(t.rms_e),
+            human_opt(t.rms_e_first_10s),
+            human_opt(t.max_abs_e),
+            t.telemetry_samples
+        );
+        let _ = writeln!(
+            o,
+            "control     max |u_c| {}, total variation {}, over {} commands",
+            human_opt(t.max_abs_u_c),
+            human(t.control_tv),
+            t.command_samples
+        );
+        if self.events.is_empty() {
+            let _ = writeln!(o, "events      none");
+        } else {
+            let list: Vec<String> = self
+                .events
+                .iter()
+                .map(|e| format!("{} {}", e.name, e.count))
+                .collect();
+            let _ = writeln!(o, "events      {}", list.join(", "));
+            let by: Vec<String> = self
+                .events_by_source
+                .iter()
+                .map(|s| format!("{} {}", s.source, s.samples))
+                .collect();
+            let _ = writeln!(o, "            by source: {}", by.join(", "));
+        }
+        o
+    }
+}
+
+fn dash(s: &str) -> &str {
+    if s.is_empty() {
+        "-"
+    } else {
+        s
+    }
+}

@@ -1,0 +1,23 @@
+//! Termination requests (SIGTERM, SIGINT) as a flag the shells poll between waits.
+//!
+//! iceoryx2's own signal handling is turned off ([`crate::transport::TransportBuilder`]) so that one
+//! place owns signals; `signal-hook` sets the flag from the handler, async-signal-safely.
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, OnceLock};
+
+static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+
+/// Installs the handlers (idempotent). A failure to install is returned, not ignored.
+pub fn install() -> std::io::Result<()> {
+    let flag = FLAG.get_or_init(|| Arc::new(AtomicBool::new(false)));
+    for sig in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        signal_hook::flag::register(sig, Arc::clone(flag))?;
+    }
+    Ok(())
+}
+
+/// Whether a termination was requested since [`install`].
+#[must_use]
+pub fn termination_requested() -> bool {
+    FLAG.get().is_some_and(|f| f.load(Ordering::Relaxed))
+}

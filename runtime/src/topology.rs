@@ -1,0 +1,310 @@
+//! Topology: rate groups and links, and the tick they produce — pure, shared by the scheduler
+//! process and the in-process runner so both give a node the same inputs in the same frame.
+//!
+//! A **link** is a publisher topic as seen by one consumer. Each tick tells every consumer, per
+//! link, which upstream frame it sees this tick. Today every link releases the newest sample the
+//! producer has made by then (`lag` 0: made this tick; `lag` 1: made by the previous tick, the
+//! plant's view of the actuator). The network model of a later issue changes only
+//! [`Topology::release`]: delays, dropouts and sampling changes then reach the blocks through the
+//! same table, from one seeded place, recorded in the log.
+use aeroloop_schemas::{
+    FrameTime, Header, LinkRelease, NodeRole, Sample, Tick, Topic, MAX_LINKS, NODE_ROLES,
+    NO_RELEASE, TICK_END,
+};
+
+/// A publisher topic as seen by one consumer.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Link {
+    /// The upstream topic.
+    pub topic: Topic,
+    /// The consuming node.
+    pub consumer: NodeRole,
+    /// 0: the consumer sees the sample its producer made this tick (data flows within the tick);
+    /// 1: the one made by the previous tick (closes a loop without a cycle in the tick).
+    pub lag: u32,
+}
+
+/// Why a topology cannot be formed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TopologyError {
+    /// The base rate is not a positive finite number, or its period is not a whole number of ns.
+    #[error("base rate {0} Hz gives no usable tick period")]
+    BaseRate(f64),
+    /// A rate divider is zero.
+    #[error("rate divider of {0} must be at least 1")]
+    Divider(NodeRole),
+    /// The run would have no tick.
+    #[error("duration {0} s gives no tick")]
+    Duration(f64),
+    /// More links than a tick can carry.
+    #[error("{0} links exceed the tick's capacity of {MAX_LINKS}")]
+    TooManyLinks(usize),
+    /// A link's topic has no single producer.
+    #[error("topic {0} has no single producer and cannot be a link")]
+    NoProducer(Topic),
+}
+
+/// Rate groups, links and run length: everything the scheduler needs to issue ticks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Topology {
+    base_dt_ns: u64,
+    dividers: [u32; NODE_ROLES.len()],
+    links: Vec<Link>,
+    last_frame: u64,
+}
+
+/// The links of the loop plant → estimator → controller → actuator → plant.
+#[must_use]
+pub fn standard_links() -> Vec<Link> {
+    vec![
+        Link {
+            topic: Topic::Sensors,
+            consumer: NodeRole::Estimator,
+            lag: 0,
+        },
+        Link {
+            topic: Topic::Estimate,
+            consumer: NodeRole::Controller,
+            lag: 0,
+        },
+        Link {
+            topic: Topic::ActuatorCommand,
+            consumer: NodeRole::Actuator,
+            lag: 0,
+        },
+        Link {
+            topic: Topic::SurfacePositions,
+            consumer: NodeRole::Plant,
+            lag: 1,
+        },
+    ]
+}
+
+impl Topology {
+    /// A topology with base rate `base_rate_hz`, rate dividers per role (indexed by role id),
+    /// `links`, running for `duration_s` (frames `0..=duration·rate`).
+    pub fn new(
+        base_rate_hz: f64,
+        dividers: [u32; NODE_ROLES.len()],
+        links: Vec<Link>,
+        duration_s: f64,
+    ) -> Result<Self, TopologyError> {
+        if !(base_rate_hz.is_finite() && base_rate_hz > 0.0) {
+            return Err(TopologyError::BaseRate(base_rate_hz));
+        }
+        let dt_ns = (1e9 / base_rate_hz).round();
+        if dt_ns < 1.0 {
+            return Err(TopologyError::BaseRate(base_rate_hz));
+        }
+        for role in NODE_ROLES {
+            if dividers[role as usize] == 0 {
+                return Err(TopologyError::Divider(role));
+            }
+        }
+        if links.len() > MAX_LINKS {
+            return Err(TopologyError::TooManyLinks(links.len()));
+        }
+        if let Some(l) = links.iter().find(|l| l.topic.producer().is_none()) {
+            return Err(TopologyError::NoProducer(l.topic));
+        }
+        let frames = (duration_s * base_rate_hz).round();
+        if !(frames.is_finite() && frames >= 1.0) {
+            return Err(TopologyError::Duration(duration_s));
+        }
+        Ok(Topology {
+            base_dt_ns: dt_ns as u64,
+            dividers,
+            links,
+            last_frame: frames as u64,
+        })
+    }
+
+    /// The base tick period, ns.
+    #[must_use]
+    pub fn base_dt_ns(&self) -> u64 {
+        self.base_dt_ns
+    }
+
+    /// The last frame of the run (the end tick).
+    #[must_use]
+    pub fn last_frame(&self) -> u64 {
+        self.last_frame
+    }
+
+    /// The links.
+    #[must_use]
+    pub fn links(&self) -> &[Link] {
+        &self.links
+    }
+
+    /// The links `role` consumes.
+    pub fn inputs_of(&self, role: NodeRole) -> impl Iterator<Item = &Link> {
+        self.links.iter().filter(move |l| l.consumer == role)
+    }
+
+    /// The nodes that consume `topic` through a link.
+    pub fn consumers_of(&self, topic: Topic) -> impl Iterator<Item = NodeRole> + '_ {
+        self.links
+            .iter()
+            .filter(move |l| l.topic == topic)
+            .map(|l| l.consumer)
+    }
+
+    /// Whether `role` runs in frame `k`: its rate group's frames, and every node on the end tick.
+    #[must_use]
+    pub fn runs(&self, role: NodeRole, k: u64) -> bool {
+        k == self.last_frame || k.is_multiple_of(u64::from(self.dividers[role as usize]))
+    }
+
+    /// The newest frame ≤ `k` in which `role` ran, if any.
+    fn last_run(&self, role: NodeRole, k: u64) -> u64 {
+        let d = u64::from(self.dividers[role as usize]);
+        if k == self.last_frame {
+            k
+        } else {
+            (k / d) * d
+        }
+    }
+
+    /// The upstream frame released to the link's consumer in frame `k`, or [`NO_RELEASE`].
+    #[must_use]
+    pub fn release(&self, link: &Link, k: u64) -> u64 {
+        let Some(producer) = link.topic.producer() else {
+            return NO_RELEASE;
+        };
+        match k.checked_sub(u64::from(link.lag)) {
+            Some(at) => self.last_run(producer, at),
+            None => NO_RELEASE,
+        }
+    }
+
+    /// Simulated time of frame `k`, ns.
+    #[must_use]
+    pub fn time_ns(&self, k: u64) -> i64 {
+        (k.saturating_mul(self.base_dt_ns)).min(i64::MAX as u64) as i64
+    }
+
+    /// The frame time a core of `role` is given in frame `k`, `previous` being its last stepped frame.
+    #[must_use]
+    pub fn frame_time(&self, role: NodeRole, k: u64, previous: Option<u64>) -> FrameTime {
+        let dt_frames = match previous {
+            Some(p) => k.saturating_sub(p),
+            None => u64::from(self.dividers[role as usize]),
+        };
+        FrameTime {
+            frame: k,
+            t: self.time_ns(k) as f64 * 1e-9,
+            dt: (dt_frames * self.base_dt_ns) as f64 * 1e-9,
+        }
+    }
+
+    /// The tick of frame `k`, stamped (publish wall time left 0).
+    #[must_use]
+    pub fn tick(&self, k: u64) -> Tick {
+        let mut t = Tick::blank(NodeRole::Scheduler);
+        let h: &mut Header = t.header_mut();
+        h.frame = k;
+        h.seq = k;
+        h.sample_time_ns = self.time_ns(k);
+        h.flags = aeroloop_schemas::flags::VALID;
+        t.dt_ns = self.base_dt_ns;
+        t.run_mask = NODE_ROLES
+            .iter()
+            .filter(|r| self.runs(**r, k))
+            .fold(0, |m, r| m | r.bit());
+        t.tick_flags = if k == self.last_frame { TICK_END } else { 0 };
+        for (slot, link) in t.links.iter_mut().zip(&self.links) {
+            *slot = LinkRelease {
+                topic: link.topic as u16,
+                consumer: link.consumer as u16,
+                _pad: 0,
+                frame: self.release(link, k),
+            };
+        }
+        t.link_count = self.links.len() as u32;
+        t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use aeroloop_schemas::Validate;
+
+    fn scalar(dividers: [u32; 6]) -> Topology {
+        Topology::new(1000.0, dividers, standard_links(), 1.0).unwrap()
+    }
+
+    #[test]
+    fn rate_groups_and_newest_sample_release() {
+        // Controller and estimator at 100 Hz, the rest at 1 kHz.
+        let t = scalar([1, 1, 10, 10, 1, 1]);
+        assert_eq!(t.last_frame(), 1000);
+        assert!(t.runs(NodeRole::Controller, 20) && !t.runs(NodeRole::Controller, 21));
+        assert!(
+            t.runs(NodeRole::Controller, 1000),
+            "everyone runs on the end tick"
+        );
+        let cmd = Link {
+            topic: Topic::ActuatorCommand,
+            consumer: NodeRole::Actuator,
+            lag: 0,
+        };
+        assert_eq!(t.release(&cmd, 27), 20);
+        assert_eq!(t.release(&cmd, 30), 30);
+        let surf = Link {
+            topic: Topic::SurfacePositions,
+            consumer: NodeRole::Plant,
+            lag: 1,
+        };
+        assert_eq!(t.release(&surf, 0), NO_RELEASE);
+        assert_eq!(t.release(&surf, 5), 4);
+        let tick = t.tick(27);
+        assert!(tick.validate().is_ok());
+        assert_eq!(
+            tick.release(Topic::ActuatorCommand, NodeRole::Actuator),
+            Some(20)
+        );
+        assert_eq!(
+            tick.release(Topic::SurfacePositions, NodeRole::Plant),
+            Some(26)
+        );
+        assert!(tick.runs(NodeRole::Plant) && !tick.runs(NodeRole::Estimator));
+        assert!(!tick.is_end() && t.tick(1000).is_end());
+        assert_eq!(tick.header.sample_time_ns, 27_000_000);
+    }
+
+    #[test]
+    fn frame_time_counts_from_the_previous_step() {
+        let t = scalar([1, 1, 10, 10, 1, 1]);
+        let ft = t.frame_time(NodeRole::Controller, 30, Some(20));
+        assert_eq!(ft.frame, 30);
+        assert!((ft.t - 0.03).abs() < 1e-15 && (ft.dt - 0.01).abs() < 1e-15);
+        assert!((t.frame_time(NodeRole::Controller, 0, None).dt - 0.01).abs() < 1e-15);
+    }
+
+    #[test]
+    fn bad_topologies_are_refused() {
+        assert_eq!(
+            Topology::new(0.0, [1; 6], vec![], 1.0),
+            Err(TopologyError::BaseRate(0.0))
+        );
+        assert_eq!(
+            Topology::new(1e3, [1, 0, 1, 1, 1, 1], vec![], 1.0),
+            Err(TopologyError::Divider(NodeRole::Plant))
+        );
+        assert_eq!(
+            Topology::new(1e3, [1; 6], vec![], 0.0),
+            Err(TopologyError::Duration(0.0))
+        );
+        let hb = vec![Link {
+            topic: Topic::Heartbeat,
+            consumer: NodeRole::Plant,
+            lag: 0,
+        }];
+        assert_eq!(
+            Topology::new(1e3, [1; 6], hb, 1.0),
+            Err(TopologyError::NoProducer(Topic::Heartbeat))
+        );
+    }
+}

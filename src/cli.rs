@@ -1,0 +1,267 @@
+//! The command line. Exit codes: 0 success, 1 a run or node failed, 2 bad input (arguments,
+//! scenario, log file).
+use crate::run::{self, NodeOptions, RunOptions};
+use crate::scenario;
+use aeroloop_runtime::log::{export_csv, ExportOptions, Summary};
+use aeroloop_runtime::transport::RunId;
+use aeroloop_schemas::NodeRole;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// aeroloop: adaptive flight control as a process group over iceoryx2 shared memory.
+#[derive(Debug, Parser)]
+#[command(name = "aeroloop", version, about)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Run a scenario: launch the process group in lockstep (or in one thread), then summarise.
+    Run {
+        /// The scenario file.
+        scenario: PathBuf,
+        /// Step the same cores in one thread, without IPC.
+        #[arg(long)]
+        in_process: bool,
+        /// Where to write the log (default runs/<name>-<run id>.alog).
+        #[arg(long)]
+        log: Option<PathBuf>,
+        /// Run id (names the run's shared memory; default generated).
+        #[arg(long)]
+        run_id: Option<String>,
+        /// Pin every node to this CPU (overrides the scenario's [nodes.*] cpu).
+        #[arg(long)]
+        pin_all: Option<usize>,
+        /// Print the summary as JSON instead of tables.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Validate a scenario without running it.
+    Check {
+        /// The scenario file.
+        scenario: PathBuf,
+    },
+    /// One process of a group (started by `aeroloop run`).
+    Node {
+        /// scheduler, plant, estimator, controller, actuator or logger.
+        role: String,
+        /// The run this node belongs to.
+        #[arg(long)]
+        run_id: String,
+        /// The scenario file.
+        #[arg(long)]
+        scenario: PathBuf,
+        /// The log file (logger only).
+        #[arg(long)]
+        log: Option<PathBuf>,
+        /// Pin to this CPU.
+        #[arg(long)]
+        cpu: Option<usize>,
+    },
+    /// Read a log.
+    Log {
+        #[command(subcommand)]
+        command: LogCmd,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum LogCmd {
+    /// Run metrics: tracking error, control effort, samples per topic, gaps.
+    Summary {
+        /// The log file.
+        log: PathBuf,
+        /// JSON instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Export the log as CSV, one file per topic.
+    Export {
+        /// The log file.
+        log: PathBuf,
+        /// The output directory.
+        #[arg(long)]
+        csv: PathBuf,
+        /// Add the wall-clock publish/receive columns.
+        #[arg(long)]
+        wall_clock: bool,
+    },
+}
+
+/// Exit code for bad input.
+const BAD_INPUT: u8 = 2;
+
+fn bad_input(msg: impl std::fmt::Display) -> ExitCode {
+    eprintln!("error: {msg}");
+    ExitCode::from(BAD_INPUT)
+}
+
+fn failed(msg: impl std::fmt::Display) -> ExitCode {
+    eprintln!("error: {msg}");
+    ExitCode::FAILURE
+}
+
+/// Parses the arguments and runs the command.
+#[must_use]
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() {
+                ExitCode::from(BAD_INPUT)
+            } else {
+                ExitCode::SUCCESS
+            };
+        }
+    };
+    match cli.command {
+        Cmd::Check { scenario } => match scenario::load(&scenario) {
+            Ok(l) => {
+                println!(
+                    "{}: ok ({} ticks at {} Hz)",
+                    scenario.display(),
+                    l.value.topology().map(|t| t.last_frame() + 1).unwrap_or(0),
+                    l.value.scheduler.base_rate_hz
+                );
+                ExitCode::SUCCESS
+            }
+            Err(e) => bad_input(e),
+        },
+        Cmd::Run {
+            scenario,
+            in_process,
+            log,
+            run_id,
+            pin_all,
+            json,
+        } => {
+            let loaded = match scenario::load(&scenario) {
+                Ok(l) => l,
+                Err(e) => return bad_input(e),
+            };
+            let run_id = match run_id.map(|r| RunId::new(&r)).transpose() {
+                Ok(r) => r,
+                Err(e) => return bad_input(e),
+            };
+            if let Some(cpu) = pin_all {
+                let n = std::thread::available_parallelism()
+                    .map(|n| n.get())
+                    .unwrap_or(1);
+                if cpu >= n {
+                    return bad_input(format!(
+                        "--pin-all {cpu}: this machine has CPUs 0..{}",
+                        n - 1
+                    ));
+                }
+            }
+            let opts = RunOptions {
+                in_process,
+                log,
+                run_id,
+                pin_all,
+                progress: !json,
+            };
+            match run::run(&loaded, &opts) {
+                Ok(result) => {
+                    if json {
+                        match Summary::from_path(&result.log)
+                            .map_err(anyhow::Error::from)
+                            .and_then(|s| Ok(s.to_json()?))
+                        {
+                            Ok(j) => println!("{j}"),
+                            Err(e) => eprintln!("error: summary of {}: {e}", result.log.display()),
+                        }
+                    } else {
+                        print!("{}", run::report(&result));
+                    }
+                    match &result.group {
+                        Some(g) if !g.success() => {
+                            let who = g.first_failure.map_or_else(
+                                || "the launcher was interrupted".to_string(),
+                                |r| {
+                                    let exit = g
+                                        .nodes
+                                        .iter()
+                                        .find(|n| n.role == r)
+                                        .map(|n| n.exit.to_string())
+                                        .unwrap_or_default();
+                                    format!("node {r} failed ({exit})")
+                                },
+                            );
+                            failed(format!("{who}; the log so far is {}", result.log.display()))
+                        }
+                        _ => ExitCode::SUCCESS,
+                    }
+                }
+                Err(e) => failed(format!("{e:#}")),
+            }
+        }
+        Cmd::Node {
+            role,
+            run_id,
+            scenario,
+            log,
+            cpu,
+        } => {
+            let Some(role) = NodeRole::from_name(&role) else {
+                return bad_input(format!("unknown node role {role:?}"));
+            };
+            let run_id = match RunId::new(&run_id) {
+                Ok(r) => r,
+                Err(e) => return bad_input(e),
+            };
+            let loaded = match scenario::load(&scenario) {
+                Ok(l) => l,
+                Err(e) => return bad_input(e),
+            };
+            match run::node(
+                &loaded,
+                &NodeOptions {
+                    role,
+                    run_id,
+                    log,
+                    cpu,
+                },
+            ) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => failed(format!("node {role}: {e:#}")),
+            }
+        }
+        Cmd::Log {
+            command: LogCmd::Summary { log, json },
+        } => match Summary::from_path(&log) {
+            Ok(s) if json => match s.to_json() {
+                Ok(j) => {
+                    println!("{j}");
+                    ExitCode::SUCCESS
+                }
+                Err(e) => failed(e),
+            },
+            Ok(s) => {
+                print!("{}", s.render_table());
+                ExitCode::SUCCESS
+            }
+            Err(e) => bad_input(e),
+        },
+        Cmd::Log {
+            command:
+                LogCmd::Export {
+                    log,
+                    csv,
+                    wall_clock,
+                },
+        } => match export_csv(&log, &csv, ExportOptions { wall_clock }) {
+            Ok(stats) => {
+                for f in &stats.files {
+                    println!("{}: {} rows", f.path.display(), f.rows);
+                }
+                ExitCode::SUCCESS
+            }
+            Err(e) => bad_input(e),
+        },
+    }
+}

@@ -1,0 +1,11 @@
+//! aeroloop: the binary's library — the scenario type, the wiring of component cores into runtime
+//! shells, and the command-line interface. `main.rs` only calls [`cli::main`].
+//!
+//! This is the one place that knows both the runtime and the components: the runtime drives any
+//! `StepCore`, the components know nothing of processes, and [`wiring`] connects the two.
+#![warn(missing_docs)]
+
+pub mod cli;
+pub mod run;
+pub mod scenario;
+pub mod wiring;

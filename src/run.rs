@@ -1,0 +1,229 @@
+//! The commands that run things: `aeroloop run` (multi-process or in-process) and
+//! `aeroloop node` (one process of a group, started by the launcher).
+use crate::scenario::Scenario;
+use crate::wiring;
+use aeroloop_runtime::frame_log::wall_now_ns;
+use aeroloop_runtime::launcher::{self, GroupOutcome};
+use aeroloop_runtime::log::{LogWriter, Summary};
+use aeroloop_runtime::scenario::Loaded;
+use aeroloop_runtime::transport::RunId;
+use aeroloop_runtime::{inprocess, logger, scheduler, shell};
+use aeroloop_schemas::record::{schema_descriptions, LogHeader, Provenance, FORMAT_VERSION};
+use aeroloop_schemas::NodeRole;
+use anyhow::Context;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+/// Options of `aeroloop run`.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Run in one thread without IPC.
+    pub in_process: bool,
+    /// Where to write the log (default under `runs/`).
+    pub log: Option<PathBuf>,
+    /// Run id (default: generated).
+    pub run_id: Option<RunId>,
+    /// Pin every node to this CPU (overrides the scenario).
+    pub pin_all: Option<usize>,
+    /// Show a progress bar (when stderr is a terminal).
+    pub progress: bool,
+}
+
+/// What a run came to.
+#[derive(Debug)]
+pub struct RunResult {
+    /// The log written.
+    pub log: PathBuf,
+    /// Ticks of the run.
+    pub frames: u64,
+    /// Wall time of the run.
+    pub wall: std::time::Duration,
+    /// The group's outcome (multi-process only).
+    pub group: Option<GroupOutcome>,
+}
+
+/// The default log path of a run.
+#[must_use]
+pub fn default_log_path(s: &Scenario, run: &RunId) -> PathBuf {
+    PathBuf::from("runs").join(format!("{}-{}.alog", s.run.name, run))
+}
+
+/// The log header of a run.
+#[must_use]
+pub fn log_header(loaded: &Loaded<Scenario>, run: &RunId, mode: &str) -> LogHeader {
+    LogHeader {
+        format_version: FORMAT_VERSION,
+        schemas: schema_descriptions(),
+        scenario_path: loaded.path.display().to_string(),
+        scenario_text: loaded.text.clone(),
+        seed: loaded.value.run.seed,
+        provenance: Provenance {
+            run_id: run.to_string(),
+            started_wall_ns: wall_now_ns(),
+            host: std::fs::read_to_string("/proc/sys/kernel/hostname")
+                .unwrap_or_default()
+                .trim()
+                .to_string(),
+            aeroloop_version: env!("CARGO_PKG_VERSION").to_string(),
+            mode: mode.to_string(),
+        },
+    }
+}
+
+fn progress_bar(enabled: bool, frames: u64) -> indicatif::ProgressBar {
+    if !enabled {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(frames);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} ticks ({per_sec}, eta {eta})",
+    ) {
+        bar.set_style(style);
+    }
+    bar
+}
+
+/// Runs a loaded scenario to the end.
+pub fn run(loaded: &Loaded<Scenario>, opts: &RunOptions) -> anyhow::Result<RunResult> {
+    let s = &loaded.value;
+    let run = opts.run_id.clone().unwrap_or_else(RunId::generate);
+    let log = opts
+        .log
+        .clone()
+        .unwrap_or_else(|| default_log_path(s, &run));
+    let topo = s.topology()?;
+    let frames = topo.last_frame() + 1;
+    let bar = progress_bar(opts.progress, frames);
+    let started = std::time::Instant::now();
+    if opts.in_process {
+        let cores = wiring::all_cores(s)?;
+        let mut writer = LogWriter::create(&log, &log_header(loaded, &run, "in-process"))?;
+        inprocess::run_in_process(&topo, cores, &mut writer, |k| {
+            if k % 256 == 0 {
+                bar.set_position(k + 1);
+            }
+        })?;
+        writer.finish()?;
+        bar.finish_and_clear();
+        return Ok(RunResult {
+            log,
+            frames,
+            wall: started.elapsed(),
+            group: None,
+        });
+    }
+    let exe = std::env::current_exe().context("locating the aeroloop binary")?;
+    let order = [
+        NodeRole::Logger,
+        NodeRole::Plant,
+        NodeRole::Estimator,
+        NodeRole::Controller,
+        NodeRole::Actuator,
+        NodeRole::Scheduler,
+    ];
+    let nodes = order
+        .iter()
+        .map(|role| {
+            let mut cmd = Command::new(&exe);
+            cmd.arg("node")
+                .arg(role.name())
+                .arg("--run-id")
+                .arg(run.as_str())
+                .arg("--scenario")
+                .arg(&loaded.path);
+            if *role == NodeRole::Logger {
+                cmd.arg("--log").arg(&log);
+            }
+            if let Some(cpu) = opts.pin_all {
+                cmd.arg("--cpu").arg(cpu.to_string());
+            }
+            cmd.stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .stderr(Stdio::inherit());
+            (*role, cmd)
+        })
+        .collect();
+    let outcome = launcher::launch(&run, nodes, |k| bar.set_position(k + 1))?;
+    bar.finish_and_clear();
+    Ok(RunResult {
+        log,
+        frames,
+        wall: outcome.wall,
+        group: Some(outcome),
+    })
+}
+
+/// Options of `aeroloop node`.
+#[derive(Debug, Clone)]
+pub struct NodeOptions {
+    /// The role to play.
+    pub role: NodeRole,
+    /// The run.
+    pub run_id: RunId,
+    /// The log path (logger only).
+    pub log: Option<PathBuf>,
+    /// Pin to this CPU.
+    pub cpu: Option<usize>,
+}
+
+/// Runs one node process of a group.
+pub fn node(loaded: &Loaded<Scenario>, opts: &NodeOptions) -> anyhow::Result<()> {
+    let s = &loaded.value;
+    let ctx = s.node_context(&opts.run_id, opts.role, opts.cpu)?;
+    match opts.role {
+        NodeRole::Scheduler => scheduler::run_scheduler(&ctx)?,
+        NodeRole::Logger => {
+            let default = default_log_path(s, &opts.run_id);
+            let path: &Path = opts.log.as_deref().unwrap_or(&default);
+            logger::run_logger(&ctx, path, &log_header(loaded, &opts.run_id, "lockstep"))?;
+        }
+        role => shell::run_core_node(&ctx, wiring::core_for(role, s)?)?,
+    }
+    Ok(())
+}
+
+/// The report printed after a run: the group, then the log's summary.
+pub fn report(result: &RunResult) -> String {
+    let mut out = String::new();
+    if let Some(g) = &result.group {
+        out.push_str(&format!(
+            "run {} of the process group ({:.2} s wall)\n",
+            if g.success() { "completed" } else { "FAILED" },
+            g.wall.as_secs_f64()
+        ));
+        out.push_str("  node        pid      exit\n");
+        for n in &g.nodes {
+            let note = if n.stopped_by_launcher {
+                " (stopped by the launcher)"
+            } else {
+                ""
+            };
+            out.push_str(&format!(
+                "  {:<11} {:<8} {}{}\n",
+                n.role.name(),
+                n.pid,
+                n.exit,
+                note
+            ));
+        }
+        out.push_str(&format!(
+            "  cleanup: {} dead node(s), {} shared-memory file(s), root dir removed: {}\n",
+            g.cleanup.dead_nodes, g.cleanup.shm_files, g.cleanup.root_dir_removed
+        ));
+    }
+    let secs = result.wall.as_secs_f64();
+    if secs > 0.0 {
+        out.push_str(&format!(
+            "throughput: {:.0} ticks/s ({} ticks in {:.2} s)\n",
+            result.frames as f64 / secs,
+            result.frames,
+            secs
+        ));
+    }
+    match Summary::from_path(&result.log) {
+        Ok(summary) => out.push_str(&summary.render_table()),
+        Err(e) => out.push_str(&format!("log {}: {e}\n", result.log.display())),
+    }
+    out.push_str(&format!("log: {}\n", result.log.display()));
+    out
+}
