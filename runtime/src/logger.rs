@@ -11,7 +11,7 @@ use crate::log::LogWriter;
 use crate::node::HeartbeatSource;
 use crate::scheduler::members;
 use crate::shell::{
-    inject_faults, receive_tick, send_heartbeat, start, wait, NodeContext, NodeError,
+    alarm, inject_faults, receive_tick, send_heartbeat, start, wait, NodeContext, NodeError,
 };
 use crate::transport::{IoError, Subscriber};
 use aeroloop_schemas::record::{LogHeader, RecordEncoder};
@@ -62,6 +62,7 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
     let mut writer = LogWriter::create(path, header).map_err(|e| log_err(&e))?;
     let result = (|| {
         let doorbell = transport.doorbell(role)?;
+        let _alarm = alarm(ctx, role)?;
         let ticks = transport.subscriber::<Tick>(NodeRole::Scheduler)?;
         let sensors = transport.subscriber::<Sensors>(NodeRole::Plant)?;
         let estimate = transport.subscriber::<Estimate>(NodeRole::Estimator)?;

@@ -7,7 +7,7 @@
 //! producer rings the logger, and only the logger — the last to finish a frame, since it waits for
 //! everyone's heartbeat — rings the scheduler.
 use crate::frame_log::wall_now_ns;
-use crate::shell::{start, wait, NodeContext, NodeError};
+use crate::shell::{alarm, start, wait, NodeContext, NodeError};
 use crate::topology::Topology;
 use crate::transport::{Publisher, Ringer, Subscriber};
 use aeroloop_schemas::{health, Heartbeat, NodeRole, Tick, NODE_ROLES};
@@ -83,6 +83,7 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
     let transport = start(ctx, role)?;
     let topo = &ctx.topology;
     let doorbell = transport.doorbell(role)?;
+    let _alarm = alarm(ctx, role)?;
     let ticks: Publisher<Tick> = transport.publisher(role)?;
     let heartbeats: Vec<Subscriber<Heartbeat>> = members()
         .map(|r| transport.subscriber(r))

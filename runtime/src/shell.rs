@@ -11,7 +11,7 @@ use crate::scenario::{FaultKind, FaultSection};
 use crate::signals;
 use crate::topology::Topology;
 use crate::transport::{
-    Doorbell, IoError, Publisher, Ringer, RunId, Subscriber, Transport, TransportBuilder,
+    Alarm, Doorbell, IoError, Publisher, Ringer, RunId, Subscriber, Transport, TransportBuilder,
     TransportError,
 };
 use aeroloop_schemas::{
@@ -21,7 +21,7 @@ use aeroloop_schemas::{
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use std::time::{Duration, Instant};
 
-/// How long a shell blocks on its doorbell before it looks at signals and the watchdog.
+/// How often a shell's [`Alarm`] rings its doorbell so it looks at signals and the watchdog.
 pub const POLL: Duration = Duration::from_millis(20);
 
 /// What every process of a run needs to know about it.
@@ -108,6 +108,11 @@ pub fn start(ctx: &NodeContext, role: NodeRole) -> Result<Transport, NodeError> 
     }
     crate::transport::quiet_iceoryx2();
     Ok(TransportBuilder::new(ctx.run.clone(), role.name()).create()?)
+}
+
+/// Starts the alarm that bounds every doorbell wait of `role` to [`POLL`].
+pub fn alarm(ctx: &NodeContext, role: NodeRole) -> Result<Alarm, NodeError> {
+    Ok(Alarm::start(&ctx.run, role, POLL)?)
 }
 
 /// Pins the calling thread to `cpu`.
@@ -207,7 +212,8 @@ struct OutputPorts {
     surfaces: Option<Publisher<SurfacePositions>>,
     heartbeat: Publisher<Heartbeat>,
     event: Publisher<Event>,
-    /// Rung after every step: the consumers of this node's topics and the logger.
+    /// Rung after a step: the same-tick consumers of this node's topics that run in the tick, and
+    /// the logger.
     consumers: Vec<Ringer>,
     scheduler: Ringer,
 }
@@ -231,10 +237,14 @@ fn send_stamped<T: Sample + ZeroCopySend>(
 
 impl OutputPorts {
     fn new(t: &Transport, topo: &Topology, role: NodeRole) -> Result<Self, TransportError> {
-        let mut rung: Vec<NodeRole> = Vec::new();
-        for topic in Topic::ALL.into_iter().filter(|tp| produced_by(role, *tp)) {
-            rung.extend(topo.consumers_of(topic));
-        }
+        // Same-tick consumers wait for this node's output; a lagged consumer (the plant's view of
+        // the actuator) is rung by the scheduler in the next tick instead.
+        let mut rung: Vec<NodeRole> = topo
+            .links()
+            .iter()
+            .filter(|l| l.lag == 0 && produced_by(role, l.topic))
+            .map(|l| l.consumer)
+            .collect();
         rung.push(NodeRole::Logger);
         rung.sort();
         rung.dedup();
@@ -279,7 +289,7 @@ impl OutputPorts {
         self.event.update_connections()
     }
 
-    fn publish(&self, p: &Produced) -> Result<(), IoError> {
+    fn publish(&self, p: &Produced, tick: &Tick) -> Result<(), IoError> {
         let now = wall_now_ns();
         let o = &p.outputs;
         send_stamped(self.sensors.as_ref(), o.sensors.as_ref(), now)?;
@@ -292,7 +302,11 @@ impl OutputPorts {
         }
         // The heartbeat goes last: whoever sees it may rely on everything above having been sent.
         send_stamped(Some(&self.heartbeat), Some(&p.heartbeat), now)?;
-        for r in &self.consumers {
+        for r in self
+            .consumers
+            .iter()
+            .filter(|r| r.target() == NodeRole::Logger || tick.runs(r.target()))
+        {
             r.ring()?;
         }
         Ok(())
@@ -327,7 +341,7 @@ pub fn wait(
     watchdog: Duration,
     what: &dyn Fn() -> String,
 ) -> Result<(), NodeError> {
-    doorbell.wait(POLL)?;
+    doorbell.wait()?;
     if signals::termination_requested() {
         return Err(NodeError::Terminated(role));
     }
@@ -349,6 +363,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
     inject_faults(ctx, role, 0.0, true)?;
     let topo = &ctx.topology;
     let doorbell = transport.doorbell(role)?;
+    let _alarm = alarm(ctx, role)?;
     let ticks = transport.subscriber::<Tick>(NodeRole::Scheduler)?;
     let inputs = InputPorts::new(&transport, topo, role)?;
     let outputs = OutputPorts::new(&transport, topo, role)?;
@@ -377,7 +392,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
             if runner.ready(topo, &tick, &inbox) {
                 inject_faults(ctx, role, tick.header.sample_time_ns as f64 * 1e-9, false)?;
                 if let Some(p) = runner.step(topo, &tick, &inbox) {
-                    outputs.publish(p)?;
+                    outputs.publish(p, &tick)?;
                 }
                 pending = None;
                 since = Instant::now();

@@ -331,14 +331,84 @@ pub struct Doorbell {
 }
 
 impl Doorbell {
-    /// Blocks until rung or until `timeout`; drains every pending ring. Returns the rings seen.
-    pub fn wait(&self, timeout: Duration) -> Result<u64, IoError> {
-        self.port
-            .timed_wait(|_| {}, timeout)
-            .map_err(|e| IoError::Doorbell {
+    /// Blocks (in the kernel, on the semaphore's futex) until rung or interrupted by a signal;
+    /// drains every pending ring. Returns the rings seen (0 when a signal interrupted the wait).
+    ///
+    /// There is deliberately no timed wait: iceoryx2 0.10 implements the semaphore's timed wait
+    /// on the monotonic clock as a yield-and-sleep poll, which is neither blocking nor fast. Bounded
+    /// waiting comes from an [`Alarm`] ringing the doorbell instead.
+    pub fn wait(&self) -> Result<u64, IoError> {
+        match self.port.blocking_wait(|_| {}) {
+            Ok(n) => Ok(n),
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(0),
+            Err(e) => Err(IoError::Doorbell {
                 node: self.node.name(),
                 reason: format!("{e:?}"),
+            }),
+        }
+    }
+}
+
+/// Rings a node's doorbell every `period` from a thread of its own, so that a node blocked on its
+/// doorbell looks at signals and its watchdog at least that often even when no producer rings.
+/// Stops (and joins its thread) when dropped.
+pub struct Alarm {
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Alarm {
+    /// Starts ringing `node`'s doorbell of `run` every `period`.
+    pub fn start(run: &RunId, node: NodeRole, period: Duration) -> Result<Alarm, TransportError> {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let stop = std::sync::Arc::new(AtomicBool::new(false));
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
+        let (run, stop_flag) = (run.clone(), std::sync::Arc::clone(&stop));
+        let thread_err = |reason: String| TransportError::Port {
+            port: "alarm thread",
+            service: node.name().to_string(),
+            reason,
+        };
+        let thread = std::thread::Builder::new()
+            .name(format!("{}-alarm", node.name()))
+            .spawn(move || {
+                // iceoryx2 ports are not Send: the thread makes its own node and notifier.
+                let made = TransportBuilder::new(run, &format!("{}-alarm", node.name()))
+                    .create()
+                    .and_then(|t| t.ringer(node).map(|r| (t, r)));
+                let (_transport, ringer) = match made {
+                    Ok(x) => {
+                        let _ = ready_tx.send(Ok(()));
+                        x
+                    }
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(e));
+                        return;
+                    }
+                };
+                while !stop_flag.load(Ordering::Relaxed) {
+                    std::thread::sleep(period);
+                    let _ = ringer.ring();
+                }
             })
+            .map_err(|e| thread_err(e.to_string()))?;
+        match ready_rx.recv() {
+            Ok(Ok(())) => Ok(Alarm {
+                stop,
+                thread: Some(thread),
+            }),
+            Ok(Err(e)) => Err(e),
+            Err(_) => Err(thread_err("exited before it was ready".into())),
+        }
+    }
+}
+
+impl Drop for Alarm {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
     }
 }
 
@@ -470,6 +540,7 @@ impl Transport {
             .node
             .service_builder(&name)
             .event()
+            .event_id_max_value(1)
             .max_notifiers(12)
             .max_listeners(2)
             .max_nodes(16)
