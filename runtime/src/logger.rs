@@ -99,16 +99,18 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
                 }
             }
             let now = wall_now_ns();
-            drain(&sensors, &mut frame_log, now)?;
-            drain(&estimate, &mut frame_log, now)?;
-            drain(&command, &mut frame_log, now)?;
-            drain(&telemetry, &mut frame_log, now)?;
-            drain(&surfaces, &mut frame_log, now)?;
             for sub in &heartbeats {
                 drain(sub, &mut frame_log, now)?;
             }
             if let Some(tick) = pending.filter(|t| complete(&frame_log, t)) {
-                // Events are published before their node's heartbeat: drain them last.
+                // Every node publishes its data and events before its heartbeat, so once the
+                // heartbeats are in, so is everything of the frame. Drained in the other order, a
+                // sample published between the two drains would slip into the next frame.
+                drain(&sensors, &mut frame_log, now)?;
+                drain(&estimate, &mut frame_log, now)?;
+                drain(&command, &mut frame_log, now)?;
+                drain(&telemetry, &mut frame_log, now)?;
+                drain(&surfaces, &mut frame_log, now)?;
                 for sub in &events {
                     drain(sub, &mut frame_log, now)?;
                 }

@@ -1,0 +1,146 @@
+//! Helpers shared by the integration tests: the real `aeroloop` binary, a run id per run, and a
+//! guard that kills whatever is left of a run and removes its shared memory even when a test fails.
+#![allow(dead_code)] // each test binary uses a different subset of these helpers
+
+use aeroloop_runtime::transport::{cleanup_run, leftovers, RunId};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::atomic::{AtomicU32, Ordering};
+
+/// The binary under test.
+pub fn aeroloop() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_aeroloop"))
+}
+
+/// The repository root (deploy/ lives there).
+pub fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A fresh directory for one test's files.
+pub fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("aeroloop-test-{}-{}", name, std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    dir
+}
+
+static NEXT: AtomicU32 = AtomicU32::new(0);
+
+/// A run id unique to this test process and call, so tests can run in parallel.
+pub fn run_id(tag: &str) -> RunId {
+    let n = NEXT.fetch_add(1, Ordering::Relaxed);
+    RunId::new(&format!("t{}-{}-{}", tag, std::process::id() % 100_000, n)).expect("valid run id")
+}
+
+/// Process ids whose command line carries `--run-id <run>`.
+pub fn processes_of(run: &RunId) -> Vec<u32> {
+    let mut found = Vec::new();
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return found;
+    };
+    for e in entries.flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
+            continue;
+        };
+        let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
+        if args
+            .windows(2)
+            .any(|w| w[0] == b"--run-id" && w[1] == run.as_str().as_bytes())
+        {
+            // A zombie is dead already; it is its parent's to reap.
+            let zombie = std::fs::read_to_string(e.path().join("stat"))
+                .map(|s| {
+                    s.rsplit(')')
+                        .next()
+                        .is_some_and(|r| r.trim_start().starts_with('Z'))
+                })
+                .unwrap_or(false);
+            if !zombie {
+                found.push(pid);
+            }
+        }
+    }
+    found
+}
+
+/// Kills every process of a run and removes its iceoryx2 resources when dropped — on success and on
+/// a failing assertion alike.
+pub struct RunGuard {
+    pub run: RunId,
+}
+
+impl RunGuard {
+    pub fn new(tag: &str) -> Self {
+        RunGuard { run: run_id(tag) }
+    }
+}
+
+impl Drop for RunGuard {
+    fn drop(&mut self) {
+        for pid in processes_of(&self.run) {
+            // SAFETY: plain kill(2) of a pid read from /proc; at worst the process is already gone.
+            unsafe {
+                libc::kill(pid as libc::pid_t, libc::SIGKILL);
+            }
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+        cleanup_run(&self.run);
+    }
+}
+
+/// Asserts that nothing of `run` is left: no process, no shared-memory file, no iceoryx2 directory.
+pub fn assert_clean(run: &RunId) {
+    let procs = processes_of(run);
+    assert!(
+        procs.is_empty(),
+        "processes of run {run} still alive: {procs:?}"
+    );
+    let left = leftovers(run);
+    assert!(
+        left.is_empty(),
+        "resources of run {run} left behind: {left:?}"
+    );
+}
+
+/// Runs `aeroloop run <scenario> --run-id <run> --log <log> <extra...>`.
+pub fn run(scenario: &Path, run: &RunId, log: &Path, extra: &[&str]) -> Output {
+    aeroloop()
+        .arg("run")
+        .arg(scenario)
+        .arg("--run-id")
+        .arg(run.as_str())
+        .arg("--log")
+        .arg(log)
+        .args(extra)
+        .output()
+        .expect("aeroloop runs")
+}
+
+/// The text of a deploy scenario with `duration_s` replaced (checked to have happened).
+pub fn deploy_with_duration(name: &str, duration_s: f64) -> String {
+    let text = std::fs::read_to_string(root().join("deploy").join(name)).expect("deploy scenario");
+    let from = "duration_s = 100.0";
+    assert!(text.contains(from), "{name} no longer says `{from}`");
+    text.replace(from, &format!("duration_s = {duration_s:?}"))
+}
+
+/// Writes `text` as `<dir>/<name>` and returns the path.
+pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).expect("write scenario");
+    p
+}
+
+/// stdout and stderr of a finished command, for assertion messages.
+pub fn text(o: &Output) -> String {
+    format!(
+        "status {:?}\n--- stdout\n{}\n--- stderr\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
