@@ -228,7 +228,7 @@ pub fn main() -> ExitCode {
                 },
             ) {
                 Ok(()) => ExitCode::SUCCESS,
-                Err(e) => failed(format!("node {role}: {e:#}")),
+                Err(e) => failed(format!("aeroloop node {role}: {e:#}")),
             }
         }
         Cmd::Log {

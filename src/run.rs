@@ -34,7 +34,7 @@ pub struct RunOptions {
 pub struct RunResult {
     /// The log written.
     pub log: PathBuf,
-    /// Ticks of the run.
+    /// Ticks issued (for a failed group, as far as the launcher saw).
     pub frames: u64,
     /// Wall time of the run.
     pub wall: std::time::Duration,

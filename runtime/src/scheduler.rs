@@ -110,7 +110,10 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
     loop {
         drain(&mut reports)?;
         if let Some(r) = reports.failed() {
-            return Err(NodeError::Log(format!("{r} failed while joining")));
+            return Err(NodeError::PeerFailed {
+                peer: r,
+                frame: None,
+            });
         }
         if reports.all_joined() {
             break;
@@ -139,7 +142,10 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
         loop {
             drain(&mut reports)?;
             if let Some(r) = reports.failed() {
-                return Err(NodeError::Log(format!("{r} reported failure in frame {k}")));
+                return Err(NodeError::PeerFailed {
+                    peer: r,
+                    frame: Some(k),
+                });
             }
             let missing = reports.missing(topo, k);
             if missing.is_empty() {

@@ -49,7 +49,7 @@ pub enum NodeError {
     #[error(transparent)]
     Io(#[from] IoError),
     /// No progress within the watchdog time.
-    #[error("{node}: no progress for {waited:?} (waiting for {waiting_for})")]
+    #[error("no progress for {waited:?} (waiting for {waiting_for})")]
     Watchdog {
         /// The node.
         node: NodeRole,
@@ -59,10 +59,10 @@ pub enum NodeError {
         waiting_for: String,
     },
     /// SIGTERM or SIGINT arrived.
-    #[error("{0}: terminated by signal")]
+    #[error("stopped by SIGTERM/SIGINT")]
     Terminated(NodeRole),
     /// A fault injected by the scenario.
-    #[error("{node}: injected fault {kind:?}")]
+    #[error("injected fault {kind:?}")]
     InjectedFault {
         /// The node.
         node: NodeRole,
@@ -70,7 +70,7 @@ pub enum NodeError {
         kind: FaultKind,
     },
     /// A tick failed validation: the scheduler and this node disagree on the contract.
-    #[error("{node}: invalid tick: {error}")]
+    #[error("invalid tick: {error}")]
     BadTick {
         /// The node.
         node: NodeRole,
@@ -78,7 +78,7 @@ pub enum NodeError {
         error: SampleError,
     },
     /// Pinning to the requested CPU failed.
-    #[error("{node}: cannot pin to CPU {cpu} (this machine has {available})")]
+    #[error("cannot pin to CPU {cpu} (this machine has {available})")]
     Pin {
         /// The node.
         node: NodeRole,
@@ -88,15 +88,23 @@ pub enum NodeError {
         available: usize,
     },
     /// Signal handlers could not be installed.
-    #[error("{node}: installing signal handlers: {source}")]
+    #[error("installing signal handlers: {source}")]
     Signals {
         /// The node.
         node: NodeRole,
         /// The OS error.
         source: std::io::Error,
     },
+    /// Another node of the group reported failure on its heartbeat.
+    #[error("{peer} reported failure{}", frame.map(|k| format!(" in frame {k}")).unwrap_or_default())]
+    PeerFailed {
+        /// The failed node.
+        peer: NodeRole,
+        /// The frame it failed in (None while joining).
+        frame: Option<u64>,
+    },
     /// The log could not be written (logger only).
-    #[error("logger: {0}")]
+    #[error("log: {0}")]
     Log(String),
 }
 

@@ -1,0 +1,163 @@
+//! Bad scenarios are refused by `check` and `run` with exit code 2 and a diagnostic naming the file,
+//! the line and the key, before any process is started.
+mod common;
+
+use common::*;
+use std::path::Path;
+
+/// The 1-based line of the first line of `text` that starts with `prefix`.
+fn line_of(text: &str, prefix: &str) -> usize {
+    text.lines()
+        .position(|l| l.starts_with(prefix))
+        .map(|i| i + 1)
+        .unwrap_or_else(|| panic!("no line starts with {prefix:?}"))
+}
+
+/// Replaces the one line starting with `prefix` by `with`.
+fn edit(text: &str, prefix: &str, with: &str) -> String {
+    assert_eq!(
+        text.lines().filter(|l| l.starts_with(prefix)).count(),
+        1,
+        "{prefix:?} is not unique"
+    );
+    text.lines()
+        .map(|l| {
+            if l.starts_with(prefix) {
+                with.to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Runs `check` and `run` on the scenario; both must exit 2 and name `file:line` and `key`.
+fn refused(name: &str, text: &str, line: usize, key: &str) {
+    let dir = scratch(&format!("bad-{name}"));
+    let path = write(&dir, &format!("{name}.toml"), text);
+    let want = format!("{}:{line}:", path.display());
+
+    let check = aeroloop()
+        .arg("check")
+        .arg(&path)
+        .output()
+        .expect("check runs");
+    let err = String::from_utf8_lossy(&check.stderr);
+    assert_eq!(
+        check.status.code(),
+        Some(2),
+        "check {name}: {}",
+        text_of(&check)
+    );
+    assert!(
+        err.contains(&want),
+        "check {name}: expected {want:?} in {err:?}"
+    );
+    assert!(
+        err.contains(key),
+        "check {name}: expected key {key:?} in {err:?}"
+    );
+
+    let guard = RunGuard::new("bad");
+    let log = dir.join("never.alog");
+    let out = run(&path, &guard.run, &log, &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "run {name}: {}", text_of(&out));
+    assert!(
+        err.contains(&want) && err.contains(key),
+        "run {name}: {err:?}"
+    );
+    assert!(
+        !log.exists(),
+        "run {name}: no log may be written for a refused scenario"
+    );
+    assert_clean(&guard.run);
+}
+
+fn text_of(o: &std::process::Output) -> String {
+    text(o)
+}
+
+fn ocm() -> String {
+    std::fs::read_to_string(root().join("deploy/scalar-ocm.toml")).expect("deploy scenario")
+}
+
+#[test]
+fn syntax_error() {
+    let t = edit(&ocm(), "duration_s", "duration_s = = 100.0");
+    refused("syntax", &t, line_of(&t, "duration_s"), "TOML syntax error");
+}
+
+#[test]
+fn unknown_key() {
+    let t = edit(&ocm(), "gamma =", "gamma = 1000.0\ngama = 10.0");
+    refused("unknown-key", &t, line_of(&t, "gama"), "controller.gama");
+}
+
+#[test]
+fn missing_field() {
+    let t = edit(&ocm(), "gamma =", "");
+    refused(
+        "missing-field",
+        &t,
+        line_of(&t, "[controller]"),
+        "controller.gamma",
+    );
+}
+
+#[test]
+fn non_positive_epsilon() {
+    // The actuator table comes first, so its `epsilon` is the first one in the file.
+    let t = ocm();
+    let at = line_of(&t, "epsilon");
+    let lines: Vec<String> = t
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i + 1 == at {
+                "epsilon = 0.0".into()
+            } else {
+                l.into()
+            }
+        })
+        .collect();
+    refused("epsilon", &lines.join("\n"), at, "actuator.epsilon");
+}
+
+#[test]
+fn negative_rate() {
+    let t = edit(&ocm(), "base_rate_hz", "base_rate_hz = -1000.0");
+    refused(
+        "rate",
+        &t,
+        line_of(&t, "base_rate_hz"),
+        "scheduler.base_rate_hz",
+    );
+}
+
+#[test]
+fn zero_rate_divider() {
+    let t = edit(
+        &ocm(),
+        "rate_divider = 10         # 100 Hz control frame",
+        "rate_divider = 0",
+    );
+    refused(
+        "divider",
+        &t,
+        line_of(&t, "rate_divider = 0"),
+        "nodes.controller.rate_divider",
+    );
+}
+
+#[test]
+fn missing_file_is_bad_input() {
+    let out = aeroloop()
+        .arg("check")
+        .arg(Path::new("deploy/does-not-exist.toml"))
+        .output()
+        .expect("runs");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("does-not-exist.toml"));
+}

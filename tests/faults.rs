@@ -1,0 +1,186 @@
+//! Fault handling of the process group: a node that fails at start-up or mid-run — by its own exit,
+//! an abort, or a SIGKILL from outside — makes the launcher stop the group, keep the log written so
+//! far readable, exit non-zero naming the node, and leave no process or shared memory behind.
+mod common;
+
+use aeroloop_runtime::log::Summary;
+use common::*;
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// A 10 s scalar-ocm scenario with `faults` appended.
+fn scenario(name: &str, faults: &str) -> (PathBuf, PathBuf) {
+    let dir = scratch(name);
+    let text = format!(
+        "{}\n{faults}\n",
+        deploy_with_duration("scalar-ocm.toml", 10.0)
+    );
+    (write(&dir, "scenario.toml", &text), dir)
+}
+
+/// Asserts a failed run named `node` and left a readable log of `min..max` ticks.
+fn failed_with_readable_log(
+    out: &std::process::Output,
+    node: &str,
+    how: &str,
+    log: &std::path::Path,
+    ticks: std::ops::Range<u64>,
+) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{}", text(out));
+    assert!(
+        err.contains(&format!("node {node} failed ({how}")),
+        "expected node {node} named with {how:?}: {}",
+        text(out)
+    );
+    let s = Summary::from_path(log)
+        .unwrap_or_else(|e| panic!("log {} must stay readable: {e}", log.display()));
+    assert!(
+        ticks.contains(&s.ticks),
+        "ticks logged {} not in {ticks:?}",
+        s.ticks
+    );
+}
+
+#[test]
+fn node_failing_at_start_up_stops_the_group() {
+    let (path, dir) = scenario(
+        "fault-start",
+        "[[fault]]\nnode = \"controller\"\nkind = \"fail_at_start\"",
+    );
+    let guard = RunGuard::new("fstart");
+    let log = dir.join("run.alog");
+    let started = Instant::now();
+    let out = run(&path, &guard.run, &log, &[]);
+    failed_with_readable_log(&out, "controller", "exit code 1", &log, 0..1);
+    assert!(
+        started.elapsed() < Duration::from_secs(20),
+        "the group is stopped promptly, not by a watchdog"
+    );
+    assert_clean(&guard.run);
+}
+
+#[test]
+fn node_exiting_mid_run_stops_the_group() {
+    let (path, dir) = scenario(
+        "fault-exit",
+        "[[fault]]\nnode = \"actuator\"\nkind = \"exit\"\nat_s = 2.0",
+    );
+    let guard = RunGuard::new("fexit");
+    let log = dir.join("run.alog");
+    let out = run(&path, &guard.run, &log, &[]);
+    // The actuator exits before stepping frame 2000: every earlier frame is complete and logged.
+    failed_with_readable_log(&out, "actuator", "exit code 1", &log, 2000..2001);
+    let s = Summary::from_path(&log).expect("log");
+    assert!(
+        s.tail.is_clean(),
+        "the logger flushed on SIGTERM: {:?}",
+        s.tail
+    );
+    assert_clean(&guard.run);
+}
+
+#[test]
+fn node_aborting_mid_run_stops_the_group() {
+    let (path, dir) = scenario(
+        "fault-abort",
+        "[[fault]]\nnode = \"plant\"\nkind = \"abort\"\nat_s = 1.0",
+    );
+    let guard = RunGuard::new("fabort");
+    let log = dir.join("run.alog");
+    let out = run(&path, &guard.run, &log, &[]);
+    failed_with_readable_log(&out, "plant", "killed by signal 6", &log, 1000..1001);
+    assert_clean(&guard.run);
+}
+
+/// The pid of `role`'s process of `run`, once it exists.
+fn pid_of(run: &aeroloop_runtime::transport::RunId, role: &str) -> Option<u32> {
+    processes_of(run).into_iter().find(|pid| {
+        std::fs::read(format!("/proc/{pid}/cmdline"))
+            .map(|c| {
+                c.split(|b| *b == 0)
+                    .collect::<Vec<_>>()
+                    .windows(2)
+                    .any(|w| w[0] == b"node" && w[1] == role.as_bytes())
+            })
+            .unwrap_or(false)
+    })
+}
+
+#[test]
+fn node_killed_from_outside_stops_the_group() {
+    let (path, dir) = scenario("fault-kill", "");
+    let guard = RunGuard::new("fkill");
+    let log = dir.join("run.alog");
+    let child = aeroloop()
+        .arg("run")
+        .arg(&path)
+        .arg("--run-id")
+        .arg(guard.run.as_str())
+        .arg("--log")
+        .arg(&log)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn aeroloop run");
+    // Wait until the run is ticking (the log has grown past its header), then SIGKILL the controller.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let pid = loop {
+        let ticking = std::fs::metadata(&log)
+            .map(|m| m.len() > 100_000)
+            .unwrap_or(false);
+        if let (true, Some(pid)) = (ticking, pid_of(&guard.run, "controller")) {
+            break pid;
+        }
+        assert!(Instant::now() < deadline, "the run never started ticking");
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    // SAFETY: kill(2) of the controller process found above.
+    assert_eq!(unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) }, 0);
+    let out = child.wait_with_output().expect("launcher exits");
+    let s = Summary::from_path(&log).expect("log readable");
+    failed_with_readable_log(&out, "controller", "killed by signal 9", &log, 1..10_000);
+    assert!(s.ticks < 10_001);
+    assert_clean(&guard.run);
+}
+
+#[test]
+fn interrupted_launcher_stops_and_cleans_the_group() {
+    let (path, dir) = scenario("fault-int", "");
+    let guard = RunGuard::new("fint");
+    let log = dir.join("run.alog");
+    let child = aeroloop()
+        .arg("run")
+        .arg(&path)
+        .arg("--run-id")
+        .arg(guard.run.as_str())
+        .arg("--log")
+        .arg(&log)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn aeroloop run");
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while !std::fs::metadata(&log)
+        .map(|m| m.len() > 100_000)
+        .unwrap_or(false)
+    {
+        assert!(Instant::now() < deadline, "the run never started ticking");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // SAFETY: SIGINT to our own child, the launcher — what a Ctrl-C does.
+    assert_eq!(
+        unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) },
+        0
+    );
+    let out = child.wait_with_output().expect("launcher exits");
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("interrupted"),
+        "{}",
+        text(&out)
+    );
+    let s = Summary::from_path(&log).expect("log readable after an interrupt");
+    assert!(s.ticks > 0 && s.ticks < 10_001);
+    assert_clean(&guard.run);
+}
