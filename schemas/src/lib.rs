@@ -31,6 +31,7 @@ mod header;
 pub mod record;
 mod samples;
 mod topic;
+pub mod trimmed;
 mod validate;
 
 pub use crate::core::{EventQueue, FrameTime, Inputs, Outputs, StepCore};

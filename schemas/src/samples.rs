@@ -109,6 +109,7 @@ pub struct Tick {
     /// Padding, always 0.
     pub _pad: u32,
     /// The link table.
+    #[serde(with = "crate::trimmed")]
     pub links: [LinkRelease; MAX_LINKS],
 }
 sample!(Tick, Topic::Tick, 1);
@@ -156,6 +157,7 @@ pub struct Sensors {
     /// Padding, always 0.
     pub _pad: u32,
     /// Measurements.
+    #[serde(with = "crate::trimmed")]
     pub y: [f64; MAX_STATES],
 }
 sample!(Sensors, Topic::Sensors, 1);
@@ -185,6 +187,7 @@ pub struct Estimate {
     /// Padding, always 0.
     pub _pad: u32,
     /// Estimated state.
+    #[serde(with = "crate::trimmed")]
     pub x: [f64; MAX_STATES],
 }
 sample!(Estimate, Topic::Estimate, 1);
@@ -214,6 +217,7 @@ pub struct ActuatorCommand {
     /// Padding, always 0.
     pub _pad: u32,
     /// Commanded surface positions.
+    #[serde(with = "crate::trimmed")]
     pub u_c: [f64; MAX_SURFACES],
 }
 sample!(ActuatorCommand, Topic::ActuatorCommand, 1);
@@ -243,8 +247,10 @@ pub struct SurfacePositions {
     /// Bit i set: surface i is at a position or rate limit (for anti-windup laws).
     pub saturated: u32,
     /// Surface positions.
+    #[serde(with = "crate::trimmed")]
     pub u: [f64; MAX_SURFACES],
     /// Surface rates.
+    #[serde(with = "crate::trimmed")]
     pub rate: [f64; MAX_SURFACES],
 }
 sample!(SurfacePositions, Topic::SurfacePositions, 1);
@@ -282,10 +288,13 @@ pub struct ControllerTelemetry {
     /// Entries used in `r`.
     pub r_len: u32,
     /// Reference-model state.
+    #[serde(with = "crate::trimmed")]
     pub x_m: [f64; MAX_STATES],
     /// Tracking error `e = x_m − x`.
+    #[serde(with = "crate::trimmed")]
     pub e: [f64; MAX_STATES],
     /// Reference input.
+    #[serde(with = "crate::trimmed")]
     pub r: [f64; MAX_SURFACES],
     /// Frobenius norm of the adaptive weights.
     pub theta_norm: f64,
@@ -377,6 +386,7 @@ pub struct Event {
     /// A value whose meaning depends on `code`.
     pub value: f64,
     /// Short text, UTF-8, NUL padded.
+    #[serde(with = "crate::trimmed")]
     pub text: [u8; EVENT_TEXT_LEN],
 }
 sample!(Event, Topic::Event, 1);
