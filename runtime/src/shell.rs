@@ -15,7 +15,7 @@ use crate::transport::{
     TransportError,
 };
 use aeroloop_schemas::{
-    ActuatorCommand, ControllerTelemetry, Estimate, Event, Heartbeat, NodeRole, Sample,
+    health, ActuatorCommand, ControllerTelemetry, Estimate, Event, Heartbeat, NodeRole, Sample,
     SampleError, Sensors, StepCore, SurfacePositions, Tick, Topic, Validate,
 };
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
@@ -385,7 +385,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
     let mut pending: Option<Tick> = None;
     let mut since = Instant::now();
     let mut started = false;
-    loop {
+    let result = (|| loop {
         receive_tick(&ticks, role, &mut pending)?;
         if !started && pending.is_some() {
             outputs.update_connections()?;
@@ -419,5 +419,16 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
             None => "the next tick".to_string(),
         };
         wait(&doorbell, role, since, ctx.watchdog, &what)?;
+    })();
+    if let Err(e) = &result {
+        // Tell the scheduler at once rather than by its watchdog (best effort: we are failing).
+        if !matches!(e, NodeError::Terminated(_)) {
+            let _ = send_heartbeat(
+                &outputs.heartbeat,
+                runner.heartbeat(health::FAILED, u64::MAX),
+            );
+            let _ = outputs.scheduler.ring();
+        }
     }
+    result
 }

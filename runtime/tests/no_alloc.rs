@@ -1,0 +1,95 @@
+//! The per-frame path of the runtime allocates nothing once warm: the node runner's release check,
+//! latching, stepping and stamping, and the logger's frame assembly and record encoding.
+use aeroloop_runtime::frame_log::FrameLog;
+use aeroloop_runtime::node::{Inbox, NodeRunner};
+use aeroloop_runtime::topology::{standard_links, Topology};
+use aeroloop_schemas::record::RecordEncoder;
+use aeroloop_schemas::{
+    flags, ActuatorCommand, FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore,
+    SurfacePositions,
+};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+/// Counts allocations made by the current thread (the test harness's other threads don't count).
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
+}
+
+// SAFETY: forwards to the system allocator; counting touches only a thread-local Cell.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.with(|c| c.set(c.get() + 1));
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocations() -> u64 {
+    ALLOCATIONS.with(Cell::get)
+}
+
+/// An actuator-shaped core: echoes the command as the surface position.
+struct Echo;
+impl StepCore for Echo {
+    fn role(&self) -> NodeRole {
+        NodeRole::Actuator
+    }
+    fn step(&mut self, _t: &FrameTime, inputs: &Inputs, out: &mut Outputs) {
+        let mut s = SurfacePositions::blank(NodeRole::Actuator);
+        let u = inputs.command.map_or(0.0, |c| c.u_c[0]);
+        let _ = s.set(&[u], &[0.0]);
+        out.surfaces = Some(s);
+    }
+}
+
+#[test]
+fn node_runner_and_frame_log_do_not_allocate_per_frame() {
+    let topo = Topology::new(1000.0, [1; 6], standard_links(), 10.0).expect("topology");
+    let mut runner = NodeRunner::new(Box::new(Echo));
+    let mut inbox = Inbox::default();
+    let mut log = FrameLog::new();
+    let mut enc = RecordEncoder::with_capacity(64 * 1024);
+    let mut frame = |k: u64, inbox: &mut Inbox, log: &mut FrameLog, enc: &mut RecordEncoder| {
+        let tick = topo.tick(k);
+        let mut c = ActuatorCommand::blank(NodeRole::Controller);
+        c.header.frame = k;
+        c.header.flags = flags::VALID;
+        let _ = c.set(&[k as f64 * 1e-3]);
+        inbox.put(c);
+        assert!(runner.ready(&topo, &tick, inbox));
+        let p = *runner.step(&topo, &tick, inbox).expect("scheduled");
+        log.push(tick, 1);
+        log.push(c, 2);
+        if let Some(s) = p.outputs.surfaces {
+            log.push(s, 3);
+        }
+        log.push(p.heartbeat, 4);
+        log.encode(enc);
+        enc.clear();
+        p.outputs.surfaces.map(|s| s.u[0])
+    };
+    for k in 0..10 {
+        frame(k, &mut inbox, &mut log, &mut enc);
+    }
+    let before = allocations();
+    let mut last = None;
+    for k in 10..5000 {
+        last = frame(k, &mut inbox, &mut log, &mut enc);
+    }
+    assert_eq!(allocations() - before, 0, "allocations in 4990 warm frames");
+    assert_eq!(last, Some(4.999), "the frames did real work");
+    // The counter itself works.
+    let before = allocations();
+    drop(std::hint::black_box(vec![1u8; 10]));
+    assert!(allocations() > before);
+}
