@@ -10,10 +10,15 @@ use std::time::{Duration, Instant};
 
 /// A 10 s scalar-ocm scenario with `faults` appended.
 fn scenario(name: &str, faults: &str) -> (PathBuf, PathBuf) {
+    scenario_of(name, faults, 10.0)
+}
+
+/// A scalar-ocm scenario of `seconds` with `faults` appended.
+fn scenario_of(name: &str, faults: &str, seconds: f64) -> (PathBuf, PathBuf) {
     let dir = scratch(name);
     let text = format!(
         "{}\n{faults}\n",
-        deploy_with_duration("scalar-ocm.toml", 10.0)
+        deploy_with_duration("scalar-ocm.toml", seconds)
     );
     (write(&dir, "scenario.toml", &text), dir)
 }
@@ -107,67 +112,57 @@ fn pid_of(run: &aeroloop_runtime::transport::RunId, role: &str) -> Option<u32> {
     })
 }
 
-#[test]
-fn node_killed_from_outside_stops_the_group() {
-    let (path, dir) = scenario("fault-kill", "");
-    let guard = RunGuard::new("fkill");
-    let log = dir.join("run.alog");
+/// Starts `aeroloop run` in the background and returns once the run is ticking (its log has grown
+/// well past the header).
+fn spawn_ticking(
+    path: &std::path::Path,
+    guard: &RunGuard,
+    log: &std::path::Path,
+) -> std::process::Child {
     let child = aeroloop()
         .arg("run")
-        .arg(&path)
+        .arg(path)
         .arg("--run-id")
         .arg(guard.run.as_str())
         .arg("--log")
-        .arg(&log)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("spawn aeroloop run");
-    // Wait until the run is ticking (the log has grown past its header), then SIGKILL the controller.
-    let deadline = Instant::now() + Duration::from_secs(30);
-    let pid = loop {
-        let ticking = std::fs::metadata(&log)
-            .map(|m| m.len() > 100_000)
-            .unwrap_or(false);
-        if let (true, Some(pid)) = (ticking, pid_of(&guard.run, "controller")) {
-            break pid;
-        }
-        assert!(Instant::now() < deadline, "the run never started ticking");
-        std::thread::sleep(Duration::from_millis(5));
-    };
-    // SAFETY: kill(2) of the controller process found above.
-    assert_eq!(unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) }, 0);
-    let out = child.wait_with_output().expect("launcher exits");
-    let s = Summary::from_path(&log).expect("log readable");
-    failed_with_readable_log(&out, "controller", "killed by signal 9", &log, 1..10_000);
-    assert!(s.ticks < 10_001);
-    assert_clean(&guard.run);
-}
-
-#[test]
-fn interrupted_launcher_stops_and_cleans_the_group() {
-    let (path, dir) = scenario("fault-int", "");
-    let guard = RunGuard::new("fint");
-    let log = dir.join("run.alog");
-    let child = aeroloop()
-        .arg("run")
-        .arg(&path)
-        .arg("--run-id")
-        .arg(guard.run.as_str())
-        .arg("--log")
-        .arg(&log)
+        .arg(log)
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("spawn aeroloop run");
     let deadline = Instant::now() + Duration::from_secs(30);
-    while !std::fs::metadata(&log)
+    while !std::fs::metadata(log)
         .map(|m| m.len() > 100_000)
         .unwrap_or(false)
     {
         assert!(Instant::now() < deadline, "the run never started ticking");
         std::thread::sleep(Duration::from_millis(5));
     }
+    child
+}
+
+#[test]
+fn node_killed_from_outside_stops_the_group() {
+    // Long enough that the run is still going when the signal lands.
+    let (path, dir) = scenario_of("fault-kill", "", 60.0);
+    let guard = RunGuard::new("fkill");
+    let log = dir.join("run.alog");
+    let child = spawn_ticking(&path, &guard, &log);
+    let pid = pid_of(&guard.run, "controller").expect("the controller runs");
+    // SAFETY: kill(2) of the controller process found above.
+    assert_eq!(unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) }, 0);
+    let out = child.wait_with_output().expect("launcher exits");
+    let s = Summary::from_path(&log).expect("log readable");
+    failed_with_readable_log(&out, "controller", "killed by signal 9", &log, 1..60_000);
+    assert_clean(&guard.run);
+}
+
+#[test]
+fn interrupted_launcher_stops_and_cleans_the_group() {
+    let (path, dir) = scenario_of("fault-int", "", 60.0);
+    let guard = RunGuard::new("fint");
+    let log = dir.join("run.alog");
+    let child = spawn_ticking(&path, &guard, &log);
     // SAFETY: SIGINT to our own child, the launcher — what a Ctrl-C does.
     assert_eq!(
         unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) },
@@ -181,6 +176,6 @@ fn interrupted_launcher_stops_and_cleans_the_group() {
         text(&out)
     );
     let s = Summary::from_path(&log).expect("log readable after an interrupt");
-    assert!(s.ticks > 0 && s.ticks < 10_001);
+    assert!(s.ticks > 0 && s.ticks < 60_001);
     assert_clean(&guard.run);
 }

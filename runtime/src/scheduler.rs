@@ -53,10 +53,6 @@ impl Reports {
         }
     }
 
-    fn all_joined(&self) -> bool {
-        members().all(|r| self.joined[r as usize])
-    }
-
     fn missing(&self, topo: &Topology, k: u64) -> Vec<NodeRole> {
         members()
             .filter(|r| topo.runs(*r, k) && self.done[*r as usize] != Some(k))
@@ -105,28 +101,33 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
         Ok(())
     };
 
-    // Join.
-    let since = Instant::now();
-    loop {
-        drain(&mut reports)?;
-        if let Some(r) = reports.failed() {
-            return Err(NodeError::PeerFailed {
-                peer: r,
-                frame: None,
-            });
+    // Waits until `missing` names no node, failing fast when a node reports failure.
+    let settle = |reports: &mut Reports,
+                  frame: Option<u64>,
+                  timeout: Duration,
+                  missing: &dyn Fn(&Reports) -> Vec<NodeRole>|
+     -> Result<(), NodeError> {
+        let since = Instant::now();
+        loop {
+            drain(reports)?;
+            if let Some(peer) = reports.failed() {
+                return Err(NodeError::PeerFailed { peer, frame });
+            }
+            let waiting = missing(reports);
+            if waiting.is_empty() {
+                return Ok(());
+            }
+            let what = || match frame {
+                Some(k) => format!("frame {k} done from {}", names(&waiting)),
+                None => format!("nodes to join: {}", names(&waiting)),
+            };
+            wait(&doorbell, role, since, timeout, &what)?;
         }
-        if reports.all_joined() {
-            break;
-        }
-        let missing: Vec<NodeRole> = members().filter(|r| !reports.joined[*r as usize]).collect();
-        wait(
-            &doorbell,
-            role,
-            since,
-            JOIN_TIMEOUT.max(ctx.watchdog),
-            &|| format!("nodes to join: {}", names(&missing)),
-        )?;
-    }
+    };
+
+    settle(&mut reports, None, JOIN_TIMEOUT.max(ctx.watchdog), &|r| {
+        members().filter(|m| !r.joined[*m as usize]).collect()
+    })?;
     ticks.update_connections()?;
 
     for k in 0..=topo.last_frame() {
@@ -138,23 +139,7 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
                 r.ring()?;
             }
         }
-        let since = Instant::now();
-        loop {
-            drain(&mut reports)?;
-            if let Some(r) = reports.failed() {
-                return Err(NodeError::PeerFailed {
-                    peer: r,
-                    frame: Some(k),
-                });
-            }
-            let missing = reports.missing(topo, k);
-            if missing.is_empty() {
-                break;
-            }
-            wait(&doorbell, role, since, ctx.watchdog, &|| {
-                format!("frame {k} done from {}", names(&missing))
-            })?;
-        }
+        settle(&mut reports, Some(k), ctx.watchdog, &|r| r.missing(topo, k))?;
     }
     Ok(())
 }
