@@ -152,7 +152,6 @@ fn node_killed_from_outside_stops_the_group() {
     // SAFETY: kill(2) of the controller process found above.
     assert_eq!(unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) }, 0);
     let out = child.wait_with_output().expect("launcher exits");
-    let s = Summary::from_path(&log).expect("log readable");
     failed_with_readable_log(&out, "controller", "killed by signal 9", &log, 1..60_000);
     assert_clean(&guard.run);
 }
