@@ -60,6 +60,18 @@ impl Scenario {
         out.extend(component(self.actuator.validate(), "actuator"));
         out.extend(component(self.estimator.validate(), "estimator"));
         out.extend(component(self.controller.validate(), "controller"));
+        let cpus = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+        for role in NODE_ROLES {
+            if let Some(cpu) = self.nodes.get(role).cpu.filter(|c| *c >= cpus) {
+                out.push(ValueError::new(
+                    format!("nodes.{role}.cpu"),
+                    format!(
+                        "CPU {cpu} does not exist on this machine (CPUs 0..{})",
+                        cpus - 1
+                    ),
+                ));
+            }
+        }
         if let Err(e) = self.topology() {
             out.push(ValueError::new("scheduler", e.to_string()));
         }
