@@ -530,6 +530,64 @@ mod tests {
     }
 
     #[test]
+    fn the_largest_samples_fit_the_scratch_buffer() {
+        // Every array full and every integer at its maximum: the worst case for postcard's varints.
+        let mut tick = Tick {
+            dt_ns: u64::MAX,
+            run_mask: u32::MAX,
+            tick_flags: u32::MAX,
+            link_count: u32::MAX,
+            ..Default::default()
+        };
+        tick.links = [LinkRelease {
+            topic: u16::MAX,
+            consumer: u16::MAX,
+            _pad: u32::MAX,
+            frame: u64::MAX,
+        }; crate::MAX_LINKS];
+        tick.header = crate::Header {
+            schema_id: u16::MAX,
+            schema_version: u16::MAX,
+            source: u16::MAX,
+            flags: u16::MAX,
+            frame: u64::MAX,
+            seq: u64::MAX,
+            sample_time_ns: i64::MIN,
+            publish_wall_ns: u64::MAX,
+        };
+        let mut tel = ControllerTelemetry {
+            header: tick.header,
+            len: u32::MAX,
+            r_len: u32::MAX,
+            adaptation_on: u32::MAX,
+            ..Default::default()
+        };
+        tel.x_m = [f64::MAX; crate::MAX_STATES];
+        tel.e = [f64::MAX; crate::MAX_STATES];
+        tel.r = [f64::MAX; crate::MAX_SURFACES];
+        for (name, len) in [
+            ("tick", postcard::to_allocvec(&tick).unwrap().len()),
+            (
+                "controller_telemetry",
+                postcard::to_allocvec(&tel).unwrap().len(),
+            ),
+        ] {
+            assert!(
+                len <= SCRATCH,
+                "{name}: {len} bytes exceed the scratch buffer of {SCRATCH}"
+            );
+        }
+        let mut enc = RecordEncoder::default();
+        enc.push_sample(&tick, u64::MAX);
+        enc.push_sample(&tel, u64::MAX);
+        let first = split_record(enc.bytes()).unwrap();
+        assert_eq!(
+            decode_record(&first).unwrap().header().unwrap().seq,
+            u64::MAX
+        );
+    }
+
+    #[test]
     fn every_sample_type_fits_the_scratch_buffer() {
         let mut enc = RecordEncoder::default();
         enc.push_sample(&Tick::default(), 0);
