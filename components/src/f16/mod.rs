@@ -1,0 +1,1 @@
+//! The Stevens & Lewis F-16 (issue 5, in progress).

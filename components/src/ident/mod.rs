@@ -1,0 +1,1 @@
+//! Online identification (issue 4, in progress).

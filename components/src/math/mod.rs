@@ -1,0 +1,1 @@
+//! Control math shared by the laws (issue 3, in progress).
