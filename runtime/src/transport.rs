@@ -202,6 +202,18 @@ pub enum IoError {
     },
 }
 
+/// Maps an iceoryx2 port-creation error of `port` on `service` to a [`TransportError::Port`].
+fn port_error<'s, E: core::fmt::Debug>(
+    port: &'static str,
+    service: &'s str,
+) -> impl FnOnce(E) -> TransportError + 's {
+    move |e| TransportError::Port {
+        port,
+        service: service.to_string(),
+        reason: format!("{e:?}"),
+    }
+}
+
 /// The iceoryx2 configuration of one run: its own prefix and root directory.
 pub fn run_config(run: &RunId) -> Result<Config, TransportError> {
     let err = |reason: String| TransportError::Config {
@@ -494,11 +506,7 @@ impl Transport {
         let port = f
             .publisher_builder()
             .create()
-            .map_err(|e| TransportError::Port {
-                port: "publisher",
-                service: service.clone(),
-                reason: format!("{e:?}"),
-            })?;
+            .map_err(port_error("publisher", &service))?;
         Ok(Publisher { port, service })
     }
 
@@ -512,11 +520,7 @@ impl Transport {
             .subscriber_builder()
             .buffer_size(SUBSCRIBER_BUFFER)
             .create()
-            .map_err(|e| TransportError::Port {
-                port: "subscriber",
-                service: service.clone(),
-                reason: format!("{e:?}"),
-            })?;
+            .map_err(port_error("subscriber", &service))?;
         Ok(Subscriber { port, service })
     }
 
@@ -555,11 +559,7 @@ impl Transport {
         let port = f
             .listener_builder()
             .create()
-            .map_err(|e| TransportError::Port {
-                port: "listener",
-                service,
-                reason: format!("{e:?}"),
-            })?;
+            .map_err(port_error("listener", &service))?;
         Ok(Doorbell { port, node })
     }
 
@@ -569,11 +569,7 @@ impl Transport {
         let port = f
             .notifier_builder()
             .create()
-            .map_err(|e| TransportError::Port {
-                port: "notifier",
-                service,
-                reason: format!("{e:?}"),
-            })?;
+            .map_err(port_error("notifier", &service))?;
         Ok(Ringer { port, node })
     }
 }
