@@ -155,11 +155,16 @@ pub fn launch(
     };
     let mut last_frame_seen = None;
     loop {
+        // Looked at before the children: a Ctrl-C reaches the whole process group, and a node that
+        // exits on it must not be blamed as the group's first failure.
+        if signals::termination_requested() {
+            interrupted = true;
+        }
         for (i, (role, child)) in children.iter_mut().enumerate() {
             if exits[i].is_none() {
                 if let Ok(Some(status)) = child.try_wait() {
                     let exit = NodeExit::of(status);
-                    if !exit.success() && first_failure.is_none() && stop_at.is_none() {
+                    if !exit.success() && first_failure.is_none() && stop_at.is_none() && !interrupted {
                         first_failure = Some(*role);
                     }
                     exits[i] = Some(exit);
@@ -174,9 +179,6 @@ pub fn launch(
         }
         if exits.iter().all(Option::is_some) {
             break;
-        }
-        if signals::termination_requested() && !interrupted {
-            interrupted = true;
         }
         if stop_at.is_none() && (first_failure.is_some() || interrupted) {
             stop_at = Some(Instant::now());
