@@ -26,6 +26,8 @@
 #![warn(missing_docs)]
 
 pub mod actuator;
+pub mod actuators;
+pub mod adaptive;
 pub mod config;
 pub mod controller;
 pub mod estimator;

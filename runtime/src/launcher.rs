@@ -164,7 +164,11 @@ pub fn launch(
             if exits[i].is_none() {
                 if let Ok(Some(status)) = child.try_wait() {
                     let exit = NodeExit::of(status);
-                    if !exit.success() && first_failure.is_none() && stop_at.is_none() && !interrupted {
+                    if !exit.success()
+                        && first_failure.is_none()
+                        && stop_at.is_none()
+                        && !interrupted
+                    {
                         first_failure = Some(*role);
                     }
                     exits[i] = Some(exit);
