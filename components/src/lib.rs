@@ -33,10 +33,13 @@ pub mod controller;
 pub mod estimator;
 pub mod f16;
 pub mod ident;
+pub mod linear;
 pub mod math;
 pub mod nodes;
 pub mod plant;
+pub mod redesign;
 pub mod reference;
+pub mod sensors;
 
 pub use actuator::{ActuatorState, FirstOrderActuator, FirstOrderActuatorConfig};
 pub use config::{ConfigError, InvalidConfig};

@@ -1,0 +1,1 @@
+//! Sensor models and sensor faults (issue 5, in progress).
