@@ -61,6 +61,36 @@ enum Cmd {
         #[arg(long)]
         cpu: Option<usize>,
     },
+    /// Trim the Stevens & Lewis F-16 and print the trim, its linearisation and modes.
+    Trim {
+        /// True airspeed, ft/s.
+        #[arg(long)]
+        speed: f64,
+        /// Altitude, ft.
+        #[arg(long, default_value_t = 0.0)]
+        altitude: f64,
+        /// Centre of gravity, fraction of the mean aerodynamic chord.
+        #[arg(long, default_value_t = 0.35)]
+        xcg: f64,
+        /// Flight-path angle, deg.
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        gamma: f64,
+        /// Coordinated turn at this turn rate, rad/s.
+        #[arg(long, allow_negative_numbers = true)]
+        turn_rate: Option<f64>,
+        /// Steady pull-up at this pitch rate, rad/s.
+        #[arg(long, allow_negative_numbers = true)]
+        pull_up: Option<f64>,
+        /// Relative central-difference step of the linearisation.
+        #[arg(long, default_value_t = 1e-5)]
+        step: f64,
+        /// Also print the 13-state A and B.
+        #[arg(long)]
+        full: bool,
+        /// JSON instead of tables.
+        #[arg(long)]
+        json: bool,
+    },
     /// Read a log.
     Log {
         #[command(subcommand)]
@@ -229,6 +259,42 @@ pub fn main() -> ExitCode {
             ) {
                 Ok(()) => ExitCode::SUCCESS,
                 Err(e) => failed(format!("aeroloop node {role}: {e:#}")),
+            }
+        }
+        Cmd::Trim {
+            speed,
+            altitude,
+            xcg,
+            gamma,
+            turn_rate,
+            pull_up,
+            step,
+            full,
+            json,
+        } => {
+            let args = crate::trim::TrimArgs {
+                speed_ft_s: speed,
+                altitude_ft: altitude,
+                xcg,
+                gamma_deg: gamma,
+                turn_rate_rad_s: turn_rate,
+                pull_up_rad_s: pull_up,
+                step,
+            };
+            match crate::trim::run(&args) {
+                Ok(report) if json => match serde_json::to_string_pretty(&report) {
+                    Ok(j) => {
+                        println!("{j}");
+                        ExitCode::SUCCESS
+                    }
+                    Err(e) => failed(e),
+                },
+                Ok(report) => {
+                    print!("{}", report.render(full));
+                    ExitCode::SUCCESS
+                }
+                Err(e @ crate::trim::TrimCommandError::BadRequest(_)) => bad_input(e),
+                Err(e) => failed(e),
             }
         }
         Cmd::Log {

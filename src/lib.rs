@@ -8,4 +8,5 @@
 pub mod cli;
 pub mod run;
 pub mod scenario;
+pub mod trim;
 pub mod wiring;

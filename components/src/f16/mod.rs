@@ -43,7 +43,7 @@ pub use linearise::{
     linearise, FlightModes, Linearisation, ModesError, RealMode, SecondOrderMode, LATERAL_CONTROLS,
     LATERAL_STATES, LONGITUDINAL_CONTROLS, LONGITUDINAL_STATES,
 };
-pub use model::{F16Outputs, F16, N_CONTROLS, N_STATES};
+pub use model::{F16Outputs, CONTROL_NAMES, F16, N_CONTROLS, N_STATES, STATE_NAMES};
 pub use tables::{F16Constants, F16Data, TableError};
 pub use trim::{trim, Trim};
 
