@@ -1,0 +1,132 @@
+//! A step of a 4-surface set with fourth-order actuators, delays and failures allocates nothing.
+use aeroloop_components::actuators::{
+    f16_split_elevator, study_000_fourth_order, ActuatorModelConfig, FailureConfig, FailureMode,
+    HardOverDirection, SecondOrderSection, SurfaceSet,
+};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+/// Counts allocations made through the global allocator on this thread while `COUNTING` is set.
+struct Counting;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    if COUNTING.with(Cell::get) {
+        ALLOCATIONS.with(|n| n.set(n.get() + 1));
+    }
+}
+
+/// The allocations `f` makes on this thread.
+fn allocations_in(f: impl FnOnce()) -> usize {
+    let before = ALLOCATIONS.with(Cell::get);
+    COUNTING.with(|c| c.set(true));
+    f();
+    COUNTING.with(|c| c.set(false));
+    ALLOCATIONS.with(Cell::get) - before
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator; only a counter is added.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn the_counter_sees_an_allocation() {
+    let n = allocations_in(|| drop(std::hint::black_box(Vec::<u8>::with_capacity(8))));
+    assert_eq!(n, 1);
+}
+
+#[test]
+fn a_set_step_with_fourth_order_actuators_and_failures_does_not_allocate() {
+    let mut config = f16_split_elevator(study_000_fourth_order());
+    // A fractional delay on the rudder (2.5 frames at 1 kHz): the split-frame path.
+    config.surfaces[3].model = ActuatorModelConfig::FourthOrder {
+        section1: SecondOrderSection {
+            omega_n_rad_s: 40.0,
+            zeta: 0.7,
+        },
+        section2: SecondOrderSection {
+            omega_n_rad_s: 80.0,
+            zeta: 0.7,
+        },
+        delay_s: 0.0025,
+    };
+    let failure = |surface: &str, at_s: f64, mode| FailureConfig {
+        surface: surface.into(),
+        at_s,
+        mode,
+    };
+    config.failures = vec![
+        failure(
+            "elevator_left",
+            0.3,
+            FailureMode::Jam {
+                angle_deg: Some(2.5),
+            },
+        ),
+        failure(
+            "elevator_right",
+            0.2,
+            FailureMode::SlowDown { epsilon: 0.1 },
+        ),
+        failure(
+            "elevator_right",
+            0.6,
+            FailureMode::LossOfEffectiveness { factor: 0.5 },
+        ),
+        failure(
+            "aileron",
+            0.4,
+            FailureMode::HardOver {
+                toward: HardOverDirection::Min,
+            },
+        ),
+        failure(
+            "rudder",
+            0.5,
+            FailureMode::Float {
+                angle_deg: 0.0,
+                lambda_per_s: 5.0,
+            },
+        ),
+    ];
+    let dt = 0.001;
+    let mut set = SurfaceSet::new(&config, dt).expect("valid");
+    let v = |t: f64| [5.0 * (4.0 * t).sin(), 3.0 * (7.0 * t).cos(), 2.0];
+    let _ = set.step(&v(0.0), 0.0, dt).expect("warm-up");
+    let mut sum = 0.0;
+    let n = allocations_in(|| {
+        for k in 1..=1000 {
+            let t = k as f64 * dt;
+            let out = set.step(&v(t), t, dt).expect("step");
+            sum += std::hint::black_box(out).effective()[1];
+        }
+    });
+    println!("1000 steps through every failure onset: {n} allocations (sum {sum:.3})");
+    assert_eq!(n, 0);
+}

@@ -1,0 +1,221 @@
+//! One step of a 3-axis inner loop (PI + dynamic inversion + OCM, 31 basis functions) allocates
+//! nothing: a counting global allocator (per thread) proves it, for a scalar and a full `Γ`.
+//! Construction may allocate; only steps are measured. The time per step is printed (not
+//! asserted; run with `--release -- --nocapture` for a meaningful number).
+use aeroloop_components::adaptive::{
+    AdaptiveLawConfig, AugmentationConfig, BasisConfig, BasisTerm, DivergenceConfig, GainConfig,
+    InnerLoopConfig, InnerLoopController, InnerLoopInputs, LawConfig, PiDynamicInversionConfig,
+    SecondOrderAxisConfig, SecondOrderReferenceConfig, WeightBoundConfig,
+};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::hint::black_box;
+use std::time::Instant;
+
+/// Counts allocations (and reallocations) through the global allocator, per thread and only
+/// while that thread's `COUNTING` flag is set, so the harness's threads do not disturb a
+/// measurement.
+struct Counting;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    if COUNTING.with(Cell::get) {
+        ALLOCATIONS.with(|n| n.set(n.get() + 1));
+    }
+}
+
+/// The allocations `f` makes on this thread.
+fn allocations_in(f: impl FnOnce()) -> usize {
+    let before = ALLOCATIONS.with(Cell::get);
+    COUNTING.with(|c| c.set(true));
+    f();
+    COUNTING.with(|c| c.set(false));
+    ALLOCATIONS.with(Cell::get) - before
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator; only a counter is added.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Study 000's F-18 layout: x = [p q r], z = [Δφ Δα Δβ ΔV Δh Δθ], u = [δa δe δr]; the basis of
+/// Eq. (19) plus the sigma-pi state products of study 001 Eq. (86):
+/// 3 + 9 + 6 + 3 + 1 + 9 = 31 functions, Θ is 31 × 3.
+fn config(gamma: GainConfig) -> InnerLoopConfig {
+    let reference = SecondOrderReferenceConfig {
+        axes: [2.0, 1.5, 1.0]
+            .iter()
+            .map(|&w| SecondOrderAxisConfig {
+                omega_rad_s: w,
+                zeta: std::f64::consts::FRAC_1_SQRT_2,
+                gain: 1.0,
+            })
+            .collect(),
+    };
+    let mut q = vec![vec![0.0; 6]; 6];
+    for (i, row) in q.iter_mut().enumerate() {
+        row[i] = 2.0;
+    }
+    InnerLoopConfig {
+        period_s: 0.01,
+        baseline: PiDynamicInversionConfig {
+            k_p: reference.k_p(),
+            k_i: reference.k_i(),
+            a11: vec![
+                vec![-2.0, 0.1, 0.3],
+                vec![0.05, -1.2, 0.0],
+                vec![-0.2, 0.0, -0.6],
+            ],
+            a12: Some(vec![
+                vec![0.0, 0.0, -4.0, 0.01, 0.0, 0.0],
+                vec![0.0, -3.0, 0.0, 0.02, 0.0, 0.0],
+                vec![0.0, 0.0, 2.0, 0.0, 0.0, 0.0],
+            ]),
+            b1: vec![
+                vec![8.0, 0.5, 0.3],
+                vec![-0.4, -6.0, 0.0],
+                vec![0.2, 0.1, -3.0],
+            ],
+            surface_weights: None,
+        },
+        reference,
+        augmentation: Some(AugmentationConfig {
+            law: AdaptiveLawConfig {
+                law: LawConfig::Ocm { nu: 1.0 },
+                gamma,
+                q,
+                bound: WeightBoundConfig::Projection {
+                    theta_max: 10.0,
+                    epsilon: 0.1,
+                },
+                divergence: DivergenceConfig {
+                    max_weight_norm: 1e3,
+                    max_u_ad: 1e3,
+                },
+                enable_at_s: 0.0,
+                disable_at_s: None,
+                theta0: None,
+            },
+            basis: BasisConfig {
+                terms: vec![
+                    BasisTerm::State,
+                    BasisTerm::RateProducts,
+                    BasisTerm::OtherStates,
+                    BasisTerm::Commands,
+                    BasisTerm::Bias,
+                    BasisTerm::SigmaPiState,
+                ],
+                dynamic_pressure_ref: Some(1e4),
+            },
+        }),
+    }
+}
+
+fn full_gamma(n: usize) -> GainConfig {
+    // Symmetric, diagonally dominant: positive definite.
+    GainConfig::Matrix(
+        (0..n)
+            .map(|i| {
+                (0..n)
+                    .map(|j| {
+                        if i == j {
+                            10.0
+                        } else {
+                            0.1 / (1.0 + (i + j) as f64)
+                        }
+                    })
+                    .collect()
+            })
+            .collect(),
+    )
+}
+
+/// Steps `n` times with varying signals; returns the last command's sum (kept alive).
+fn run(ctl: &mut InnerLoopController, start: usize, n: usize) -> f64 {
+    let mut acc = 0.0;
+    for k in start..start + n {
+        let t = k as f64 * 0.01;
+        let s = (0.7 * t).sin();
+        let delta = [0.2 * s, -0.1 * s, 0.05];
+        let x = [0.01 * s, 0.02 * (1.3 * t).cos(), -0.01 * s];
+        let z = [0.01, 0.05 + 0.01 * s, 0.0, 1.0, 0.0, 0.02];
+        let out = ctl
+            .step(
+                t,
+                &InnerLoopInputs {
+                    delta: &delta,
+                    x: &x,
+                    z: &z,
+                    dynamic_pressure: 9000.0 + 100.0 * s,
+                    alpha: 0.05 + 0.01 * s,
+                    beta: 0.01 * s,
+                },
+            )
+            .expect("lengths");
+        acc += black_box(out.command_finite as u8 as f64) + ctl.command().iter().sum::<f64>();
+    }
+    acc
+}
+
+#[test]
+fn the_counter_sees_an_allocation() {
+    let n = allocations_in(|| drop(black_box(Vec::<u8>::with_capacity(8))));
+    assert_eq!(n, 1);
+}
+
+#[test]
+fn an_inner_loop_step_with_31_basis_functions_does_not_allocate() {
+    for (name, gamma) in [
+        ("scalar Γ", GainConfig::Scalar(50.0)),
+        ("full 31×31 Γ", full_gamma(31)),
+    ] {
+        let mut ctl = InnerLoopController::new(&config(gamma)).expect("valid");
+        assert_eq!(ctl.basis_len(), 31);
+        let _ = run(&mut ctl, 0, 10); // warm up
+        let n = allocations_in(|| {
+            let _ = black_box(run(&mut ctl, 10, 1000));
+        });
+        assert_eq!(n, 0, "{name}: {n} allocations in 1000 steps");
+        let weights = ctl.law().expect("augmented").weights().norm();
+        assert!(weights > 0.0 && weights.is_finite());
+        // Time per step (informative only; not asserted).
+        let steps = if cfg!(debug_assertions) {
+            2_000
+        } else {
+            100_000
+        };
+        let start = Instant::now();
+        let _ = black_box(run(&mut ctl, 1010, steps));
+        let per_step = start.elapsed().as_secs_f64() / steps as f64;
+        println!(
+            "{name}: {:.3} µs per step (3 axes, 6 z, 3 surfaces, 31 basis functions, OCM; {} build)",
+            per_step * 1e6,
+            if cfg!(debug_assertions) { "debug" } else { "release" }
+        );
+    }
+}

@@ -1,0 +1,154 @@
+//! The per-sample control laws of the redesign module (R-S-T and GPC) allocate nothing, nor does
+//! a redesign through the supervisor, measured by a counting global allocator (per thread, so
+//! the harness does not disturb it). Also prints the time of one GPC redesign (n_y = 20,
+//! n_u = 10) for the lead's benchmark; run with `--release` for the figure.
+use aeroloop_components::redesign::{
+    ArxModel, GpcConfig, GpcController, PoleSpec, Redesign, RedesignSupervisor, RstConfig,
+    RstController, SupervisorConfig,
+};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+struct Counting;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    if COUNTING.with(Cell::get) {
+        ALLOCATIONS.with(|n| n.set(n.get() + 1));
+    }
+}
+
+/// The allocations `f` makes on this thread.
+fn allocations_in(f: impl FnOnce()) -> usize {
+    let before = ALLOCATIONS.with(Cell::get);
+    COUNTING.with(|c| c.set(true));
+    f();
+    COUNTING.with(|c| c.set(false));
+    ALLOCATIONS.with(Cell::get) - before
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator; only a counter is added.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn the_counter_sees_an_allocation() {
+    let n = allocations_in(|| drop(std::hint::black_box(Vec::<u8>::with_capacity(8))));
+    assert_eq!(n, 1);
+}
+
+fn model(a1: f64) -> ArxModel {
+    ArxModel::from_coefficients(&[a1, 0.7, -0.05], &[1.0, 0.5], 1).unwrap()
+}
+
+#[test]
+fn rst_step_and_redesign_do_not_allocate() {
+    let cfg = RstConfig {
+        sample_period_s: 0.02,
+        closed_loop_poles: vec![PoleSpec::Continuous {
+            omega_rad_s: 5.0,
+            zeta: 0.7,
+        }],
+        tracking_poles: vec![PoleSpec::Continuous {
+            omega_rad_s: 3.0,
+            zeta: 1.0,
+        }],
+        integrator: true,
+    };
+    let mut rst = RstController::new(&cfg, &model(-1.5)).unwrap();
+    let mut sup = RedesignSupervisor::new(&SupervisorConfig::default(), &model(-1.5)).unwrap();
+    let mut y = 0.0;
+    let n = allocations_in(|| {
+        for t in 0..500 {
+            let m = model(-1.5 + 0.001 * f64::from(t % 7));
+            let _ = std::hint::black_box(sup.step(&m, false, &mut rst));
+            y = 0.9 * y + 0.01 * rst.step(1.0, y).u;
+        }
+    });
+    assert!(sup.redesigns() > 0);
+    assert_eq!(n, 0);
+}
+
+#[test]
+fn gpc_step_and_redesign_do_not_allocate() {
+    let cfg = GpcConfig {
+        u_min: -2.0,
+        u_max: 2.0,
+        du_max: 0.1,
+        ..GpcConfig::default()
+    };
+    let mut gpc = GpcController::new(&cfg, &model(-1.5)).unwrap();
+    let mut y = 0.0;
+    let n = allocations_in(|| {
+        for t in 0..500 {
+            if t % 50 == 0 {
+                gpc.redesign(&model(-1.5 + 0.001 * f64::from(t))).unwrap();
+            }
+            y = 0.9 * y + 0.01 * gpc.step(1.0, y).u;
+        }
+    });
+    assert_eq!(n, 0);
+}
+
+#[test]
+fn print_gpc_redesign_time() {
+    let mut gpc = GpcController::new(&GpcConfig::default(), &model(-1.5)).unwrap();
+    let runs = 2000u32;
+    let start = std::time::Instant::now();
+    for i in 0..runs {
+        let m = model(-1.5 + 1e-6 * f64::from(i));
+        gpc.redesign(std::hint::black_box(&m)).unwrap();
+    }
+    let per = start.elapsed() / runs;
+    let start = std::time::Instant::now();
+    for _ in 0..runs {
+        let _ = std::hint::black_box(gpc.step(1.0, 0.5));
+    }
+    let step = start.elapsed() / runs;
+    let cfg = RstConfig {
+        sample_period_s: 0.02,
+        closed_loop_poles: vec![PoleSpec::Continuous {
+            omega_rad_s: 5.0,
+            zeta: 0.7,
+        }],
+        tracking_poles: vec![],
+        integrator: true,
+    };
+    let mut rst = RstController::new(&cfg, &model(-1.5)).unwrap();
+    let start = std::time::Instant::now();
+    for i in 0..runs {
+        let m = model(-1.5 + 1e-6 * f64::from(i));
+        rst.redesign(std::hint::black_box(&m)).unwrap();
+    }
+    println!(
+        "R-S-T (Sylvester 7×7 in a 32×32 LU): redesign {:?}",
+        start.elapsed() / runs
+    );
+    println!("GPC (n_y = 20, n_u = 10, deg A = 3, deg q⁻ᵈB = 3): redesign {per:?}, step {step:?}");
+}
