@@ -665,16 +665,15 @@ impl AdaptiveLaw {
                     proj.project_in_place(&theta[cols.clone()], &mut dot[cols])?;
                 }
                 add_scaled(&mut self.theta, dt, &self.theta_dot);
+                // The continuous projection keeps ‖θ_j‖ ≤ θ_max; a forward-Euler step of size
+                // Γ·dt·‖y‖ larger than the projection band can still overshoot it (large Γ, large
+                // Φ). Pulling the column back onto the ball restores the bound exactly in discrete
+                // time; inside the ball it changes nothing.
+                clip_columns(&mut self.theta, proj.theta_max());
             }
             Bound::NormClip(max) => {
                 add_scaled(&mut self.theta, dt, &self.theta_dot);
-                for j in 0..k {
-                    let mut col = self.theta.column_mut(j);
-                    let norm = col.norm();
-                    if norm > *max {
-                        col.scale_mut(*max / norm);
-                    }
-                }
+                clip_columns(&mut self.theta, *max);
             }
         }
         let norm = self.theta.norm();
@@ -682,6 +681,16 @@ impl AdaptiveLaw {
             return Ok(self.trip());
         }
         Ok(self.status(true, false))
+    }
+}
+
+/// Scales every column of `theta` whose norm exceeds `max` back onto the ball of radius `max`.
+fn clip_columns(theta: &mut DMatrix<f64>, max: f64) {
+    for mut col in theta.column_iter_mut() {
+        let norm = col.norm();
+        if norm > max {
+            col.scale_mut(max / norm);
+        }
     }
 }
 
