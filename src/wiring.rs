@@ -7,7 +7,7 @@ use aeroloop_schemas::{NodeRole, StepCore};
 pub fn core_for(role: NodeRole, s: &Scenario) -> anyhow::Result<Box<dyn StepCore>> {
     Ok(match role {
         NodeRole::Plant => Box::new(PlantNode::new(&s.plant)?),
-        NodeRole::Estimator => Box::new(EstimatorNode::new(&s.estimator)),
+        NodeRole::Estimator => Box::new(EstimatorNode::new(&s.estimator)?),
         NodeRole::Controller => Box::new(ControllerNode::new(&s.controller)?),
         NodeRole::Actuator => Box::new(ActuatorNode::new(&s.actuator)?),
         NodeRole::Scheduler | NodeRole::Logger => anyhow::bail!("{role} is not a step core"),

@@ -82,6 +82,22 @@ pub struct ScalarControllerConfig {
     pub nu: Option<f64>,
     /// The input gain of the adaptive law; required, so a scenario always says which form it uses.
     pub law_input_gain: LawGain,
+    /// Where the actuator slowness ε comes from: this config's `epsilon` (default), or the
+    /// estimator's online estimate ε̂ (`params[0]` of its estimate) once it publishes one, with
+    /// `epsilon` as the value until then (study 001's flight application).
+    #[serde(default)]
+    pub epsilon_source: EpsilonSource,
+}
+
+/// Where the controller takes the actuator slowness ε from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EpsilonSource {
+    /// The configured `epsilon`, fixed.
+    #[default]
+    Config,
+    /// The estimator's ε̂ when it publishes one.
+    Estimator,
 }
 
 impl ScalarControllerConfig {
@@ -168,6 +184,10 @@ const MAX_BASIS: usize = 2;
 /// forward it (the controller node withholds it and raises an event).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ScalarController {
+    /// The config the gains are computed from (again, when ε changes).
+    design: ScalarControllerConfig,
+    /// The ε the gains were last computed with.
+    epsilon: f64,
     k_x: f64,
     k_r: f64,
     /// Number of basis entries used (1 or 2).
@@ -189,35 +209,69 @@ impl ScalarController {
     /// A controller at `Θ = 0`, `x_m = x_m0`, or every problem of `config`.
     pub fn new(config: &ScalarControllerConfig) -> Result<Self, InvalidConfig> {
         into_result(config.validate())?;
-        let ScalarControllerConfig { a, b, a_m, b_m, .. } = *config;
-        let el = config.epsilon * config.lambda;
-        let (k_x, k_r, n) = match config.command {
-            CommandForm::SlowActuator => ((a / b) * (a_m / el - 1.0), a * b_m / (b * el), 2),
-            CommandForm::Unmodified => ((a_m - a) / b, b_m / b, 1),
+        let n = match config.command {
+            CommandForm::SlowActuator => 2,
+            CommandForm::Unmodified => 1,
         };
-        let g = match config.law_input_gain {
-            LawGain::B1 => el * b / a,
-            LawGain::B => b,
-        };
-        let p = -1.0 / (2.0 * a_m);
-        let c_theta = match config.law {
-            AdaptiveLaw::Mrac => 0.0,
-            AdaptiveLaw::Ocm => config.gamma * config.nu.unwrap_or(0.0) * p * g * g / a_m,
-        };
-        Ok(ScalarController {
-            k_x,
-            k_r,
+        let mut c = ScalarController {
+            design: config.clone(),
+            epsilon: config.epsilon,
+            k_x: 0.0,
+            k_r: 0.0,
             n,
             reference: config.reference.clone(),
-            model: ReferenceModel::new(a_m, b_m, &config.reference, config.x_m0),
+            model: ReferenceModel::new(config.a_m, config.b_m, &config.reference, config.x_m0),
             x_m0: config.x_m0,
-            c_e: config.gamma * p * g,
-            c_theta,
+            c_e: 0.0,
+            c_theta: 0.0,
             theta: [0.0; MAX_BASIS],
             phi: [0.0; MAX_BASIS],
             e: 0.0,
             t: 0.0,
-        })
+        };
+        c.compute_gains();
+        Ok(c)
+    }
+
+    /// The command and law gains for the current ε (the slow-actuator command and the `b₁` law
+    /// form depend on it; the unmodified command with `g = b` does not).
+    fn compute_gains(&mut self) {
+        let d = &self.design;
+        let (a, b, a_m, b_m) = (d.a, d.b, d.a_m, d.b_m);
+        let el = self.epsilon * d.lambda;
+        (self.k_x, self.k_r) = match d.command {
+            CommandForm::SlowActuator => ((a / b) * (a_m / el - 1.0), a * b_m / (b * el)),
+            CommandForm::Unmodified => ((a_m - a) / b, b_m / b),
+        };
+        let g = match d.law_input_gain {
+            LawGain::B1 => el * b / a,
+            LawGain::B => b,
+        };
+        let p = -1.0 / (2.0 * a_m);
+        self.c_e = d.gamma * p * g;
+        self.c_theta = match d.law {
+            AdaptiveLaw::Mrac => 0.0,
+            AdaptiveLaw::Ocm => d.gamma * d.nu.unwrap_or(0.0) * p * g * g / a_m,
+        };
+    }
+
+    /// Uses `epsilon` (an online estimate ε̂) from now on; a value that is not finite and
+    /// positive is ignored and `false` returned. Weights and reference model are kept.
+    pub fn set_epsilon(&mut self, epsilon: f64) -> bool {
+        if !(epsilon.is_finite() && epsilon > 0.0) {
+            return false;
+        }
+        if epsilon != self.epsilon {
+            self.epsilon = epsilon;
+            self.compute_gains();
+        }
+        true
+    }
+
+    /// The ε the gains currently use.
+    #[must_use]
+    pub fn epsilon(&self) -> f64 {
+        self.epsilon
     }
 
     /// The weights `Θ` (length 1 for the unmodified command, 2 for the slow-actuator one).

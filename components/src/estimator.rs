@@ -8,17 +8,30 @@ use crate::config::ConfigError;
 use aeroloop_schemas::MAX_STATES;
 use serde::{Deserialize, Serialize};
 
-/// The pass-through estimator has no parameters; the empty table is still typed, so that a
-/// misspelt key is an error.
+/// The estimator's config: the state estimate is the measurement; optionally the node also
+/// identifies the actuator slowness ε online (`[estimator.epsilon]`, study 001 eqs. 96–97) and
+/// publishes ε̂ as `params[0]` of its estimate. The table is typed, so a misspelt key is an error.
 #[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-pub struct PassThroughEstimatorConfig {}
+pub struct PassThroughEstimatorConfig {
+    /// The online ε estimator, from surface 0's position and rate and the command it followed.
+    #[serde(default)]
+    pub epsilon: Option<crate::ident::EpsilonEstimatorConfig>,
+}
 
 impl PassThroughEstimatorConfig {
-    /// Every problem of this config: there can be none.
+    /// Every problem of this config.
     #[must_use]
     pub fn validate(&self) -> Vec<ConfigError> {
-        Vec::new()
+        self.epsilon
+            .as_ref()
+            .map(|e| {
+                e.validate()
+                    .into_iter()
+                    .map(|err| err.within("epsilon"))
+                    .collect()
+            })
+            .unwrap_or_default()
     }
 }
 
@@ -54,7 +67,7 @@ mod tests {
 
     #[test]
     fn estimate_is_the_measurement() {
-        let mut e = PassThroughEstimator::new(&PassThroughEstimatorConfig {});
+        let mut e = PassThroughEstimator::new(&PassThroughEstimatorConfig::default());
         assert_eq!(e.step(&[1.0, -2.0]), &[1.0, -2.0]);
         assert_eq!(e.step(&[3.0; MAX_STATES + 2]).len(), MAX_STATES);
         assert!(toml::from_str::<PassThroughEstimatorConfig>("gain = 1").is_err());

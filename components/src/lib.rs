@@ -44,7 +44,8 @@ pub mod sensors;
 pub use actuator::{ActuatorState, FirstOrderActuator, FirstOrderActuatorConfig};
 pub use config::{ConfigError, InvalidConfig};
 pub use controller::{
-    AdaptiveLaw, CommandForm, ControllerOutput, LawGain, ScalarController, ScalarControllerConfig,
+    AdaptiveLaw, CommandForm, ControllerOutput, EpsilonSource, LawGain, ScalarController,
+    ScalarControllerConfig,
 };
 pub use estimator::{PassThroughEstimator, PassThroughEstimatorConfig};
 pub use nodes::{ActuatorNode, ControllerNode, EstimatorNode, PlantNode};

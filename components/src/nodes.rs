@@ -11,13 +11,14 @@
 //! its previous step) before computing the command at `t`. Each node's first step integrates
 //! nothing and outputs its initial state. The shell stamps the headers; the nodes fill payloads.
 use crate::actuator::{FirstOrderActuator, FirstOrderActuatorConfig};
-use crate::config::InvalidConfig;
-use crate::controller::{ScalarController, ScalarControllerConfig};
+use crate::config::{ConfigError, InvalidConfig};
+use crate::controller::{EpsilonSource, ScalarController, ScalarControllerConfig};
 use crate::estimator::{PassThroughEstimator, PassThroughEstimatorConfig};
+use crate::ident::{BuildError, EpsilonEstimator, EpsilonStatus};
 use crate::plant::{ScalarPlant, ScalarPlantConfig};
 use aeroloop_schemas::{
-    event_code, severity, ActuatorCommand, ControllerTelemetry, Estimate, Event, FrameTime, Inputs,
-    NodeRole, Outputs, Sample, Sensors, StepCore, SurfacePositions,
+    estimate_flags, event_code, severity, ActuatorCommand, ControllerTelemetry, Estimate, Event,
+    FrameTime, Inputs, NodeRole, Outputs, Sample, Sensors, StepCore, SurfacePositions,
 };
 
 /// The scalar plant as a node: surface 0's position in, `y = [x]` out.
@@ -66,20 +67,44 @@ impl StepCore for PlantNode {
     }
 }
 
-/// The pass-through estimator as a node: `inputs.sensors` → `outputs.estimate`, same values.
-/// No sensors released yet: no output.
+/// The estimator as a node: `inputs.sensors` → `outputs.estimate`, same values; with an ε
+/// estimator configured, also ε̂ in `params[0]` (its gain R in `param_variance[0]`, `ψ²` in
+/// `excitation`).
+///
+/// Contract: no sensors released yet: no output. The ε estimator learns from surface 0's
+/// position `u` and rate `u̇` (the actuator's output of the previous frame) and the command `u_c`
+/// it followed (the controller's last command released by then), over `time.dt`; until both are
+/// released it publishes its initial ε̂ and flags the estimate unexcited.
 #[derive(Debug, Clone, Default)]
 pub struct EstimatorNode {
     core: PassThroughEstimator,
+    epsilon: Option<EpsilonEstimator>,
 }
 
 impl EstimatorNode {
-    /// An estimator node.
-    #[must_use]
-    pub fn new(config: &PassThroughEstimatorConfig) -> Self {
-        EstimatorNode {
+    /// An estimator node, or every problem of `config`.
+    pub fn new(config: &PassThroughEstimatorConfig) -> Result<Self, InvalidConfig> {
+        let epsilon = match &config.epsilon {
+            Some(c) => Some(EpsilonEstimator::new(c).map_err(|e| {
+                match e {
+                    BuildError::InvalidConfig(errors) => InvalidConfig {
+                        errors: errors
+                            .errors
+                            .into_iter()
+                            .map(|e| e.within("epsilon"))
+                            .collect(),
+                    },
+                    other => InvalidConfig {
+                        errors: vec![ConfigError::new("epsilon", other.to_string())],
+                    },
+                }
+            })?),
+            None => None,
+        };
+        Ok(EstimatorNode {
             core: PassThroughEstimator::new(config),
-        }
+            epsilon,
+        })
     }
 }
 
@@ -88,14 +113,52 @@ impl StepCore for EstimatorNode {
         NodeRole::Estimator
     }
 
-    fn step(&mut self, _time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
+    fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
         let Some(sensors) = inputs.sensors.as_ref() else {
             return;
         };
         let mut est = Estimate::blank(NodeRole::Estimator);
-        if est.set(self.core.step(sensors.values())).is_ok() {
-            outputs.estimate = Some(est);
+        if est.set(self.core.step(sensors.values())).is_err() {
+            return;
         }
+        if let Some(eps) = self.epsilon.as_mut() {
+            let surface = inputs
+                .surfaces
+                .as_ref()
+                .and_then(|s| Some((*s.values().first()?, s.rate[0])));
+            let command = inputs
+                .command
+                .as_ref()
+                .and_then(|c| c.values().first().copied());
+            let (value, gain, excitation, flags) = match (surface, command) {
+                (Some((u, u_dot)), Some(u_c)) => {
+                    let step = eps.step(u, u_c, u_dot, time.dt);
+                    let mut flags = 0;
+                    if step.unexcited {
+                        flags |= estimate_flags::UNEXCITED;
+                    }
+                    if step.status == EpsilonStatus::RejectedNonFinite {
+                        flags |= estimate_flags::REJECTED;
+                    }
+                    if step.projected {
+                        flags |= estimate_flags::BOUNDED;
+                    }
+                    let excitation = if step.excitation.is_finite() {
+                        step.excitation
+                    } else {
+                        0.0
+                    };
+                    (step.epsilon, step.gain, excitation, flags)
+                }
+                _ => (eps.epsilon(), eps.gain(), 0.0, estimate_flags::UNEXCITED),
+            };
+            if est.set_params(&[value], &[gain]).is_err() {
+                return;
+            }
+            est.excitation = excitation;
+            est.estimate_flags = flags;
+        }
+        outputs.estimate = Some(est);
     }
 }
 
@@ -111,6 +174,8 @@ impl StepCore for EstimatorNode {
 pub struct ControllerNode {
     core: ScalarController,
     started: bool,
+    /// Take ε from the estimate's `params[0]` when present (`epsilon_source = "estimator"`).
+    epsilon_from_estimate: bool,
 }
 
 impl ControllerNode {
@@ -119,6 +184,7 @@ impl ControllerNode {
         Ok(ControllerNode {
             core: ScalarController::new(config)?,
             started: false,
+            epsilon_from_estimate: config.epsilon_source == EpsilonSource::Estimator,
         })
     }
 }
@@ -129,11 +195,20 @@ impl StepCore for ControllerNode {
     }
 
     fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
-        let Some(&x) = inputs.estimate.as_ref().and_then(|e| e.values().first()) else {
+        let Some(estimate) = inputs.estimate.as_ref() else {
+            return;
+        };
+        let Some(&x) = estimate.values().first() else {
             return;
         };
         if self.started {
             self.core.advance(time.dt);
+        }
+        if self.epsilon_from_estimate {
+            // ε̂ of study 001's actuator estimator; a missing or non-positive one keeps the last ε.
+            if let Some(&eps) = estimate.parameters().first() {
+                let _ = self.core.set_epsilon(eps);
+            }
         }
         self.started = true;
         let out = self.core.command(x, time.t);

@@ -53,7 +53,8 @@ pub struct Topology {
     last_frame: u64,
 }
 
-/// The links of the loop plant → estimator → controller → actuator → plant.
+/// The links of the loop plant → estimator → controller → actuator → plant, plus the estimator's
+/// view of the command and the surfaces of the previous tick (what an actuator identifier needs).
 #[must_use]
 pub fn standard_links() -> Vec<Link> {
     vec![
@@ -61,6 +62,16 @@ pub fn standard_links() -> Vec<Link> {
             topic: Topic::Sensors,
             consumer: NodeRole::Estimator,
             lag: 0,
+        },
+        Link {
+            topic: Topic::ActuatorCommand,
+            consumer: NodeRole::Estimator,
+            lag: 1,
+        },
+        Link {
+            topic: Topic::SurfacePositions,
+            consumer: NodeRole::Estimator,
+            lag: 1,
         },
         Link {
             topic: Topic::Estimate,

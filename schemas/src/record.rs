@@ -418,7 +418,9 @@ pub fn schema_descriptions() -> Vec<SchemaDescription> {
             "{h}, dt_ns, run_mask, tick_flags, link_count, links[{{topic,consumer,frame}}]"
         )),
         d::<Sensors>(&format!("{h}, len, y[16]")),
-        d::<Estimate>(&format!("{h}, len, x[16]")),
+        d::<Estimate>(&format!(
+            "{h}, len, param_len, x[16], params[8], param_variance[8], excitation, estimate_flags"
+        )),
         d::<ActuatorCommand>(&format!("{h}, len, u_c[8]")),
         d::<SurfacePositions>(&format!("{h}, len, saturated, u[8], rate[8]")),
         d::<ControllerTelemetry>(&format!(

@@ -184,15 +184,59 @@ pub struct Estimate {
     pub header: Header,
     /// Entries used in `x`.
     pub len: u32,
-    /// Padding, always 0.
-    pub _pad: u32,
+    /// Entries used in `params` and `param_variance`.
+    pub param_len: u32,
     /// Estimated state.
     #[serde(with = "crate::trimmed")]
     pub x: [f64; MAX_STATES],
+    /// Identified parameters. With the study-001 actuator estimator, `params[0]` is ε̂.
+    #[serde(with = "crate::trimmed")]
+    pub params: [f64; MAX_PARAMS],
+    /// The identifier's covariance diagonal (or gain) per parameter, ≥ 0.
+    #[serde(with = "crate::trimmed")]
+    pub param_variance: [f64; MAX_PARAMS],
+    /// The identifier's excitation measure of its last update (≥ 0).
+    pub excitation: f64,
+    /// Identifier condition bits, see [`estimate_flags`].
+    pub estimate_flags: u32,
+    /// Padding, always 0.
+    pub _pad: u32,
 }
-sample!(Estimate, Topic::Estimate, 1);
+sample!(Estimate, Topic::Estimate, 2);
+
+/// Condition bits of [`Estimate::estimate_flags`].
+pub mod estimate_flags {
+    /// The last sample did not excite the identifier (below its threshold): no update.
+    pub const UNEXCITED: u32 = 1 << 0;
+    /// The last sample was refused (non-finite input): the estimate was held.
+    pub const REJECTED: u32 = 1 << 1;
+    /// The estimate sits on one of its configured bounds.
+    pub const BOUNDED: u32 = 1 << 2;
+}
+
+/// Capacity of an estimate's parameter arrays.
+pub const MAX_PARAMS: usize = 8;
 
 impl Estimate {
+    /// Sets the identified parameters and their variances (equal lengths).
+    pub fn set_params(&mut self, params: &[f64], variance: &[f64]) -> Result<(), CapacityError> {
+        if variance.len() != params.len() {
+            return Err(CapacityError {
+                len: variance.len(),
+                capacity: params.len(),
+            });
+        }
+        self.param_len = copy_in(&mut self.params, params)?;
+        copy_in(&mut self.param_variance, variance)?;
+        Ok(())
+    }
+
+    /// The identified parameters.
+    #[must_use]
+    pub fn parameters(&self) -> &[f64] {
+        &self.params[..(self.param_len as usize).min(MAX_PARAMS)]
+    }
+
     /// Sets the state estimate.
     pub fn set(&mut self, x: &[f64]) -> Result<(), CapacityError> {
         self.len = copy_in(&mut self.x, x)?;

@@ -164,8 +164,33 @@ impl Validate for Sensors {
 impl Validate for Estimate {
     fn validate(&self) -> Result<(), SampleError> {
         check_header(self)?;
-        let n = check_len(Topic::Estimate, "x", self.len, MAX_STATES)?;
-        check_values(Topic::Estimate, "x", &self.x[..n])
+        let t = Topic::Estimate;
+        let n = check_len(t, "x", self.len, MAX_STATES)?;
+        check_values(t, "x", &self.x[..n])?;
+        let np = check_len(t, "params", self.param_len, crate::MAX_PARAMS)?;
+        check_values(t, "params", &self.params[..np])?;
+        check_values(t, "param_variance", &self.param_variance[..np])?;
+        check_values(t, "excitation", &[self.excitation])?;
+        for (index, &value) in self.param_variance[..np]
+            .iter()
+            .chain([&self.excitation])
+            .enumerate()
+        {
+            if value < 0.0 {
+                let field = if index < np {
+                    "param_variance"
+                } else {
+                    "excitation"
+                };
+                return Err(SampleError::OutOfRange {
+                    topic: t,
+                    field,
+                    index,
+                    value,
+                });
+            }
+        }
+        Ok(())
     }
 }
 
@@ -292,6 +317,66 @@ mod tests {
         let mut tail = stamped(s);
         tail.y[5] = 7.0;
         assert_eq!(tail.validate(), Ok(()));
+    }
+
+    #[test]
+    fn estimate_parameters_are_validated() {
+        let mut e = Estimate::default();
+        e.set(&[0.1]).unwrap();
+        e.set_params(&[0.1], &[2.0]).unwrap();
+        check(
+            e,
+            |e| e.params[0] = f64::NAN,
+            |e| {
+                matches!(
+                    e,
+                    SampleError::NonFinite {
+                        field: "params",
+                        ..
+                    }
+                )
+            },
+        );
+        check(
+            e,
+            |e| e.param_variance[0] = -1.0,
+            |e| {
+                matches!(
+                    e,
+                    SampleError::OutOfRange {
+                        field: "param_variance",
+                        ..
+                    }
+                )
+            },
+        );
+        check(
+            e,
+            |e| e.excitation = -1.0,
+            |e| {
+                matches!(
+                    e,
+                    SampleError::OutOfRange {
+                        field: "excitation",
+                        ..
+                    }
+                )
+            },
+        );
+        check(
+            e,
+            |e| e.param_len = 9,
+            |e| {
+                matches!(
+                    e,
+                    SampleError::LengthOverCapacity {
+                        field: "params",
+                        ..
+                    }
+                )
+            },
+        );
+        assert!(e.set_params(&[1.0; 9], &[0.0; 9]).is_err());
     }
 
     #[test]

@@ -17,6 +17,7 @@ fn study() -> ScalarControllerConfig {
         gamma: 1000.0,
         nu: Some(0.5),
         law_input_gain: LawGain::B1,
+        epsilon_source: crate::controller::EpsilonSource::Config,
     }
 }
 
@@ -59,6 +60,7 @@ fn mrac_and_ocm_updates_are_forward_euler_of_the_laws() {
         // MRAC: Θ₁ = −dt Γ Φ e p g with e = x_m0 − x = −x.
         let mut k = ScalarController::new(&ScalarControllerConfig {
             law_input_gain: gain,
+            epsilon_source: crate::controller::EpsilonSource::Config,
             ..mrac(study())
         })
         .unwrap();
@@ -71,6 +73,7 @@ fn mrac_and_ocm_updates_are_forward_euler_of_the_laws() {
         // OCM, second step (Θ ≠ 0): Θ₂ = Θ₁ − dt Γ Φ (e p g − ν ΦᵀΘ₁ p g²/a_m).
         let mut k = ScalarController::new(&ScalarControllerConfig {
             law_input_gain: gain,
+            epsilon_source: crate::controller::EpsilonSource::Config,
             ..study()
         })
         .unwrap();
@@ -140,6 +143,7 @@ fn mrac_with_an_ideal_actuator_learns_theta_star() {
         command: CommandForm::Unmodified,
         gamma: 50.0,
         law_input_gain: LawGain::B,
+        epsilon_source: crate::controller::EpsilonSource::Config,
         ..mrac(study())
     };
     let mut p = ScalarPlant::new(&plant).unwrap();
@@ -176,6 +180,7 @@ fn validation_names_every_bad_key() {
         gamma: 0.0,
         nu: Some(-0.5),
         law_input_gain: LawGain::B1,
+        epsilon_source: crate::controller::EpsilonSource::Config,
     };
     let keys: Vec<_> = bad.validate().into_iter().map(|e| e.key).collect();
     let want = [
@@ -216,11 +221,13 @@ fn validation_names_every_bad_key() {
         a: 0.0,
         command: CommandForm::Unmodified,
         law_input_gain: LawGain::B,
+        epsilon_source: crate::controller::EpsilonSource::Config,
         ..study()
     };
     assert!(a0.validate().is_empty());
     let a0_b1 = ScalarControllerConfig {
         law_input_gain: LawGain::B1,
+        epsilon_source: crate::controller::EpsilonSource::Config,
         ..a0
     };
     assert_eq!(a0_b1.validate()[0].key, "a");

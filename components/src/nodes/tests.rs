@@ -37,6 +37,7 @@ fn controller_config() -> ScalarControllerConfig {
         gamma: 1000.0,
         nu: Some(0.5),
         law_input_gain: LawGain::B1,
+        epsilon_source: crate::controller::EpsilonSource::Config,
     }
 }
 
@@ -90,7 +91,7 @@ fn plant_outputs_x0_then_integrates_the_previous_interval() {
 
 #[test]
 fn estimator_passes_sensors_through() {
-    let mut node = EstimatorNode::new(&PassThroughEstimatorConfig {});
+    let mut node = EstimatorNode::new(&PassThroughEstimatorConfig::default()).unwrap();
     assert_eq!(run(&mut node, 0, &Inputs::default()).estimate, None);
     let mut s = Sensors::blank(NodeRole::Plant);
     s.set(&[1.5, -2.0]).unwrap();

@@ -46,6 +46,7 @@ pub fn controller(command: CommandForm, law: AdaptiveLaw, gain: LawGain) -> Scal
         gamma: 1000.0,
         nu: (law == AdaptiveLaw::Ocm).then_some(0.5),
         law_input_gain: gain,
+        epsilon_source: aeroloop_components::EpsilonSource::Config,
     }
 }
 
@@ -67,7 +68,8 @@ impl Loop {
     pub fn new(ctl: &ScalarControllerConfig, control_every: u64) -> Self {
         Loop {
             plant: PlantNode::new(&plant()).expect("valid plant"),
-            estimator: EstimatorNode::new(&PassThroughEstimatorConfig {}),
+            estimator: EstimatorNode::new(&PassThroughEstimatorConfig::default())
+                .expect("estimator"),
             controller: ControllerNode::new(ctl).expect("valid controller"),
             actuator: ActuatorNode::new(&actuator()).expect("valid actuator"),
             held: Inputs::default(),

@@ -83,7 +83,7 @@ pub enum ExportError {
 struct Widths {
     /// `len` of the topic's main arrays.
     len: usize,
-    /// `r_len` for controller telemetry.
+    /// `r_len` for controller telemetry, `param_len` for estimates.
     r_len: usize,
 }
 
@@ -92,7 +92,7 @@ fn widen(w: &mut [Widths; 8], record: &Record) {
     let w = &mut w[topic_index(t)];
     let (len, r_len) = match record {
         Record::Sensors(s) => (s.values().len(), 0),
-        Record::Estimate(s) => (s.values().len(), 0),
+        Record::Estimate(s) => (s.values().len(), s.parameters().len()),
         Record::ActuatorCommand(s) => (s.values().len(), 0),
         Record::SurfacePositions(s) => (s.values().len(), 0),
         Record::ControllerTelemetry(s) => (
@@ -122,7 +122,12 @@ fn columns(topic: Topic, w: Widths, wall_clock: bool) -> String {
     match topic {
         Topic::Tick => c.push_str(",dt_ns,run_mask,tick_flags,link_count,links"),
         Topic::Sensors => arr(&mut c, "y", w.len),
-        Topic::Estimate => arr(&mut c, "x", w.len),
+        Topic::Estimate => {
+            c.push_str(",excitation,estimate_flags");
+            arr(&mut c, "x", w.len);
+            arr(&mut c, "param", w.r_len);
+            arr(&mut c, "param_variance", w.r_len);
+        }
         Topic::ActuatorCommand => arr(&mut c, "u_c", w.len),
         Topic::SurfacePositions => {
             c.push_str(",saturated");
@@ -220,7 +225,14 @@ fn row(out: &mut String, record: &Record, w: Widths, wall: Option<Option<&WallCl
             }
         }
         Record::Sensors(s) => cells(out, s.values(), w.len),
-        Record::Estimate(s) => cells(out, s.values(), w.len),
+        Record::Estimate(s) => {
+            let np = s.parameters().len();
+            num(out, s.excitation);
+            let _ = write!(out, ",{}", s.estimate_flags);
+            cells(out, s.values(), w.len);
+            cells(out, s.parameters(), w.r_len);
+            cells(out, &s.param_variance[..np], w.r_len);
+        }
         Record::ActuatorCommand(s) => cells(out, s.values(), w.len),
         Record::SurfacePositions(s) => {
             let n = s.values().len();
