@@ -1,7 +1,9 @@
 //! The scenario file: runtime sections and component configs, loaded and validated once.
+use aeroloop_components::actuators::SurfaceSetConfig;
+use aeroloop_components::linear::LinearPlantConfig;
 use aeroloop_components::{
-    ConfigError, FirstOrderActuatorConfig, PassThroughEstimatorConfig, ScalarControllerConfig,
-    ScalarPlantConfig,
+    ConfigError, FirstOrderActuatorConfig, InnerLoopNodeConfig, PassThroughEstimatorConfig,
+    ScalarControllerConfig, ScalarPlantConfig,
 };
 use aeroloop_runtime::scenario::{
     self as loader, FaultSection, Loaded, NodesSection, RunSection, ScenarioLoadError,
@@ -26,18 +28,50 @@ pub struct Scenario {
     /// `[nodes.<role>]`: rate dividers and CPU pinning.
     #[serde(default)]
     pub nodes: NodesSection,
-    /// `[plant]`.
-    pub plant: ScalarPlantConfig,
-    /// `[actuator]`.
-    pub actuator: FirstOrderActuatorConfig,
+    /// `[plant]`, chosen by `kind`.
+    pub plant: PlantConfig,
+    /// `[actuator]`, chosen by `kind`.
+    pub actuator: ActuatorConfig,
     /// `[estimator]`.
     #[serde(default)]
     pub estimator: PassThroughEstimatorConfig,
-    /// `[controller]`.
-    pub controller: ScalarControllerConfig,
+    /// `[controller]`, chosen by `kind`.
+    pub controller: ControllerConfig,
     /// `[[fault]]`: injected faults (integration tests).
     #[serde(default)]
     pub fault: Vec<FaultSection>,
+}
+
+/// The plant: `kind = "scalar"` (study 001's benchmark) or `"linear"` (a state-space model).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum PlantConfig {
+    /// `ẋ = a x + b u + θ* x + v(t)`.
+    Scalar(ScalarPlantConfig),
+    /// `ẋ = A x + B (u + Θ*ᵀΦ(x))`, `y = C x + D u`, with scheduled changes of A and B.
+    Linear(Box<LinearPlantConfig>),
+}
+
+/// The actuator: `kind = "first_order"` (study 001's `u̇ = ελ(u − u_c)`) or `"surface_set"`
+/// (per-surface models, limits, failures and an allocation from virtual controls).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ActuatorConfig {
+    /// One first-order surface.
+    FirstOrder(FirstOrderActuatorConfig),
+    /// A set of surfaces.
+    SurfaceSet(SurfaceSetConfig),
+}
+
+/// The controller: `kind = "scalar"` (study 001's slow-actuator controller) or `"inner_loop"`
+/// (study 000's reference model, PI + dynamic inversion and adaptive augmentation).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum ControllerConfig {
+    /// The scalar controller of study 001.
+    Scalar(ScalarControllerConfig),
+    /// The multi-axis inner loop of study 000.
+    InnerLoop(Box<InnerLoopNodeConfig>),
 }
 
 fn component(errors: Vec<ConfigError>, table: &str) -> impl Iterator<Item = ValueError> + '_ {
@@ -56,10 +90,34 @@ impl Scenario {
         out.extend(self.scheduler.validate("scheduler"));
         out.extend(self.nodes.validate("nodes"));
         out.extend(FaultSection::validate_all(&self.fault, "fault"));
-        out.extend(component(self.plant.validate(), "plant"));
-        out.extend(component(self.actuator.validate(), "actuator"));
+        let plant = match &self.plant {
+            PlantConfig::Scalar(p) => p.validate(),
+            PlantConfig::Linear(p) => p.validate(),
+        };
+        out.extend(component(plant, "plant"));
+        let actuator = match &self.actuator {
+            ActuatorConfig::FirstOrder(a) => a.validate(),
+            ActuatorConfig::SurfaceSet(a) => {
+                a.validate_for_period(self.period_s(NodeRole::Actuator))
+            }
+        };
+        out.extend(component(actuator, "actuator"));
         out.extend(component(self.estimator.validate(), "estimator"));
-        out.extend(component(self.controller.validate(), "controller"));
+        let controller = match &self.controller {
+            ControllerConfig::Scalar(c) => c.validate(),
+            ControllerConfig::InnerLoop(c) => {
+                let mut errors = c.validate();
+                let period = self.period_s(NodeRole::Controller);
+                if (c.inner_loop.period_s - period).abs() > 1e-9 * period {
+                    errors.push(ConfigError::new(
+                        "inner_loop.period_s",
+                        format!("is {} s but the controller runs every {period} s (base rate and rate_divider)", c.inner_loop.period_s),
+                    ));
+                }
+                errors
+            }
+        };
+        out.extend(component(controller, "controller"));
         let cpus = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
         for role in NODE_ROLES {
             if let Some(cpu) = self.nodes.get(role).cpu.filter(|c| *c >= cpus) {
@@ -76,6 +134,12 @@ impl Scenario {
             out.push(ValueError::new("scheduler", e.to_string()));
         }
         out
+    }
+
+    /// The period of `role`'s rate group, s.
+    #[must_use]
+    pub fn period_s(&self, role: NodeRole) -> f64 {
+        f64::from(self.nodes.get(role).rate_divider) / self.scheduler.base_rate_hz
     }
 
     /// The rate groups and links of this scenario.

@@ -1,15 +1,29 @@
 //! Wiring: which component core each role runs, built from the scenario.
-use crate::scenario::Scenario;
-use aeroloop_components::{ActuatorNode, ControllerNode, EstimatorNode, PlantNode};
+use crate::scenario::{ActuatorConfig, ControllerConfig, PlantConfig, Scenario};
+use aeroloop_components::{
+    ActuatorNode, ControllerNode, EstimatorNode, InnerLoopNode, LinearPlantNode, PlantNode,
+    SurfaceSetNode,
+};
 use aeroloop_schemas::{NodeRole, StepCore};
 
 /// The core of a step-core role (plant, estimator, controller, actuator).
 pub fn core_for(role: NodeRole, s: &Scenario) -> anyhow::Result<Box<dyn StepCore>> {
     Ok(match role {
-        NodeRole::Plant => Box::new(PlantNode::new(&s.plant)?),
+        NodeRole::Plant => match &s.plant {
+            PlantConfig::Scalar(p) => Box::new(PlantNode::new(p)?),
+            PlantConfig::Linear(p) => Box::new(LinearPlantNode::new(p)?),
+        },
         NodeRole::Estimator => Box::new(EstimatorNode::new(&s.estimator)?),
-        NodeRole::Controller => Box::new(ControllerNode::new(&s.controller)?),
-        NodeRole::Actuator => Box::new(ActuatorNode::new(&s.actuator)?),
+        NodeRole::Controller => match &s.controller {
+            ControllerConfig::Scalar(c) => Box::new(ControllerNode::new(c)?),
+            ControllerConfig::InnerLoop(c) => Box::new(InnerLoopNode::new(c)?),
+        },
+        NodeRole::Actuator => match &s.actuator {
+            ActuatorConfig::FirstOrder(a) => Box::new(ActuatorNode::new(a)?),
+            ActuatorConfig::SurfaceSet(a) => {
+                Box::new(SurfaceSetNode::new(a, s.period_s(NodeRole::Actuator))?)
+            }
+        },
         NodeRole::Scheduler | NodeRole::Logger => anyhow::bail!("{role} is not a step core"),
     })
 }

@@ -47,7 +47,7 @@ fn the_estimator_identifies_epsilon_and_the_controller_recovers_tracking() {
     // The truth is the actuator's ε; the controller and the estimator start from 0.3.
     let truth = 0.1;
     assert!(
-        text.contains("[actuator]\nepsilon = 0.1"),
+        text.contains("epsilon = 0.1             # the truth"),
         "the scenario's true ε changed"
     );
     assert!(

@@ -48,6 +48,9 @@ pub use controller::{
     ScalarControllerConfig,
 };
 pub use estimator::{PassThroughEstimator, PassThroughEstimatorConfig};
-pub use nodes::{ActuatorNode, ControllerNode, EstimatorNode, PlantNode};
+pub use nodes::{
+    ActuatorNode, ControllerNode, EstimatorNode, InnerLoopNode, InnerLoopNodeConfig,
+    LinearPlantNode, PilotInput, PilotShape, PlantNode, SurfaceSetNode,
+};
 pub use plant::{ScalarPlant, ScalarPlantConfig};
 pub use reference::ReferenceConfig;

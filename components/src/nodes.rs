@@ -288,5 +288,10 @@ impl StepCore for ActuatorNode {
     }
 }
 
+mod multi;
+pub use multi::{
+    InnerLoopNode, InnerLoopNodeConfig, LinearPlantNode, PilotInput, PilotShape, SurfaceSetNode,
+};
+
 #[cfg(test)]
 mod tests;

@@ -339,13 +339,21 @@ fn structure_error(
 ) -> ScenarioLoadError {
     let message = e.message().trim_end().to_string();
     let span = e.span();
-    let at = span.as_ref().map_or(0, |s| s.start);
+    let mut at = span.as_ref().map_or(0, |s| s.start);
     let mut key_path = Vec::new();
     if let Some(span) = &span {
         path_at(doc.get_ref(), span, &mut key_path);
     }
     if let Some(field) = quoted_field(&message, "missing field ") {
         key_path.push(Seg::Key(field.to_string()));
+    }
+    if let Some(field) = quoted_field(&message, "unknown field ") {
+        // Inside an internally tagged table (`kind = ...`) serde reports the table, not the key:
+        // name the key and point at it.
+        if !matches!(key_path.last(), Some(Seg::Key(k)) if k == field) {
+            key_path.push(Seg::Key(field.to_string()));
+            at = locate_key(doc, &render_path(&key_path));
+        }
     }
     let (line, column) = line_col(text, at);
     let key = (!key_path.is_empty()).then(|| render_path(&key_path));

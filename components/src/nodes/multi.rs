@@ -1,0 +1,426 @@
+//! Node adapters for multi-axis loops: a linear state-space plant, a surface set of actuators and
+//! study 000's inner loop (reference model, PI + dynamic inversion, adaptive augmentation).
+//!
+//! Same time convention as the scalar nodes: a step at `time.t` with period `time.dt` covers
+//! `[t − dt, t]`; a node's first step integrates nothing and outputs its initial state. Which
+//! sample entries mean what is fixed by the configs (the plant's output names, the controller's
+//! `rate_indices`/`other_indices`), not by the runtime.
+use crate::actuators::{SurfaceSet, SurfaceSetConfig};
+use crate::adaptive::{InnerLoopConfig, InnerLoopController, InnerLoopInputs};
+use crate::config::{Checks, ConfigError, InvalidConfig};
+use crate::linear::{LinearPlant, LinearPlantConfig};
+use aeroloop_schemas::{
+    event_code, severity, ActuatorCommand, ControllerTelemetry, Event, FrameTime, Inputs, NodeRole,
+    Outputs, Sample, Sensors, StepCore, SurfacePositions, MAX_STATES, MAX_SURFACES,
+};
+use serde::{Deserialize, Serialize};
+
+fn event(role: NodeRole, severity: u16, code: u32, value: f64, text: &str) -> Event {
+    let mut e = Event::new(severity, code, value, text);
+    e.header = Event::blank(role).header;
+    e
+}
+
+/// The linear plant as a node: surface positions in (one per plant input, in order), outputs
+/// `y = C x + D u` out as sensors.
+///
+/// Contract: before the first surface sample the inputs are zero. The first step outputs `y(x0)`;
+/// every later step integrates `[t − dt, t]` with the surfaces held, then outputs `y(t)`. A surface
+/// sample of the wrong length is not used (an event is raised; the last inputs are held).
+#[derive(Debug, Clone)]
+pub struct LinearPlantNode {
+    core: LinearPlant,
+    u: [f64; MAX_SURFACES],
+    started: bool,
+}
+
+impl LinearPlantNode {
+    /// A plant node, or every problem of `config` (including more outputs than a sensor sample
+    /// holds).
+    pub fn new(config: &LinearPlantConfig) -> Result<Self, InvalidConfig> {
+        let core = LinearPlant::new(config)?;
+        if core.n_outputs() > MAX_STATES || core.n_inputs() > MAX_SURFACES {
+            return Err(InvalidConfig {
+                errors: vec![ConfigError::new(
+                    "c",
+                    format!(
+                        "{} outputs and {} inputs exceed the samples' {MAX_STATES} and {MAX_SURFACES}",
+                        core.n_outputs(),
+                        core.n_inputs()
+                    ),
+                )],
+            });
+        }
+        Ok(LinearPlantNode {
+            core,
+            u: [0.0; MAX_SURFACES],
+            started: false,
+        })
+    }
+}
+
+impl StepCore for LinearPlantNode {
+    fn role(&self) -> NodeRole {
+        NodeRole::Plant
+    }
+
+    fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
+        let m = self.core.n_inputs();
+        if let Some(s) = inputs.surfaces.as_ref() {
+            if s.values().len() == m {
+                self.u[..m].copy_from_slice(s.values());
+            } else {
+                outputs.events.push(event(
+                    NodeRole::Plant,
+                    severity::WARNING,
+                    event_code::INPUT_REJECTED,
+                    s.values().len() as f64,
+                    "surfaces: wrong length",
+                ));
+            }
+        }
+        if self.started {
+            if self
+                .core
+                .step(&self.u[..m], time.t - time.dt, time.dt)
+                .is_err()
+            {
+                return;
+            }
+        } else {
+            self.started = true;
+        }
+        let mut y = [0.0; MAX_STATES];
+        let p = self.core.n_outputs();
+        if self.core.output(&self.u[..m], &mut y[..p]).is_err() {
+            return;
+        }
+        let mut s = Sensors::blank(NodeRole::Plant);
+        if s.set(&y[..p]).is_ok() {
+            outputs.sensors = Some(s);
+        }
+    }
+}
+
+/// A surface set as the actuator node: virtual commands in, real surface positions and rates
+/// out, with position/rate saturation flags (bit i: surface i limited this frame).
+///
+/// Contract: built for one frame period; the first step outputs the initial positions; every later
+/// step advances `[t − dt, t]` with the command held from before (zero at first), outputs, then
+/// latches the command released this frame. A command of the wrong length is not used (event).
+#[derive(Debug, Clone)]
+pub struct SurfaceSetNode {
+    core: SurfaceSet,
+    v: [f64; MAX_SURFACES],
+    n_virtual: usize,
+    started: bool,
+}
+
+impl SurfaceSetNode {
+    /// A surface-set node stepping every `period_s`, or every problem of `config`.
+    pub fn new(config: &SurfaceSetConfig, period_s: f64) -> Result<Self, InvalidConfig> {
+        let core = SurfaceSet::new(config, period_s)?;
+        Ok(SurfaceSetNode {
+            core,
+            v: [0.0; MAX_SURFACES],
+            n_virtual: config.virtual_controls.len(),
+            started: false,
+        })
+    }
+}
+
+impl StepCore for SurfaceSetNode {
+    fn role(&self) -> NodeRole {
+        NodeRole::Actuator
+    }
+
+    fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
+        let n = self.core.len();
+        let mut u = [0.0; MAX_SURFACES];
+        let mut rate = [0.0; MAX_SURFACES];
+        let mut saturated = 0u32;
+        if self.started {
+            match self
+                .core
+                .step(&self.v[..self.n_virtual], time.t - time.dt, time.dt)
+            {
+                Ok(out) => {
+                    for (i, s) in out.surfaces().iter().enumerate() {
+                        u[i] = s.position;
+                        rate[i] = s.rate;
+                        if s.position_saturated || s.rate_saturated {
+                            saturated |= 1 << i;
+                        }
+                    }
+                }
+                Err(_) => return,
+            }
+        } else {
+            self.started = true;
+            for (i, slot) in u.iter_mut().enumerate().take(n) {
+                *slot = self.core.surface(i).map_or(0.0, |s| s.position());
+            }
+        }
+        if let Some(c) = inputs.command.as_ref() {
+            if c.values().len() == self.n_virtual {
+                self.v[..self.n_virtual].copy_from_slice(c.values());
+            } else {
+                outputs.events.push(event(
+                    NodeRole::Actuator,
+                    severity::WARNING,
+                    event_code::INPUT_REJECTED,
+                    c.values().len() as f64,
+                    "command: wrong length",
+                ));
+            }
+        }
+        let mut s = SurfacePositions::blank(NodeRole::Actuator);
+        if s.set(&u[..n], &rate[..n]).is_ok() {
+            s.saturated = saturated;
+            outputs.surfaces = Some(s);
+        }
+    }
+}
+
+/// A pilot input on one axis: a step or a doublet (`+amplitude` then `−amplitude`, each for
+/// `duration_s`), starting at `start_s`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PilotInput {
+    /// The axis (index into the reference model's axes).
+    pub axis: usize,
+    /// `step` or `doublet`.
+    pub kind: PilotShape,
+    /// Amplitude, in the reference model's input units.
+    pub amplitude: f64,
+    /// Start time, s.
+    pub start_s: f64,
+    /// Duration of a step (0: held to the end) or of each half of a doublet, s.
+    #[serde(default)]
+    pub duration_s: f64,
+}
+
+/// The shape of a [`PilotInput`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PilotShape {
+    /// A step (held for `duration_s`, or to the end when 0).
+    Step,
+    /// A doublet.
+    Doublet,
+}
+
+impl PilotInput {
+    /// The input's value at `t`.
+    #[must_use]
+    pub fn at(&self, t: f64) -> f64 {
+        let s = t - self.start_s;
+        if s < 0.0 {
+            return 0.0;
+        }
+        match self.kind {
+            PilotShape::Step if self.duration_s == 0.0 || s < self.duration_s => self.amplitude,
+            PilotShape::Step => 0.0,
+            PilotShape::Doublet if s < self.duration_s => self.amplitude,
+            PilotShape::Doublet if s < 2.0 * self.duration_s => -self.amplitude,
+            PilotShape::Doublet => 0.0,
+        }
+    }
+}
+
+/// The inner-loop controller node's config: the loop itself, which estimate entries are the
+/// rates `x` and the other states `z`, and the pilot's inputs.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct InnerLoopNodeConfig {
+    /// The loop: reference model, baseline, augmentation.
+    pub inner_loop: InnerLoopConfig,
+    /// Estimate entries of the rates `x`, one per axis.
+    pub rate_indices: Vec<usize>,
+    /// Estimate entries of the other states `z` (as many as `A₁₂` has columns).
+    #[serde(default)]
+    pub other_indices: Vec<usize>,
+    /// Pilot inputs.
+    #[serde(default)]
+    pub pilot: Vec<PilotInput>,
+    /// Dynamic pressure for sigma-pi basis terms (a constant here).
+    #[serde(default)]
+    pub dynamic_pressure: f64,
+}
+
+impl InnerLoopNodeConfig {
+    /// Every problem of this config.
+    #[must_use]
+    pub fn validate(&self) -> Vec<ConfigError> {
+        let mut c = Checks::default();
+        c.nested("inner_loop", self.inner_loop.validate());
+        let axes = self.inner_loop.reference.axes.len();
+        if self.rate_indices.len() != axes {
+            c.fail(
+                "rate_indices",
+                &format!(
+                    "has {} entries, the reference model {axes} axes",
+                    self.rate_indices.len()
+                ),
+            );
+        }
+        for (i, idx) in self
+            .rate_indices
+            .iter()
+            .chain(&self.other_indices)
+            .enumerate()
+        {
+            if *idx >= MAX_STATES {
+                c.fail(
+                    if i < self.rate_indices.len() {
+                        "rate_indices"
+                    } else {
+                        "other_indices"
+                    },
+                    &format!("index {idx} is beyond an estimate's {MAX_STATES} entries"),
+                );
+            }
+        }
+        for (i, p) in self.pilot.iter().enumerate() {
+            if p.axis >= axes {
+                c.fail(
+                    &format!("pilot[{i}].axis"),
+                    &format!(
+                        "axis {} does not exist (the reference model has {axes})",
+                        p.axis
+                    ),
+                );
+            }
+            c.finite(&format!("pilot[{i}].amplitude"), p.amplitude);
+            c.non_negative(&format!("pilot[{i}].start_s"), p.start_s);
+            c.non_negative(&format!("pilot[{i}].duration_s"), p.duration_s);
+        }
+        c.finish()
+    }
+}
+
+/// Study 000's inner loop as the controller node: estimate in (rates and other states picked by
+/// index), surface commands and telemetry out.
+///
+/// Contract: runs at the loop's `period_s` (the controller's rate group must match; checked by the
+/// scenario). No estimate yet: no output. Telemetry carries the rate reference `x_m`, the rate error
+/// `e = x_m − x`, the pilot inputs as `r`, ‖Θ‖ and ‖u_ad‖. Adaptation switching off on divergence
+/// raises [`event_code::ADAPTATION_OFF`] once; a non-finite command is withheld with an event.
+#[derive(Debug, Clone)]
+pub struct InnerLoopNode {
+    core: InnerLoopController,
+    config: InnerLoopNodeConfig,
+    was_active: bool,
+}
+
+impl InnerLoopNode {
+    /// A controller node, or every problem of `config`.
+    pub fn new(config: &InnerLoopNodeConfig) -> Result<Self, InvalidConfig> {
+        let errors = config.validate();
+        if !errors.is_empty() {
+            return Err(InvalidConfig { errors });
+        }
+        Ok(InnerLoopNode {
+            core: InnerLoopController::new(&config.inner_loop)?,
+            config: config.clone(),
+            was_active: false,
+        })
+    }
+}
+
+impl StepCore for InnerLoopNode {
+    fn role(&self) -> NodeRole {
+        NodeRole::Controller
+    }
+
+    fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
+        let Some(est) = inputs.estimate.as_ref() else {
+            return;
+        };
+        let values = est.values();
+        let pick = |indices: &[usize], out: &mut [f64; MAX_STATES]| -> bool {
+            for (slot, &i) in out.iter_mut().zip(indices) {
+                match values.get(i) {
+                    Some(v) => *slot = *v,
+                    None => return false,
+                }
+            }
+            true
+        };
+        let (mut x, mut z, mut delta) = ([0.0; MAX_STATES], [0.0; MAX_STATES], [0.0; MAX_STATES]);
+        let (nx, nz) = (
+            self.config.rate_indices.len(),
+            self.config.other_indices.len(),
+        );
+        if !pick(&self.config.rate_indices, &mut x) || !pick(&self.config.other_indices, &mut z) {
+            outputs.events.push(event(
+                NodeRole::Controller,
+                severity::WARNING,
+                event_code::INPUT_REJECTED,
+                values.len() as f64,
+                "estimate too short",
+            ));
+            return;
+        }
+        for p in &self.config.pilot {
+            delta[p.axis] += p.at(time.t);
+        }
+        let step_inputs = InnerLoopInputs {
+            delta: &delta[..nx],
+            x: &x[..nx],
+            z: &z[..nz],
+            dynamic_pressure: self.config.dynamic_pressure,
+            alpha: 0.0,
+            beta: 0.0,
+        };
+        let Ok(out) = self.core.step(time.t, &step_inputs) else {
+            return;
+        };
+        if !out.command_finite {
+            outputs.events.push(event(
+                NodeRole::Controller,
+                severity::ERROR,
+                event_code::OUTPUT_NON_FINITE,
+                0.0,
+                "inner loop u_c non-finite",
+            ));
+            return;
+        }
+        let mut weight_norm = 0.0;
+        if let Some(a) = out.adaptation {
+            weight_norm = a.weight_norm;
+            if a.diverged {
+                outputs.events.push(event(
+                    NodeRole::Controller,
+                    severity::WARNING,
+                    event_code::ADAPTATION_OFF,
+                    a.weight_norm,
+                    "adaptation off: divergence",
+                ));
+            }
+            self.was_active = a.active;
+        }
+        let mut cmd = ActuatorCommand::blank(NodeRole::Controller);
+        if cmd.set(self.core.command()).is_err() {
+            return;
+        }
+        outputs.command = Some(cmd);
+        let mut tel = ControllerTelemetry::blank(NodeRole::Controller);
+        let n = nx.min(MAX_STATES);
+        let x_m = self.core.reference_rate();
+        let e = self.core.error();
+        tel.len = n as u32;
+        for i in 0..n {
+            tel.x_m[i] = x_m.get(i).copied().unwrap_or(0.0);
+            // `error()` is [∫(x_m − x); x_m − x]: the rate error is the second half.
+            tel.e[i] = e.get(n + i).copied().unwrap_or(0.0);
+        }
+        let nr = nx.min(MAX_SURFACES);
+        tel.r_len = nr as u32;
+        tel.r[..nr].copy_from_slice(&delta[..nr]);
+        tel.theta_norm = weight_norm;
+        tel.u_ad_norm = self.core.u_ad().iter().map(|v| v * v).sum::<f64>().sqrt();
+        tel.adaptation_on = u32::from(self.was_active);
+        outputs.telemetry = Some(tel);
+    }
+}
