@@ -1,6 +1,7 @@
 //! The scenario file: runtime sections and component configs, loaded and validated once.
 use aeroloop_components::actuators::SurfaceSetConfig;
-use aeroloop_components::linear::LinearPlantConfig;
+use aeroloop_components::linear::{LinearPlant, LinearPlantConfig};
+use aeroloop_components::sensors::SensorSetConfig;
 use aeroloop_components::{
     ConfigError, FirstOrderActuatorConfig, InnerLoopNodeConfig, PassThroughEstimatorConfig,
     ScalarControllerConfig, ScalarPlantConfig,
@@ -37,6 +38,10 @@ pub struct Scenario {
     pub estimator: PassThroughEstimatorConfig,
     /// `[controller]`, chosen by `kind`.
     pub controller: ControllerConfig,
+    /// `[sensors]`: the plant's outputs measured through sensor models (noise, bias,
+    /// quantisation, delay, faults); absent: published exactly.
+    #[serde(default)]
+    pub sensors: Option<SensorSetConfig>,
     /// `[[fault]]`: injected faults (integration tests).
     #[serde(default)]
     pub fault: Vec<FaultSection>,
@@ -94,7 +99,24 @@ impl Scenario {
             PlantConfig::Scalar(p) => p.validate(),
             PlantConfig::Linear(p) => p.validate(),
         };
+        let plant_ok = plant.is_empty();
         out.extend(component(plant, "plant"));
+        if let Some(sensors) = &self.sensors {
+            // Sources name plant outputs: check them against the plant when it is valid.
+            let outputs: Vec<String> = match &self.plant {
+                PlantConfig::Scalar(_) => vec!["x".to_string()],
+                PlantConfig::Linear(p) if plant_ok => LinearPlant::new(p)
+                    .map(|lp| lp.output_names().to_vec())
+                    .unwrap_or_default(),
+                PlantConfig::Linear(_) => Vec::new(),
+            };
+            let errors = if outputs.is_empty() {
+                sensors.validate()
+            } else {
+                sensors.validate_for(&outputs)
+            };
+            out.extend(component(errors, "sensors"));
+        }
         let actuator = match &self.actuator {
             ActuatorConfig::FirstOrder(a) => a.validate(),
             ActuatorConfig::SurfaceSet(a) => {

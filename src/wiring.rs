@@ -9,9 +9,13 @@ use aeroloop_schemas::{NodeRole, StepCore};
 /// The core of a step-core role (plant, estimator, controller, actuator).
 pub fn core_for(role: NodeRole, s: &Scenario) -> anyhow::Result<Box<dyn StepCore>> {
     Ok(match role {
-        NodeRole::Plant => match &s.plant {
-            PlantConfig::Scalar(p) => Box::new(PlantNode::new(p)?),
-            PlantConfig::Linear(p) => Box::new(LinearPlantNode::new(p)?),
+        NodeRole::Plant => match (&s.plant, &s.sensors) {
+            (PlantConfig::Scalar(p), None) => Box::new(PlantNode::new(p)?),
+            (PlantConfig::Scalar(p), Some(m)) => Box::new(PlantNode::new(p)?.with_sensors(m)?),
+            (PlantConfig::Linear(p), None) => Box::new(LinearPlantNode::new(p)?),
+            (PlantConfig::Linear(p), Some(m)) => {
+                Box::new(LinearPlantNode::new(p)?.with_sensors(m)?)
+            }
         },
         NodeRole::Estimator => Box::new(EstimatorNode::new(&s.estimator)?),
         NodeRole::Controller => match &s.controller {

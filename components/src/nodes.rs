@@ -16,9 +16,10 @@ use crate::controller::{EpsilonSource, ScalarController, ScalarControllerConfig}
 use crate::estimator::{PassThroughEstimator, PassThroughEstimatorConfig};
 use crate::ident::{BuildError, EpsilonEstimator, EpsilonStatus};
 use crate::plant::{ScalarPlant, ScalarPlantConfig};
+use crate::sensors::{SensorSet, SensorSetConfig};
 use aeroloop_schemas::{
     estimate_flags, event_code, severity, ActuatorCommand, ControllerTelemetry, Estimate, Event,
-    FrameTime, Inputs, NodeRole, Outputs, Sample, Sensors, StepCore, SurfacePositions,
+    FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore, SurfacePositions,
 };
 
 /// The scalar plant as a node: surface 0's position in, `y = [x]` out.
@@ -32,6 +33,7 @@ pub struct PlantNode {
     core: ScalarPlant,
     u: f64,
     started: bool,
+    sensors: Option<SensorSet>,
 }
 
 impl PlantNode {
@@ -41,7 +43,15 @@ impl PlantNode {
             core: ScalarPlant::new(config)?,
             u: 0.0,
             started: false,
+            sensors: None,
         })
+    }
+
+    /// Measures `x` (output name `"x"`) through `config`'s sensors instead of publishing it
+    /// exactly; every problem of `config` otherwise.
+    pub fn with_sensors(mut self, config: &SensorSetConfig) -> Result<Self, InvalidConfig> {
+        self.sensors = Some(SensorSet::new(config, &["x"])?);
+        Ok(self)
     }
 }
 
@@ -60,10 +70,7 @@ impl StepCore for PlantNode {
             self.started = true;
             self.core.state()
         };
-        let mut s = Sensors::blank(NodeRole::Plant);
-        if s.set(&[x]).is_ok() {
-            outputs.sensors = Some(s);
-        }
+        multi::publish_measured(&mut self.sensors, time.t, &[x], outputs);
     }
 }
 

@@ -9,6 +9,7 @@ use crate::actuators::{SurfaceSet, SurfaceSetConfig};
 use crate::adaptive::{InnerLoopConfig, InnerLoopController, InnerLoopInputs};
 use crate::config::{Checks, ConfigError, InvalidConfig};
 use crate::linear::{LinearPlant, LinearPlantConfig};
+use crate::sensors::{SensorSet, SensorSetConfig};
 use aeroloop_schemas::{
     event_code, severity, ActuatorCommand, ControllerTelemetry, Event, FrameTime, Inputs, NodeRole,
     Outputs, Sample, Sensors, StepCore, SurfacePositions, MAX_STATES, MAX_SURFACES,
@@ -32,6 +33,7 @@ pub struct LinearPlantNode {
     core: LinearPlant,
     u: [f64; MAX_SURFACES],
     started: bool,
+    sensors: Option<SensorSet>,
 }
 
 impl LinearPlantNode {
@@ -55,7 +57,37 @@ impl LinearPlantNode {
             core,
             u: [0.0; MAX_SURFACES],
             started: false,
+            sensors: None,
         })
+    }
+
+    /// Measures the outputs through `config`'s sensors (noise, bias, quantisation, delay, faults)
+    /// instead of publishing them exactly; every problem of `config` against the plant's output
+    /// names otherwise.
+    pub fn with_sensors(mut self, config: &SensorSetConfig) -> Result<Self, InvalidConfig> {
+        self.sensors = Some(SensorSet::new(config, self.core.output_names())?);
+        Ok(self)
+    }
+}
+
+/// Publishes `y`, through the sensor set when there is one, as the plant's sensors sample.
+pub(crate) fn publish_measured(
+    sensors: &mut Option<SensorSet>,
+    t: f64,
+    y: &[f64],
+    outputs: &mut Outputs,
+) {
+    let mut s = Sensors::blank(NodeRole::Plant);
+    let ok = match sensors {
+        Some(set) => {
+            let mut m = [0.0; MAX_STATES];
+            let n = set.len().min(MAX_STATES);
+            set.step(t, y, &mut m[..n]).is_ok() && s.set(&m[..n]).is_ok()
+        }
+        None => s.set(y).is_ok(),
+    };
+    if ok {
+        outputs.sensors = Some(s);
     }
 }
 
@@ -95,10 +127,7 @@ impl StepCore for LinearPlantNode {
         if self.core.output(&self.u[..m], &mut y[..p]).is_err() {
             return;
         }
-        let mut s = Sensors::blank(NodeRole::Plant);
-        if s.set(&y[..p]).is_ok() {
-            outputs.sensors = Some(s);
-        }
+        publish_measured(&mut self.sensors, time.t, &y[..p], outputs);
     }
 }
 

@@ -1,7 +1,7 @@
 use super::*;
 use crate::controller::{AdaptiveLaw, CommandForm, LawGain};
 use crate::reference::ReferenceConfig;
-use aeroloop_schemas::{Topic, Validate};
+use aeroloop_schemas::{Sensors, Topic, Validate};
 
 fn plant_config() -> ScalarPlantConfig {
     ScalarPlantConfig {
