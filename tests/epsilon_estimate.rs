@@ -28,17 +28,6 @@ fn rms_e(log: &Path) -> f64 {
     s.tracking.rms_e.expect("tracking figures")
 }
 
-/// Runs `text` multi-process (or in-process with `extra`), asserting success and a clean run.
-fn run_text(dir: &Path, name: &str, scenario_text: &str, extra: &[&str]) -> std::path::PathBuf {
-    let guard = RunGuard::new("eps");
-    let scenario = write(dir, &format!("{name}.toml"), scenario_text);
-    let log = dir.join(format!("{name}.alog"));
-    let out = run(&scenario, &guard.run, &log, extra);
-    assert!(out.status.success(), "{name}: {}", text(&out));
-    assert_clean(&guard.run);
-    log
-}
-
 #[test]
 fn the_estimator_identifies_epsilon_and_the_controller_recovers_tracking() {
     let dir = scratch("epsilon");
@@ -54,7 +43,7 @@ fn the_estimator_identifies_epsilon_and_the_controller_recovers_tracking() {
         text.contains("initial_epsilon = 0.3") && text.contains("epsilon_source = \"estimator\"")
     );
 
-    let estimating = run_text(&dir, "estimating", &text, &[]);
+    let estimating = run_ok(&dir, "estimating", &text, &[]);
     let history = epsilon_hat(&estimating);
     assert_eq!(history.len(), 10_001, "an estimate every 10 ms for 100 s");
     assert!(
@@ -84,7 +73,7 @@ fn the_estimator_identifies_epsilon_and_the_controller_recovers_tracking() {
     );
 
     // The same run with the controller stuck on its wrong guess tracks markedly worse.
-    let fixed = run_text(
+    let fixed = run_ok(
         &dir,
         "fixed-guess",
         &text.replace(
@@ -102,7 +91,7 @@ fn the_estimator_identifies_epsilon_and_the_controller_recovers_tracking() {
     );
 
     // The new links (the estimator's view of the previous tick) keep both modes identical.
-    let in_process = run_text(&dir, "in-process", &text, &["--in-process"]);
+    let in_process = run_ok(&dir, "in-process", &text, &["--in-process"]);
     let mp = LogReader::open(&estimating)
         .expect("mp")
         .deterministic_bytes()

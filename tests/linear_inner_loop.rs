@@ -7,7 +7,7 @@ mod common;
 use aeroloop_runtime::log::LogReader;
 use aeroloop_schemas::record::Record;
 use common::*;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// RMS of the rate tracking error over telemetry samples with `from ≤ t < to`, and whether every
 /// sample had adaptation on.
@@ -30,16 +30,6 @@ fn rms_between(log: &Path, from: f64, to: f64) -> (f64, bool) {
     ((sum / n as f64).sqrt(), all_on)
 }
 
-fn lockstep(dir: &Path, name: &str, text: &str, extra: &[&str]) -> PathBuf {
-    let guard = RunGuard::new("lin");
-    let scenario = write(dir, &format!("{name}.toml"), text);
-    let log = dir.join(format!("{name}.alog"));
-    let out = run(&scenario, &guard.run, &log, extra);
-    assert!(out.status.success(), "{name}: {}", common::text(&out));
-    assert_clean(&guard.run);
-    log
-}
-
 #[test]
 fn ocm_recovers_tracking_after_the_a_matrix_failure() {
     let dir = scratch("linear-inner-loop");
@@ -52,8 +42,8 @@ fn ocm_recovers_tracking_after_the_a_matrix_failure() {
     let off_text = text.replace("enable_at_s = 0.0", "enable_at_s = 1000.0");
     assert_ne!(off_text, text);
 
-    let ocm = lockstep(&dir, "ocm", &text, &[]);
-    let baseline = lockstep(&dir, "baseline", &off_text, &[]);
+    let ocm = run_ok(&dir, "ocm", &text, &[]);
+    let baseline = run_ok(&dir, "baseline", &off_text, &[]);
     let (ocm_before, on) = rms_between(&ocm, 0.0, 13.0);
     let (base_before, off) = rms_between(&baseline, 0.0, 13.0);
     let (ocm_after, _) = rms_between(&ocm, 13.0, 40.1);
@@ -75,7 +65,7 @@ fn ocm_recovers_tracking_after_the_a_matrix_failure() {
     assert!(ocm_after < 0.05);
 
     // Multi-process and in-process agree on this loop too.
-    let in_process = lockstep(&dir, "ocm-in-process", &text, &["--in-process"]);
+    let in_process = run_ok(&dir, "ocm-in-process", &text, &["--in-process"]);
     let mp = LogReader::open(&ocm)
         .expect("mp")
         .deterministic_bytes()

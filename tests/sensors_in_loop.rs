@@ -6,7 +6,7 @@ mod common;
 use aeroloop_runtime::log::LogReader;
 use aeroloop_schemas::record::Record;
 use common::*;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 const SENSORS: &str = r#"
 [sensors]
@@ -28,16 +28,6 @@ fn scenario(seed: u64) -> String {
     )
 }
 
-fn lockstep(dir: &Path, name: &str, text: &str, extra: &[&str]) -> PathBuf {
-    let guard = RunGuard::new("sens");
-    let path = write(dir, &format!("{name}.toml"), text);
-    let log = dir.join(format!("{name}.alog"));
-    let out = run(&path, &guard.run, &log, extra);
-    assert!(out.status.success(), "{name}: {}", common::text(&out));
-    assert_clean(&guard.run);
-    log
-}
-
 /// (t, measurements) of every sensors sample.
 fn measurements(log: &Path) -> Vec<(f64, Vec<f64>)> {
     let mut reader = LogReader::open(log).expect("log");
@@ -55,7 +45,7 @@ fn measurements(log: &Path) -> Vec<(f64, Vec<f64>)> {
 #[test]
 fn seeded_sensor_noise_and_a_stuck_gyro_in_the_loop() {
     let dir = scratch("sensors-in-loop");
-    let a = lockstep(&dir, "seed7", &scenario(7), &[]);
+    let a = run_ok(&dir, "seed7", &scenario(7), &[]);
     let m = measurements(&a);
     assert_eq!(m.len(), 40_001);
     assert!(m.iter().all(|(_, v)| v.len() == 3), "three gyros");
@@ -94,7 +84,7 @@ fn seeded_sensor_noise_and_a_stuck_gyro_in_the_loop() {
     assert!(p_after.windows(2).filter(|w| w[0] != w[1]).count() > p_after.len() / 2);
 
     // The same seed in-process gives the same records; another seed other noise.
-    let ip = lockstep(&dir, "seed7-in-process", &scenario(7), &["--in-process"]);
+    let ip = run_ok(&dir, "seed7-in-process", &scenario(7), &["--in-process"]);
     let bytes = |p: &Path| {
         LogReader::open(p)
             .expect("log")
@@ -105,7 +95,7 @@ fn seeded_sensor_noise_and_a_stuck_gyro_in_the_loop() {
         bytes(&a) == bytes(&ip),
         "seeded noise must be deterministic across modes"
     );
-    let b = lockstep(&dir, "seed8", &scenario(8), &[]);
+    let b = run_ok(&dir, "seed8", &scenario(8), &[]);
     let mb = measurements(&b);
     let differing = m
         .iter()

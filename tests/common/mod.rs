@@ -144,3 +144,15 @@ pub fn text(o: &Output) -> String {
         String::from_utf8_lossy(&o.stderr)
     )
 }
+
+/// Writes `scenario_text` as `<dir>/<name>.toml`, runs it with its own run id (`extra` may add
+/// `--in-process`), asserts success and that nothing of the run is left, and returns the log.
+pub fn run_ok(dir: &Path, name: &str, scenario_text: &str, extra: &[&str]) -> PathBuf {
+    let guard = RunGuard::new("ok");
+    let scenario = write(dir, &format!("{name}.toml"), scenario_text);
+    let log = dir.join(format!("{name}.alog"));
+    let out = run(&scenario, &guard.run, &log, extra);
+    assert!(out.status.success(), "{name}: {}", text(&out));
+    assert_clean(&guard.run);
+    log
+}
