@@ -112,6 +112,13 @@ pub fn run(loaded: &Loaded<Scenario>, opts: &RunOptions) -> anyhow::Result<RunRe
             group: None,
         });
     }
+    // A log left at this path by an earlier run must not pass for this run's if the logger fails
+    // before it creates its file.
+    match std::fs::remove_file(&log) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(e).with_context(|| format!("replacing the log {}", log.display())),
+    }
     let exe = std::env::current_exe().context("locating the aeroloop binary")?;
     let order = [
         NodeRole::Logger,

@@ -178,3 +178,52 @@ fn interrupted_launcher_stops_and_cleans_the_group() {
     assert!(s.ticks > 0 && s.ticks < 60_001);
     assert_clean(&guard.run);
 }
+
+#[test]
+fn a_controller_withholding_non_finite_commands_does_not_stall_the_group() {
+    // Γ = 1e300 overflows the weights within a step: every later command is non-finite and
+    // withheld. The actuator must hold the last valid command and the run go on to the end.
+    let base = deploy_with_duration("scalar-ocm.toml", 10.0);
+    assert!(base.contains("gamma = 1000.0"));
+    let text = base.replace("gamma = 1000.0", "gamma = 1e300");
+    let dir = scratch("fault-non-finite");
+    let started = Instant::now();
+    let log = run_ok(&dir, "non-finite", &text, &[]);
+    assert!(
+        started.elapsed() < Duration::from_secs(60),
+        "no watchdog stall"
+    );
+    let s = Summary::from_path(&log).expect("log");
+    assert_eq!(s.ticks, 10_001);
+    let withheld = s
+        .events
+        .iter()
+        .find(|e| e.name == "output_non_finite")
+        .map_or(0, |e| e.count);
+    assert!(
+        withheld > 900,
+        "nearly every controller step withheld its command: {withheld}"
+    );
+    let mut reader = aeroloop_runtime::log::LogReader::open(&log).expect("log");
+    let mut surfaces = Vec::new();
+    for e in reader.records() {
+        if let aeroloop_schemas::record::Record::SurfacePositions(p) = e.expect("record").record {
+            surfaces.push(p.u[0]);
+        }
+    }
+    assert!(
+        surfaces.iter().all(|u| u.is_finite()),
+        "no non-finite value reaches an actuator"
+    );
+    let ip = run_ok(&dir, "non-finite-in-process", &text, &["--in-process"]);
+    let bytes = |p: &std::path::Path| {
+        aeroloop_runtime::log::LogReader::open(p)
+            .expect("log")
+            .deterministic_bytes()
+            .expect("bytes")
+    };
+    assert!(
+        bytes(&log) == bytes(&ip),
+        "placeholders keep the two modes identical"
+    );
+}

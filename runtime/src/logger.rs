@@ -11,7 +11,8 @@ use crate::log::LogWriter;
 use crate::node::HeartbeatSource;
 use crate::scheduler::members;
 use crate::shell::{
-    alarm, inject_faults, receive_tick, send_heartbeat, start, wait, NodeContext, NodeError,
+    alarm, inject_faults, patience, receive_tick, send_heartbeat, start, wait, NodeContext,
+    NodeError,
 };
 use crate::transport::{IoError, Subscriber};
 use aeroloop_schemas::record::{LogHeader, RecordEncoder};
@@ -92,6 +93,7 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
             let had_tick = pending.is_some();
             receive_tick(&ticks, role, &mut pending)?;
             if let (false, Some(t)) = (had_tick, pending) {
+                since = Instant::now();
                 frame_log.push(t, wall_now_ns());
                 if !started {
                     my_heartbeat.update_connections()?;
@@ -145,7 +147,7 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
                 Some(t) => format!("heartbeats of frame {}", t.header.frame),
                 None => "the next tick".to_string(),
             };
-            wait(&doorbell, role, since, ctx.watchdog, &what)?;
+            wait(&doorbell, role, since, patience(ctx, started), &what)?;
         }
     })();
     // Whatever happened, keep every completed frame.

@@ -11,12 +11,23 @@ use aeroloop_schemas::{
 /// Samples of one input topic remembered by a consumer (a link may release an older frame).
 pub const HISTORY: usize = 16;
 
-/// One remembered upstream sample, or the record that the sample for a frame arrived but failed
-/// validation.
+/// What arrived for one upstream frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Arrival {
+    /// A sample that passed validation.
+    Valid,
+    /// A sample that failed validation (counted and evented when a link releases it).
+    Rejected,
+    /// The producer stepped but had no output for the topic (e.g. a withheld non-finite command):
+    /// the consumer holds its last valid input, without counting a rejection.
+    NoOutput,
+}
+
+/// One remembered upstream sample and what became of it.
 #[derive(Debug, Clone, Copy)]
 struct Entry<T> {
     frame: u64,
-    valid: bool,
+    arrival: Arrival,
     sample: T,
 }
 
@@ -37,22 +48,22 @@ impl<T: Sample> Default for History<T> {
 }
 
 impl<T: Sample> History<T> {
-    fn insert(&mut self, frame: u64, valid: bool, sample: T) {
+    fn insert(&mut self, frame: u64, arrival: Arrival, sample: T) {
         self.ring[self.next] = Some(Entry {
             frame,
-            valid,
+            arrival,
             sample,
         });
         self.next = (self.next + 1) % HISTORY;
     }
 
-    /// The entry for `frame`: `Some(Some(sample))` valid, `Some(None)` arrived but rejected.
-    fn find(&self, frame: u64) -> Option<Option<T>> {
+    /// What arrived for `frame`, with the sample.
+    fn find(&self, frame: u64) -> Option<(Arrival, T)> {
         self.ring
             .iter()
             .flatten()
             .find(|e| e.frame == frame)
-            .map(|e| e.valid.then_some(e.sample))
+            .map(|e| (e.arrival, e.sample))
     }
 }
 
@@ -63,8 +74,6 @@ pub struct Inbox {
     estimate: History<Estimate>,
     command: History<ActuatorCommand>,
     surfaces: History<SurfacePositions>,
-    rejected: u64,
-    last_rejection: Option<(Topic, aeroloop_schemas::SampleError)>,
 }
 
 /// An input sample type a node can consume.
@@ -98,37 +107,20 @@ input_sample!(ActuatorCommand, command);
 input_sample!(SurfacePositions, surfaces);
 
 impl Inbox {
-    /// Files a received sample under its frame, validating it first; a sample that fails validation
-    /// is remembered as rejected (so the consumer holds its last valid input instead of waiting).
+    /// Files a received sample under its frame, validating it first. A sample that fails validation
+    /// is remembered as rejected and one the producer marked "no output" as such, so the consumer
+    /// holds its last valid input instead of waiting. Rejections are counted when a link releases
+    /// the frame ([`NodeRunner::step`]), not here: arrival order must not show in the records.
     pub fn put<T: InputSample>(&mut self, sample: T) {
         let frame = sample.header().frame;
-        let verdict = sample.validate().and_then(|()| {
-            if sample.header().is_valid() {
-                Ok(())
-            } else {
-                // The producer itself marked the sample invalid.
-                Err(aeroloop_schemas::SampleError::OutOfRange {
-                    topic: T::TOPIC,
-                    field: "header.flags",
-                    index: 0,
-                    value: 0.0,
-                })
-            }
-        });
-        match verdict {
-            Ok(()) => T::history(self).insert(frame, true, sample),
-            Err(e) => {
-                self.rejected += 1;
-                self.last_rejection = Some((T::TOPIC, e));
-                T::history(self).insert(frame, false, sample);
-            }
-        }
-    }
-
-    /// Inputs rejected by validation so far.
-    #[must_use]
-    pub fn rejected(&self) -> u64 {
-        self.rejected
+        let arrival = if sample.header().flags & flags::NO_OUTPUT != 0 {
+            Arrival::NoOutput
+        } else if sample.validate().is_ok() && sample.header().is_valid() {
+            Arrival::Valid
+        } else {
+            Arrival::Rejected
+        };
+        T::history(self).insert(frame, arrival, sample);
     }
 
     fn arrived(&self, topic: Topic, frame: u64) -> bool {
@@ -176,7 +168,7 @@ pub struct NodeRunner {
     last_step: Option<u64>,
     steps: u64,
     held: u64,
-    reported_rejections: u64,
+    rejected: u64,
 }
 
 impl core::fmt::Debug for NodeRunner {
@@ -203,7 +195,12 @@ fn stamp<T: Sample>(
     h.frame = frame;
     h.seq = seq;
     h.sample_time_ns = time_ns;
-    h.flags = flags::VALID | extra_flags;
+    // A "no output" placeholder stays invalid; everything else the core produced is valid.
+    h.flags = if h.flags & flags::NO_OUTPUT != 0 {
+        flags::NO_OUTPUT | extra_flags
+    } else {
+        flags::VALID | extra_flags
+    };
     h.publish_wall_ns = 0;
 }
 
@@ -220,7 +217,7 @@ impl NodeRunner {
             last_step: None,
             steps: 0,
             held: 0,
-            reported_rejections: 0,
+            rejected: 0,
         }
     }
 
@@ -245,7 +242,7 @@ impl NodeRunner {
             state,
             frame_done,
             self.steps,
-            self.reported_rejections,
+            self.rejected,
             self.held,
             0,
         )
@@ -270,9 +267,10 @@ impl NodeRunner {
         }
         let k = tick.header.frame;
         let mut held_now = false;
+        let mut rejected_topic = None;
         for link in topology.inputs_of(self.role) {
             let released = tick.release(link.topic, self.role);
-            let fresh = match link.topic {
+            let latched = match link.topic {
                 Topic::Sensors => latch::<Sensors>(&mut self.latched, inbox, released),
                 Topic::Estimate => latch::<Estimate>(&mut self.latched, inbox, released),
                 Topic::ActuatorCommand => {
@@ -281,9 +279,15 @@ impl NodeRunner {
                 Topic::SurfacePositions => {
                     latch::<SurfacePositions>(&mut self.latched, inbox, released)
                 }
-                _ => true,
+                _ => Latch::Fresh,
             };
-            held_now |= !fresh;
+            held_now |= latched != Latch::Fresh;
+            if latched == Latch::Rejected {
+                // Counted here, by released frame, so the count and the event land in the same
+                // frame whatever the arrival order.
+                self.rejected += 1;
+                rejected_topic = Some(link.topic);
+            }
         }
         if held_now {
             self.held += 1;
@@ -294,17 +298,15 @@ impl NodeRunner {
         self.core.step(&time, &self.latched, out);
         self.last_step = Some(k);
         self.steps += 1;
-        let rejected_new = inbox.rejected().saturating_sub(self.reported_rejections);
-        if rejected_new > 0 {
-            let topic = inbox.last_rejection.map(|(t, _)| t as u16).unwrap_or(0);
+        if let Some(topic) = rejected_topic {
             out.events.push(Event::new(
                 severity::WARNING,
                 event_code::INPUT_REJECTED,
-                f64::from(topic),
+                f64::from(topic as u16),
                 "input rejected",
             ));
-            self.reported_rejections = inbox.rejected();
         }
+        mark_missing_outputs(topology, self.role, out);
         let t_ns = topology.time_ns(k);
         let extra = if held_now { flags::INPUT_HELD } else { 0 };
         let (role, seq) = (self.role, &mut self.seq);
@@ -344,7 +346,7 @@ impl NodeRunner {
             state,
             k,
             self.steps,
-            self.reported_rejections,
+            self.rejected,
             self.held,
             t_ns,
         );
@@ -352,15 +354,50 @@ impl NodeRunner {
     }
 }
 
-/// Latches the released sample of `T` into `inputs`; returns false when the link released nothing
-/// new and valid this tick (the last valid input is held).
-fn latch<T: InputSample>(inputs: &mut Inputs, inbox: &Inbox, released: Option<u64>) -> bool {
+/// What a link gave a consumer this tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Latch {
+    /// A new valid sample.
+    Fresh,
+    /// Nothing new (no release, or the producer had no output): the last valid input is held.
+    Held,
+    /// The released sample failed validation: the last valid input is held.
+    Rejected,
+}
+
+/// Latches the released sample of `T` into `inputs`.
+fn latch<T: InputSample>(inputs: &mut Inputs, inbox: &Inbox, released: Option<u64>) -> Latch {
     match released.and_then(|f| T::history_ref(inbox).find(f)) {
-        Some(Some(sample)) => {
+        Some((Arrival::Valid, sample)) => {
             *T::slot(inputs) = Some(sample);
-            true
+            Latch::Fresh
         }
-        _ => false,
+        Some((Arrival::Rejected, _)) => Latch::Rejected,
+        Some((Arrival::NoOutput, _)) | None => Latch::Held,
+    }
+}
+
+/// For every linked topic `role` produces but the core left empty this step, a blank sample
+/// flagged [`flags::NO_OUTPUT`] (and not valid): consumers waiting for the frame then go on and hold
+/// their last valid input, instead of waiting for a sample that will never come.
+fn mark_missing_outputs(topology: &Topology, role: NodeRole, out: &mut Outputs) {
+    fn blank<T: Sample>(role: NodeRole) -> Option<T> {
+        let mut s = T::blank(role);
+        s.header_mut().flags = flags::NO_OUTPUT;
+        Some(s)
+    }
+    for link in topology
+        .links()
+        .iter()
+        .filter(|l| l.topic.producer() == Some(role))
+    {
+        match link.topic {
+            Topic::Sensors if out.sensors.is_none() => out.sensors = blank(role),
+            Topic::Estimate if out.estimate.is_none() => out.estimate = blank(role),
+            Topic::ActuatorCommand if out.command.is_none() => out.command = blank(role),
+            Topic::SurfacePositions if out.surfaces.is_none() => out.surfaces = blank(role),
+            _ => {}
+        }
     }
 }
 
@@ -443,6 +480,55 @@ mod tests {
         c.header.flags = flags::VALID;
         c.set(&[u]).unwrap();
         c
+    }
+
+    /// Commands only on even frames (as a controller withholding a non-finite command would).
+    struct Sometimes;
+    impl StepCore for Sometimes {
+        fn role(&self) -> NodeRole {
+            NodeRole::Controller
+        }
+        fn step(&mut self, t: &FrameTime, _inputs: &Inputs, out: &mut Outputs) {
+            if t.frame.is_multiple_of(2) {
+                let mut c = ActuatorCommand::blank(NodeRole::Controller);
+                let _ = c.set(&[t.frame as f64]);
+                out.command = Some(c);
+            }
+        }
+    }
+
+    #[test]
+    fn a_producer_without_output_releases_its_consumers_who_hold() {
+        let topo = Topology::new(1000.0, [1, 1, 1, 1, 1, 1], standard_links(), 1.0).unwrap();
+        let mut controller = NodeRunner::new(Box::new(Sometimes));
+        let mut actuator = NodeRunner::new(Box::new(Echo));
+        let (ctl_inbox, mut act_inbox) = (Inbox::default(), Inbox::default());
+        for k in 0..3 {
+            let tick = topo.tick(k);
+            let p = *controller.step(&topo, &tick, &ctl_inbox).unwrap();
+            let c = p
+                .outputs
+                .command
+                .expect("a command or its placeholder every frame");
+            assert_eq!(c.header.frame, k);
+            assert_eq!(c.header.is_valid(), k % 2 == 0);
+            assert_eq!(c.header.flags & flags::NO_OUTPUT != 0, k % 2 == 1);
+            act_inbox.put(c);
+            assert!(
+                actuator.ready(&topo, &tick, &act_inbox),
+                "frame {k}: the actuator must not wait"
+            );
+            let a = *actuator.step(&topo, &tick, &act_inbox).unwrap();
+            let u = a.outputs.surfaces.unwrap().u[0];
+            // Frame 1 has no command: the one of frame 0 is held; frame 2 brings a new one.
+            assert_eq!(u, [0.0, 0.0, 2.0][k as usize]);
+            assert_eq!(
+                a.heartbeat.rejected_inputs, 0,
+                "a missing output is not a rejection"
+            );
+            assert!(a.outputs.events.as_slice().is_empty());
+        }
+        assert_eq!(actuator.heartbeat(health::RUNNING, 2).held_inputs, 1);
     }
 
     #[test]

@@ -364,6 +364,16 @@ pub fn wait(
     Ok(())
 }
 
+/// How long a node waits without progress: the watchdog once ticking, and while joining at least
+/// as long as the scheduler waits for the group to join.
+pub fn patience(ctx: &NodeContext, ticking: bool) -> Duration {
+    if ticking {
+        ctx.watchdog
+    } else {
+        crate::scheduler::JOIN_TIMEOUT.max(ctx.watchdog)
+    }
+}
+
 /// Runs a step-core node (plant, estimator, controller, actuator) until the end tick.
 pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), NodeError> {
     let role = core.role();
@@ -386,7 +396,12 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
     let mut since = Instant::now();
     let mut started = false;
     let result = (|| loop {
+        let had_tick = pending.map(|t| t.header.frame);
         receive_tick(&ticks, role, &mut pending)?;
+        if pending.map(|t| t.header.frame) != had_tick && pending.is_some() {
+            // Ticks are flowing: the watchdog measures from the newest one, scheduled here or not.
+            since = Instant::now();
+        }
         if !started && pending.is_some() {
             outputs.update_connections()?;
             started = true;
@@ -418,7 +433,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
             Some(t) => format!("the inputs released in frame {}", t.header.frame),
             None => "the next tick".to_string(),
         };
-        wait(&doorbell, role, since, ctx.watchdog, &what)?;
+        wait(&doorbell, role, since, patience(ctx, started), &what)?;
     })();
     if let Err(e) = &result {
         // Tell the scheduler at once rather than by its watchdog (best effort: we are failing).

@@ -12,6 +12,9 @@ use aeroloop_schemas::{
     NO_RELEASE, TICK_END,
 };
 
+/// The most frames a run may have.
+pub const MAX_FRAMES: f64 = 1e12;
+
 /// A publisher topic as seen by one consumer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Link {
@@ -33,8 +36,8 @@ pub enum TopologyError {
     /// A rate divider is zero.
     #[error("rate divider of {0} must be at least 1")]
     Divider(NodeRole),
-    /// The run would have no tick.
-    #[error("duration {0} s gives no tick")]
+    /// The run would have no tick, or more than [`MAX_FRAMES`].
+    #[error("duration {0} s gives no tick or more than 1e12")]
     Duration(f64),
     /// More links than a tick can carry.
     #[error("{0} links exceed the tick's capacity of {MAX_LINKS}")]
@@ -119,7 +122,9 @@ impl Topology {
             return Err(TopologyError::NoProducer(l.topic));
         }
         let frames = (duration_s * base_rate_hz).round();
-        if !(frames.is_finite() && frames >= 1.0) {
+        // 1e12 frames (over 30 years at 1 kHz) keeps every frame and time computation far from
+        // integer overflow.
+        if !(frames.is_finite() && (1.0..=MAX_FRAMES).contains(&frames)) {
             return Err(TopologyError::Duration(duration_s));
         }
         Ok(Topology {

@@ -11,6 +11,10 @@ pub mod flags {
     pub const INPUT_HELD: u16 = 1 << 1;
     /// The producer flags its output as degraded (e.g. adaptation switched off).
     pub const DEGRADED: u16 = 1 << 2;
+    /// The producer stepped in this frame but had no output for the topic (e.g. it withheld a
+    /// non-finite command): the sample carries no content and is never valid; consumers hold their
+    /// last valid input.
+    pub const NO_OUTPUT: u16 = 1 << 3;
 }
 
 /// The header that starts every sample.
