@@ -134,6 +134,17 @@ fn failed(msg: impl std::fmt::Display) -> ExitCode {
     ExitCode::FAILURE
 }
 
+/// Loads and validates a scenario, then builds its step cores once, so that a config a core
+/// refuses (beyond what validation checks) is bad input found before any process starts.
+fn load_and_build(
+    path: &std::path::Path,
+) -> anyhow::Result<aeroloop_runtime::scenario::Loaded<scenario::Scenario>> {
+    let loaded = scenario::load(path)?;
+    crate::wiring::all_cores(&loaded.value)
+        .map_err(|e| anyhow::anyhow!("{}: the blocks cannot be built: {e:#}", path.display()))?;
+    Ok(loaded)
+}
+
 /// Parses the arguments and runs the command.
 #[must_use]
 pub fn main() -> ExitCode {
@@ -149,7 +160,7 @@ pub fn main() -> ExitCode {
         }
     };
     match cli.command {
-        Cmd::Check { scenario } => match scenario::load(&scenario) {
+        Cmd::Check { scenario } => match load_and_build(&scenario) {
             Ok(l) => {
                 println!(
                     "{}: ok ({} ticks at {} Hz)",
@@ -169,7 +180,7 @@ pub fn main() -> ExitCode {
             pin_all,
             json,
         } => {
-            let loaded = match scenario::load(&scenario) {
+            let loaded = match load_and_build(&scenario) {
                 Ok(l) => l,
                 Err(e) => return bad_input(e),
             };
@@ -188,10 +199,15 @@ pub fn main() -> ExitCode {
                     ));
                 }
             }
+            let run_id = run_id.unwrap_or_else(RunId::generate);
+            let log = log.unwrap_or_else(|| run::default_log_path(&loaded.value, &run_id));
+            if let Err(e) = run::prepare_log(&log) {
+                return bad_input(format!("--log: {e:#}"));
+            }
             let opts = RunOptions {
                 in_process,
-                log,
-                run_id,
+                log: Some(log),
+                run_id: Some(run_id),
                 pin_all,
                 progress: !json,
             };

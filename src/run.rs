@@ -83,7 +83,25 @@ fn progress_bar(enabled: bool, frames: u64) -> indicatif::ProgressBar {
     bar
 }
 
-/// Runs a loaded scenario to the end.
+/// Makes `log` ready for a run: removes a log an earlier run left there (it must not pass for
+/// this run's if the logger fails before creating its file) and checks the path can be written,
+/// so a bad path is refused with its reason before any process starts.
+pub fn prepare_log(log: &Path) -> anyhow::Result<()> {
+    match std::fs::remove_file(log) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(e).with_context(|| format!("replacing the log {}", log.display())),
+    }
+    if let Some(dir) = log.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating the log directory {}", dir.display()))?;
+    }
+    std::fs::File::create(log)
+        .and_then(|_| std::fs::remove_file(log))
+        .with_context(|| format!("the log {} cannot be written", log.display()))
+}
+
+/// Runs a loaded scenario to the end (call [`prepare_log`] on the log path first).
 pub fn run(loaded: &Loaded<Scenario>, opts: &RunOptions) -> anyhow::Result<RunResult> {
     let s = &loaded.value;
     let run = opts.run_id.clone().unwrap_or_else(RunId::generate);
@@ -111,13 +129,6 @@ pub fn run(loaded: &Loaded<Scenario>, opts: &RunOptions) -> anyhow::Result<RunRe
             wall: started.elapsed(),
             group: None,
         });
-    }
-    // A log left at this path by an earlier run must not pass for this run's if the logger fails
-    // before it creates its file.
-    match std::fs::remove_file(&log) {
-        Ok(()) => {}
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-        Err(e) => return Err(e).with_context(|| format!("replacing the log {}", log.display())),
     }
     let exe = std::env::current_exe().context("locating the aeroloop binary")?;
     let order = [

@@ -161,3 +161,17 @@ fn missing_file_is_bad_input() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("does-not-exist.toml"));
 }
+
+#[test]
+fn an_unwritable_log_path_is_bad_input_and_starts_nothing() {
+    let guard = RunGuard::new("badlog");
+    let log = Path::new("/proc/aeroloop-no-such-dir/run.alog");
+    let out = run(&root().join("deploy/scalar-ocm.toml"), &guard.run, log, &[]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--log") && err.contains("/proc/aeroloop-no-such-dir"),
+        "{err}"
+    );
+    assert_clean(&guard.run);
+}
