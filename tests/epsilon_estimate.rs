@@ -92,13 +92,8 @@ fn the_estimator_identifies_epsilon_and_the_controller_recovers_tracking() {
 
     // The new links (the estimator's view of the previous tick) keep both modes identical.
     let in_process = run_ok(&dir, "in-process", &text, &["--in-process"]);
-    let mp = LogReader::open(&estimating)
-        .expect("mp")
-        .deterministic_bytes()
-        .expect("bytes");
-    let ip = LogReader::open(&in_process)
-        .expect("ip")
-        .deterministic_bytes()
-        .expect("bytes");
-    assert!(mp == ip, "multi-process and in-process records differ");
+    assert!(
+        record_bytes(&estimating) == record_bytes(&in_process),
+        "multi-process and in-process records differ"
+    );
 }

@@ -216,14 +216,8 @@ fn a_controller_withholding_non_finite_commands_does_not_stall_the_group() {
         "no non-finite value reaches an actuator"
     );
     let ip = run_ok(&dir, "non-finite-in-process", &text, &["--in-process"]);
-    let bytes = |p: &std::path::Path| {
-        aeroloop_runtime::log::LogReader::open(p)
-            .expect("log")
-            .deterministic_bytes()
-            .expect("bytes")
-    };
     assert!(
-        bytes(&log) == bytes(&ip),
+        record_bytes(&log) == record_bytes(&ip),
         "placeholders keep the two modes identical"
     );
 }

@@ -66,15 +66,10 @@ fn ocm_recovers_tracking_after_the_a_matrix_failure() {
 
     // Multi-process and in-process agree on this loop too.
     let in_process = run_ok(&dir, "ocm-in-process", &text, &["--in-process"]);
-    let mp = LogReader::open(&ocm)
-        .expect("mp")
-        .deterministic_bytes()
-        .expect("bytes");
-    let ip = LogReader::open(&in_process)
-        .expect("ip")
-        .deterministic_bytes()
-        .expect("bytes");
-    assert!(mp == ip, "multi-process and in-process records differ");
+    assert!(
+        record_bytes(&ocm) == record_bytes(&in_process),
+        "multi-process and in-process records differ"
+    );
 }
 
 #[test]

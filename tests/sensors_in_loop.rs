@@ -85,14 +85,8 @@ fn seeded_sensor_noise_and_a_stuck_gyro_in_the_loop() {
 
     // The same seed in-process gives the same records; another seed other noise.
     let ip = run_ok(&dir, "seed7-in-process", &scenario(7), &["--in-process"]);
-    let bytes = |p: &Path| {
-        LogReader::open(p)
-            .expect("log")
-            .deterministic_bytes()
-            .expect("bytes")
-    };
     assert!(
-        bytes(&a) == bytes(&ip),
+        record_bytes(&a) == record_bytes(&ip),
         "seeded noise must be deterministic across modes"
     );
     let b = run_ok(&dir, "seed8", &scenario(8), &[]);

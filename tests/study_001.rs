@@ -148,14 +148,7 @@ fn mrac_has_a_larger_initial_control_transient_than_ocm() {
 #[test]
 fn two_lockstep_runs_are_byte_identical_but_for_wall_clock() {
     let r = runs();
-    let a = LogReader::open(&r.ocm)
-        .expect("a")
-        .deterministic_bytes()
-        .expect("a bytes");
-    let b = LogReader::open(&r.ocm_again)
-        .expect("b")
-        .deterministic_bytes()
-        .expect("b bytes");
+    let (a, b) = (record_bytes(&r.ocm), record_bytes(&r.ocm_again));
     assert!(
         a.len() > 1_000_000,
         "a 100 s run logs megabytes ({} bytes)",
@@ -195,14 +188,7 @@ fn two_lockstep_runs_are_byte_identical_but_for_wall_clock() {
 #[test]
 fn multi_process_and_in_process_give_identical_records() {
     let r = runs();
-    let mp = LogReader::open(&r.ocm)
-        .expect("mp")
-        .deterministic_bytes()
-        .expect("mp bytes");
-    let ip = LogReader::open(&r.ocm_in_process)
-        .expect("ip")
-        .deterministic_bytes()
-        .expect("ip bytes");
+    let (mp, ip) = (record_bytes(&r.ocm), record_bytes(&r.ocm_in_process));
     assert_eq!(mp.len(), ip.len(), "same number of record bytes");
     assert!(mp == ip, "multi-process and in-process records differ");
     let h = LogReader::open(&r.ocm_in_process)

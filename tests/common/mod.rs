@@ -156,3 +156,11 @@ pub fn run_ok(dir: &Path, name: &str, scenario_text: &str, extra: &[&str]) -> Pa
     assert_clean(&guard.run);
     log
 }
+
+/// The log's deterministic record bytes: every record but the wall-clock ones.
+pub fn record_bytes(log: &Path) -> Vec<u8> {
+    aeroloop_runtime::log::LogReader::open(log)
+        .unwrap_or_else(|e| panic!("{}: {e}", log.display()))
+        .deterministic_bytes()
+        .unwrap_or_else(|e| panic!("{}: {e}", log.display()))
+}
