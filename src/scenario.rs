@@ -3,7 +3,8 @@ use aeroloop_components::actuators::SurfaceSetConfig;
 use aeroloop_components::linear::{LinearPlant, LinearPlantConfig};
 use aeroloop_components::sensors::SensorSetConfig;
 use aeroloop_components::{
-    ConfigError, FirstOrderActuatorConfig, InnerLoopNodeConfig, PassThroughEstimatorConfig,
+    AntiWindupNodeConfig, ConfigError, F16PlantConfig, FirstOrderActuatorConfig,
+    InnerLoopNodeConfig, L1NodeConfig, MiacNodeConfig, PassThroughEstimatorConfig,
     ScalarControllerConfig, ScalarPlantConfig,
 };
 use aeroloop_runtime::scenario::{
@@ -47,7 +48,8 @@ pub struct Scenario {
     pub fault: Vec<FaultSection>,
 }
 
-/// The plant: `kind = "scalar"` (study 001's benchmark) or `"linear"` (a state-space model).
+/// The plant: `kind = "scalar"` (study 001's benchmark), `"linear"` (a state-space model) or
+/// `"f16"` (the Stevens & Lewis nonlinear F-16, trimmed at start).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum PlantConfig {
@@ -55,6 +57,8 @@ pub enum PlantConfig {
     Scalar(ScalarPlantConfig),
     /// `ẋ = A x + B (u + Θ*ᵀΦ(x))`, `y = C x + D u`, with scheduled changes of A and B.
     Linear(Box<LinearPlantConfig>),
+    /// The nonlinear six-degree-of-freedom F-16.
+    F16(Box<F16PlantConfig>),
 }
 
 /// The actuator: `kind = "first_order"` (study 001's `u̇ = ελ(u − u_c)`) or `"surface_set"`
@@ -68,8 +72,10 @@ pub enum ActuatorConfig {
     SurfaceSet(SurfaceSetConfig),
 }
 
-/// The controller: `kind = "scalar"` (study 001's slow-actuator controller) or `"inner_loop"`
-/// (study 000's reference model, PI + dynamic inversion and adaptive augmentation).
+/// The controller: `kind = "scalar"` (study 001's slow-actuator controller), `"inner_loop"`
+/// (study 000's reference model, baseline and adaptive augmentation), `"l1"` (study 002),
+/// `"anti_windup"` (study 003's Karason–Annaswamy MRAC) or `"miac"` (study 004's controller
+/// redesigned from the estimator's identified model).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum ControllerConfig {
@@ -77,6 +83,12 @@ pub enum ControllerConfig {
     Scalar(ScalarControllerConfig),
     /// The multi-axis inner loop of study 000.
     InnerLoop(Box<InnerLoopNodeConfig>),
+    /// L1 adaptive control of study 002.
+    L1(Box<L1NodeConfig>),
+    /// Anti-windup MRAC of study 003.
+    AntiWindup(Box<AntiWindupNodeConfig>),
+    /// Model identification adaptive control of study 004.
+    Miac(Box<MiacNodeConfig>),
 }
 
 fn component(errors: Vec<ConfigError>, table: &str) -> impl Iterator<Item = ValueError> + '_ {
@@ -98,6 +110,7 @@ impl Scenario {
         let plant = match &self.plant {
             PlantConfig::Scalar(p) => p.validate(),
             PlantConfig::Linear(p) => p.validate(),
+            PlantConfig::F16(p) => p.validate(),
         };
         let plant_ok = plant.is_empty();
         out.extend(component(plant, "plant"));
@@ -109,6 +122,7 @@ impl Scenario {
                     .map(|lp| lp.output_names().to_vec())
                     .unwrap_or_default(),
                 PlantConfig::Linear(_) => Vec::new(),
+                PlantConfig::F16(p) => p.output_names(),
             };
             let errors = if outputs.is_empty() {
                 sensors.validate()
@@ -138,6 +152,9 @@ impl Scenario {
                 }
                 errors
             }
+            ControllerConfig::L1(c) => c.validate(self.period_s(NodeRole::Controller)),
+            ControllerConfig::AntiWindup(c) => c.validate(self.period_s(NodeRole::Controller)),
+            ControllerConfig::Miac(c) => c.validate(self.period_s(NodeRole::Controller)),
         };
         out.extend(component(controller, "controller"));
         let cpus = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);

@@ -1,8 +1,8 @@
 //! Wiring: which component core each role runs, built from the scenario.
 use crate::scenario::{ActuatorConfig, ControllerConfig, PlantConfig, Scenario};
 use aeroloop_components::{
-    ActuatorNode, ControllerNode, EstimatorNode, InnerLoopNode, LinearPlantNode, PlantNode,
-    SurfaceSetNode,
+    ActuatorNode, AntiWindupNode, ControllerNode, EstimatorNode, F16PlantNode, InnerLoopNode,
+    L1Node, LinearPlantNode, MiacNode, PlantNode, SurfaceSetNode,
 };
 use aeroloop_schemas::{NodeRole, StepCore};
 
@@ -16,11 +16,16 @@ pub fn core_for(role: NodeRole, s: &Scenario) -> anyhow::Result<Box<dyn StepCore
             (PlantConfig::Linear(p), Some(m)) => {
                 Box::new(LinearPlantNode::new(p)?.with_sensors(m)?)
             }
+            (PlantConfig::F16(p), None) => Box::new(F16PlantNode::new(p)?),
+            (PlantConfig::F16(p), Some(m)) => Box::new(F16PlantNode::new(p)?.with_sensors(m)?),
         },
         NodeRole::Estimator => Box::new(EstimatorNode::new(&s.estimator)?),
         NodeRole::Controller => match &s.controller {
             ControllerConfig::Scalar(c) => Box::new(ControllerNode::new(c)?),
             ControllerConfig::InnerLoop(c) => Box::new(InnerLoopNode::new(c)?),
+            ControllerConfig::L1(c) => Box::new(L1Node::new(c, s.period_s(role))?),
+            ControllerConfig::AntiWindup(c) => Box::new(AntiWindupNode::new(c, s.period_s(role))?),
+            ControllerConfig::Miac(c) => Box::new(MiacNode::new(c, s.period_s(role))?),
         },
         NodeRole::Actuator => match &s.actuator {
             ActuatorConfig::FirstOrder(a) => Box::new(ActuatorNode::new(a)?),

@@ -49,8 +49,9 @@ pub use controller::{
 };
 pub use estimator::{PassThroughEstimator, PassThroughEstimatorConfig};
 pub use nodes::{
-    ActuatorNode, ControllerNode, EstimatorNode, InnerLoopNode, InnerLoopNodeConfig,
-    LinearPlantNode, PilotInput, PilotShape, PlantNode, SurfaceSetNode,
+    ActuatorNode, AntiWindupNode, AntiWindupNodeConfig, ControllerNode, EstimatorNode,
+    F16PlantConfig, F16PlantNode, InnerLoopNode, InnerLoopNodeConfig, L1Node, L1NodeConfig,
+    LinearPlantNode, MiacNode, MiacNodeConfig, PilotInput, PilotShape, PlantNode, SurfaceSetNode,
 };
 pub use plant::{ScalarPlant, ScalarPlantConfig};
 pub use reference::ReferenceConfig;

@@ -295,7 +295,15 @@ impl StepCore for ActuatorNode {
     }
 }
 
+mod anti_windup;
+mod f16;
+mod l1;
+mod miac;
 mod multi;
+pub use anti_windup::{AntiWindupNode, AntiWindupNodeConfig};
+pub use f16::{F16PlantConfig, F16PlantNode};
+pub use l1::{L1Node, L1NodeConfig};
+pub use miac::{MiacNode, MiacNodeConfig};
 pub use multi::{
     InnerLoopNode, InnerLoopNodeConfig, LinearPlantNode, PilotInput, PilotShape, SurfaceSetNode,
 };

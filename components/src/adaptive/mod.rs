@@ -74,9 +74,11 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod anti_windup;
 pub mod baseline;
 pub mod basis;
 pub mod inner_loop;
+pub mod l1;
 pub mod law;
 pub mod reference;
 
