@@ -5,7 +5,7 @@ use aeroloop_components::sensors::SensorSetConfig;
 use aeroloop_components::{
     AntiWindupNodeConfig, ConfigError, F16PlantConfig, FirstOrderActuatorConfig,
     InnerLoopNodeConfig, L1NodeConfig, MiacNodeConfig, PassThroughEstimatorConfig,
-    ScalarControllerConfig, ScalarPlantConfig,
+    ScalarControllerConfig, ScalarPlantConfig, StateLoopNodeConfig,
 };
 use aeroloop_runtime::scenario::{
     self as loader, FaultSection, Loaded, NodesSection, RunSection, ScenarioLoadError,
@@ -73,7 +73,8 @@ pub enum ActuatorConfig {
 }
 
 /// The controller: `kind = "scalar"` (study 001's slow-actuator controller), `"inner_loop"`
-/// (study 000's reference model, baseline and adaptive augmentation), `"l1"` (study 002),
+/// (study 000's reference model, PI + dynamic inversion and adaptive augmentation),
+/// `"state_loop"` (LQR with integral action or state feedback, and augmentation), `"l1"` (study 002),
 /// `"anti_windup"` (study 003's Karason–Annaswamy MRAC) or `"miac"` (study 004's controller
 /// redesigned from the estimator's identified model).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -83,6 +84,9 @@ pub enum ControllerConfig {
     Scalar(ScalarControllerConfig),
     /// The multi-axis inner loop of study 000.
     InnerLoop(Box<InnerLoopNodeConfig>),
+    /// A full-state baseline (LQR with integral action or fixed state feedback) with its closed
+    /// loop as the reference model and an optional adaptive augmentation.
+    StateLoop(Box<StateLoopNodeConfig>),
     /// L1 adaptive control of study 002.
     L1(Box<L1NodeConfig>),
     /// Anti-windup MRAC of study 003.
@@ -152,6 +156,7 @@ impl Scenario {
                 }
                 errors
             }
+            ControllerConfig::StateLoop(c) => c.validate(self.period_s(NodeRole::Controller)),
             ControllerConfig::L1(c) => c.validate(self.period_s(NodeRole::Controller)),
             ControllerConfig::AntiWindup(c) => c.validate(self.period_s(NodeRole::Controller)),
             ControllerConfig::Miac(c) => c.validate(self.period_s(NodeRole::Controller)),

@@ -2,7 +2,7 @@
 use crate::scenario::{ActuatorConfig, ControllerConfig, PlantConfig, Scenario};
 use aeroloop_components::{
     ActuatorNode, AntiWindupNode, ControllerNode, EstimatorNode, F16PlantNode, InnerLoopNode,
-    L1Node, LinearPlantNode, MiacNode, PlantNode, SurfaceSetNode,
+    L1Node, LinearPlantNode, MiacNode, PlantNode, StateLoopNode, SurfaceSetNode,
 };
 use aeroloop_schemas::{NodeRole, StepCore};
 
@@ -23,6 +23,7 @@ pub fn core_for(role: NodeRole, s: &Scenario) -> anyhow::Result<Box<dyn StepCore
         NodeRole::Controller => match &s.controller {
             ControllerConfig::Scalar(c) => Box::new(ControllerNode::new(c)?),
             ControllerConfig::InnerLoop(c) => Box::new(InnerLoopNode::new(c)?),
+            ControllerConfig::StateLoop(c) => Box::new(StateLoopNode::new(c, s.period_s(role))?),
             ControllerConfig::L1(c) => Box::new(L1Node::new(c, s.period_s(role))?),
             ControllerConfig::AntiWindup(c) => Box::new(AntiWindupNode::new(c, s.period_s(role))?),
             ControllerConfig::Miac(c) => Box::new(MiacNode::new(c, s.period_s(role))?),

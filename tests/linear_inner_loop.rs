@@ -4,30 +4,13 @@
 //! baseline alone handles poorly.
 mod common;
 
-use aeroloop_runtime::log::LogReader;
-use aeroloop_schemas::record::Record;
 use common::*;
 use std::path::Path;
 
-/// RMS of the rate tracking error over telemetry samples with `from ≤ t < to`, and whether every
-/// sample had adaptation on.
+/// RMS of the rate tracking error (every axis) with `from ≤ t < to`, and whether adaptation was
+/// on throughout.
 fn rms_between(log: &Path, from: f64, to: f64) -> (f64, bool) {
-    let mut reader = LogReader::open(log).expect("log");
-    let (mut sum, mut n, mut all_on) = (0.0, 0usize, true);
-    for e in reader.records() {
-        if let Record::ControllerTelemetry(t) = e.expect("record").record {
-            let ts = t.header.sample_time_ns as f64 * 1e-9;
-            if ts >= from && ts < to {
-                for v in &t.e[..t.len as usize] {
-                    sum += v * v;
-                    n += 1;
-                }
-                all_on &= t.adaptation_on == 1;
-            }
-        }
-    }
-    assert!(n > 0, "no telemetry between {from} and {to} s");
-    ((sum / n as f64).sqrt(), all_on)
+    telemetry_error_rms(log, from, to, None)
 }
 
 #[test]

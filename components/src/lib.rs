@@ -51,7 +51,8 @@ pub use estimator::{PassThroughEstimator, PassThroughEstimatorConfig};
 pub use nodes::{
     ActuatorNode, AntiWindupNode, AntiWindupNodeConfig, ControllerNode, EstimatorNode,
     F16PlantConfig, F16PlantNode, InnerLoopNode, InnerLoopNodeConfig, L1Node, L1NodeConfig,
-    LinearPlantNode, MiacNode, MiacNodeConfig, PilotInput, PilotShape, PlantNode, SurfaceSetNode,
+    LinearPlantNode, MiacNode, MiacNodeConfig, PilotInput, PilotShape, PlantNode, StateLoopNode,
+    StateLoopNodeConfig, SurfaceSetNode,
 };
 pub use plant::{ScalarPlant, ScalarPlantConfig};
 pub use reference::ReferenceConfig;

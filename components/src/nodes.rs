@@ -300,10 +300,12 @@ mod f16;
 mod l1;
 mod miac;
 mod multi;
+mod state_loop;
 pub use anti_windup::{AntiWindupNode, AntiWindupNodeConfig};
 pub use f16::{F16PlantConfig, F16PlantNode};
 pub use l1::{L1Node, L1NodeConfig};
 pub use miac::{MiacNode, MiacNodeConfig};
+pub use state_loop::{StateLoopNode, StateLoopNodeConfig};
 pub use multi::{
     InnerLoopNode, InnerLoopNodeConfig, LinearPlantNode, PilotInput, PilotShape, SurfaceSetNode,
 };

@@ -321,3 +321,66 @@ fn a_scenario_table_parses_and_unknown_keys_are_refused() {
         "must be 16×16",
     );
 }
+
+/// Issue 3 part 7: a `Γ` that forward Euler cannot integrate at the controller period is refused
+/// at validation, naming `gamma` and the stable range; the deploy file's `Γ = 10` passes.
+#[test]
+fn a_gamma_too_large_for_the_controller_period_is_refused() {
+    let mut config = inner_loop();
+    assert!(config.validate().is_empty(), "{:#?}", config.validate());
+    if let Some(aug) = &mut config.augmentation {
+        aug.law.gamma = GainConfig::Scalar(10_000.0);
+    }
+    let errors = config.validate();
+    check(&errors, "augmentation.law.gamma", "forward-Euler");
+    check(
+        &errors,
+        "augmentation.law.gamma",
+        "controller period 0.01 s",
+    );
+    // The same Γ at a ten times faster controller is fine.
+    config.period_s = 0.001;
+    assert!(config.validate().is_empty(), "{:#?}", config.validate());
+}
+
+/// The frozen-regressor model against a hand-derived case: scalar MRAC on `ė = a e + y`,
+/// `ẏ = −g p e` (`p = q / (−2a)`), whose eigenvalues solve `λ² − a λ + g p = 0`.
+#[test]
+fn the_euler_radius_matches_the_closed_form_of_a_scalar_loop() {
+    let (a, q, t) = (-2.0, 2.0, 0.01);
+    let dynamics = ErrorDynamics::new(
+        DMatrix::from_element(1, 1, a),
+        DMatrix::from_element(1, 1, 1.0),
+    );
+    let mut config = law(GainConfig::Scalar(1.0), vec![vec![q]]);
+    config.law = LawConfig::Mrac;
+    let p = q / (-2.0 * a);
+    for gamma in [1.0, 100.0, 5000.0, 60_000.0] {
+        config.gamma = GainConfig::Scalar(gamma);
+        let g = gamma * p;
+        let disc = a * a - 4.0 * g;
+        let radius = if disc >= 0.0 {
+            let (l1, l2) = ((a + disc.sqrt()) / 2.0, (a - disc.sqrt()) / 2.0);
+            (1.0 + t * l1).abs().max((1.0 + t * l2).abs())
+        } else {
+            let (re, im) = (a / 2.0, (-disc).sqrt() / 2.0);
+            (1.0 + t * re).hypot(t * im)
+        };
+        let got = config
+            .euler_spectral_radius(&dynamics, t, 1.0)
+            .expect("a valid scalar loop");
+        assert!(
+            (got - radius).abs() < 1e-9,
+            "Γ = {gamma}: {got} vs {radius}"
+        );
+    }
+    // |1 + Tλ|² = 1 + T a + T² g p for the complex pair: unstable once g p > −a / T.
+    config.gamma = GainConfig::Scalar(0.99 * (-a / t) / p);
+    assert!(config.validate_discretisation(&dynamics, t).is_empty());
+    config.gamma = GainConfig::Scalar(1.01 * (-a / t) / p);
+    check(
+        &config.validate_discretisation(&dynamics, t),
+        "gamma",
+        "forward-Euler",
+    );
+}

@@ -164,3 +164,26 @@ pub fn record_bytes(log: &Path) -> Vec<u8> {
         .deterministic_bytes()
         .unwrap_or_else(|e| panic!("{}: {e}", log.display()))
 }
+
+/// RMS of the controller telemetry's error `e` over samples with `from ≤ t < to` — every entry,
+/// or only `entry` — and whether every such sample had adaptation on.
+pub fn telemetry_error_rms(log: &Path, from: f64, to: f64, entry: Option<usize>) -> (f64, bool) {
+    use aeroloop_schemas::record::Record;
+    let mut reader = aeroloop_runtime::log::LogReader::open(log).expect("log");
+    let (mut sum, mut n, mut all_on) = (0.0, 0usize, true);
+    for e in reader.records() {
+        if let Record::ControllerTelemetry(t) = e.expect("record").record {
+            let ts = t.header.sample_time_ns as f64 * 1e-9;
+            if ts >= from && ts < to {
+                let values = &t.e[..t.len as usize];
+                for v in entry.map_or(values, |i| &values[i..=i]) {
+                    sum += v * v;
+                    n += 1;
+                }
+                all_on &= t.adaptation_on == 1;
+            }
+        }
+    }
+    assert!(n > 0, "no telemetry between {from} and {to} s");
+    ((sum / n as f64).sqrt(), all_on)
+}

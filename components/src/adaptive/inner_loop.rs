@@ -83,7 +83,16 @@ impl InnerLoopConfig {
                 let basis_errors = aug.basis.validate_for(dims);
                 let n = aug.basis.len_for(dims);
                 if basis_errors.is_empty() {
-                    c.nested("augmentation.law", aug.law.validate_for(n, 2 * k, k));
+                    let law_errors = aug.law.validate_for(n, 2 * k, k);
+                    if law_errors.is_empty() && self.period_s > 0.0 {
+                        let dynamics =
+                            ErrorDynamics::pi_rate_loop(&self.baseline.k_p, &self.baseline.k_i);
+                        c.nested(
+                            "augmentation.law",
+                            aug.law.validate_discretisation(&dynamics, self.period_s),
+                        );
+                    }
+                    c.nested("augmentation.law", law_errors);
                 } else {
                     c.nested("augmentation.law", aug.law.validate());
                 }

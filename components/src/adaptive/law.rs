@@ -269,6 +269,132 @@ impl AdaptiveLawConfig {
     }
 }
 
+/// The regressor norm `‖Φ‖` at which [`AdaptiveLawConfig::validate_discretisation`] checks the
+/// forward-Euler adaptive loop: 1, what a bias term alone contributes.
+pub const EULER_CHECK_REGRESSOR_NORM: f64 = 1.0;
+
+impl AdaptiveLawConfig {
+    /// The spectral radius of the forward-Euler map of the adaptive loop linearised with a frozen
+    /// regressor of norm `‖Φ‖ = phi` along `Γ`'s stiffest direction, at period `period_s`.
+    ///
+    /// Why this model: with `y = (Θ − Θ*)ᵀ Φ` and `Φ` frozen along the eigenvector of `Γ`'s
+    /// largest eigenvalue `γ`, the error dynamics and the law close into the linear system
+    /// `ė = A_m e + B y`, `ẏ = −g Bᵀ P e + (g ν Wᵀ − σ γ I) y` with `g = γ ‖Φ‖²`
+    /// (`ν = 0` but for OCM, `σ = 0` but for σ-modification; e-modification's term vanishes at
+    /// `e = 0` and is left out). Forward Euler at `T` is stable for it only when every
+    /// eigenvalue `λ` has `|1 + T λ| < 1` — the returned radius must be below 1. Larger signals
+    /// (a bigger `‖Φ‖`) need a smaller `Γ T`; the divergence trip covers those at run time.
+    /// `None` when the config or the dynamics are not valid enough to form the system.
+    #[must_use]
+    pub fn euler_spectral_radius(
+        &self,
+        dynamics: &ErrorDynamics,
+        period_s: f64,
+        phi: f64,
+    ) -> Option<f64> {
+        let ErrorDynamics { a_m, b } = dynamics;
+        let (ne, k) = b.shape();
+        if !a_m.is_square() || a_m.nrows() != ne || k == 0 || self.q.len() != ne {
+            return None;
+        }
+        let q = super::to_matrix(&self.q)
+            .ok()
+            .filter(|q| q.shape() == (ne, ne))?;
+        let p = solve_lyapunov_p(a_m, &q).ok()?;
+        let w = (&p * b).transpose() * a_m.clone().lu().solve(b)?;
+        let gamma = match &self.gamma {
+            GainConfig::Scalar(g) => *g,
+            GainConfig::Diagonal(d) => d.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            GainConfig::Matrix(rows) => super::to_matrix(rows)
+                .ok()
+                .filter(DMatrix::is_square)?
+                .symmetric_eigenvalues()
+                .max(),
+        };
+        if !(gamma.is_finite() && gamma > 0.0 && period_s > 0.0) {
+            return None;
+        }
+        let (nu, sigma) = match self.law {
+            LawConfig::Ocm { nu } => (nu, 0.0),
+            LawConfig::SigmaModification { sigma } => (0.0, sigma),
+            LawConfig::Mrac | LawConfig::EModification { .. } => (0.0, 0.0),
+        };
+        let g = gamma * phi * phi;
+        let mut m = DMatrix::zeros(ne + k, ne + k);
+        m.view_mut((0, 0), (ne, ne)).copy_from(a_m);
+        m.view_mut((0, ne), (ne, k)).copy_from(b);
+        m.view_mut((ne, 0), (k, ne))
+            .copy_from(&((&p * b).transpose() * -g));
+        let mut m22 = w.transpose() * (g * nu);
+        for i in 0..k {
+            m22[(i, i)] -= sigma * gamma;
+        }
+        m.view_mut((ne, ne), (k, k)).copy_from(&m22);
+        let ev = crate::math::eigenvalues(&m)?;
+        Some(ev.iter().fold(0.0, |r: f64, l| {
+            let (re, im) = (1.0 + period_s * l.re, period_s * l.im);
+            r.max(re.hypot(im))
+        }))
+    }
+
+    /// The problem, if any, of integrating this law by forward Euler at `period_s` on
+    /// `dynamics` (issue 3 part 7): refused (key `gamma`) when the frozen-regressor loop of
+    /// [`AdaptiveLawConfig::euler_spectral_radius`] at `‖Φ‖ = 1` is not stable, with the largest
+    /// scalar `Γ` that is (bisection) in the message.
+    #[must_use]
+    pub fn validate_discretisation(
+        &self,
+        dynamics: &ErrorDynamics,
+        period_s: f64,
+    ) -> Vec<ConfigError> {
+        let phi = EULER_CHECK_REGRESSOR_NORM;
+        let Some(rho) = self.euler_spectral_radius(dynamics, period_s, phi) else {
+            return Vec::new();
+        };
+        if rho < 1.0 {
+            return Vec::new();
+        }
+        // The largest stable Γ along the same direction: scale Γ by `s` ∈ (0, 1).
+        let radius_at = |s: f64| {
+            let mut scaled = self.clone();
+            scaled.gamma = match &self.gamma {
+                GainConfig::Scalar(g) => GainConfig::Scalar(g * s),
+                GainConfig::Diagonal(d) => GainConfig::Diagonal(d.iter().map(|g| g * s).collect()),
+                GainConfig::Matrix(rows) => GainConfig::Matrix(
+                    rows.iter()
+                        .map(|r| r.iter().map(|g| g * s).collect())
+                        .collect(),
+                ),
+            };
+            scaled
+                .euler_spectral_radius(dynamics, period_s, phi)
+                .unwrap_or(f64::INFINITY)
+        };
+        let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if radius_at(mid) < 1.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let advice = if lo > 0.0 && radius_at(lo) < 1.0 {
+            format!("below {:.4} times this Γ", lo)
+        } else {
+            "no Γ: A_m itself is too fast for this period".to_string()
+        };
+        vec![ConfigError::new(
+            "gamma",
+            format!(
+                "is too large for forward-Euler integration at the controller period {period_s} s: \
+                 the adaptive loop linearised at ‖Φ‖ = {phi} has |1 + T·λ| = {rho:.3} ≥ 1 \
+                 (stable {advice})"
+            ),
+        )]
+    }
+}
+
 /// The shape of a list of rows (columns of the first row).
 fn to_shape(rows: &[Vec<f64>]) -> (usize, usize) {
     (rows.len(), rows.first().map_or(0, Vec::len))

@@ -81,6 +81,7 @@ pub mod inner_loop;
 pub mod l1;
 pub mod law;
 pub mod reference;
+pub mod state_loop;
 
 pub use baseline::{
     LqrIntegral, LqrIntegralConfig, PiDynamicInversion, PiDynamicInversionConfig, StateFeedback,
@@ -92,11 +93,15 @@ pub use inner_loop::{
 };
 pub use law::{
     AdaptiveLaw, AdaptiveLawConfig, AdaptiveLawError, AdaptiveStatus, DivergenceConfig,
-    ErrorDynamics, GainConfig, LawConfig, WeightBoundConfig,
+    ErrorDynamics, GainConfig, LawConfig, WeightBoundConfig, EULER_CHECK_REGRESSOR_NORM,
 };
 pub use reference::{
     LinearReferenceConfig, LinearReferenceModel, LinearReferenceSample, SecondOrderAxisConfig,
     SecondOrderReferenceConfig, SecondOrderReferenceModel, SecondOrderSample,
+};
+pub use state_loop::{
+    StateBaselineConfig, StateFeedbackDesignConfig, StateLoopConfig, StateLoopController,
+    StateLoopOutput,
 };
 
 use crate::config::Checks;

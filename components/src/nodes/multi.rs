@@ -16,7 +16,7 @@ use aeroloop_schemas::{
 };
 use serde::{Deserialize, Serialize};
 
-fn event(role: NodeRole, severity: u16, code: u32, value: f64, text: &str) -> Event {
+pub(crate) fn event(role: NodeRole, severity: u16, code: u32, value: f64, text: &str) -> Event {
     let mut e = Event::new(severity, code, value, text);
     e.header = Event::blank(role).header;
     e

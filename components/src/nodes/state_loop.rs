@@ -1,0 +1,205 @@
+//! The full-state loop (LQR with integral action or fixed state feedback, its closed loop as the
+//! reference model, optional adaptive augmentation) as the controller node:
+//! `[controller] kind = "state_loop"`.
+//!
+//! Same conventions as the inner-loop node: the states are picked from the estimate by index,
+//! the references come from a pilot schedule, no estimate yet means no output, a non-finite
+//! command is withheld with an event, and adaptation tripping off raises one event.
+use super::multi::{event, PilotInput};
+use crate::adaptive::{
+    AugmentationConfig, StateBaselineConfig, StateLoopConfig, StateLoopController,
+};
+use crate::config::{Checks, ConfigError, InvalidConfig};
+use aeroloop_schemas::{
+    event_code, severity, ActuatorCommand, ControllerTelemetry, FrameTime, Inputs, NodeRole,
+    Outputs, Sample, StepCore, MAX_STATES, MAX_SURFACES,
+};
+use serde::{Deserialize, Serialize};
+
+/// The node's config.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct StateLoopNodeConfig {
+    /// Estimate entries of the plant state `x`, in the design plant's order.
+    pub state_indices: Vec<usize>,
+    /// Pilot inputs; `axis` is the reference input (`0..p`).
+    #[serde(default)]
+    pub pilot: Vec<PilotInput>,
+    /// The baseline.
+    pub baseline: StateBaselineConfig,
+    /// The adaptive augmentation; absent: the baseline alone.
+    #[serde(default)]
+    pub augmentation: Option<AugmentationConfig>,
+}
+
+impl StateLoopNodeConfig {
+    fn loop_config(&self) -> StateLoopConfig {
+        StateLoopConfig {
+            baseline: self.baseline.clone(),
+            augmentation: self.augmentation.clone(),
+        }
+    }
+
+    /// Every problem of this config for a controller running every `period_s` seconds.
+    #[must_use]
+    pub fn validate(&self, period_s: f64) -> Vec<ConfigError> {
+        let mut c = Checks::default();
+        let loop_errors = self.loop_config().validate(period_s);
+        let loop_ok = loop_errors.is_empty();
+        c.nested("", loop_errors);
+        if !loop_ok {
+            return c.finish();
+        }
+        let Ok(core) = StateLoopController::new(&self.loop_config(), period_s) else {
+            return c.finish();
+        };
+        if self.state_indices.len() != core.states() {
+            c.fail(
+                "state_indices",
+                &format!(
+                    "has {} entries, the design plant {} states",
+                    self.state_indices.len(),
+                    core.states()
+                ),
+            );
+        }
+        if let Some(i) = self.state_indices.iter().find(|i| **i >= MAX_STATES) {
+            c.fail(
+                "state_indices",
+                &format!("index {i} is beyond an estimate's {MAX_STATES} entries"),
+            );
+        }
+        if core.inputs() > MAX_SURFACES {
+            c.fail(
+                "baseline",
+                &format!(
+                    "commands {} inputs, a command sample holds {MAX_SURFACES}",
+                    core.inputs()
+                ),
+            );
+        }
+        for (i, p) in self.pilot.iter().enumerate() {
+            if p.axis >= core.references() {
+                c.fail(
+                    &format!("pilot[{i}].axis"),
+                    &format!(
+                        "reference {} does not exist (the loop has {})",
+                        p.axis,
+                        core.references()
+                    ),
+                );
+            }
+            c.finite(&format!("pilot[{i}].amplitude"), p.amplitude);
+            c.non_negative(&format!("pilot[{i}].start_s"), p.start_s);
+            c.non_negative(&format!("pilot[{i}].duration_s"), p.duration_s);
+        }
+        c.finish()
+    }
+}
+
+/// The node. Telemetry: `x_m` and `e` (the reference state and the error, `ξ` appended for
+/// LQR), the references as `r`, ‖Θ‖, ‖u_ad‖, adaptation on.
+#[derive(Debug, Clone)]
+pub struct StateLoopNode {
+    core: StateLoopController,
+    config: StateLoopNodeConfig,
+    was_active: bool,
+}
+
+impl StateLoopNode {
+    /// A node running every `period_s` seconds, or every problem of `config`.
+    pub fn new(config: &StateLoopNodeConfig, period_s: f64) -> Result<Self, InvalidConfig> {
+        let errors = config.validate(period_s);
+        if !errors.is_empty() {
+            return Err(InvalidConfig { errors });
+        }
+        Ok(StateLoopNode {
+            core: StateLoopController::new(&config.loop_config(), period_s)?,
+            config: config.clone(),
+            was_active: false,
+        })
+    }
+}
+
+impl StepCore for StateLoopNode {
+    fn role(&self) -> NodeRole {
+        NodeRole::Controller
+    }
+
+    fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
+        let Some(est) = inputs.estimate.as_ref() else {
+            return;
+        };
+        let values = est.values();
+        let n = self.config.state_indices.len();
+        let mut x = [0.0; MAX_STATES];
+        for (slot, &i) in x.iter_mut().zip(&self.config.state_indices) {
+            match values.get(i) {
+                Some(v) => *slot = *v,
+                None => {
+                    outputs.events.push(event(
+                        NodeRole::Controller,
+                        severity::WARNING,
+                        event_code::INPUT_REJECTED,
+                        values.len() as f64,
+                        "estimate too short",
+                    ));
+                    return;
+                }
+            }
+        }
+        let p = self.core.references().min(MAX_STATES);
+        let mut r = [0.0; MAX_STATES];
+        for pilot in &self.config.pilot {
+            if let Some(slot) = r.get_mut(pilot.axis) {
+                *slot += pilot.at(time.t);
+            }
+        }
+        let Ok(out) = self.core.step(time.t, &x[..n], &r[..p]) else {
+            return;
+        };
+        if !out.command_finite {
+            outputs.events.push(event(
+                NodeRole::Controller,
+                severity::ERROR,
+                event_code::OUTPUT_NON_FINITE,
+                0.0,
+                "state loop u non-finite",
+            ));
+            return;
+        }
+        let mut weight_norm = 0.0;
+        if let Some(a) = out.adaptation {
+            weight_norm = a.weight_norm;
+            if a.diverged {
+                outputs.events.push(event(
+                    NodeRole::Controller,
+                    severity::WARNING,
+                    event_code::ADAPTATION_OFF,
+                    a.weight_norm,
+                    "adaptation off: divergence",
+                ));
+            }
+            self.was_active = a.active;
+        }
+        let mut cmd = ActuatorCommand::blank(NodeRole::Controller);
+        if cmd.set(self.core.command()).is_err() {
+            return;
+        }
+        outputs.command = Some(cmd);
+        let mut tel = ControllerTelemetry::blank(NodeRole::Controller);
+        let x_m = self.core.reference_state();
+        let e = self.core.error();
+        let ne = x_m.len().min(MAX_STATES);
+        tel.len = ne as u32;
+        tel.x_m[..ne].copy_from_slice(&x_m[..ne]);
+        tel.e[..ne].copy_from_slice(&e[..ne]);
+        let nr = p.min(MAX_SURFACES);
+        tel.r_len = nr as u32;
+        tel.r[..nr].copy_from_slice(&r[..nr]);
+        tel.theta_norm = weight_norm;
+        tel.u_ad_norm = self.core.u_ad().iter().map(|v| v * v).sum::<f64>().sqrt();
+        tel.adaptation_on = u32::from(self.was_active);
+        outputs.telemetry = Some(tel);
+    }
+}
