@@ -307,7 +307,8 @@ pub use l1::{L1Node, L1NodeConfig};
 pub use miac::{MiacNode, MiacNodeConfig};
 pub use state_loop::{StateLoopNode, StateLoopNodeConfig};
 pub use multi::{
-    InnerLoopNode, InnerLoopNodeConfig, LinearPlantNode, PilotInput, PilotShape, SurfaceSetNode,
+    AirDataIndices, InnerLoopNode, InnerLoopNodeConfig, LinearPlantNode, PilotInput, PilotShape,
+    SurfaceSetNode,
 };
 
 #[cfg(test)]

@@ -272,9 +272,55 @@ pub struct InnerLoopNodeConfig {
     /// Pilot inputs.
     #[serde(default)]
     pub pilot: Vec<PilotInput>,
-    /// Dynamic pressure for sigma-pi basis terms (a constant here).
+    /// Dynamic pressure for sigma-pi basis terms when `air_data` does not measure it (a
+    /// constant).
     #[serde(default)]
     pub dynamic_pressure: f64,
+    /// Where the sigma-pi terms' air data come from (study 001 Eqs. (86)–(88)); absent: `α = β = 0`
+    /// and the constant `dynamic_pressure`.
+    #[serde(default)]
+    pub air_data: Option<AirDataIndices>,
+}
+
+/// Estimate entries of the air data the sigma-pi basis terms multiply by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct AirDataIndices {
+    /// Angle of attack `α`, rad.
+    #[serde(default)]
+    pub alpha_index: Option<usize>,
+    /// Sideslip `β`, rad.
+    #[serde(default)]
+    pub beta_index: Option<usize>,
+    /// True airspeed (ft/s) and altitude (ft): `q̄ = ½ ρ(h) V²` with the standard atmosphere of
+    /// [`crate::f16::atmosphere`] (lbf/ft², the units of the F-16 plant's outputs). Both or
+    /// neither.
+    #[serde(default)]
+    pub airspeed_index: Option<usize>,
+    /// See `airspeed_index`.
+    #[serde(default)]
+    pub altitude_index: Option<usize>,
+}
+
+impl AirDataIndices {
+    /// `(q̄, α, β)` from the estimate `values`, `q̄` defaulting to `dynamic_pressure`; `None`
+    /// when an index is beyond `values`.
+    fn read(&self, values: &[f64], dynamic_pressure: f64) -> Option<(f64, f64, f64)> {
+        let get = |i: Option<usize>, default: f64| match i {
+            None => Some(default),
+            Some(i) => values.get(i).copied(),
+        };
+        let alpha = get(self.alpha_index, 0.0)?;
+        let beta = get(self.beta_index, 0.0)?;
+        let qbar = match (self.airspeed_index, self.altitude_index) {
+            (Some(v), Some(h)) => {
+                let (v, h) = (*values.get(v)?, *values.get(h)?);
+                crate::f16::atmosphere::air_data(v, h).qbar_psf
+            }
+            _ => dynamic_pressure,
+        };
+        Some((qbar, alpha, beta))
+    }
 }
 
 impl InnerLoopNodeConfig {
@@ -307,6 +353,27 @@ impl InnerLoopNodeConfig {
                         "other_indices"
                     },
                     &format!("index {idx} is beyond an estimate's {MAX_STATES} entries"),
+                );
+            }
+        }
+        if let Some(a) = &self.air_data {
+            for (key, idx) in [
+                ("air_data.alpha_index", a.alpha_index),
+                ("air_data.beta_index", a.beta_index),
+                ("air_data.airspeed_index", a.airspeed_index),
+                ("air_data.altitude_index", a.altitude_index),
+            ] {
+                if let Some(i) = idx.filter(|i| *i >= MAX_STATES) {
+                    c.fail(
+                        key,
+                        &format!("index {i} is beyond an estimate's {MAX_STATES} entries"),
+                    );
+                }
+            }
+            if a.airspeed_index.is_some() != a.altitude_index.is_some() {
+                c.fail(
+                    "air_data",
+                    "airspeed_index and altitude_index give the dynamic pressure together: set both or neither",
                 );
             }
         }
@@ -394,13 +461,29 @@ impl StepCore for InnerLoopNode {
         for p in &self.config.pilot {
             delta[p.axis] += p.at(time.t);
         }
+        let (dynamic_pressure, alpha, beta) = match &self.config.air_data {
+            None => (self.config.dynamic_pressure, 0.0, 0.0),
+            Some(a) => match a.read(values, self.config.dynamic_pressure) {
+                Some(air) => air,
+                None => {
+                    outputs.events.push(event(
+                        NodeRole::Controller,
+                        severity::WARNING,
+                        event_code::INPUT_REJECTED,
+                        values.len() as f64,
+                        "estimate too short for air data",
+                    ));
+                    return;
+                }
+            },
+        };
         let step_inputs = InnerLoopInputs {
             delta: &delta[..nx],
             x: &x[..nx],
             z: &z[..nz],
-            dynamic_pressure: self.config.dynamic_pressure,
-            alpha: 0.0,
-            beta: 0.0,
+            dynamic_pressure,
+            alpha,
+            beta,
         };
         let Ok(out) = self.core.step(time.t, &step_inputs) else {
             return;
