@@ -4,8 +4,8 @@
 //! error, and bad designs are refused with the key.
 use aeroloop_components::adaptive::{
     AdaptiveLawConfig, AugmentationConfig, BasisConfig, BasisTerm, DivergenceConfig, GainConfig,
-    LawConfig, LqrIntegralConfig, StateBaselineConfig, StateFeedbackDesignConfig,
-    StateLoopConfig, StateLoopController, WeightBoundConfig,
+    LawConfig, LqrIntegralConfig, StateBaselineConfig, StateFeedbackDesignConfig, StateLoopConfig,
+    StateLoopController, WeightBoundConfig,
 };
 
 const T: f64 = 0.01;
@@ -65,7 +65,10 @@ fn the_reference_model_is_the_nominal_closed_loop() {
         c.step(k as f64 * T, &[0.0], &[1.0]).expect("lengths");
         let t = k as f64 * T;
         let closed_form = 1.0 - (-2.0 * t).exp();
-        assert!((c.reference_state()[0] - closed_form).abs() < 1e-12, "t = {t}");
+        assert!(
+            (c.reference_state()[0] - closed_form).abs() < 1e-12,
+            "t = {t}"
+        );
     }
     // The command is −k x + k_r r: at x = 0.5, r = 1 it is 0.5.
     c.step(2.0, &[0.5], &[1.0]).expect("lengths");
@@ -234,4 +237,169 @@ fn a_state_loop_step_does_not_allocate() {
     });
     assert_eq!(n, 0);
     assert!(c.command()[0].is_finite());
+}
+
+/// The vector slow-actuator command at `n = 1` against the scalar controller of study 001 (an
+/// independent implementation of the scalar formulas): the same `x` sequence gives the same
+/// commands, for MRAC and OCM, with `ε` fixed and after an `ε̂` update.
+#[test]
+fn the_slow_actuator_loop_reduces_to_study_001s_scalar_controller() {
+    use aeroloop_components::adaptive::{SlowActuatorConfig, SlowActuatorLawInput};
+    use aeroloop_components::{
+        AdaptiveLaw as ScalarLaw, CommandForm, EpsilonSource, LawGain, ReferenceConfig,
+        ScalarController, ScalarControllerConfig,
+    };
+    for (law, nu) in [
+        (LawConfig::Mrac, None),
+        (LawConfig::Ocm { nu: 0.5 }, Some(0.5)),
+    ] {
+        let scalar_config = ScalarControllerConfig {
+            a: -1.0,
+            b: 1.0,
+            a_m: -5.0,
+            b_m: 1.0,
+            epsilon: 0.1,
+            lambda: -1.0,
+            x_m0: 0.0,
+            // r ≡ 0 (amplitude 0): a zero-order hold of r is then exact, like the scalar
+            // controller's closed-form model.
+            reference: ReferenceConfig {
+                amplitude: 0.0,
+                frequency_rad_s: 1.0,
+            },
+            command: CommandForm::SlowActuator,
+            law: if nu.is_some() {
+                ScalarLaw::Ocm
+            } else {
+                ScalarLaw::Mrac
+            },
+            gamma: 1000.0,
+            nu,
+            law_input_gain: LawGain::B,
+            epsilon_source: EpsilonSource::Config,
+        };
+        let mut scalar = ScalarController::new(&scalar_config).expect("valid");
+        let mut law_config = mrac(1000.0, vec![vec![1.0]]);
+        law_config.law = law;
+        law_config.bound = WeightBoundConfig::NormClip { max_norm: 1e6 };
+        let config = StateLoopConfig {
+            baseline: StateBaselineConfig::SlowActuator(SlowActuatorConfig {
+                a: vec![vec![-1.0]],
+                b: vec![vec![1.0]],
+                a_m: vec![vec![-5.0]],
+                b_m: vec![vec![1.0]],
+                epsilon: vec![0.1],
+                lambda: vec![-1.0],
+                law_input_gain: SlowActuatorLawInput::B,
+            }),
+            augmentation: Some(AugmentationConfig {
+                law: law_config,
+                basis: BasisConfig {
+                    terms: vec![BasisTerm::State, BasisTerm::References],
+                    dynamic_pressure_ref: None,
+                },
+            }),
+        };
+        let mut vector = StateLoopController::new(&config, T).expect("valid");
+        // A plant with θ* = 0.1 and a slow actuator, started off the origin.
+        let (mut x, mut u) = (0.5, 0.0);
+        for k in 0..2000 {
+            let t = k as f64 * T;
+            if k == 1000 {
+                // An estimate arrives: both controllers take ε̂ = 0.12.
+                assert!(vector.set_epsilon(0, 0.12));
+                scalar.set_epsilon(0.12);
+            }
+            let expected = scalar.step(x, t, T).u_c;
+            vector.step(t, &[x], &[0.0]).expect("lengths");
+            let got = vector.command()[0];
+            assert!(
+                (got - expected).abs() <= 1e-9 * expected.abs().max(1.0),
+                "{law:?} step {k}: {got} vs {expected}"
+            );
+            // Actuator (exact) and plant (RK4) over the frame.
+            u = got + (u - got) * (0.1_f64 * -1.0 * T).exp();
+            x = plant_step(x, u, -1.0, 1.0, 0.1);
+        }
+    }
+}
+
+/// The node takes ε̂ for an input from the estimate's parameters, keeps the configured ε before
+/// one arrives and after a non-positive one, and refuses ε̂ for a baseline without ε.
+#[test]
+fn the_state_loop_node_takes_epsilon_from_the_estimate() {
+    use aeroloop_components::{StateLoopNode, StateLoopNodeConfig};
+    use aeroloop_schemas::{Estimate, FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore};
+    let text = r#"
+state_indices = [0]
+epsilon_estimates = [{ input = 0, param = 0 }]
+pilot = [{ axis = 0, kind = "step", amplitude = 1.0, start_s = 0.0, duration_s = 100.0 }]
+[baseline]
+kind = "slow_actuator"
+a = [[-1.0]]
+b = [[1.0]]
+a_m = [[-5.0]]
+b_m = [[1.0]]
+epsilon = [0.1]
+lambda = [-1.0]
+law_input_gain = "b"
+"#;
+    let config: StateLoopNodeConfig = toml::from_str(text).expect("parses");
+    assert!(config.validate(T).is_empty(), "{:#?}", config.validate(T));
+    let mut node = StateLoopNode::new(&config, T).expect("valid");
+    let command = |node: &mut StateLoopNode, x: f64, params: &[f64]| {
+        let mut e = Estimate::blank(NodeRole::Estimator);
+        e.set(&[x]).expect("capacity");
+        e.set_params(params, &vec![0.0; params.len()])
+            .expect("capacity");
+        let inputs = Inputs {
+            estimate: Some(e),
+            ..Inputs::default()
+        };
+        let mut out = Outputs::default();
+        let time = FrameTime {
+            frame: 0,
+            t: 0.0,
+            dt: T,
+        };
+        node.step(&time, &inputs, &mut out);
+        out.command.expect("a command").values()[0]
+    };
+    // u_c = (a/b)(a_m/(ελ) − 1) x + (a b_m/(b ε λ)) r at x = 0.2, r = 1 (the model at rest:
+    // the reference input is the only drive).
+    let expected = |eps: f64| (-1.0) * (-5.0 / (eps * -1.0) - 1.0) * 0.2 + (-1.0 / (eps * -1.0));
+    let u0 = command(&mut node, 0.2, &[]);
+    assert!(
+        (u0 - expected(0.1)).abs() < 1e-9,
+        "{u0} vs {}",
+        expected(0.1)
+    );
+    let mut node = StateLoopNode::new(&config, T).expect("valid");
+    let u1 = command(&mut node, 0.2, &[0.25]);
+    assert!(
+        (u1 - expected(0.25)).abs() < 1e-9,
+        "{u1} vs {}",
+        expected(0.25)
+    );
+    let mut node = StateLoopNode::new(&config, T).expect("valid");
+    let u2 = command(&mut node, 0.2, &[-0.3]);
+    assert!(
+        (u2 - expected(0.1)).abs() < 1e-9,
+        "{u2}: a negative ε̂ is not taken"
+    );
+
+    let lqr = r#"
+state_indices = [0]
+epsilon_estimates = [{ input = 0, param = 0 }]
+[baseline]
+kind = "lqr_integral"
+a = [[-1.0]]
+b = [[1.0]]
+c = [[1.0]]
+q = [[1.0, 0.0], [0.0, 1.0]]
+r = [[1.0]]
+"#;
+    let config: StateLoopNodeConfig = toml::from_str(lqr).expect("parses");
+    let keys: Vec<String> = config.validate(T).into_iter().map(|e| e.key).collect();
+    assert_eq!(keys, ["epsilon_estimates[0]"]);
 }

@@ -100,8 +100,8 @@ pub use reference::{
     SecondOrderReferenceConfig, SecondOrderReferenceModel, SecondOrderSample,
 };
 pub use state_loop::{
-    StateBaselineConfig, StateFeedbackDesignConfig, StateLoopConfig, StateLoopController,
-    StateLoopOutput,
+    SlowActuatorConfig, SlowActuatorLawInput, StateBaselineConfig, StateFeedbackDesignConfig,
+    StateLoopConfig, StateLoopController, StateLoopOutput,
 };
 
 use crate::config::Checks;

@@ -7,7 +7,9 @@
 //! the baseline was designed for (the model-matching conditions, study 000 Eqs. (38)–(39)):
 //! - state feedback `u = −K x + K_r r`: `A_m = A − B K`, `B_m = B K_r`, `e = x_m − x`;
 //! - LQR with integral action on `ξ̇ = r − C x`: the augmented state `[x; ξ]`,
-//!   `A_m = A_aug − B_aug K`, `B_m = [0; I]`, `e = x_m − [x; ξ]` with `B = B_aug = [B; 0]`.
+//!   `A_m = A_aug − B_aug K`, `B_m = [0; I]`, `e = x_m − [x; ξ]` with `B = B_aug = [B; 0]`;
+//! - study 001's slow-actuator model matching ([`SlowActuatorConfig`]): `A_m`, `B_m` as given,
+//!   the law on `B` or on the slow-time `B₁ = A⁻¹ B ε Λ`.
 //!
 //! Deriving `A_m` from the baseline, rather than configuring it beside the gains, makes the two
 //! impossible to disagree. With this, a scenario picks a baseline and a law independently
@@ -23,10 +25,10 @@ use super::basis::{Basis, BasisInputs, PlantDimensions};
 use super::inner_loop::AugmentationConfig;
 use super::law::{AdaptiveLaw, AdaptiveLawError, AdaptiveStatus, ErrorDynamics};
 use super::reference::{LinearReferenceConfig, LinearReferenceModel};
-use super::{checked_matrix, Rows};
+use super::{checked_matrix, positive_entries, Rows};
 use crate::config::{into_result, Checks, ConfigError, InvalidConfig};
 use crate::math::{check_len, spectral_abscissa, LengthMismatch};
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector, DVectorView};
 use serde::{Deserialize, Serialize};
 
 /// Fixed state feedback with the design plant it was designed on.
@@ -43,6 +45,45 @@ pub struct StateFeedbackDesignConfig {
     pub k_r: Rows,
 }
 
+/// Which input matrix the adaptive law of the slow-actuator loop is designed on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SlowActuatorLawInput {
+    /// The plant's `B` (the standard form; what the study-001 deploy scenarios use).
+    B,
+    /// The slow-time input matrix `B₁ = A⁻¹ B ε Λ` (study 001's singular-perturbation form; with
+    /// the configured ε — not available with an estimated ε).
+    B1,
+}
+
+/// Study 001's slow-actuator (singular-perturbation) model matching for a plant with as many
+/// inputs as states, `ẋ = A x + B (u + Θ*ᵀ Φ)`, actuators `u̇ = ε Λ (u − u_c)`.
+///
+/// With the actuators slow, the plant is quasi-steady, `x ≈ −A⁻¹ B u`, so in slow time
+/// `ẋ = A⁻¹ B εΛ B⁻¹ A x + A⁻¹ B εΛ u_c`; matching `ẋ_m = A_m x_m + B_m r` gives
+/// `u_c = (εΛ)⁻¹ B⁻¹ A (A_m x + B_m r) − B⁻¹ A x − u_ad` — the vector form of study 001's scalar
+/// command `u_c = (a/b)(a_m/(ελ) − 1) x + (a b_m/(b ε λ)) r − Θᵀ Φ`. Only `(εΛ)⁻¹` moves with
+/// ε, so an online estimate ε̂ per input changes the command without any matrix work per step.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SlowActuatorConfig {
+    /// Nominal plant `A` (`n × n`).
+    pub a: Rows,
+    /// Nominal plant `B` (`n × n`, invertible).
+    pub b: Rows,
+    /// Reference model `A_m` (`n × n`, Hurwitz).
+    pub a_m: Rows,
+    /// Reference model `B_m` (`n × p`).
+    pub b_m: Rows,
+    /// The actuators' slowness `ε` as the controller assumes it (one per input, > 0): the value
+    /// until an estimate arrives, when the node takes ε̂ from its estimator.
+    pub epsilon: Vec<f64>,
+    /// The actuators' eigenvalues `λ` (one per input, < 0), `Λ = diag(λ)`.
+    pub lambda: Vec<f64>,
+    /// The input matrix the law is designed on; required, so a scenario always says which.
+    pub law_input_gain: SlowActuatorLawInput,
+}
+
 /// The baseline, by `kind`.
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
@@ -51,6 +92,8 @@ pub enum StateBaselineConfig {
     LqrIntegral(LqrIntegralConfig),
     /// A given state-feedback gain.
     StateFeedback(StateFeedbackDesignConfig),
+    /// Study 001's slow-actuator model matching.
+    SlowActuator(SlowActuatorConfig),
 }
 
 /// A full-state loop: baseline and optional augmentation.
@@ -81,6 +124,140 @@ struct Design {
 enum Baseline {
     Lqr(LqrIntegral),
     Feedback(StateFeedback),
+    Slow(SlowActuator),
+}
+
+/// The slow-actuator command's parts (see [`SlowActuatorConfig`]), with work buffers.
+#[derive(Debug, Clone, PartialEq)]
+struct SlowActuator {
+    /// `K = B⁻¹ A`.
+    k: DMatrix<f64>,
+    a_m: DMatrix<f64>,
+    b_m: DMatrix<f64>,
+    lambda: Vec<f64>,
+    epsilon: Vec<f64>,
+    v: DVector<f64>,
+    kv: DVector<f64>,
+    kx: DVector<f64>,
+}
+
+impl SlowActuator {
+    fn step(&mut self, x: &[f64], r: &[f64], u_ad: &[f64], u: &mut [f64]) {
+        let xv = DVectorView::from_slice(x, x.len());
+        let rv = DVectorView::from_slice(r, r.len());
+        self.v.gemv(1.0, &self.a_m, &xv, 0.0);
+        self.v.gemv(1.0, &self.b_m, &rv, 1.0);
+        self.kv.gemv(1.0, &self.k, &self.v, 0.0);
+        self.kx.gemv(1.0, &self.k, &xv, 0.0);
+        for (i, ui) in u.iter_mut().enumerate() {
+            *ui = self.kv[i] / (self.epsilon[i] * self.lambda[i]) - self.kx[i] - u_ad[i];
+        }
+    }
+}
+
+impl SlowActuatorConfig {
+    /// `(baseline, A_m, B_m, B of the law)`, or `None` with the problems recorded.
+    #[allow(clippy::type_complexity)] // reason: a private tuple of the designed parts
+    fn design(
+        &self,
+        c: &mut Checks,
+    ) -> Option<(SlowActuator, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)> {
+        let a = checked_matrix(c, "a", &self.a, (None, None), "square");
+        let a = a.filter(|a| {
+            if !a.is_square() {
+                c.fail(
+                    "a",
+                    &format!("must be square, got {}×{}", a.nrows(), a.ncols()),
+                );
+            }
+            a.is_square()
+        });
+        let n = a.as_ref().map(DMatrix::nrows);
+        let b = checked_matrix(
+            c,
+            "b",
+            &self.b,
+            (n, n),
+            "square like a (one input per state)",
+        );
+        let reference = LinearReferenceConfig {
+            a_m: self.a_m.clone(),
+            b_m: self.b_m.clone(),
+            x_m0: None,
+        };
+        let reference_errors = reference.validate();
+        let reference_ok = reference_errors.is_empty();
+        c.nested("", reference_errors);
+        // Shapes against the plant only once the model itself is valid (no error twice).
+        let (a_m, b_m) = if reference_ok {
+            (
+                checked_matrix(c, "a_m", &self.a_m, (n, n), "states × states"),
+                checked_matrix(c, "b_m", &self.b_m, (n, None), "states × references"),
+            )
+        } else {
+            (None, None)
+        };
+        let m = n.unwrap_or(0);
+        positive_entries(c, "epsilon", &self.epsilon, n);
+        if self.lambda.len() != m {
+            c.fail(
+                "lambda",
+                &format!("must have {m} entries, got {}", self.lambda.len()),
+            );
+        }
+        for (i, l) in self.lambda.iter().enumerate() {
+            c.finite_and(
+                &format!("lambda[{i}]"),
+                *l,
+                *l < 0.0,
+                "must be < 0 (u̇ = ελ(u − u_c) is stable only for ελ < 0)",
+            );
+        }
+        let (a, b, a_m, b_m) = (a?, b?, a_m?, b_m?);
+        let Some(k) = b.clone().lu().solve(&a) else {
+            c.fail(
+                "b",
+                "must be invertible (the command inverts the plant's input matrix)",
+            );
+            return None;
+        };
+        let law_b = match self.law_input_gain {
+            SlowActuatorLawInput::B => b.clone(),
+            SlowActuatorLawInput::B1 => {
+                let Some(a_inv_b) = a.clone().lu().solve(&b) else {
+                    c.fail(
+                        "a",
+                        "must be invertible for law_input_gain = \"b1\" (B₁ = A⁻¹ B ε Λ)",
+                    );
+                    return None;
+                };
+                let mut b1 = a_inv_b;
+                for (j, mut col) in b1.column_iter_mut().enumerate() {
+                    col *= self.epsilon.get(j).copied().unwrap_or(1.0)
+                        * self.lambda.get(j).copied().unwrap_or(-1.0);
+                }
+                b1
+            }
+        };
+        if self.epsilon.len() != m || self.lambda.len() != m {
+            return None;
+        }
+        Some((
+            SlowActuator {
+                k,
+                a_m: a_m.clone(),
+                b_m: b_m.clone(),
+                lambda: self.lambda.clone(),
+                epsilon: self.epsilon.clone(),
+                v: DVector::zeros(m),
+                kv: DVector::zeros(m),
+                kx: DVector::zeros(m),
+            },
+            a_m,
+            b_m,
+            law_b,
+        ))
+    }
 }
 
 fn rows_of(m: &DMatrix<f64>) -> Rows {
@@ -188,6 +365,16 @@ impl StateLoopConfig {
                     sub.nested("", errors);
                     None
                 }
+            }
+            StateBaselineConfig::SlowActuator(config) => {
+                config.design(&mut sub).map(|(slow, a_m, b_m, b)| Design {
+                    n: a_m.nrows(),
+                    p: b_m.ncols(),
+                    m: b.ncols(),
+                    baseline: Baseline::Slow(slow),
+                    reference: (a_m, b_m),
+                    b,
+                })
             }
             StateBaselineConfig::StateFeedback(config) => {
                 config.design(&mut sub).map(|(f, a_m, b_m, b)| Design {
@@ -425,12 +612,40 @@ impl StateLoopController {
         match &mut self.baseline {
             Baseline::Lqr(lqr) => lqr.step(x, r, u_ad, &mut self.u)?,
             Baseline::Feedback(f) => f.step(x, r, u_ad, &mut self.u)?,
+            Baseline::Slow(slow) => slow.step(x, r, u_ad, &mut self.u),
         }
         self.u_prev.copy_from_slice(&self.u);
         Ok(StateLoopOutput {
             adaptation,
             command_finite: self.u.iter().all(|v| v.is_finite()),
         })
+    }
+
+    /// Sets the slowness the slow-actuator command assumes for input `input` (an online
+    /// estimate ε̂); ignored by the other baselines, for an input that does not exist, and for a
+    /// value that is not finite and > 0 (the last good one stays). Returns whether it was taken.
+    pub fn set_epsilon(&mut self, input: usize, epsilon: f64) -> bool {
+        match &mut self.baseline {
+            Baseline::Slow(slow) if epsilon.is_finite() && epsilon > 0.0 => {
+                match slow.epsilon.get_mut(input) {
+                    Some(e) => {
+                        *e = epsilon;
+                        true
+                    }
+                    None => false,
+                }
+            }
+            _ => false,
+        }
+    }
+
+    /// The slowness the slow-actuator command uses for `input` (`None` for other baselines).
+    #[must_use]
+    pub fn epsilon(&self, input: usize) -> Option<f64> {
+        match &self.baseline {
+            Baseline::Slow(slow) => slow.epsilon.get(input).copied(),
+            _ => None,
+        }
     }
 
     /// The commands of the last step.

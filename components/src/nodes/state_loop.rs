@@ -7,12 +7,13 @@
 //! command is withheld with an event, and adaptation tripping off raises one event.
 use super::multi::{event, PilotInput};
 use crate::adaptive::{
-    AugmentationConfig, StateBaselineConfig, StateLoopConfig, StateLoopController,
+    AugmentationConfig, SlowActuatorLawInput, StateBaselineConfig, StateLoopConfig,
+    StateLoopController,
 };
 use crate::config::{Checks, ConfigError, InvalidConfig};
 use aeroloop_schemas::{
     event_code, severity, ActuatorCommand, ControllerTelemetry, FrameTime, Inputs, NodeRole,
-    Outputs, Sample, StepCore, MAX_STATES, MAX_SURFACES,
+    Outputs, Sample, StepCore, MAX_PARAMS, MAX_STATES, MAX_SURFACES,
 };
 use serde::{Deserialize, Serialize};
 
@@ -30,6 +31,21 @@ pub struct StateLoopNodeConfig {
     /// The adaptive augmentation; absent: the baseline alone.
     #[serde(default)]
     pub augmentation: Option<AugmentationConfig>,
+    /// For `baseline.kind = "slow_actuator"`: inputs whose slowness ε is taken from the
+    /// estimator's identified parameters (study 001's online ε̂), e.g.
+    /// `[{ input = 0, param = 0 }]`; the configured `epsilon` holds until a valid estimate comes.
+    #[serde(default)]
+    pub epsilon_estimates: Vec<EpsilonEstimate>,
+}
+
+/// One input's ε̂: which estimate parameter carries it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct EpsilonEstimate {
+    /// The command input (`0..m`).
+    pub input: usize,
+    /// The entry of the estimate's `params`.
+    pub param: usize,
 }
 
 impl StateLoopNodeConfig {
@@ -77,6 +93,41 @@ impl StateLoopNodeConfig {
                     core.inputs()
                 ),
             );
+        }
+        for (i, e) in self.epsilon_estimates.iter().enumerate() {
+            if core.epsilon(0).is_none() {
+                c.fail(
+                    &format!("epsilon_estimates[{i}]"),
+                    "only the slow_actuator baseline uses ε",
+                );
+                break;
+            }
+            if e.input >= core.inputs() {
+                c.fail(
+                    &format!("epsilon_estimates[{i}].input"),
+                    &format!(
+                        "input {} does not exist (the loop has {})",
+                        e.input,
+                        core.inputs()
+                    ),
+                );
+            }
+            if e.param >= MAX_PARAMS {
+                c.fail(
+                    &format!("epsilon_estimates[{i}].param"),
+                    &format!("parameter {} is beyond an estimate's {MAX_PARAMS}", e.param),
+                );
+            }
+        }
+        if !self.epsilon_estimates.is_empty() {
+            if let StateBaselineConfig::SlowActuator(slow) = &self.baseline {
+                if slow.law_input_gain == SlowActuatorLawInput::B1 {
+                    c.fail(
+                        "epsilon_estimates",
+                        "cannot be used with law_input_gain = \"b1\": the law's B₁ = A⁻¹ B ε Λ would move with ε̂ (use \"b\")",
+                    );
+                }
+            }
         }
         for (i, p) in self.pilot.iter().enumerate() {
             if p.axis >= core.references() {
@@ -146,6 +197,12 @@ impl StepCore for StateLoopNode {
                     ));
                     return;
                 }
+            }
+        }
+        for e in &self.config.epsilon_estimates {
+            // A missing or non-positive ε̂ keeps the last ε (`set_epsilon` refuses it).
+            if let Some(&eps) = est.parameters().get(e.param) {
+                let _ = self.core.set_epsilon(e.input, eps);
             }
         }
         let p = self.core.references().min(MAX_STATES);
