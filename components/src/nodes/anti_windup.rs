@@ -1,25 +1,108 @@
-//! Study 003's anti-windup MRAC (Karason & Annaswamy) as the controller node (STUB: being written; refused at `check` until done).
-use crate::config::{ConfigError, InvalidConfig};
-use aeroloop_schemas::{FrameTime, Inputs, NodeRole, Outputs, StepCore};
+//! Study 003's anti-windup MRAC (Karason & Annaswamy) as the controller node.
+//!
+//! Why a node of its own rather than an option of the inner loop: the law adapts the whole
+//! state-feedback gain `K` of `u = Kᵀ [x; r]` (no separate baseline) and needs the controller's
+//! model of the actuator limits, which the inner loop does not have. The law itself is
+//! [`crate::adaptive::anti_windup::AntiWindupMrac`]; this adapter picks the state entries out of
+//! the estimate, builds the reference `r` from pilot inputs, sends `sat(u)` and reports.
+use crate::adaptive::anti_windup::{AntiWindupConfig, AntiWindupMrac};
+use crate::config::{Checks, ConfigError, InvalidConfig};
+use crate::nodes::PilotInput;
+use aeroloop_schemas::{
+    event_code, severity, ActuatorCommand, ControllerTelemetry, Event, FrameTime, Inputs, NodeRole,
+    Outputs, Sample, StepCore, MAX_STATES, MAX_SURFACES,
+};
 use serde::{Deserialize, Serialize};
 
-/// The node's config (`[controller] kind = "anti_windup"`).
+/// The node's config (`[controller] kind = "anti_windup"`): which estimate entries are the plant
+/// state `x_p`, the pilot inputs that make up `r` (`axis` indexes `r`), and the law
+/// (`[controller.law]`).
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
-pub struct AntiWindupNodeConfig {}
+pub struct AntiWindupNodeConfig {
+    /// Estimate entries of `x_p`, in the order of the law's states.
+    pub state_indices: Vec<usize>,
+    /// Pilot inputs summed into `r`.
+    #[serde(default)]
+    pub pilot: Vec<PilotInput>,
+    /// The law.
+    pub law: AntiWindupConfig,
+}
 
 impl AntiWindupNodeConfig {
     /// Every problem of this config for a controller running every `period_s` seconds.
     #[must_use]
     pub fn validate(&self, period_s: f64) -> Vec<ConfigError> {
-        let _ = period_s;
-        vec![ConfigError::new("kind", "\"anti_windup\" is not implemented yet")]
+        let mut c = Checks::default();
+        c.nested("law", self.law.validate(period_s));
+        if let Some(n_p) = self.law.plant_states() {
+            if self.state_indices.len() != n_p {
+                c.fail(
+                    "state_indices",
+                    &format!(
+                        "has {} entries but the law has {n_p} plant states",
+                        self.state_indices.len()
+                    ),
+                );
+            }
+        }
+        for &i in &self.state_indices {
+            if i >= MAX_STATES {
+                c.fail(
+                    "state_indices",
+                    &format!("index {i} is beyond an estimate's {MAX_STATES} entries"),
+                );
+            }
+        }
+        let n_r = self.law.references();
+        if n_r > MAX_SURFACES {
+            c.fail(
+                "law.reference.b_m",
+                &format!("{n_r} references exceed the telemetry's {MAX_SURFACES}"),
+            );
+        }
+        if self.law.b.first().map_or(0, Vec::len) > MAX_SURFACES {
+            c.fail(
+                "law.b",
+                &format!("more inputs than a command's {MAX_SURFACES}"),
+            );
+        }
+        for (i, p) in self.pilot.iter().enumerate() {
+            if p.axis >= n_r {
+                c.fail(
+                    &format!("pilot[{i}].axis"),
+                    &format!("reference {} does not exist (the law has {n_r})", p.axis),
+                );
+            }
+            c.finite(&format!("pilot[{i}].amplitude"), p.amplitude);
+            c.non_negative(&format!("pilot[{i}].start_s"), p.start_s);
+            c.non_negative(&format!("pilot[{i}].duration_s"), p.duration_s);
+        }
+        c.finish()
     }
 }
 
-/// The node.
+fn event(severity: u16, code: u32, value: f64, text: &str) -> Event {
+    let mut e = Event::new(severity, code, value, text);
+    e.header = Event::blank(NodeRole::Controller).header;
+    e
+}
+
+/// The anti-windup MRAC controller node.
+///
+/// Contract: runs every `period_s` (the law is built for it). No estimate yet: no output. Each
+/// step picks `x_p` from the estimate, sums the pilot inputs into `r`, steps the law and sends
+/// `sat(u)` (the command after the controller's model of the actuator limits). Telemetry: the
+/// plant part of `x_m` and `e = x_m − x` (the library's sign; the law works with `x − x_m`), `r`,
+/// `theta_norm = ‖K‖_F`, `u_ad_norm = ‖Δu‖ = ‖sat(u) − u‖`, and whether adaptation ran. The
+/// divergence trip raises [`event_code::ADAPTATION_OFF`] once; a non-finite command is withheld
+/// with [`event_code::OUTPUT_NON_FINITE`]; an estimate too short for `state_indices` is not used
+/// ([`event_code::INPUT_REJECTED`]).
 #[derive(Debug, Clone)]
-pub struct AntiWindupNode {}
+pub struct AntiWindupNode {
+    core: AntiWindupMrac,
+    config: AntiWindupNodeConfig,
+}
 
 impl AntiWindupNode {
     /// A node running every `period_s` seconds, or every problem of `config`.
@@ -28,7 +111,19 @@ impl AntiWindupNode {
         if !errors.is_empty() {
             return Err(InvalidConfig { errors });
         }
-        Ok(AntiWindupNode {})
+        let core = AntiWindupMrac::new(&config.law, period_s).map_err(|e| InvalidConfig {
+            errors: vec![ConfigError::new("law", e.to_string())],
+        })?;
+        Ok(AntiWindupNode {
+            core,
+            config: config.clone(),
+        })
+    }
+
+    /// The law (for inspection).
+    #[must_use]
+    pub fn core(&self) -> &AntiWindupMrac {
+        &self.core
     }
 }
 
@@ -37,5 +132,68 @@ impl StepCore for AntiWindupNode {
         NodeRole::Controller
     }
 
-    fn step(&mut self, _time: &FrameTime, _inputs: &Inputs, _outputs: &mut Outputs) {}
+    fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
+        let Some(est) = inputs.estimate.as_ref() else {
+            return;
+        };
+        let values = est.values();
+        let n_p = self.config.state_indices.len();
+        let mut x = [0.0; MAX_STATES];
+        for (slot, &i) in x.iter_mut().zip(&self.config.state_indices) {
+            let Some(v) = values.get(i) else {
+                outputs.events.push(event(
+                    severity::WARNING,
+                    event_code::INPUT_REJECTED,
+                    values.len() as f64,
+                    "estimate too short",
+                ));
+                return;
+            };
+            *slot = *v;
+        }
+        let n_r = self.core.references();
+        let mut r = [0.0; MAX_SURFACES];
+        for p in &self.config.pilot {
+            r[p.axis] += p.at(time.t);
+        }
+        let Ok(status) = self.core.step(time.t, &x[..n_p], &r[..n_r]) else {
+            return;
+        };
+        if status.diverged {
+            outputs.events.push(event(
+                severity::WARNING,
+                event_code::ADAPTATION_OFF,
+                status.gain_norm,
+                "adaptation off: divergence",
+            ));
+        }
+        let u = self.core.command();
+        if u.iter().any(|v| !v.is_finite()) {
+            outputs.events.push(event(
+                severity::ERROR,
+                event_code::OUTPUT_NON_FINITE,
+                0.0,
+                "anti-windup u non-finite",
+            ));
+            return;
+        }
+        let mut cmd = ActuatorCommand::blank(NodeRole::Controller);
+        if cmd.set(u).is_err() {
+            return;
+        }
+        outputs.command = Some(cmd);
+        let mut tel = ControllerTelemetry::blank(NodeRole::Controller);
+        let (x_m, e) = (self.core.reference_state(), self.core.error());
+        tel.len = n_p as u32;
+        for i in 0..n_p {
+            tel.x_m[i] = x_m[i];
+            tel.e[i] = -e[i];
+        }
+        tel.r_len = n_r as u32;
+        tel.r[..n_r].copy_from_slice(&r[..n_r]);
+        tel.theta_norm = status.gain_norm;
+        tel.u_ad_norm = status.delta_u_norm;
+        tel.adaptation_on = u32::from(status.active);
+        outputs.telemetry = Some(tel);
+    }
 }
