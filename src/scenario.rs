@@ -141,7 +141,11 @@ impl Scenario {
                 a.validate_for_period(self.period_s(NodeRole::Actuator))
             }
         };
+        let actuator_ok = actuator.is_empty();
         out.extend(component(actuator, "actuator"));
+        if plant_ok && actuator_ok {
+            out.extend(self.check_surface_count());
+        }
         out.extend(component(self.estimator.validate(), "estimator"));
         let controller = match &self.controller {
             ControllerConfig::Scalar(c) => c.validate(),
@@ -178,6 +182,32 @@ impl Scenario {
             out.push(ValueError::new("scheduler", e.to_string()));
         }
         out
+    }
+
+    /// The plant must take as many surface deflections as the actuator publishes (a mismatch
+    /// would pass every table's own checks and then reject every surface sample at run time).
+    fn check_surface_count(&self) -> Option<ValueError> {
+        let published = match &self.actuator {
+            ActuatorConfig::FirstOrder(_) => 1,
+            ActuatorConfig::SurfaceSet(a) => a.surfaces.len(),
+        };
+        let (taken, what) = match &self.plant {
+            // The scalar plant flies surface 0 of any set.
+            PlantConfig::Scalar(_) => return None,
+            PlantConfig::Linear(p) => (
+                p.b.first().map_or(0, Vec::len),
+                "the columns of plant.b (its inputs)",
+            ),
+            PlantConfig::F16(p) => (p.n_surfaces(), "the columns of plant.effect"),
+        };
+        (taken != published).then(|| {
+            ValueError::new(
+                "actuator.surfaces",
+                format!(
+                    "the actuator publishes {published} surface deflection(s) but the plant takes {taken} ({what})"
+                ),
+            )
+        })
     }
 
     /// The period of `role`'s rate group, s.

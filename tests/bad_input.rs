@@ -175,3 +175,25 @@ fn an_unwritable_log_path_is_bad_input_and_starts_nothing() {
     );
     assert_clean(&guard.run);
 }
+
+#[test]
+fn a_plant_that_takes_fewer_surfaces_than_the_actuator_publishes() {
+    // The split-elevator F-16: the actuator publishes four surfaces; a plant `effect` with three
+    // columns would reject every surface sample at run time, so `check` refuses it.
+    let text =
+        std::fs::read_to_string(root().join("deploy/f16-ocm-stab-jam.toml")).expect("deploy");
+    let plant_effect =
+        "effect = [[0.5, 0.5, 0.0, 0.0], [-0.175, 0.175, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]";
+    let first = text.find(plant_effect).expect("the plant's effect matrix");
+    let mut bad = text.clone();
+    bad.replace_range(
+        first..first + plant_effect.len(),
+        "effect = [[0.5, 0.5, 0.0], [-0.175, 0.175, 1.0], [0.0, 0.0, 0.0]]",
+    );
+    refused(
+        "surface-count",
+        &bad,
+        line_of(&bad, "surfaces = ["),
+        "actuator.surfaces",
+    );
+}

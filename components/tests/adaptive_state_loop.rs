@@ -318,7 +318,8 @@ fn the_slow_actuator_loop_reduces_to_study_001s_scalar_controller() {
                 "{law:?} step {k}: {got} vs {expected}"
             );
             // Actuator (exact) and plant (RK4) over the frame.
-            u = got + (u - got) * (0.1_f64 * -1.0 * T).exp();
+            let eps_lambda = -0.1_f64; // ε = 0.1, λ = −1
+            u = got + (u - got) * (eps_lambda * T).exp();
             x = plant_step(x, u, -1.0, 1.0, 0.1);
         }
     }
@@ -367,7 +368,9 @@ law_input_gain = "b"
     };
     // u_c = (a/b)(a_m/(ελ) − 1) x + (a b_m/(b ε λ)) r at x = 0.2, r = 1 (the model at rest:
     // the reference input is the only drive).
-    let expected = |eps: f64| (-1.0) * (-5.0 / (eps * -1.0) - 1.0) * 0.2 + (-1.0 / (eps * -1.0));
+    let (a, b, a_m, b_m, lambda, x, r) = (-1.0, 1.0, -5.0, 1.0, -1.0, 0.2, 1.0);
+    let expected =
+        |eps: f64| (a / b) * (a_m / (eps * lambda) - 1.0) * x + (a * b_m / (b * eps * lambda)) * r;
     let u0 = command(&mut node, 0.2, &[]);
     assert!(
         (u0 - expected(0.1)).abs() < 1e-9,

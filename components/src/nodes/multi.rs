@@ -131,8 +131,12 @@ impl StepCore for LinearPlantNode {
     }
 }
 
-/// A surface set as the actuator node: virtual commands in, real surface positions and rates
+/// A surface set as the actuator node: virtual commands in, real surface deflections and rates
 /// out, with position/rate saturation flags (bit i: surface i limited this frame).
+///
+/// The published deflection is the one the plant sees, `effectiveness · position`: a loss of
+/// effectiveness (a damaged surface that moves but produces less force) reaches every plant this
+/// way, whatever its model; with effectiveness 1 it is the position exactly.
 ///
 /// Contract: built for one frame period; the first step outputs the initial positions; every later
 /// step advances `[t − dt, t]` with the command held from before (zero at first), outputs, then
@@ -175,7 +179,8 @@ impl StepCore for SurfaceSetNode {
             {
                 Ok(out) => {
                     for (i, s) in out.surfaces().iter().enumerate() {
-                        u[i] = s.position;
+                        // What the plant sees: a loss of effectiveness scales the deflection.
+                        u[i] = s.effective;
                         rate[i] = s.rate;
                         if s.position_saturated || s.rate_saturated {
                             saturated |= 1 << i;
