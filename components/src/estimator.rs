@@ -1,37 +1,517 @@
-//! The pass-through estimator: the estimate is the measured state.
+//! The estimator block: the state estimate is the measurement, and the node can identify the plant
+//! online — study 001's actuator slowness `ε` (`[estimator.epsilon]`) or study 004's SISO ARX
+//! channels (`[[estimator.ident]]`).
 //!
-//! Why a block that does nothing: the loop's shape (plant → estimator → controller) and its
-//! links, delays and logs are fixed now, so that the real estimators of the studies (the RLS
-//! estimate of ε in study 001, filters for noisy sensors) replace this one without touching the
-//! wiring.
-use crate::config::ConfigError;
-use aeroloop_schemas::MAX_STATES;
+//! Why the state estimate stays a pass-through: the loop's shape (plant → estimator →
+//! controller), its links, delays and logs are fixed, and the identifiers ride on the same sample
+//! (`params`, `param_variance`, `excitation`, `estimate_flags`), so a controller that redesigns
+//! itself (study 004's MIAC) or adapts to ε̂ (study 001) needs no other wiring.
+//!
+//! Identification channel ([`IdentChannel`], study 004 §III): one SISO ARX model
+//! `A(q⁻¹) y(t) = q⁻ᵈ B(q⁻¹) u(t)` in Landau's regressor form `y(t+1) = θᵀ φ(t)` (study 004
+//! eq. 2), `θ = [a1 … a_na, b1 … b_nb]`, identified by [`Rls`] — directional forgetting with
+//! study 004's best tuning `μ = 0.99, ε = 0.001` by default (eqs. 16–23), or any [`Forgetting`](crate::ident::Forgetting) —
+//! on **off-trim** values (deviations of `y` and `u` from a trim estimate, [`OffTrim`]: the study
+//! found totals converge in minutes and deviations in seconds).
+//!
+//! **Sample time and alignment.** The identification sample time is the estimator's period (its
+//! rate group). `y` is sensors entry `output` of this frame; `u` is what the node's lag-1 links
+//! release: the controller's command of the previous estimator frame (`input = "command"`) or the
+//! actuator's surface position of the previous frame (`"surface"`). So at frame `t + 1` the node
+//! knows `y(t+1)` and `u(t)`: it pushes `(y(t), u(t))` into the regressor, forming `φ(t)`, and
+//! updates with `y(t+1)`. With the command as input and the controller running at the estimator's
+//! rate, `θ` is the model from the controller's command to `y` — actuator included, and the
+//! command reaches the plant one frame after it was computed (a delay `d ≥ 1` in the controller's
+//! own time) — which is the model a redesigning controller needs. The estimator and the controller
+//! must therefore run at the same rate for `θ` to mean that (the scenario author's to keep).
+//!
+//! Bad input: a non-finite `y` or `u` (or a missing sensors entry) is refused — `θ̂` and `F` stay
+//! exactly as they were, the regressor history restarts (so a gap is never mistaken for
+//! consecutive samples) and updates resume once it is full again. Flags per frame:
+//! [`estimate_flags::REJECTED`] (refused sample), [`estimate_flags::UNEXCITED`] (dead zone, or no
+//! update this frame), [`estimate_flags::BOUNDED`] (the covariance trace bound acted),
+//! [`ident_flags::ILL_CONDITIONED`] (the covariance condition estimate exceeds `max_condition`:
+//! a rank-deficient regressor over the data seen) and [`ident_flags::UNSTABLE_MODEL`] (`Â` has a
+//! root on or outside the unit circle). Events are raised when a condition starts, not every
+//! frame it lasts.
+//!
+//! Design decision: the channel's orders are chosen in the scenario, but [`Rls`] and
+//! [`ArxRegressor`] are sized by a const generic (fixed-size nalgebra types, no heap per sample).
+//! The channel holds one boxed `(ArxRegressor<N>, Rls<N>)` for the configured `N = na + nb`
+//! (`1 ≤ N ≤` [`MAX_PARAMS`]), chosen at construction by a macro-generated enum. Rejected: one
+//! `Rls<MAX_PARAMS>` with zero-padded regressors — the unused parameters would keep their initial
+//! covariance, the condition estimate would read as ill-conditioned from the start, and the
+//! trace bound would count them; and dynamically sized matrices, which would need their own
+//! allocation-free update code next to the tested UD core.
+use crate::config::{Checks, ConfigError};
+use crate::ident::{
+    AdaptationStep, ArxConfig, ArxRegressor, BuildError, OffTrim, OffTrimConfig, Rls, RlsConfig,
+    Status,
+};
+use crate::redesign::ArxModel;
+use aeroloop_schemas::{estimate_flags, MAX_PARAMS, MAX_STATES, MAX_SURFACES};
+use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
+
+/// Identification condition bits beyond the schema's [`estimate_flags`] (bits 0–2), set in
+/// `Estimate::estimate_flags` by an identifying estimator. They belong in
+/// `aeroloop_schemas::estimate_flags`; they live here until the schema takes them.
+pub mod ident_flags {
+    /// The identifier's covariance condition estimate exceeds its `max_condition`: some
+    /// parameter direction is not excited (a rank-deficient regressor over the data seen); the
+    /// estimate must not be used for a redesign.
+    pub const ILL_CONDITIONED: u32 = 1 << 3;
+    /// The identified `A(q⁻¹)` has a root on or outside the unit circle.
+    pub const UNSTABLE_MODEL: u32 = 1 << 4;
+}
+
+/// Event codes of identification and redesign, beyond the schema's `event_code` (1–5). They
+/// belong in `aeroloop_schemas::event_code`; they live here until the schema takes them.
+pub mod ident_events {
+    /// An identification channel became ill-conditioned; `value` is the condition estimate.
+    pub const ILL_CONDITIONED: u32 = 40;
+    /// An identification channel's model became unstable; `value` is the channel index.
+    pub const UNSTABLE_MODEL: u32 = 41;
+    /// A redesign was refused and the last good design kept; `value` is the relative change of
+    /// the refused estimate from the design's model.
+    pub const REDESIGN_REFUSED: u32 = 42;
+}
 
 /// The estimator's config: the state estimate is the measurement; optionally the node also
 /// identifies the actuator slowness ε online (`[estimator.epsilon]`, study 001 eqs. 96–97) and
-/// publishes ε̂ as `params[0]` of its estimate. The table is typed, so a misspelt key is an error.
+/// publishes ε̂ as `params[0]`, or identifies SISO ARX channels (`[[estimator.ident]]`, study 004)
+/// and publishes their `θ̂` one after the other in `params`. The tables are typed, so a misspelt
+/// key is an error.
 #[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct PassThroughEstimatorConfig {
     /// The online ε estimator, from surface 0's position and rate and the command it followed.
     #[serde(default)]
     pub epsilon: Option<crate::ident::EpsilonEstimatorConfig>,
+    /// Identification channels; their parameters fill `params` in this order.
+    #[serde(default)]
+    pub ident: Vec<IdentChannelConfig>,
 }
 
 impl PassThroughEstimatorConfig {
     /// Every problem of this config.
     #[must_use]
     pub fn validate(&self) -> Vec<ConfigError> {
-        self.epsilon
-            .as_ref()
-            .map(|e| {
-                e.validate()
-                    .into_iter()
-                    .map(|err| err.within("epsilon"))
-                    .collect()
-            })
-            .unwrap_or_default()
+        let mut c = Checks::default();
+        if let Some(e) = &self.epsilon {
+            c.nested("epsilon", e.validate());
+        }
+        for (i, ch) in self.ident.iter().enumerate() {
+            c.nested(&format!("ident[{i}]"), ch.validate());
+        }
+        let total: usize = self.ident.iter().map(IdentChannelConfig::parameters).sum();
+        if total > MAX_PARAMS {
+            c.fail(
+                "ident",
+                &format!("the channels have {total} parameters; an estimate holds {MAX_PARAMS}"),
+            );
+        }
+        if self.epsilon.is_some() && !self.ident.is_empty() {
+            c.fail(
+                "ident",
+                "epsilon and ident both publish params: configure one of them",
+            );
+        }
+        c.finish()
+    }
+}
+
+/// Which lag-1 link feeds an identification channel's input `u`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IdentInput {
+    /// The controller's command of the previous frame (`ActuatorCommand`): the model includes
+    /// the actuator.
+    #[default]
+    Command,
+    /// The actuator's surface position of the previous frame (`SurfacePositions`): the model is
+    /// the airframe's alone.
+    Surface,
+}
+
+fn default_true() -> bool {
+    true
+}
+
+/// One SISO identification channel (`[[estimator.ident]]`).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct IdentChannelConfig {
+    /// Sensors entry of the output `y`.
+    pub output: usize,
+    /// Where the input `u` comes from (default the command).
+    #[serde(default)]
+    pub input: IdentInput,
+    /// Entry of the command or surface sample (default 0).
+    #[serde(default)]
+    pub input_index: usize,
+    /// Order of `A` (past outputs).
+    pub na: usize,
+    /// Order of `B` (≥ 1).
+    pub nb: usize,
+    /// Delay `d` of `q⁻ᵈ B` in samples (default 0).
+    #[serde(default)]
+    pub delay: usize,
+    /// The identifier: initial covariance, forgetting (default directional, μ = 0.99,
+    /// ε = 0.001), trace bound, condition threshold.
+    #[serde(default)]
+    pub rls: RlsConfig,
+    /// `θ̂(0)` (`na + nb` values; empty: zero).
+    #[serde(default)]
+    pub initial_theta: Vec<f64>,
+    /// Trim of `y` (fixed, or slowly updated with a time constant); absent: `y` itself.
+    #[serde(default)]
+    pub output_trim: Option<OffTrimConfig>,
+    /// Trim of `u`; absent: `u` itself.
+    #[serde(default)]
+    pub input_trim: Option<OffTrimConfig>,
+    /// Check the identified `A` for stability every frame (flag and event); default true.
+    #[serde(default = "default_true")]
+    pub check_stability: bool,
+}
+
+impl IdentChannelConfig {
+    /// Number of parameters `na + nb`.
+    #[must_use]
+    pub fn parameters(&self) -> usize {
+        self.na + self.nb
+    }
+
+    fn arx(&self) -> ArxConfig {
+        ArxConfig {
+            na: self.na,
+            nb: self.nb,
+            delay: self.delay,
+        }
+    }
+
+    /// Every problem of this channel's config.
+    #[must_use]
+    pub fn validate(&self) -> Vec<ConfigError> {
+        let mut c = Checks::default();
+        if self.output >= MAX_STATES {
+            c.fail(
+                "output",
+                &format!(
+                    "entry {} is beyond a sensors sample's {MAX_STATES}",
+                    self.output
+                ),
+            );
+        }
+        if self.input_index >= MAX_SURFACES {
+            c.fail(
+                "input_index",
+                &format!(
+                    "entry {} is beyond a command's {MAX_SURFACES}",
+                    self.input_index
+                ),
+            );
+        }
+        let mut errors = c.finish();
+        errors.extend(self.arx().validate());
+        let n = self.parameters();
+        if n > MAX_PARAMS {
+            errors.push(ConfigError::new(
+                "nb",
+                format!("na + nb = {n} exceeds an estimate's {MAX_PARAMS} parameters"),
+            ));
+        }
+        if self.na + self.nb + self.delay > crate::redesign::POLY_MAX_DEGREE {
+            errors.push(ConfigError::new(
+                "delay",
+                format!(
+                    "na + nb + delay = {} exceeds the polynomial degree {}",
+                    self.na + self.nb + self.delay,
+                    crate::redesign::POLY_MAX_DEGREE
+                ),
+            ));
+        }
+        errors.extend(self.rls.validate().into_iter().map(|e| e.within("rls")));
+        let mut c = Checks::default();
+        if !self.initial_theta.is_empty() && self.initial_theta.len() != n {
+            c.fail(
+                "initial_theta",
+                &format!("has {} values; na + nb = {n}", self.initial_theta.len()),
+            );
+        }
+        for (i, v) in self.initial_theta.iter().enumerate() {
+            c.finite(&format!("initial_theta[{i}]"), *v);
+        }
+        if let Some(t) = &self.output_trim {
+            c.nested("output_trim", t.validate());
+        }
+        if let Some(t) = &self.input_trim {
+            c.nested("input_trim", t.validate());
+        }
+        errors.extend(c.finish());
+        errors
+    }
+}
+
+/// One boxed `(regressor, identifier)` pair per parameter count, so that the step path works on
+/// fixed-size types whatever the configured orders.
+macro_rules! sized_channels {
+    ($($n:literal => $variant:ident),* $(,)?) => {
+        #[derive(Debug, Clone, PartialEq)]
+        enum Sized {
+            $($variant(Box<(ArxRegressor<$n>, Rls<$n>)>),)*
+        }
+
+        impl Sized {
+            fn new(arx: &ArxConfig, rls: &RlsConfig, theta0: &[f64]) -> Result<Self, BuildError> {
+                match arx.parameters() {
+                    $($n => {
+                        let th = SVector::<f64, $n>::from_fn(|i, _| {
+                            theta0.get(i).copied().unwrap_or(0.0)
+                        });
+                        Ok(Sized::$variant(Box::new((
+                            ArxRegressor::new(arx)?,
+                            Rls::new(rls)?.with_initial_theta(th),
+                        ))))
+                    })*
+                    n => Err(BuildError::Dimension { structure: n, parameters: MAX_PARAMS }),
+                }
+            }
+
+            fn push(&mut self, y: f64, u: f64) {
+                match self {
+                    $(Sized::$variant(b) => b.0.push(y, u),)*
+                }
+            }
+
+            fn filled(&self) -> bool {
+                match self {
+                    $(Sized::$variant(b) => b.0.filled(),)*
+                }
+            }
+
+            fn reset_regressor(&mut self) {
+                match self {
+                    $(Sized::$variant(b) => b.0.reset(),)*
+                }
+            }
+
+            /// One RLS update with the current regressor and `y`; `θ̂` and the covariance
+            /// diagonal are copied into `theta` and `variance`.
+            fn update(&mut self, y: f64, theta: &mut [f64], variance: &mut [f64]) -> AdaptationStep {
+                match self {
+                    $(Sized::$variant(b) => {
+                        let phi = b.0.regressor();
+                        let s = b.1.step(&phi, y);
+                        theta[..$n].copy_from_slice(b.1.theta().as_slice());
+                        variance[..$n].copy_from_slice(b.1.covariance_diagonal().as_slice());
+                        s
+                    })*
+                }
+            }
+
+            fn read(&self, theta: &mut [f64], variance: &mut [f64]) {
+                match self {
+                    $(Sized::$variant(b) => {
+                        theta[..$n].copy_from_slice(b.1.theta().as_slice());
+                        variance[..$n].copy_from_slice(b.1.covariance_diagonal().as_slice());
+                    })*
+                }
+            }
+        }
+    };
+}
+
+sized_channels!(1 => P1, 2 => P2, 3 => P3, 4 => P4, 5 => P5, 6 => P6, 7 => P7, 8 => P8);
+
+/// What one frame of an [`IdentChannel`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[must_use]
+pub struct ChannelStep {
+    /// [`estimate_flags`] and [`ident_flags`] bits of this frame.
+    pub flags: u32,
+    /// `φᵀ F φ` of this frame's update (0 when there was none).
+    pub excitation: f64,
+    /// The RLS step, when an update was attempted.
+    pub update: Option<AdaptationStep>,
+    /// The refusal of a non-finite sample started this frame.
+    pub rejected_started: bool,
+    /// The ill-conditioned flag rose this frame.
+    pub ill_conditioned_started: bool,
+    /// The unstable-model flag rose this frame.
+    pub unstable_started: bool,
+}
+
+/// A SISO ARX identification channel: off-trim, regressor and RLS (module docs).
+///
+/// Call contract: [`IdentChannel::new`] validates the config and starts at `θ̂(0)`,
+/// `F = p0 I`. Each frame [`IdentChannel::step`]`(y(t+1), u(t), dt)` — `u` `None` while the input
+/// link has released nothing — pushes the previous frame's output deviation with `u(t)` and
+/// updates `θ̂` with `y(t+1)` once the regressor history is full; a non-finite `y` or `u` is
+/// refused without touching `θ̂` or `F`. [`IdentChannel::theta`] and
+/// [`IdentChannel::variance`] are the estimate and covariance diagonal after the step. No
+/// allocation, no clock.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IdentChannel {
+    config: IdentChannelConfig,
+    core: Sized,
+    y_trim: Option<OffTrim>,
+    u_trim: Option<OffTrim>,
+    /// The output deviation of the previous frame, `y(t)`.
+    prev_y: Option<f64>,
+    theta: [f64; MAX_PARAMS],
+    variance: [f64; MAX_PARAMS],
+    was_rejected: bool,
+    was_ill: bool,
+    was_unstable: bool,
+}
+
+fn channel_error(e: BuildError) -> Vec<ConfigError> {
+    match e {
+        BuildError::InvalidConfig(errors) => errors.errors,
+        other => vec![ConfigError::new("nb", other.to_string())],
+    }
+}
+
+impl IdentChannel {
+    /// A channel, or every problem of `config` (keys relative to the channel).
+    pub fn new(config: &IdentChannelConfig) -> Result<Self, Vec<ConfigError>> {
+        let errors = config.validate();
+        if !errors.is_empty() {
+            return Err(errors);
+        }
+        let core =
+            Sized::new(&config.arx(), &config.rls, &config.initial_theta).map_err(channel_error)?;
+        let trim = |t: &Option<OffTrimConfig>, key: &str| -> Result<Option<OffTrim>, _> {
+            t.as_ref()
+                .map(|t| {
+                    OffTrim::new(t).map_err(|e| {
+                        channel_error(e)
+                            .into_iter()
+                            .map(|err| err.within(key))
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .transpose()
+        };
+        let mut ch = IdentChannel {
+            config: config.clone(),
+            core,
+            y_trim: trim(&config.output_trim, "output_trim")?,
+            u_trim: trim(&config.input_trim, "input_trim")?,
+            prev_y: None,
+            theta: [0.0; MAX_PARAMS],
+            variance: [0.0; MAX_PARAMS],
+            was_rejected: false,
+            was_ill: false,
+            was_unstable: false,
+        };
+        ch.core.read(&mut ch.theta, &mut ch.variance);
+        Ok(ch)
+    }
+
+    /// The channel's config.
+    #[must_use]
+    pub fn config(&self) -> &IdentChannelConfig {
+        &self.config
+    }
+
+    /// `θ̂ = [a1 … a_na, b1 … b_nb]`.
+    #[must_use]
+    pub fn theta(&self) -> &[f64] {
+        &self.theta[..self.config.parameters()]
+    }
+
+    /// The covariance diagonal `F_ii`.
+    #[must_use]
+    pub fn variance(&self) -> &[f64] {
+        &self.variance[..self.config.parameters()]
+    }
+
+    /// Whether the identified `A(q⁻¹)` is stable (true for `na = 0`).
+    #[must_use]
+    pub fn model_is_stable(&self) -> bool {
+        let (a, b) = self.theta().split_at(self.config.na);
+        ArxModel::from_coefficients(a, b, self.config.delay).is_ok_and(|m| m.a().is_stable())
+    }
+
+    /// One frame: `y` is `y(t+1)`, `u` is `u(t)` (module docs), `dt` the frame period.
+    pub fn step(&mut self, y: f64, u: Option<f64>, dt: f64) -> ChannelStep {
+        let mut out = ChannelStep {
+            flags: 0,
+            excitation: 0.0,
+            update: None,
+            rejected_started: false,
+            ill_conditioned_started: false,
+            unstable_started: false,
+        };
+        if !y.is_finite() || u.is_some_and(|u| !u.is_finite()) {
+            // Refused: the estimate stays, and the history restarts so that the samples on
+            // either side of the gap are never taken for neighbours.
+            self.core.reset_regressor();
+            self.prev_y = None;
+            out.flags |= estimate_flags::REJECTED | estimate_flags::UNEXCITED;
+            out.rejected_started = !self.was_rejected;
+            self.was_rejected = true;
+            self.finish(&mut out);
+            return out;
+        }
+        self.was_rejected = false;
+        let dy = match self.y_trim.as_mut() {
+            Some(t) => t.step(y, dt),
+            None => y,
+        };
+        let du = u.map(|u| match self.u_trim.as_mut() {
+            Some(t) => t.step(u, dt),
+            None => u,
+        });
+        let mut updated = false;
+        if let (Some(py), Some(du)) = (self.prev_y, du) {
+            self.core.push(py, du);
+            if self.core.filled() {
+                let s = self.core.update(dy, &mut self.theta, &mut self.variance);
+                match s.status {
+                    Status::Updated => updated = true,
+                    Status::DeadZone => {}
+                    Status::RejectedNonFinite | Status::RejectedOverflow => {
+                        out.flags |= estimate_flags::REJECTED;
+                    }
+                }
+                if s.covariance_bounded {
+                    out.flags |= estimate_flags::BOUNDED;
+                }
+                if s.ill_conditioned {
+                    out.flags |= ident_flags::ILL_CONDITIONED;
+                }
+                if s.excitation.is_finite() {
+                    out.excitation = s.excitation.max(0.0);
+                }
+                out.update = Some(s);
+            }
+        }
+        if !updated {
+            out.flags |= estimate_flags::UNEXCITED;
+        }
+        self.prev_y = Some(dy);
+        self.finish(&mut out);
+        out
+    }
+
+    /// The flags that do not depend on this frame's update, and the rising edges.
+    fn finish(&mut self, out: &mut ChannelStep) {
+        if out.update.is_none() && self.was_ill {
+            // No update this frame: the condition of the data seen is unchanged.
+            out.flags |= ident_flags::ILL_CONDITIONED;
+        }
+        let ill = out.flags & ident_flags::ILL_CONDITIONED != 0;
+        out.ill_conditioned_started = ill && !self.was_ill;
+        self.was_ill = ill;
+        let unstable = self.config.check_stability && !self.model_is_stable();
+        if unstable {
+            out.flags |= ident_flags::UNSTABLE_MODEL;
+        }
+        out.unstable_started = unstable && !self.was_unstable;
+        self.was_unstable = unstable;
     }
 }
 
@@ -64,6 +544,7 @@ impl PassThroughEstimator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::ident::Forgetting;
 
     #[test]
     fn estimate_is_the_measurement() {
@@ -71,5 +552,53 @@ mod tests {
         assert_eq!(e.step(&[1.0, -2.0]), &[1.0, -2.0]);
         assert_eq!(e.step(&[3.0; MAX_STATES + 2]).len(), MAX_STATES);
         assert!(toml::from_str::<PassThroughEstimatorConfig>("gain = 1").is_err());
+    }
+
+    #[test]
+    fn ident_config_parses_with_defaults_and_names_bad_keys() {
+        let c: PassThroughEstimatorConfig =
+            toml::from_str("[[ident]]\noutput = 1\nna = 2\nnb = 2\n").unwrap();
+        let ch = &c.ident[0];
+        assert_eq!(
+            (ch.input, ch.input_index, ch.delay),
+            (IdentInput::Command, 0, 0)
+        );
+        assert_eq!(
+            ch.rls.forgetting,
+            Forgetting::Directional {
+                mu: 0.99,
+                threshold: 0.001
+            }
+        );
+        assert!(c.validate().is_empty());
+        assert!(toml::from_str::<PassThroughEstimatorConfig>(
+            "[[ident]]\noutput = 1\nna = 2\nnb = 2\nforgeting = 1\n"
+        )
+        .is_err());
+        let bad: PassThroughEstimatorConfig = toml::from_str(
+            "[[ident]]\noutput = 99\nna = 5\nnb = 0\ninitial_theta = [1.0]\n\
+             rls = { initial_covariance = -1.0 }\n\
+             output_trim = { trim = 0.0, time_constant_s = 0.0 }\n\
+             [[ident]]\noutput = 0\nna = 4\nnb = 4\n",
+        )
+        .unwrap();
+        let keys: Vec<_> = bad.validate().into_iter().map(|e| e.key).collect();
+        assert_eq!(
+            keys,
+            [
+                "ident[0].output",
+                "ident[0].nb",
+                "ident[0].rls.initial_covariance",
+                "ident[0].initial_theta",
+                "ident[0].output_trim.time_constant_s",
+                "ident"
+            ]
+        );
+        let both: PassThroughEstimatorConfig = toml::from_str(
+            "[epsilon]\nlambda = -1.0\ninitial_epsilon = 0.3\ninitial_gain = 10.0\n\
+             [[ident]]\noutput = 0\nna = 1\nnb = 1\n",
+        )
+        .unwrap();
+        assert_eq!(both.validate()[0].key, "ident");
     }
 }

@@ -13,13 +13,15 @@
 use crate::actuator::{FirstOrderActuator, FirstOrderActuatorConfig};
 use crate::config::{ConfigError, InvalidConfig};
 use crate::controller::{EpsilonSource, ScalarController, ScalarControllerConfig};
-use crate::estimator::{PassThroughEstimator, PassThroughEstimatorConfig};
+use crate::estimator::{
+    ident_events, IdentChannel, IdentInput, PassThroughEstimator, PassThroughEstimatorConfig,
+};
 use crate::ident::{BuildError, EpsilonEstimator, EpsilonStatus};
 use crate::plant::{ScalarPlant, ScalarPlantConfig};
 use crate::sensors::{SensorSet, SensorSetConfig};
 use aeroloop_schemas::{
     estimate_flags, event_code, severity, ActuatorCommand, ControllerTelemetry, Estimate, Event,
-    FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore, SurfacePositions,
+    FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore, SurfacePositions, Topic, MAX_PARAMS,
 };
 
 /// The scalar plant as a node: surface 0's position in, `y = [x]` out.
@@ -76,21 +78,34 @@ impl StepCore for PlantNode {
 
 /// The estimator as a node: `inputs.sensors` → `outputs.estimate`, same values; with an ε
 /// estimator configured, also ε̂ in `params[0]` (its gain R in `param_variance[0]`, `ψ²` in
-/// `excitation`).
+/// `excitation`); with identification channels, their `θ̂` one after the other in `params`, the
+/// covariance diagonals in `param_variance`, the smallest excitation `φᵀFφ` of the frame in
+/// `excitation` and the OR of the channels' flags in `estimate_flags`.
 ///
 /// Contract: no sensors released yet: no output. The ε estimator learns from surface 0's
 /// position `u` and rate `u̇` (the actuator's output of the previous frame) and the command `u_c`
 /// it followed (the controller's last command released by then), over `time.dt`; until both are
-/// released it publishes its initial ε̂ and flags the estimate unexcited.
+/// released it publishes its initial ε̂ and flags the estimate unexcited. An identification
+/// channel takes `y(t+1)` from this frame's sensors and `u(t)` from the command or surfaces its
+/// lag-1 links released (see [`crate::estimator`] for the alignment); its sample time is this
+/// node's period. A refused (non-finite or missing) sample raises
+/// [`event_code::INPUT_REJECTED`], a channel turning ill-conditioned or unstable
+/// [`ident_events::ILL_CONDITIONED`] or [`ident_events::UNSTABLE_MODEL`] — each when the
+/// condition starts.
 #[derive(Debug, Clone, Default)]
 pub struct EstimatorNode {
     core: PassThroughEstimator,
     epsilon: Option<EpsilonEstimator>,
+    channels: Vec<IdentChannel>,
 }
 
 impl EstimatorNode {
     /// An estimator node, or every problem of `config`.
     pub fn new(config: &PassThroughEstimatorConfig) -> Result<Self, InvalidConfig> {
+        let errors = config.validate();
+        if !errors.is_empty() {
+            return Err(InvalidConfig { errors });
+        }
         let epsilon = match &config.epsilon {
             Some(c) => Some(EpsilonEstimator::new(c).map_err(|e| {
                 match e {
@@ -108,11 +123,113 @@ impl EstimatorNode {
             })?),
             None => None,
         };
+        let mut channels = Vec::with_capacity(config.ident.len());
+        for (i, c) in config.ident.iter().enumerate() {
+            channels.push(IdentChannel::new(c).map_err(|errors| {
+                InvalidConfig {
+                    errors: errors
+                        .into_iter()
+                        .map(|e| e.within(&format!("ident[{i}]")))
+                        .collect(),
+                }
+            })?);
+        }
         Ok(EstimatorNode {
             core: PassThroughEstimator::new(config),
             epsilon,
+            channels,
         })
     }
+
+    /// Steps every identification channel and writes their results into `est`.
+    fn identify(
+        &mut self,
+        time: &FrameTime,
+        inputs: &Inputs,
+        est: &mut Estimate,
+        outputs: &mut Outputs,
+    ) {
+        let sensors = inputs.sensors.as_ref();
+        let (mut theta, mut variance) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS]);
+        let (mut n, mut flags, mut excitation) = (0usize, 0u32, f64::INFINITY);
+        for (i, ch) in self.channels.iter_mut().enumerate() {
+            let c = ch.config();
+            let y = sensors
+                .and_then(|s| s.values().get(c.output).copied())
+                .unwrap_or(f64::NAN);
+            let u = match c.input {
+                IdentInput::Command => inputs
+                    .command
+                    .as_ref()
+                    .map(|s| s.values().get(c.input_index).copied().unwrap_or(f64::NAN)),
+                IdentInput::Surface => inputs
+                    .surfaces
+                    .as_ref()
+                    .map(|s| s.values().get(c.input_index).copied().unwrap_or(f64::NAN)),
+            };
+            let input_topic = match c.input {
+                IdentInput::Command => Topic::ActuatorCommand,
+                IdentInput::Surface => Topic::SurfacePositions,
+            };
+            let y_bad = !y.is_finite();
+            let s = ch.step(y, u, time.dt);
+            let p = ch.theta().len();
+            theta[n..n + p].copy_from_slice(ch.theta());
+            variance[n..n + p].copy_from_slice(ch.variance());
+            n += p;
+            flags |= s.flags;
+            excitation = excitation.min(s.excitation);
+            if s.rejected_started {
+                let topic = if y_bad { Topic::Sensors } else { input_topic };
+                outputs.events.push(node_event(
+                    NodeRole::Estimator,
+                    severity::WARNING,
+                    event_code::INPUT_REJECTED,
+                    f64::from(topic as u16),
+                    "ident: sample refused",
+                ));
+            }
+            if s.ill_conditioned_started {
+                let cond = s.update.map_or(0.0, |u| u.condition);
+                outputs.events.push(node_event(
+                    NodeRole::Estimator,
+                    severity::WARNING,
+                    ident_events::ILL_CONDITIONED,
+                    if cond.is_finite() {
+                        cond.min(1e300)
+                    } else {
+                        1e300
+                    },
+                    "ident: ill-conditioned",
+                ));
+            }
+            if s.unstable_started {
+                outputs.events.push(node_event(
+                    NodeRole::Estimator,
+                    severity::WARNING,
+                    ident_events::UNSTABLE_MODEL,
+                    i as f64,
+                    "ident: unstable model",
+                ));
+            }
+        }
+        if est.set_params(&theta[..n], &variance[..n]).is_err() {
+            return;
+        }
+        est.excitation = if excitation.is_finite() {
+            excitation
+        } else {
+            0.0
+        };
+        est.estimate_flags = flags;
+    }
+}
+
+/// An event with its header's source set (the shell stamps the rest).
+fn node_event(role: NodeRole, severity: u16, code: u32, value: f64, text: &str) -> Event {
+    let mut e = Event::new(severity, code, value, text);
+    e.header = Event::blank(role).header;
+    e
 }
 
 impl StepCore for EstimatorNode {
@@ -164,6 +281,9 @@ impl StepCore for EstimatorNode {
             }
             est.excitation = excitation;
             est.estimate_flags = flags;
+        }
+        if !self.channels.is_empty() {
+            self.identify(time, inputs, &mut est, outputs);
         }
         outputs.estimate = Some(est);
     }
@@ -305,11 +425,11 @@ pub use anti_windup::{AntiWindupNode, AntiWindupNodeConfig};
 pub use f16::{F16PlantConfig, F16PlantNode};
 pub use l1::{L1Node, L1NodeConfig};
 pub use miac::{MiacNode, MiacNodeConfig};
-pub use state_loop::{StateLoopNode, StateLoopNodeConfig};
 pub use multi::{
     AirDataIndices, InnerLoopNode, InnerLoopNodeConfig, LinearPlantNode, PilotInput, PilotShape,
     SurfaceSetNode,
 };
+pub use state_loop::{StateLoopNode, StateLoopNodeConfig};
 
 #[cfg(test)]
 mod tests;
