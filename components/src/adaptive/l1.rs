@@ -1,1 +1,631 @@
-//! (being written)
+//! L1 adaptive control of study 002 (Wang, Hovakimyan, Wise, Lavretsky, AIAA 2008-6658): state
+//! predictor, projection-based adaptive laws, the filtered control law, and the L1-gain condition.
+//!
+//! Why L1 and not another MRAC: MRAC with a fast adaptive gain puts the adaptation's high-frequency
+//! content straight into the command. L1 estimates as fast as the CPU allows against a *predictor*
+//! (not the reference model) and passes the estimate to the command only through a low-pass filter
+//! `C(s)`; the filter bandwidth alone then sets the robustness / performance trade-off (study 002,
+//! §IV.D and Tables 2–3: the time-delay margin depends on `C(s)`, not on Γ).
+//!
+//! The plant (Eqs. (6)–(7), (58)): `ẋ = A x + B1 [ω u + K0(t, x)] + B2 z_c` with `ω = diag(ω_i)`
+//! unknown in `[ω_l, ω_u] ⊂ (0, ∞)` (loss of control effectiveness). `x = [x_p; x_c]` is the
+//! *extended* state: the plant states measured by the estimator, then the baseline controller's own
+//! states (e.g. the integrators of an LQR-PI), which this core integrates itself from the rows of
+//! `A` and `B2` (their rows of `B1` must be zero: the command does not drive the controller).
+//! - baseline (Eqs. (5), (14)): `u_L = K_x x + K_z z_c`, given or `K_x = −K_lqr` from
+//!   [`crate::math::lqr`]; `A_m = A + B1 K_x` (Hurwitz), `B_m = B2 + B1 K_z`;
+//! - state predictor (Eq. (27)):
+//!   `x̂̇ = A_m x̂ + B_m z_c + B1 (ω̂ u_ad + θ̂ ‖x‖∞ + σ̂ + k̂_xᵀ x + k̂_zᵀ z_c)`, `x̂(0) = x(0)`;
+//! - adaptive laws (after Eq. (27)), `x̃ = x̂ − x`, `s = B1ᵀ P x̃` (so `x̃ᵀ P B1 = sᵀ`):
+//!   `ω̂̇_i = Γ Proj(ω̂_i, −s_i u_ad,i)`, `θ̂̇_i = Γ Proj(θ̂_i, −s_i ‖x‖∞)`,
+//!   `σ̂̇_i = Γ Proj(σ̂_i, −s_i)`, `k̂̇_x,i = Γ Proj(k̂_x,i, −s_i x)`, `k̂̇_z,i = Γ Proj(k̂_z,i, −s_i z_c)`
+//!   with `P A_m + A_mᵀ P = −Q` ([`crate::math::solve_lyapunov_p`]); the projection is
+//!   [`crate::math::IntervalProjection`] on `ω̂_i ∈ [ω_l, ω_u]`, `θ̂_i ∈ [−θ_b, θ_b]`,
+//!   `σ̂_i ∈ [−σ_b, σ_b]` and [`crate::math::Projection`] on each column `‖k̂_x,i‖ ≤ L_x`,
+//!   `‖k̂_z,i‖ ≤ L_z` (Eq. (28): the compact sets);
+//! - control law (Eqs. (30)–(31)): `u_ad(s) = −k D(s) r̂(s)`,
+//!   `r̂ = ω̂ u_ad + θ̂ ‖x‖∞ + σ̂ + k̂_xᵀ x + k̂_zᵀ z_c`, per axis with the same strictly proper
+//!   `D(s)`, giving `C_i(s) = ω_i k_i D(s) / (1 + ω_i k_i D(s))` (Eq. (20)); `D = 1/s` gives
+//!   `C = ω k / (s + ω k)` (Eqs. (21)–(22)); any other `D(s) = N(s)/Den(s)` with a pole at 0
+//!   (so `C(0) = 1`) is the shaped filter, e.g. the paper's `C1` (see below);
+//! - the L1-gain condition (Eq. (26), Remark 2): `‖G‖_L1 L < 1` with
+//!   `G(s) = H(s)(I − C(s))`, `H = (sI − A_m)⁻¹ B1` ([`l1_norm`], [`L1Design::l1_condition`]).
+//!
+//! **Discretisation** (a stated choice, tested in `tests/l1_core.rs`). The controller runs every
+//! `T`; the command `u = u_L + u_ad` is computed at `t_k` and held over `[t_k, t_k + T)`.
+//! - `D(s)` is realised in controllable canonical form and discretised **exactly** under the
+//!   zero-order hold ([`crate::math::zoh`]) with `r̂_k` held. Because `u_ad` is itself held, the
+//!   sampled loop `u_ad = −k D (ω u_ad + …)` is the exact sampled-data loop; for `D = 1/s` its pole
+//!   is `1 − ω k T` instead of `e^{−ω k T}` (the continuous `C(s)`): an `O((ω k T)²)` per-step
+//!   difference, `< 0.4 %` of the step response at `ω k T = 0.02`;
+//! - the predictor is exact ZOH with its inputs held over each **sub-step** `h = T / substeps`;
+//! - the laws are **forward Euler** with step `h` (rates evaluated at `x̃_j`), the projection
+//!   applied to the rate, then each estimate clipped back to its set (an Euler step can overshoot
+//!   the boundary by `O(Γ h)`); the predictor step that follows uses the *updated* estimates.
+//!   Why this order: for a large Γ the predictor/law loop is a lightly damped oscillation of
+//!   frequency `≈ √(Γ B1ᵀ P B1)` (its damping comes only from `A_m`), which a fully explicit
+//!   Euler step amplifies unless `h ω² < 2 |damping|`: for the pitch example of the tests the
+//!   explicit order was unstable already at Γ = 10⁵, `h = 0.1 ms` (spectral radius 1.0005). The
+//!   semi-implicit (symplectic-Euler) order is stable up to `h ω ≈ 2`: there, up to Γ ≈ 10⁶ at
+//!   `h = 1 ms` (Γ = 3·10⁶ is refused, 3.54);
+//! - sub-steps (`substeps > 1`) run predictor and laws several times per frame with `x`, `z_c` and
+//!   `u_ad` held: the measured state only changes at frames, but the fast predictor/law loop — the
+//!   one that a large Γ makes stiff — gets a smaller step.
+//!
+//! Forward-Euler stability of the law is checked at validation: with a frozen regressor `φ`
+//! (`‖φ‖ ≤ ρ`, the config's `regressor_bound`), `ς = θ̃ᵀ φ` obeys the σ̂ law with gain `Γ ρ²`, and
+//! the discrete loop `ς_{j+1} = ς_j − h Γ ρ² B1ᵀ P x̃_j`, `x̃_{j+1} = A_d x̃_j + B_d1 ς_{j+1}` must have
+//! spectral radius `< 1`; otherwise `gamma` is refused (raise `substeps` or lower Γ). The check
+//! is necessary, not sufficient: the measured state is sampled once per frame, which puts a floor
+//! under `x̃` that the laws then chase — in the pitch example at `T = 1 ms`, Γ = 10⁷ with 10
+//! sub-steps passes the check but trips the divergence guard, and the prediction error stops
+//! shrinking beyond Γ ≈ 10⁶ ("adaptation as fast as the CPU permits" is bounded by the sampling).
+//!
+//! **A correction to study 002's `D1(s)`.** With `k = 20`, the printed
+//! `D1 = (6s+1)²/(s(3.2s² + 28.8s + 28.05))` does not give the printed
+//! `C1 = (6s+1)² / ((0.05s+1)(8s+1)²)`: from `k D1 = C1/(1 − C1)`,
+//! `(0.05s+1)(8s+1)² − (6s+1)² = s(3.2s² + 28.8s + 4.05)`, so
+//! `D1 = (6s+1)² / (20 s (3.2s² + 28.8s + 4.05))` — constant term 4.05, not 28.05, and a factor
+//! `1/k`. `tests/l1_core.rs` checks the step response of both against `C1`'s closed form.
+//!
+//! Safeguards, like [`super::AdaptiveLaw`]'s: every estimate stays in its projection set; a
+//! non-finite or over-limit `u_ad` or estimate norm trips adaptation off for good (`u_ad = 0`, the
+//! baseline alone flies, [`AdaptiveStatus::diverged`] once); adaptation runs for
+//! `enable_at_s ≤ t < disable_at_s`, and outside that window `u_ad = 0`, the estimates are frozen,
+//! the filter is at rest and the predictor is re-initialised at the measured state every frame (so
+//! switching on starts from `x̃ = 0`).
+//!
+//! Design decision: run-time sizes (`DMatrix`, slices) preallocated in `new`, loops in `step`
+//! (no allocation: `tests/l1_no_alloc.rs`), as in [`super::law`]. The rejected alternative —
+//! rebuilding the closed-loop `C(s)` with the current `ω̂` and its matrix exponential every step —
+//! allocates and is not what the held command does.
+//!
+//! ```
+//! use aeroloop_components::adaptive::l1::{l1_norm};
+//! use nalgebra::DMatrix;
+//! // H = 1/(s + 1): impulse response e^{−t}, ‖H‖_L1 = 1.
+//! let a = DMatrix::from_element(1, 1, -1.0);
+//! let b = DMatrix::from_element(1, 1, 1.0);
+//! let c = DMatrix::from_element(1, 1, 1.0);
+//! let norm = l1_norm(&a, &b, &c, 1e-6)?;
+//! assert!((norm.norm - 1.0).abs() < 1e-5);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+mod config;
+mod norm;
+
+pub use config::{
+    euler_spectral_radius, realise_filter, FilterRealisation, L1BaselineConfig, L1BoundsConfig,
+    L1Config, L1Design, L1FilterConfig, L1TelemetryKind, CHECK_TOLERANCE,
+};
+pub use norm::{l1_norm, L1Condition, L1Norm, L1NormError};
+
+use super::AdaptiveStatus;
+use crate::config::{ConfigError, InvalidConfig};
+use crate::math::{check_len, zoh, IntervalProjection, LengthMismatch, Projection};
+use nalgebra::DMatrix;
+
+/// What one [`L1Controller::step`] produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct L1Output {
+    /// The adaptation status (`weight_norm`: the norm of every estimate, `ω̂ − ω̂(0)` included).
+    pub status: AdaptiveStatus,
+    /// Every command entry is finite.
+    pub command_finite: bool,
+}
+
+/// Study 002's L1 controller as a step core (module docs).
+///
+/// Call contract:
+/// - [`L1Controller::new`]`(config, period_s)` validates ([`L1Config::validate`]), computes the
+///   design, the ZOH matrices (predictor per sub-step; reference model, controller states and
+///   filter per frame) and preallocates every buffer.
+/// - [`L1Controller::step`]`(t, x_p, z_c)` at `t_k` (successive calls one period apart): the
+///   first call sets `x̂ = x_m = x`; computes `u = u_L + u_ad` at `t_k` ([`L1Controller::command`])
+///   then advances the filter, predictor, laws, reference model and controller states to
+///   `t_k + T`. No allocation.
+/// - [`L1Controller::reset`]: back to the initial estimates, controller states zero, untripped,
+///   next step initialises again.
+#[derive(Debug, Clone, PartialEq)]
+pub struct L1Controller {
+    design: L1Design,
+    n: usize,
+    m: usize,
+    q: usize,
+    np: usize,
+    gamma: f64,
+    h: f64,
+    substeps: usize,
+    enable_at_s: f64,
+    disable_at_s: f64,
+    max_weight_norm: f64,
+    max_u_ad: f64,
+    proj_omega: IntervalProjection,
+    proj_theta: IntervalProjection,
+    proj_sigma: IntervalProjection,
+    proj_kx: Projection,
+    proj_kz: Projection,
+    // Discrete matrices.
+    pb1: DMatrix<f64>,
+    pred_ad: DMatrix<f64>,
+    pred_b1: DMatrix<f64>,
+    pred_bz: DMatrix<f64>,
+    ref_ad: DMatrix<f64>,
+    ref_bz: DMatrix<f64>,
+    ctl_ad: DMatrix<f64>,
+    ctl_b: DMatrix<f64>,
+    fil_ad: DMatrix<f64>,
+    fil_bd: Vec<f64>,
+    fil_c: Vec<f64>,
+    // State.
+    started: bool,
+    tripped: bool,
+    omega0: Vec<f64>,
+    omega_hat: Vec<f64>,
+    theta: Vec<f64>,
+    sigma: Vec<f64>,
+    kx: DMatrix<f64>,
+    kz: DMatrix<f64>,
+    xi: Vec<f64>,
+    x_c: Vec<f64>,
+    x_hat: Vec<f64>,
+    x_m: Vec<f64>,
+    // Reported at t_k.
+    x: Vec<f64>,
+    x_hat_at: Vec<f64>,
+    x_m_at: Vec<f64>,
+    u: Vec<f64>,
+    u_l: Vec<f64>,
+    u_ad: Vec<f64>,
+    // Work buffers.
+    xt: Vec<f64>,
+    s: Vec<f64>,
+    r_hat: Vec<f64>,
+    tmp: Vec<f64>,
+    tmp_d: Vec<f64>,
+    col_n: Vec<f64>,
+    col_q: Vec<f64>,
+    ctl_in: Vec<f64>,
+}
+
+/// `out = β out + M v` (shapes fixed at construction).
+fn mat_vec(out: &mut [f64], m: &DMatrix<f64>, v: &[f64], beta: f64) {
+    for (i, o) in out.iter_mut().enumerate() {
+        let mut acc = 0.0;
+        for (j, vj) in v.iter().enumerate() {
+            acc += m[(i, j)] * vj;
+        }
+        *o = beta * *o + acc;
+    }
+}
+
+fn bad_config(key: &str, reason: String) -> InvalidConfig {
+    InvalidConfig {
+        errors: vec![ConfigError::new(key, reason)],
+    }
+}
+
+impl L1Controller {
+    /// The controller for `period_s`, or every problem of `config`.
+    ///
+    /// # Errors
+    /// [`InvalidConfig`] with every problem's key.
+    pub fn new(config: &L1Config, period_s: f64) -> Result<Self, InvalidConfig> {
+        let errors = config.validate(period_s);
+        if !errors.is_empty() {
+            return Err(InvalidConfig { errors });
+        }
+        let design = config.design().map_err(|errors| InvalidConfig { errors })?;
+        let (n, m) = design.b1.shape();
+        let q = design.b2.ncols();
+        let np = design.measured_states;
+        let nc = n - np;
+        let h = period_s / config.substeps as f64;
+        let zoh_err = |e: crate::math::DiscretiseError| bad_config("a", format!("ZOH: {e}"));
+        // Predictor over one sub-step, inputs [B1 B_m].
+        let mut pb = DMatrix::zeros(n, m + q);
+        pb.view_mut((0, 0), (n, m)).copy_from(&design.b1);
+        pb.view_mut((0, m), (n, q)).copy_from(&design.b_m);
+        let pred = zoh(&design.a_m, &pb, h).map_err(zoh_err)?;
+        let rf = zoh(&design.a_m, &design.b_m, period_s).map_err(zoh_err)?;
+        // Controller states: ẋ_c = A_cc x_c + [A_cp B2_c] [x_p; z_c].
+        let (ctl_ad, ctl_b) = if nc > 0 {
+            let acc = design.a.view((np, np), (nc, nc)).into_owned();
+            let mut bc = DMatrix::zeros(nc, np + q);
+            bc.view_mut((0, 0), (nc, np))
+                .copy_from(&design.a.view((np, 0), (nc, np)));
+            bc.view_mut((0, np), (nc, q))
+                .copy_from(&design.b2.view((np, 0), (nc, q)));
+            let d = zoh(&acc, &bc, period_s).map_err(zoh_err)?;
+            (d.ad, d.bd)
+        } else {
+            (DMatrix::zeros(0, 0), DMatrix::zeros(0, np + q))
+        };
+        let fil = zoh(&design.filter.a, &design.filter.b, period_s).map_err(zoh_err)?;
+        let d = design.filter.order();
+        let b = config.bounds;
+        let proj_err = |e: crate::math::ProjectionError| bad_config("bounds", e.to_string());
+        let omega0 = if config.omega0.is_empty() {
+            vec![1.0; m]
+        } else {
+            config.omega0.clone()
+        };
+        Ok(L1Controller {
+            n,
+            m,
+            q,
+            np,
+            gamma: config.gamma,
+            h,
+            substeps: config.substeps,
+            enable_at_s: config.enable_at_s,
+            disable_at_s: config.disable_at_s.unwrap_or(f64::INFINITY),
+            max_weight_norm: config.divergence.max_weight_norm,
+            max_u_ad: config.divergence.max_u_ad,
+            proj_omega: IntervalProjection::new(config.omega_lower, config.omega_upper, b.epsilon)
+                .map_err(proj_err)?,
+            proj_theta: IntervalProjection::new(-b.theta, b.theta, b.epsilon).map_err(proj_err)?,
+            proj_sigma: IntervalProjection::new(-b.sigma, b.sigma, b.epsilon).map_err(proj_err)?,
+            proj_kx: Projection::new(b.k_x, b.epsilon).map_err(proj_err)?,
+            proj_kz: Projection::new(b.k_z, b.epsilon).map_err(proj_err)?,
+            pb1: &design.p * &design.b1,
+            pred_ad: pred.ad,
+            pred_b1: pred.bd.columns(0, m).into_owned(),
+            pred_bz: pred.bd.columns(m, q).into_owned(),
+            ref_ad: rf.ad,
+            ref_bz: rf.bd,
+            ctl_ad,
+            ctl_b,
+            fil_ad: fil.ad,
+            fil_bd: fil.bd.column(0).iter().copied().collect(),
+            fil_c: design.filter.c.row(0).iter().copied().collect(),
+            started: false,
+            tripped: false,
+            omega_hat: omega0.clone(),
+            omega0,
+            theta: vec![0.0; m],
+            sigma: vec![0.0; m],
+            kx: DMatrix::zeros(n, m),
+            kz: DMatrix::zeros(q, m),
+            xi: vec![0.0; m * d],
+            x_c: vec![0.0; nc],
+            x_hat: vec![0.0; n],
+            x_m: vec![0.0; n],
+            x: vec![0.0; n],
+            x_hat_at: vec![0.0; n],
+            x_m_at: vec![0.0; n],
+            u: vec![0.0; m],
+            u_l: vec![0.0; m],
+            u_ad: vec![0.0; m],
+            xt: vec![0.0; n],
+            s: vec![0.0; m],
+            r_hat: vec![0.0; m],
+            tmp: vec![0.0; n],
+            tmp_d: vec![0.0; d],
+            col_n: vec![0.0; n],
+            col_q: vec![0.0; q],
+            ctl_in: vec![0.0; np + q],
+            design,
+        })
+    }
+
+    /// The design (matrices, filter, `P`).
+    #[must_use]
+    pub fn design(&self) -> &L1Design {
+        &self.design
+    }
+
+    /// `(n, m, q, n_p)`: states, inputs, commands, measured states.
+    #[must_use]
+    pub fn dimensions(&self) -> (usize, usize, usize, usize) {
+        (self.n, self.m, self.q, self.np)
+    }
+
+    /// The command `u = u_L + u_ad` of the last step.
+    #[must_use]
+    pub fn command(&self) -> &[f64] {
+        &self.u
+    }
+
+    /// The baseline part `u_L` of the last step.
+    #[must_use]
+    pub fn u_l(&self) -> &[f64] {
+        &self.u_l
+    }
+
+    /// The adaptive part `u_ad` of the last step.
+    #[must_use]
+    pub fn u_ad(&self) -> &[f64] {
+        &self.u_ad
+    }
+
+    /// The extended state `x(t_k) = [x_p; x_c]` of the last step.
+    #[must_use]
+    pub fn state(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// The predictor `x̂(t_k)` of the last step.
+    #[must_use]
+    pub fn predictor(&self) -> &[f64] {
+        &self.x_hat_at
+    }
+
+    /// The reference model `x_m(t_k)` (`ẋ_m = A_m x_m + B_m z_c`, Eq. (57)) of the last step.
+    #[must_use]
+    pub fn reference(&self) -> &[f64] {
+        &self.x_m_at
+    }
+
+    /// `ω̂`.
+    #[must_use]
+    pub fn omega_hat(&self) -> &[f64] {
+        &self.omega_hat
+    }
+
+    /// `θ̂`.
+    #[must_use]
+    pub fn theta_hat(&self) -> &[f64] {
+        &self.theta
+    }
+
+    /// `σ̂`.
+    #[must_use]
+    pub fn sigma_hat(&self) -> &[f64] {
+        &self.sigma
+    }
+
+    /// `k̂_x` (`n × m`).
+    #[must_use]
+    pub fn kx_hat(&self) -> &DMatrix<f64> {
+        &self.kx
+    }
+
+    /// `k̂_z` (`q × m`).
+    #[must_use]
+    pub fn kz_hat(&self) -> &DMatrix<f64> {
+        &self.kz
+    }
+
+    /// Whether the divergence trip has fired.
+    #[must_use]
+    pub fn is_tripped(&self) -> bool {
+        self.tripped
+    }
+
+    /// The norm of every estimate, `ω̂ − ω̂(0)` included.
+    #[must_use]
+    pub fn estimate_norm(&self) -> f64 {
+        let w: f64 = self
+            .omega_hat
+            .iter()
+            .zip(&self.omega0)
+            .map(|(a, b)| (a - b) * (a - b))
+            .sum();
+        let t: f64 = self.theta.iter().chain(&self.sigma).map(|v| v * v).sum();
+        (w + t + self.kx.norm_squared() + self.kz.norm_squared()).sqrt()
+    }
+
+    /// Back to the initial estimates (module docs).
+    pub fn reset(&mut self) {
+        self.started = false;
+        self.tripped = false;
+        self.omega_hat.copy_from_slice(&self.omega0);
+        self.theta.fill(0.0);
+        self.sigma.fill(0.0);
+        self.kx.fill(0.0);
+        self.kz.fill(0.0);
+        self.xi.fill(0.0);
+        self.x_c.fill(0.0);
+        self.u.fill(0.0);
+        self.u_ad.fill(0.0);
+        self.u_l.fill(0.0);
+    }
+
+    fn status(&self, active: bool, diverged: bool) -> AdaptiveStatus {
+        AdaptiveStatus {
+            active,
+            diverged,
+            tripped: self.tripped,
+            weight_norm: self.estimate_norm(),
+        }
+    }
+
+    /// One frame at scenario time `t` with the measured states `x_p` (`n_p`) and the command
+    /// `z_c` (`q`): see the type's call contract. No allocation.
+    ///
+    /// # Errors
+    /// [`LengthMismatch`] when `x_p` or `z_c` has the wrong length (nothing changes).
+    pub fn step(&mut self, t: f64, x_p: &[f64], z_c: &[f64]) -> Result<L1Output, LengthMismatch> {
+        check_len("x_p", self.np, x_p.len())?;
+        check_len("z_c", self.q, z_c.len())?;
+        let (n, m, np) = (self.n, self.m, self.np);
+        self.x[..np].copy_from_slice(x_p);
+        self.x[np..].copy_from_slice(&self.x_c);
+        if !self.started {
+            self.started = true;
+            self.x_hat.copy_from_slice(&self.x);
+            self.x_m.copy_from_slice(&self.x);
+        }
+        let in_window = t >= self.enable_at_s && t < self.disable_at_s;
+        let active = in_window && !self.tripped;
+        if !active {
+            // Off: the predictor restarts at the measurement, the filter at rest.
+            self.x_hat.copy_from_slice(&self.x);
+            self.xi.fill(0.0);
+        }
+        self.x_hat_at.copy_from_slice(&self.x_hat);
+        self.x_m_at.copy_from_slice(&self.x_m);
+        // u_L = K_x x + K_z z_c.
+        mat_vec(&mut self.u_l, &self.design.k_x, &self.x, 0.0);
+        mat_vec(&mut self.u_l, &self.design.k_z, z_c, 1.0);
+        // u_ad = −k C_D ξ (the filter is strictly proper: no algebraic loop through ω̂ u_ad).
+        let d = self.fil_c.len();
+        let mut diverged = false;
+        for i in 0..m {
+            let y: f64 = self.xi[i * d..(i + 1) * d]
+                .iter()
+                .zip(&self.fil_c)
+                .map(|(a, b)| a * b)
+                .sum();
+            self.u_ad[i] = if active { -self.design.k[i] * y } else { 0.0 };
+        }
+        if active
+            && self
+                .u_ad
+                .iter()
+                .any(|v| !v.is_finite() || v.abs() > self.max_u_ad)
+        {
+            self.tripped = true;
+            diverged = true;
+            self.u_ad.fill(0.0);
+        }
+        for i in 0..m {
+            self.u[i] = self.u_l[i] + self.u_ad[i];
+        }
+        let command_finite = self.u.iter().all(|v| v.is_finite());
+        let active = active && !diverged;
+        if active {
+            let x_inf = self.x.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            // The filter sees r̂_k of the estimates at t_k, held over the frame.
+            self.regressor_sum(x_inf, z_c);
+            for i in 0..m {
+                let xi = &mut self.xi[i * d..(i + 1) * d];
+                mat_vec(&mut self.tmp_d, &self.fil_ad, xi, 0.0);
+                for (j, v) in xi.iter_mut().enumerate() {
+                    *v = self.tmp_d[j] + self.fil_bd[j] * self.r_hat[i];
+                }
+            }
+            for _ in 0..self.substeps {
+                self.predictor_and_laws(x_inf, z_c);
+            }
+            let norm = self.estimate_norm();
+            if !norm.is_finite() || norm > self.max_weight_norm {
+                self.tripped = true;
+                diverged = true;
+            }
+        }
+        // Reference model and the baseline's own states over [t_k, t_k + T].
+        mat_vec(&mut self.tmp, &self.ref_ad, &self.x_m, 0.0);
+        mat_vec(&mut self.tmp, &self.ref_bz, z_c, 1.0);
+        self.x_m.copy_from_slice(&self.tmp);
+        if n > np {
+            self.ctl_in[..np].copy_from_slice(x_p);
+            self.ctl_in[np..].copy_from_slice(z_c);
+            let nc = n - np;
+            mat_vec(&mut self.tmp[..nc], &self.ctl_ad, &self.x_c, 0.0);
+            mat_vec(&mut self.tmp[..nc], &self.ctl_b, &self.ctl_in, 1.0);
+            self.x_c.copy_from_slice(&self.tmp[..nc]);
+        }
+        Ok(L1Output {
+            status: self.status(active && !diverged, diverged),
+            command_finite,
+        })
+    }
+
+    /// `r̂ = ω̂ u_ad + θ̂ ‖x‖∞ + σ̂ + k̂_xᵀ x + k̂_zᵀ z_c` into `r_hat`.
+    fn regressor_sum(&mut self, x_inf: f64, z_c: &[f64]) {
+        for i in 0..self.m {
+            let kx: f64 = self
+                .kx
+                .column(i)
+                .iter()
+                .zip(&self.x)
+                .map(|(a, b)| a * b)
+                .sum();
+            let kz: f64 = self.kz.column(i).iter().zip(z_c).map(|(a, b)| a * b).sum();
+            self.r_hat[i] =
+                self.omega_hat[i] * self.u_ad[i] + self.theta[i] * x_inf + self.sigma[i] + kx + kz;
+        }
+    }
+
+    /// One sub-step `h`: the laws by forward Euler with projection (rates at `x̃_j`), then the
+    /// predictor exactly (ZOH) with the updated estimates.
+    fn predictor_and_laws(&mut self, x_inf: f64, z_c: &[f64]) {
+        let (n, q, h, g) = (self.n, self.q, self.h, self.gamma);
+        for i in 0..n {
+            self.xt[i] = self.x_hat[i] - self.x[i];
+        }
+        // s = B1ᵀ P x̃ = (P B1)ᵀ x̃.
+        for (i, s) in self.s.iter_mut().enumerate() {
+            *s = self
+                .pb1
+                .column(i)
+                .iter()
+                .zip(&self.xt)
+                .map(|(a, b)| a * b)
+                .sum();
+        }
+        // Laws, Euler with the rates at x̃(t_j).
+        for i in 0..self.m {
+            let s = self.s[i];
+            let (lo, hi) = self.proj_omega.bounds();
+            let w = self.omega_hat[i]
+                + h * g
+                    * self
+                        .proj_omega
+                        .project(self.omega_hat[i], -s * self.u_ad[i]);
+            self.omega_hat[i] = w.clamp(lo, hi);
+            let (lo, hi) = self.proj_theta.bounds();
+            let th = self.theta[i] + h * g * self.proj_theta.project(self.theta[i], -s * x_inf);
+            self.theta[i] = th.clamp(lo, hi);
+            let (lo, hi) = self.proj_sigma.bounds();
+            let sg = self.sigma[i] + h * g * self.proj_sigma.project(self.sigma[i], -s);
+            self.sigma[i] = sg.clamp(lo, hi);
+            for j in 0..n {
+                self.col_n[j] = -s * self.x[j];
+            }
+            let col = &mut self.kx.as_mut_slice()[i * n..(i + 1) * n];
+            // Same lengths by construction: the projection cannot fail.
+            let _ = self.proj_kx.project_in_place(col, &mut self.col_n);
+            for (c, y) in col.iter_mut().zip(&self.col_n) {
+                *c += h * g * y;
+            }
+            clip(col, self.proj_kx.theta_max());
+            if q > 0 {
+                for (c, z) in self.col_q.iter_mut().zip(z_c) {
+                    *c = -s * z;
+                }
+                let col = &mut self.kz.as_mut_slice()[i * q..(i + 1) * q];
+                let _ = self.proj_kz.project_in_place(col, &mut self.col_q);
+                for (c, y) in col.iter_mut().zip(&self.col_q) {
+                    *c += h * g * y;
+                }
+                clip(col, self.proj_kz.theta_max());
+            }
+        }
+        // Predictor x̂ ← A_d x̂ + B_d1 r̂ + B_dz z_c with the estimates just updated (the
+        // semi-implicit order: see the module docs).
+        self.regressor_sum(x_inf, z_c);
+        mat_vec(&mut self.tmp, &self.pred_ad, &self.x_hat, 0.0);
+        mat_vec(&mut self.tmp, &self.pred_b1, &self.r_hat, 1.0);
+        mat_vec(&mut self.tmp, &self.pred_bz, z_c, 1.0);
+        self.x_hat.copy_from_slice(&self.tmp);
+    }
+}
+
+/// Scales `v` back onto the ball of radius `max` when it is outside.
+fn clip(v: &mut [f64], max: f64) {
+    let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if norm > max {
+        for x in v.iter_mut() {
+            *x *= max / norm;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn first_order_filter_realises_one_over_s() {
+        let f = realise_filter(&[1.0], &[1.0, 0.0]).expect("valid");
+        assert_eq!(f.a[(0, 0)], 0.0);
+        assert_eq!((f.b[(0, 0)], f.c[(0, 0)]), (1.0, 1.0));
+        // C = 20/(s + 20): pole −20, gain 20.
+        let cl = f.closed_loop(20.0);
+        assert_eq!(cl.a[(0, 0)], -20.0);
+        assert_eq!(cl.c[(0, 0)], 20.0);
+    }
+}
