@@ -3,9 +3,10 @@
 //! table parses (with unknown keys refused).
 use aeroloop_components::adaptive::{
     AdaptiveLaw, AdaptiveLawConfig, AdaptiveLawError, AugmentationConfig, BasisConfig, BasisTerm,
-    DivergenceConfig, ErrorDynamics, GainConfig, InnerLoopConfig, InnerLoopController, LawConfig,
-    LinearReferenceConfig, LinearReferenceModel, LqrIntegralConfig, PiDynamicInversionConfig,
-    PlantDimensions, SecondOrderAxisConfig, SecondOrderReferenceConfig, WeightBoundConfig,
+    DivergenceConfig, ErrorDynamics, ErrorPropagation, GainConfig, InnerLoopConfig,
+    InnerLoopController, LawConfig, LinearReferenceConfig, LinearReferenceModel, LqrIntegralConfig,
+    PiDynamicInversionConfig, PlantDimensions, SecondOrderAxisConfig, SecondOrderReferenceConfig,
+    WeightBoundConfig,
 };
 use aeroloop_components::ConfigError;
 use nalgebra::DMatrix;
@@ -367,7 +368,7 @@ fn the_euler_radius_matches_the_closed_form_of_a_scalar_loop() {
             (1.0 + t * re).hypot(t * im)
         };
         let got = config
-            .euler_spectral_radius(&dynamics, t, 1.0)
+            .euler_spectral_radius(&dynamics, t, 1.0, ErrorPropagation::Euler)
             .expect("a valid scalar loop");
         assert!(
             (got - radius).abs() < 1e-9,
@@ -376,11 +377,53 @@ fn the_euler_radius_matches_the_closed_form_of_a_scalar_loop() {
     }
     // |1 + Tλ|² = 1 + T a + T² g p for the complex pair: unstable once g p > −a / T.
     config.gamma = GainConfig::Scalar(0.99 * (-a / t) / p);
-    assert!(config.validate_discretisation(&dynamics, t).is_empty());
+    assert!(config
+        .validate_discretisation(&dynamics, t, ErrorPropagation::Euler)
+        .is_empty());
     config.gamma = GainConfig::Scalar(1.01 * (-a / t) / p);
     check(
-        &config.validate_discretisation(&dynamics, t),
+        &config.validate_discretisation(&dynamics, t, ErrorPropagation::Euler),
         "gamma",
         "forward-Euler",
+    );
+}
+
+/// With exact error propagation (the full-state loop's plant and model advance exactly), the
+/// one-period map of the scalar MRAC loop is `[[e^{aT}, (e^{aT} − 1)/a], [−T g p, 1]]`; its
+/// eigenvalues solve `μ² − (e^{aT} + 1) μ + e^{aT} + T g p (e^{aT} − 1)/a = 0`. A fast `A_m`
+/// that Euler would refuse (`a T = −3`) is then accepted.
+#[test]
+fn the_exact_error_map_matches_its_closed_form_and_accepts_a_fast_model() {
+    let (a, q, t) = (-300.0, 2.0, 0.01);
+    let dynamics = ErrorDynamics::new(
+        DMatrix::from_element(1, 1, a),
+        DMatrix::from_element(1, 1, 1.0),
+    );
+    let mut config = law(GainConfig::Scalar(100.0), vec![vec![q]]);
+    config.law = LawConfig::Mrac;
+    let p = q / (-2.0 * a);
+    let g = 100.0;
+    let ead = (a * t).exp();
+    let (tr, det) = (ead + 1.0, ead + t * g * p * (ead - 1.0) / a);
+    let disc = tr * tr - 4.0 * det;
+    let radius = if disc >= 0.0 {
+        ((tr + disc.sqrt()) / 2.0)
+            .abs()
+            .max(((tr - disc.sqrt()) / 2.0).abs())
+    } else {
+        det.sqrt()
+    };
+    let got = config
+        .euler_spectral_radius(&dynamics, t, 1.0, ErrorPropagation::Exact)
+        .expect("valid");
+    assert!((got - radius).abs() < 1e-9, "{got} vs {radius}");
+    assert!(got < 1.0);
+    assert!(config
+        .validate_discretisation(&dynamics, t, ErrorPropagation::Exact)
+        .is_empty());
+    check(
+        &config.validate_discretisation(&dynamics, t, ErrorPropagation::Euler),
+        "gamma",
+        "A_m itself is too fast",
     );
 }

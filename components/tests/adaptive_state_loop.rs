@@ -249,10 +249,13 @@ fn the_slow_actuator_loop_reduces_to_study_001s_scalar_controller() {
         AdaptiveLaw as ScalarLaw, CommandForm, EpsilonSource, LawGain, ReferenceConfig,
         ScalarController, ScalarControllerConfig,
     };
-    for (law, nu) in [
-        (LawConfig::Mrac, None),
-        (LawConfig::Ocm { nu: 0.5 }, Some(0.5)),
-    ] {
+    let cases = [
+        (LawConfig::Mrac, None, LawGain::B),
+        (LawConfig::Ocm { nu: 0.5 }, Some(0.5), LawGain::B),
+        (LawConfig::Mrac, None, LawGain::B1),
+        (LawConfig::Ocm { nu: 0.5 }, Some(0.5), LawGain::B1),
+    ];
+    for (law, nu, gain) in cases {
         let scalar_config = ScalarControllerConfig {
             a: -1.0,
             b: 1.0,
@@ -275,7 +278,7 @@ fn the_slow_actuator_loop_reduces_to_study_001s_scalar_controller() {
             },
             gamma: 1000.0,
             nu,
-            law_input_gain: LawGain::B,
+            law_input_gain: gain,
             epsilon_source: EpsilonSource::Config,
         };
         let mut scalar = ScalarController::new(&scalar_config).expect("valid");
@@ -290,7 +293,10 @@ fn the_slow_actuator_loop_reduces_to_study_001s_scalar_controller() {
                 b_m: vec![vec![1.0]],
                 epsilon: vec![0.1],
                 lambda: vec![-1.0],
-                law_input_gain: SlowActuatorLawInput::B,
+                law_input_gain: match gain {
+                    LawGain::B => SlowActuatorLawInput::B,
+                    LawGain::B1 => SlowActuatorLawInput::B1,
+                },
             }),
             augmentation: Some(AugmentationConfig {
                 law: law_config,
@@ -305,8 +311,9 @@ fn the_slow_actuator_loop_reduces_to_study_001s_scalar_controller() {
         let (mut x, mut u) = (0.5, 0.0);
         for k in 0..2000 {
             let t = k as f64 * T;
-            if k == 1000 {
-                // An estimate arrives: both controllers take ε̂ = 0.12.
+            if k == 1000 && gain == LawGain::B {
+                // An estimate arrives: both controllers take ε̂ = 0.12 (with the law on B; with
+                // B₁ = A⁻¹BεΛ the law would move with it, which the node refuses).
                 assert!(vector.set_epsilon(0, 0.12));
                 scalar.set_epsilon(0.12);
             }
@@ -315,7 +322,7 @@ fn the_slow_actuator_loop_reduces_to_study_001s_scalar_controller() {
             let got = vector.command()[0];
             assert!(
                 (got - expected).abs() <= 1e-9 * expected.abs().max(1.0),
-                "{law:?} step {k}: {got} vs {expected}"
+                "{law:?} {gain:?} step {k}: {got} vs {expected}"
             );
             // Actuator (exact) and plant (RK4) over the frame.
             let eps_lambda = -0.1_f64; // ε = 0.1, λ = −1
@@ -405,4 +412,72 @@ r = [[1.0]]
     let config: StateLoopNodeConfig = toml::from_str(lqr).expect("parses");
     let keys: Vec<String> = config.validate(T).into_iter().map(|e| e.key).collect();
     assert_eq!(keys, ["epsilon_estimates[0]"]);
+}
+
+/// Review fixes: the slow-actuator matching needs a stable, invertible nominal plant; sigma-pi
+/// terms (which need air data) are refused; a reset restores the configured ε.
+#[test]
+fn slow_actuator_designs_are_checked_and_reset_restores_epsilon() {
+    use aeroloop_components::adaptive::{SlowActuatorConfig, SlowActuatorLawInput};
+    let slow = |a: f64, b: f64| StateLoopConfig {
+        baseline: StateBaselineConfig::SlowActuator(SlowActuatorConfig {
+            a: vec![vec![a]],
+            b: vec![vec![b]],
+            a_m: vec![vec![-5.0]],
+            b_m: vec![vec![1.0]],
+            epsilon: vec![0.1],
+            lambda: vec![-1.0],
+            law_input_gain: SlowActuatorLawInput::B,
+        }),
+        augmentation: None,
+    };
+    for a in [0.0, 0.5] {
+        let errors = slow(a, 1.0).validate(T);
+        assert!(
+            errors
+                .iter()
+                .any(|e| e.key == "baseline.a" && e.reason.contains("Hurwitz")),
+            "a = {a}: {errors:#?}"
+        );
+    }
+    // A 2×2 input matrix that is singular to 1e-14: numerically not invertible.
+    let nearly_singular = StateLoopConfig {
+        baseline: StateBaselineConfig::SlowActuator(SlowActuatorConfig {
+            a: vec![vec![-1.0, 0.0], vec![0.0, -2.0]],
+            b: vec![vec![1.0, 1.0], vec![1.0, 1.0 + 1e-14]],
+            a_m: vec![vec![-5.0, 0.0], vec![0.0, -5.0]],
+            b_m: vec![vec![1.0, 0.0], vec![0.0, 1.0]],
+            epsilon: vec![0.1, 0.1],
+            lambda: vec![-1.0, -1.0],
+            law_input_gain: SlowActuatorLawInput::B,
+        }),
+        augmentation: None,
+    };
+    let errors = nearly_singular.validate(T);
+    assert!(
+        errors
+            .iter()
+            .any(|e| e.key == "baseline.b" && e.reason.contains("conditioned")),
+        "{errors:#?}"
+    );
+    let mut config = slow(-1.0, 1.0);
+    config.augmentation = Some(AugmentationConfig {
+        law: mrac(10.0, vec![vec![1.0]]),
+        basis: BasisConfig {
+            terms: vec![BasisTerm::State, BasisTerm::SigmaPiAero],
+            dynamic_pressure_ref: None,
+        },
+    });
+    let errors = config.validate(T);
+    assert!(
+        errors
+            .iter()
+            .any(|e| e.key == "augmentation.basis.terms[1]"),
+        "{errors:#?}"
+    );
+    let mut c = StateLoopController::new(&slow(-1.0, 1.0), T).expect("valid");
+    assert!(c.set_epsilon(0, 0.5));
+    assert_eq!(c.epsilon(0), Some(0.5));
+    c.reset();
+    assert_eq!(c.epsilon(0), Some(0.1));
 }

@@ -98,8 +98,11 @@ fn air_data_indices_are_checked() {
         "{keys:?}"
     );
     assert!(keys.contains(&"air_data".to_string()), "{keys:?}");
+    // Sigma-pi terms with neither a measured nor a configured q̄ would be identically zero.
+    let keys: Vec<String> = config("").validate().into_iter().map(|e| e.key).collect();
+    assert_eq!(keys, ["dynamic_pressure"]);
     // An estimate too short for the air data: no command, an event.
-    let cfg = config("[air_data]\nalpha_index = 12");
+    let cfg = config("dynamic_pressure = 300.0\n[air_data]\nalpha_index = 12");
     let mut node = InnerLoopNode::new(&cfg).expect("valid");
     let mut out = Outputs::default();
     let time = FrameTime {

@@ -10,7 +10,10 @@
 //! ([`super::LqrIntegral`], [`super::StateFeedback`]) compose with [`AdaptiveLaw`] the same way.
 use super::baseline::{PiDynamicInversion, PiDynamicInversionConfig};
 use super::basis::{Basis, BasisConfig, BasisInputs, PlantDimensions};
-use super::law::{AdaptiveLaw, AdaptiveLawConfig, AdaptiveLawError, AdaptiveStatus, ErrorDynamics};
+use super::law::{
+    AdaptiveLaw, AdaptiveLawConfig, AdaptiveLawError, AdaptiveStatus, ErrorDynamics,
+    ErrorPropagation,
+};
 use super::reference::{SecondOrderReferenceConfig, SecondOrderReferenceModel};
 use crate::config::{into_result, Checks, ConfigError, InvalidConfig};
 use crate::math::{check_len, LengthMismatch};
@@ -89,7 +92,11 @@ impl InnerLoopConfig {
                             ErrorDynamics::pi_rate_loop(&self.baseline.k_p, &self.baseline.k_i);
                         c.nested(
                             "augmentation.law",
-                            aug.law.validate_discretisation(&dynamics, self.period_s),
+                            aug.law.validate_discretisation(
+                                &dynamics,
+                                self.period_s,
+                                ErrorPropagation::Euler,
+                            ),
                         );
                     }
                     c.nested("augmentation.law", law_errors);

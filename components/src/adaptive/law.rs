@@ -273,16 +273,30 @@ impl AdaptiveLawConfig {
 /// forward-Euler adaptive loop: 1, what a bias term alone contributes.
 pub const EULER_CHECK_REGRESSOR_NORM: f64 = 1.0;
 
+/// How the error states `e` advance over one controller period in the stability check of
+/// [`AdaptiveLawConfig::euler_spectral_radius`] (the weights always advance by forward Euler).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ErrorPropagation {
+    /// Forward Euler too: `e_{k+1} = e_k + T (A_m e_k + B y_k)` — the PI rate loop, whose
+    /// integrators are forward Euler (a conservative model of its continuous part).
+    Euler,
+    /// Exactly under a zero-order hold of `y`: `e_{k+1} = e^{A_m T} e_k + Γ_d y_k` — loops whose
+    /// plant and reference model both advance exactly (the full-state loop).
+    Exact,
+}
+
 impl AdaptiveLawConfig {
-    /// The spectral radius of the forward-Euler map of the adaptive loop linearised with a frozen
+    /// The spectral radius of the sampled map of the adaptive loop linearised with a frozen
     /// regressor of norm `‖Φ‖ = phi` along `Γ`'s stiffest direction, at period `period_s`.
     ///
     /// Why this model: with `y = (Θ − Θ*)ᵀ Φ` and `Φ` frozen along the eigenvector of `Γ`'s
     /// largest eigenvalue `γ`, the error dynamics and the law close into the linear system
     /// `ė = A_m e + B y`, `ẏ = −g Bᵀ P e + (g ν Wᵀ − σ γ I) y` with `g = γ ‖Φ‖²`
     /// (`ν = 0` but for OCM, `σ = 0` but for σ-modification; e-modification's term vanishes at
-    /// `e = 0` and is left out). Forward Euler at `T` is stable for it only when every
-    /// eigenvalue `λ` has `|1 + T λ| < 1` — the returned radius must be below 1. Larger signals
+    /// `e = 0` and is left out). The weights advance by forward Euler at `T` and the error by
+    /// `error` ([`ErrorPropagation`]); the sampled loop is stable only when every eigenvalue of
+    /// its one-period map lies inside the unit circle — the returned radius must be below 1 (all
+    /// Euler: `|1 + T λ| < 1` for every eigenvalue `λ` of the continuous system). Larger signals
     /// (a bigger `‖Φ‖`) need a smaller `Γ T`; the divergence trip covers those at run time.
     /// `None` when the config or the dynamics are not valid enough to form the system.
     #[must_use]
@@ -291,6 +305,7 @@ impl AdaptiveLawConfig {
         dynamics: &ErrorDynamics,
         period_s: f64,
         phi: f64,
+        error: ErrorPropagation,
     ) -> Option<f64> {
         let ErrorDynamics { a_m, b } = dynamics;
         let (ne, k) = b.shape();
@@ -330,11 +345,18 @@ impl AdaptiveLawConfig {
             m22[(i, i)] -= sigma * gamma;
         }
         m.view_mut((ne, ne), (k, k)).copy_from(&m22);
-        let ev = crate::math::eigenvalues(&m)?;
-        Some(ev.iter().fold(0.0, |r: f64, l| {
-            let (re, im) = (1.0 + period_s * l.re, period_s * l.im);
-            r.max(re.hypot(im))
-        }))
+        let n = ne + k;
+        // The one-period map: identity plus T times the continuous system (all Euler), then,
+        // for exact error propagation, the error rows replaced by the zero-order hold of
+        // (A_m, B).
+        let mut map = DMatrix::identity(n, n) + &m * period_s;
+        if error == ErrorPropagation::Exact {
+            let d = crate::math::zoh(a_m, b, period_s).ok()?;
+            map.view_mut((0, 0), (ne, ne)).copy_from(&d.ad);
+            map.view_mut((0, ne), (ne, k)).copy_from(&d.bd);
+        }
+        let ev = crate::math::eigenvalues(&map)?;
+        Some(ev.iter().fold(0.0, |r: f64, l| r.max(l.norm())))
     }
 
     /// The problem, if any, of integrating this law by forward Euler at `period_s` on
@@ -346,9 +368,10 @@ impl AdaptiveLawConfig {
         &self,
         dynamics: &ErrorDynamics,
         period_s: f64,
+        error: ErrorPropagation,
     ) -> Vec<ConfigError> {
         let phi = EULER_CHECK_REGRESSOR_NORM;
-        let Some(rho) = self.euler_spectral_radius(dynamics, period_s, phi) else {
+        let Some(rho) = self.euler_spectral_radius(dynamics, period_s, phi, error) else {
             return Vec::new();
         };
         if rho < 1.0 {
@@ -367,7 +390,7 @@ impl AdaptiveLawConfig {
                 ),
             };
             scaled
-                .euler_spectral_radius(dynamics, period_s, phi)
+                .euler_spectral_radius(dynamics, period_s, phi, error)
                 .unwrap_or(f64::INFINITY)
         };
         let (mut lo, mut hi) = (0.0_f64, 1.0_f64);
@@ -388,7 +411,7 @@ impl AdaptiveLawConfig {
             "gamma",
             format!(
                 "is too large for forward-Euler integration at the controller period {period_s} s: \
-                 the adaptive loop linearised at ‖Φ‖ = {phi} has |1 + T·λ| = {rho:.3} ≥ 1 \
+                 the adaptive loop linearised at ‖Φ‖ = {phi} has a sampled eigenvalue of modulus {rho:.3} ≥ 1 \
                  (stable {advice})"
             ),
         )]

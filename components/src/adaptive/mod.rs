@@ -93,7 +93,8 @@ pub use inner_loop::{
 };
 pub use law::{
     AdaptiveLaw, AdaptiveLawConfig, AdaptiveLawError, AdaptiveStatus, DivergenceConfig,
-    ErrorDynamics, GainConfig, LawConfig, WeightBoundConfig, EULER_CHECK_REGRESSOR_NORM,
+    ErrorDynamics, ErrorPropagation, GainConfig, LawConfig, WeightBoundConfig,
+    EULER_CHECK_REGRESSOR_NORM,
 };
 pub use reference::{
     LinearReferenceConfig, LinearReferenceModel, LinearReferenceSample, SecondOrderAxisConfig,

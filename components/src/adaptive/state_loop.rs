@@ -21,9 +21,9 @@
 //! update by forward Euler (checked by [`super::AdaptiveLawConfig::validate_discretisation`]);
 //! baseline command with `u_ad` subtracted; the baseline's integrator advances.
 use super::baseline::{LqrIntegral, LqrIntegralConfig, StateFeedback, StateFeedbackConfig};
-use super::basis::{Basis, BasisInputs, PlantDimensions};
+use super::basis::{Basis, BasisInputs, BasisTerm, PlantDimensions};
 use super::inner_loop::AugmentationConfig;
-use super::law::{AdaptiveLaw, AdaptiveLawError, AdaptiveStatus, ErrorDynamics};
+use super::law::{AdaptiveLaw, AdaptiveLawError, AdaptiveStatus, ErrorDynamics, ErrorPropagation};
 use super::reference::{LinearReferenceConfig, LinearReferenceModel};
 use super::{checked_matrix, positive_entries, Rows};
 use crate::config::{into_result, Checks, ConfigError, InvalidConfig};
@@ -136,6 +136,8 @@ struct SlowActuator {
     b_m: DMatrix<f64>,
     lambda: Vec<f64>,
     epsilon: Vec<f64>,
+    /// The configured ε, restored by a reset.
+    epsilon0: Vec<f64>,
     v: DVector<f64>,
     kv: DVector<f64>,
     kx: DVector<f64>,
@@ -199,7 +201,7 @@ impl SlowActuatorConfig {
         };
         let m = n.unwrap_or(0);
         positive_entries(c, "epsilon", &self.epsilon, n);
-        if self.lambda.len() != m {
+        if n.is_some() && self.lambda.len() != m {
             c.fail(
                 "lambda",
                 &format!("must have {m} entries, got {}", self.lambda.len()),
@@ -213,6 +215,34 @@ impl SlowActuatorConfig {
                 "must be < 0 (u̇ = ελ(u − u_c) is stable only for ελ < 0)",
             );
         }
+        // The quasi-steady plant x ≈ −A⁻¹ B u the matching rests on exists only for a stable A.
+        let a = a.filter(|a| {
+            let abscissa = spectral_abscissa(a);
+            if abscissa >= 0.0 {
+                c.fail(
+                    "a",
+                    &format!(
+                        "must be Hurwitz for the slow-actuator command (it assumes the plant settles, x ≈ −A⁻¹ B u); the largest real part is {abscissa}"
+                    ),
+                );
+            }
+            abscissa < 0.0
+        });
+        // B is inverted: refuse one that is numerically singular, not only exactly.
+        let b = b.filter(|b| {
+            let sv = b.singular_values();
+            let (lo, hi) = (sv.min(), sv.max());
+            let ok = hi > 0.0 && lo > 1e-10 * hi;
+            if !ok {
+                c.fail(
+                    "b",
+                    &format!(
+                        "must be well conditioned (the command inverts it); its singular values span {lo:e}..{hi:e}"
+                    ),
+                );
+            }
+            ok
+        });
         let (a, b, a_m, b_m) = (a?, b?, a_m?, b_m?);
         let Some(k) = b.clone().lu().solve(&a) else {
             c.fail(
@@ -249,6 +279,7 @@ impl SlowActuatorConfig {
                 b_m: b_m.clone(),
                 lambda: self.lambda.clone(),
                 epsilon: self.epsilon.clone(),
+                epsilon0: self.epsilon.clone(),
                 v: DVector::zeros(m),
                 kv: DVector::zeros(m),
                 kx: DVector::zeros(m),
@@ -391,15 +422,29 @@ impl StateLoopConfig {
         let design = design?;
         if let Some(aug) = &self.augmentation {
             let dims = design.dimensions();
-            let basis_errors = aug.basis.validate_for(dims);
+            let mut basis_errors = aug.basis.validate_for(dims);
+            for (i, term) in aug.basis.terms.iter().enumerate() {
+                if matches!(
+                    term,
+                    BasisTerm::SigmaPiState | BasisTerm::SigmaPiAero | BasisTerm::SigmaPiCommands
+                ) {
+                    basis_errors.push(ConfigError::new(
+                        format!("terms[{i}]"),
+                        "needs air data (q̄, α, β), which the state loop does not read: use the inner loop's air_data",
+                    ));
+                }
+            }
             if basis_errors.is_empty() {
                 let n_basis = aug.basis.len_for(dims);
                 let law_errors = aug.law.validate_for(n_basis, design.error_len(), design.m);
                 if law_errors.is_empty() && period_s > 0.0 {
                     c.nested(
                         "augmentation.law",
-                        aug.law
-                            .validate_discretisation(&design.error_dynamics(), period_s),
+                        aug.law.validate_discretisation(
+                            &design.error_dynamics(),
+                            period_s,
+                            ErrorPropagation::Exact,
+                        ),
                     );
                 }
                 c.nested("augmentation.law", law_errors);
@@ -684,8 +729,10 @@ impl StateLoopController {
     /// Back to the state after `new`.
     pub fn reset(&mut self) {
         self.reference.reset();
-        if let Baseline::Lqr(lqr) = &mut self.baseline {
-            lqr.reset();
+        match &mut self.baseline {
+            Baseline::Lqr(lqr) => lqr.reset(),
+            Baseline::Slow(slow) => slow.epsilon.copy_from_slice(&slow.epsilon0),
+            Baseline::Feedback(_) => {}
         }
         if let Some(aug) = &mut self.augmentation {
             aug.law.reset();

@@ -36,6 +36,12 @@ impl AntiWindupNodeConfig {
         let mut c = Checks::default();
         c.nested("law", self.law.validate(period_s));
         if let Some(n_p) = self.law.plant_states() {
+            if n_p > MAX_STATES {
+                c.fail(
+                    "law.reference.a_m",
+                    &format!("{n_p} plant states exceed an estimate's {MAX_STATES} entries"),
+                );
+            }
             if self.state_indices.len() != n_p {
                 c.fail(
                     "state_indices",

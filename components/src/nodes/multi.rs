@@ -6,7 +6,7 @@
 //! sample entries mean what is fixed by the configs (the plant's output names, the controller's
 //! `rate_indices`/`other_indices`), not by the runtime.
 use crate::actuators::{SurfaceSet, SurfaceSetConfig};
-use crate::adaptive::{InnerLoopConfig, InnerLoopController, InnerLoopInputs};
+use crate::adaptive::{BasisTerm, InnerLoopConfig, InnerLoopController, InnerLoopInputs};
 use crate::config::{Checks, ConfigError, InvalidConfig};
 use crate::linear::{LinearPlant, LinearPlantConfig};
 use crate::sensors::{SensorSet, SensorSetConfig};
@@ -360,6 +360,27 @@ impl InnerLoopNodeConfig {
                     &format!("index {idx} is beyond an estimate's {MAX_STATES} entries"),
                 );
             }
+        }
+        let uses_sigma_pi = self.inner_loop.augmentation.as_ref().is_some_and(|aug| {
+            aug.basis.terms.iter().any(|t| {
+                matches!(
+                    t,
+                    BasisTerm::SigmaPiState | BasisTerm::SigmaPiAero | BasisTerm::SigmaPiCommands
+                )
+            })
+        });
+        let measured_qbar = self
+            .air_data
+            .is_some_and(|a| a.airspeed_index.is_some() && a.altitude_index.is_some());
+        if uses_sigma_pi && !measured_qbar {
+            c.finite_and(
+                "dynamic_pressure",
+                self.dynamic_pressure,
+                self.dynamic_pressure > 0.0,
+                "must be > 0 for the sigma-pi basis terms when air_data does not measure q̄",
+            );
+        } else {
+            c.finite("dynamic_pressure", self.dynamic_pressure);
         }
         if let Some(a) = &self.air_data {
             for (key, idx) in [

@@ -85,6 +85,24 @@ impl StateLoopNodeConfig {
                 &format!("index {i} is beyond an estimate's {MAX_STATES} entries"),
             );
         }
+        if core.states() > MAX_STATES {
+            c.fail(
+                "state_indices",
+                &format!(
+                    "the design plant has {} states, an estimate holds {MAX_STATES}",
+                    core.states()
+                ),
+            );
+        }
+        if core.references() > MAX_STATES {
+            c.fail(
+                "baseline",
+                &format!(
+                    "has {} reference inputs, the node carries at most {MAX_STATES}",
+                    core.references()
+                ),
+            );
+        }
         if core.inputs() > MAX_SURFACES {
             c.fail(
                 "baseline",
