@@ -5,18 +5,45 @@
 //! - one step of a 3-axis PI + dynamic-inversion loop with OCM over 31 basis functions (issue 3:
 //!   target under 5 µs);
 //! - one sample of RLS with directional forgetting for 8 parameters, one GPC redesign with
-//!   n_y = 20, n_u = 10 and one GPC step (issue 4).
+//!   n_y = 20, n_u = 10 and one GPC step (issue 4);
+//! - the controller cores of studies 002–004 at the settings of their shipped scenarios: the L1
+//!   controller of `deploy/linear-l1.toml`, the anti-windup MRAC of
+//!   `deploy/scalar-anti-windup.toml`, the LQR-with-integral state loop with OCM of
+//!   `deploy/linear-lqr-ocm.toml`, and the MIAC controller and identifying estimator nodes of
+//!   `deploy/linear-miac-gpc.toml`.
+//!
+//! The scenario rows replay the scenario itself: it is loaded and validated by the scenario loader,
+//! flown once in-process (the runtime's own links, lags and holds) while the controller and
+//! estimator cores record what they were given each frame, and each batch then replays that whole
+//! flight on a fresh copy of the core. A core is deterministic, so the replay *is* the closed-loop
+//! flight (checked: the replayed node publishes what the flown one published), and the figure is
+//! the mean step cost over the scenario — adaptation, saturation, redesigns and all.
 //!
 //! A custom harness (no criterion, to keep the dependency set to the design card's): each case runs
 //! `BATCHES` batches of `n` iterations after a warm-up; the table gives the median, minimum and
 //! maximum time per iteration over the batches. Run: `cargo bench --bench step_cores`.
+use aeroloop::run::log_header;
+use aeroloop::scenario::{self, ControllerConfig, Scenario};
+use aeroloop::wiring::all_cores;
 use aeroloop_components::actuators::{f16_split_elevator, study_000_fourth_order, SurfaceSet};
-use aeroloop_components::adaptive::{InnerLoopConfig, InnerLoopController, InnerLoopInputs};
+use aeroloop_components::adaptive::anti_windup::AntiWindupMrac;
+use aeroloop_components::adaptive::l1::L1Controller;
+use aeroloop_components::adaptive::{
+    InnerLoopConfig, InnerLoopController, InnerLoopInputs, StateLoopConfig, StateLoopController,
+};
 use aeroloop_components::f16::{trim, F16Config, TrimRequest, TrimSolverConfig, F16};
 use aeroloop_components::ident::{Forgetting, Rls, RlsConfig};
+use aeroloop_components::nodes::PilotInput;
 use aeroloop_components::redesign::{ArxModel, GpcConfig, GpcController, Redesign};
+use aeroloop_components::{EstimatorNode, MiacNode};
+use aeroloop_runtime::inprocess::run_in_process;
+use aeroloop_runtime::log::LogWriter;
+use aeroloop_runtime::transport::RunId;
+use aeroloop_schemas::{FrameTime, Inputs, NodeRole, Outputs, StepCore};
 use nalgebra::SVector;
 use std::hint::black_box;
+use std::path::Path;
+use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 const BATCHES: usize = 15;
@@ -210,6 +237,11 @@ fn main() {
         gpc_step,
         "per sample",
     );
+
+    l1_row();
+    anti_windup_row();
+    state_loop_row();
+    miac_rows();
 }
 
 /// The 3-axis inner loop of study 000 (reference model ω = 2.0, 1.5, 1.0 rad/s, ζ = 1/√2; PI +
@@ -244,3 +276,382 @@ enable_at_s = 0.0
 terms = ["state", "rate_products", "other_states", "commands", "bias", "sigma_pi_state"]
 dynamic_pressure_ref = 10000.0
 "#;
+
+/// What one core was given each frame it ran, and what it published on the last.
+#[derive(Default)]
+struct Tape {
+    frames: Vec<(FrameTime, Inputs)>,
+    last: Outputs,
+}
+
+/// A core that records its inputs (a bench-only wrapper; the runtime sees the inner core's role).
+struct Recorder {
+    core: Box<dyn StepCore>,
+    tape: Arc<Mutex<Tape>>,
+}
+
+impl StepCore for Recorder {
+    fn role(&self) -> NodeRole {
+        self.core.role()
+    }
+
+    fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
+        self.core.step(time, inputs, outputs);
+        if let Ok(mut tape) = self.tape.lock() {
+            tape.frames.push((*time, *inputs));
+            tape.last = *outputs;
+        }
+    }
+}
+
+/// A shipped scenario flown once in-process, with its estimator's and controller's tapes.
+struct Flight {
+    scenario: Scenario,
+    estimator: Tape,
+    controller: Tape,
+}
+
+impl Flight {
+    /// The frame period of `role`, ns.
+    fn period_ns(&self, role: NodeRole) -> f64 {
+        self.scenario.period_s(role) * 1e9
+    }
+}
+
+/// Loads (and validates) `deploy/<file>` and flies it in-process, recording the estimator and the
+/// controller. The log goes to a scratch file that is removed afterwards.
+fn fly(file: &str) -> Flight {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("deploy")
+        .join(file);
+    let loaded = scenario::load(&path).expect("deploy scenario");
+    let run = RunId::new("bench-step-cores").expect("run id");
+    let log =
+        std::env::temp_dir().join(format!("aeroloop-bench-{}-{file}.log", std::process::id()));
+    let _ = std::fs::remove_file(&log);
+    let mut writer = LogWriter::create(&log, &log_header(&loaded, &run, "bench")).expect("log");
+    let estimator = Arc::new(Mutex::new(Tape::default()));
+    let controller = Arc::new(Mutex::new(Tape::default()));
+    let cores = all_cores(&loaded.value)
+        .expect("cores")
+        .into_iter()
+        .map(|core| -> Box<dyn StepCore> {
+            let tape = match core.role() {
+                NodeRole::Estimator => &estimator,
+                NodeRole::Controller => &controller,
+                _ => return core,
+            };
+            Box::new(Recorder {
+                core,
+                tape: Arc::clone(tape),
+            })
+        })
+        .collect();
+    let topology = loaded.value.topology().expect("topology");
+    run_in_process(&topology, cores, &mut writer, |_| {}).expect("in-process run");
+    writer.finish().expect("log");
+    let _ = std::fs::remove_file(&log);
+    let take = |t: &Arc<Mutex<Tape>>| std::mem::take(&mut *t.lock().expect("tape"));
+    Flight {
+        estimator: take(&estimator),
+        controller: take(&controller),
+        scenario: loaded.value,
+    }
+}
+
+/// The core-level inputs of a state-feedback controller node, frame by frame: `t`, the measured
+/// states (the estimate's entries at `indices`, as the node picks them) and the pilot's reference
+/// per axis (`n_ref` axes, summed as the node sums them). Frames without an estimate, on which the
+/// node does not step its core, are left out.
+struct CoreTape {
+    t: Vec<f64>,
+    x: Vec<f64>,
+    r: Vec<f64>,
+    n_x: usize,
+    n_ref: usize,
+}
+
+impl CoreTape {
+    fn new(tape: &Tape, indices: &[usize], pilot: &[PilotInput], n_ref: usize) -> Self {
+        let mut c = CoreTape {
+            t: Vec::new(),
+            x: Vec::new(),
+            r: Vec::new(),
+            n_x: indices.len(),
+            n_ref,
+        };
+        for (time, inputs) in &tape.frames {
+            let Some(est) = inputs.estimate.as_ref() else {
+                continue;
+            };
+            c.t.push(time.t);
+            c.x.extend(indices.iter().map(|&i| est.values()[i]));
+            let mut r = vec![0.0; n_ref];
+            for p in pilot {
+                r[p.axis] += p.at(time.t);
+            }
+            c.r.extend(r);
+        }
+        c
+    }
+
+    fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    /// Frame `k`: `(t, x, r)`.
+    fn at(&self, k: usize) -> (f64, &[f64], &[f64]) {
+        (
+            self.t[k],
+            &self.x[k * self.n_x..(k + 1) * self.n_x],
+            &self.r[k * self.n_ref..(k + 1) * self.n_ref],
+        )
+    }
+}
+
+/// Times `step` over `frames` recorded frames per batch, each batch (and the warm-up) starting
+/// from a fresh copy of `core`: every batch replays the recorded flight from its start. The copies
+/// are made before the clock starts and swapped in, so no batch pays for a clone or a drop.
+/// Returns the cost and the copy that ran the last batch.
+fn replay<C: Clone>(
+    core: &C,
+    frames: usize,
+    mut step: impl FnMut(&mut C, usize),
+) -> ((f64, f64, f64), C) {
+    let mut fresh: Vec<C> = (0..=BATCHES).map(|_| core.clone()).collect();
+    let mut current = core.clone();
+    let mut pass = 0;
+    let cost = measure(frames, |i| {
+        if i == 0 {
+            std::mem::swap(&mut current, &mut fresh[pass]);
+            pass += 1;
+        }
+        step(&mut current, i);
+    });
+    (cost, current)
+}
+
+fn share(cost: (f64, f64, f64), period_ns: f64) -> String {
+    format!(
+        "{:.3} % of a {} ms frame",
+        cost.0 / period_ns * 100.0,
+        period_ns / 1e6
+    )
+}
+
+/// Study 002's L1 controller as `deploy/linear-l1.toml` flies it: 6 extended states, 3 inputs,
+/// `D(s) = 1/s` with k = 20, Γ = 10⁵, 4 predictor/law sub-steps per 1 ms frame, through the
+/// elevator/rudder effectiveness loss at 5 s.
+fn l1_row() {
+    let flight = fly("linear-l1.toml");
+    let ControllerConfig::L1(cfg) = &flight.scenario.controller else {
+        panic!("deploy/linear-l1.toml has no L1 controller");
+    };
+    let period = flight.scenario.period_s(NodeRole::Controller);
+    let ctl = L1Controller::new(&cfg.l1, period).expect("L1 controller");
+    let n_ref = cfg.l1.b2.first().map_or(0, Vec::len);
+    let tape = CoreTape::new(
+        &flight.controller,
+        &cfg.state_indices,
+        &cfg.reference,
+        n_ref,
+    );
+    let (mut active, mut tripped, mut moved, mut norm) = (0, false, 0, 0.0);
+    let (cost, _) = replay(&ctl, tape.len(), |ctl, k| {
+        if k == 0 {
+            (active, tripped, moved) = (0, false, 0);
+        }
+        let (t, x, z) = tape.at(k);
+        let out = black_box(ctl.step(t, x, z).expect("lengths"));
+        active += usize::from(out.status.active);
+        tripped |= out.status.tripped;
+        moved += usize::from(ctl.u_ad().iter().any(|u| *u != 0.0));
+        norm = out.status.weight_norm;
+    });
+    // Adapting throughout (no trip), with estimates away from their start and u_ad flying.
+    assert!(
+        active == tape.len() && !tripped && moved > tape.len() / 2 && norm > 0.0,
+        "L1 must adapt: active {active}/{}, tripped {tripped}, u_ad ≠ 0 on {moved}, ‖θ̂‖ {norm}",
+        tape.len()
+    );
+    row(
+        &format!(
+            "L1, linear-l1 ({} sub-steps, Γ = {:.0e})",
+            cfg.l1.substeps, cfg.l1.gamma
+        ),
+        cost,
+        &format!(
+            "{}; {} frames",
+            share(cost, flight.period_ns(NodeRole::Controller)),
+            tape.len()
+        ),
+    );
+}
+
+/// Study 003's anti-windup MRAC as `deploy/scalar-anti-windup.toml` flies it: the doublets drive
+/// the command into the ±5 magnitude and 10 /s rate limits while the gains and λ̂ adapt.
+fn anti_windup_row() {
+    let flight = fly("scalar-anti-windup.toml");
+    let ControllerConfig::AntiWindup(cfg) = &flight.scenario.controller else {
+        panic!("deploy/scalar-anti-windup.toml has no anti-windup controller");
+    };
+    let period = flight.scenario.period_s(NodeRole::Controller);
+    let law = AntiWindupMrac::new(&cfg.law, period).expect("anti-windup MRAC");
+    let tape = CoreTape::new(
+        &flight.controller,
+        &cfg.state_indices,
+        &cfg.pilot,
+        law.references(),
+    );
+    let (mut active, mut saturated, mut tripped) = (0, 0, false);
+    let (cost, law) = replay(&law, tape.len(), |law, k| {
+        if k == 0 {
+            (active, saturated, tripped) = (0, 0, false);
+        }
+        let (t, x, r) = tape.at(k);
+        let status = black_box(law.step(t, x, r).expect("lengths"));
+        active += usize::from(status.active);
+        saturated += usize::from(status.saturated);
+        tripped |= status.tripped;
+    });
+    let gains = law.gains().iter().map(|g| g * g).sum::<f64>().sqrt();
+    assert!(
+        active == tape.len() && !tripped && saturated > tape.len() / 100 && gains > 0.1,
+        "anti-windup must adapt and saturate: active {active}/{}, saturated {saturated}, \
+         tripped {tripped}, ‖K‖ {gains}",
+        tape.len()
+    );
+    row(
+        "anti-windup MRAC, scalar-anti-windup",
+        cost,
+        &format!(
+            "{}; saturated on {:.1} % of {} frames",
+            share(cost, flight.period_ns(NodeRole::Controller)),
+            saturated as f64 / tape.len() as f64 * 100.0,
+            tape.len()
+        ),
+    );
+}
+
+/// The full-state loop of `deploy/linear-lqr-ocm.toml`: LQR with integral action on the F-16 short
+/// period, its closed loop as the reference model, OCM over [state, bias] (Γ = 100, ν = 1) at the
+/// 100 Hz controller rate, through the pitch break at 10 s.
+fn state_loop_row() {
+    let flight = fly("linear-lqr-ocm.toml");
+    let ControllerConfig::StateLoop(cfg) = &flight.scenario.controller else {
+        panic!("deploy/linear-lqr-ocm.toml has no state-loop controller");
+    };
+    let period = flight.scenario.period_s(NodeRole::Controller);
+    let ctl = StateLoopController::new(
+        &StateLoopConfig {
+            baseline: cfg.baseline.clone(),
+            augmentation: cfg.augmentation.clone(),
+        },
+        period,
+    )
+    .expect("state loop");
+    let tape = CoreTape::new(
+        &flight.controller,
+        &cfg.state_indices,
+        &cfg.pilot,
+        ctl.references(),
+    );
+    let (mut active, mut tripped, mut norm) = (0, false, 0.0);
+    let (cost, _) = replay(&ctl, tape.len(), |ctl, k| {
+        if k == 0 {
+            (active, tripped) = (0, false);
+        }
+        let (t, x, r) = tape.at(k);
+        let out = black_box(ctl.step(t, x, r).expect("lengths"));
+        if let Some(s) = out.adaptation {
+            active += usize::from(s.active);
+            tripped |= s.tripped;
+            norm = s.weight_norm;
+        }
+    });
+    assert!(
+        active == tape.len() && !tripped && norm > 0.0,
+        "OCM must adapt: active {active}/{}, tripped {tripped}, ‖Θ‖ {norm}",
+        tape.len()
+    );
+    row(
+        "LQR-I state loop + OCM, linear-lqr-ocm",
+        cost,
+        &format!(
+            "{}; {} frames",
+            share(cost, flight.period_ns(NodeRole::Controller)),
+            tape.len()
+        ),
+    );
+}
+
+/// Study 004's MIAC of `deploy/linear-miac-gpc.toml` at 50 Hz: the controller node (GPC,
+/// n_y = 20, n_u = 10, redesigned from θ̂ every 25 frames or on a 5 % move) and the estimator node
+/// identifying the 4-parameter ARX airframe by RLS, each driven through `StepCore::step` with the
+/// samples it was given in flight.
+fn miac_rows() {
+    let flight = fly("linear-miac-gpc.toml");
+    let ControllerConfig::Miac(cfg) = &flight.scenario.controller else {
+        panic!("deploy/linear-miac-gpc.toml has no MIAC controller");
+    };
+    let node = MiacNode::new(cfg, flight.scenario.period_s(NodeRole::Controller)).expect("MIAC");
+    let frames = &flight.controller.frames;
+    let mut out = Outputs::default();
+    let (cost, node) = replay(&node, frames.len(), |node, k| {
+        out.clear();
+        let (time, inputs) = &frames[k];
+        node.step(time, inputs, &mut out);
+        black_box(&out);
+    });
+    // The replay is the flight: the same last command, after many redesigns.
+    assert!(
+        out.command.is_some() && out.command == flight.controller.last.command,
+        "the replayed MIAC node must publish what the flown one did"
+    );
+    assert!(
+        node.redesigns() > 10,
+        "MIAC must redesign: {}",
+        node.redesigns()
+    );
+    row(
+        "MIAC controller node (GPC 20/10), linear-miac-gpc",
+        cost,
+        &format!(
+            "{}; {} redesigns in {} frames",
+            share(cost, flight.period_ns(NodeRole::Controller)),
+            node.redesigns(),
+            frames.len()
+        ),
+    );
+
+    let est = EstimatorNode::new(&flight.scenario.estimator).expect("estimator");
+    let frames = &flight.estimator.frames;
+    let mut out = Outputs::default();
+    let (cost, _) = replay(&est, frames.len(), |est, k| {
+        out.clear();
+        let (time, inputs) = &frames[k];
+        est.step(time, inputs, &mut out);
+        black_box(&out);
+    });
+    let theta = out.estimate.map(|e| e.parameters().to_vec());
+    assert!(
+        out.estimate.is_some() && out.estimate == flight.estimator.last.estimate,
+        "the replayed estimator must publish what the flown one did"
+    );
+    // Identifying: the published θ̂ has left its zero start, a1 near the airframe's −1.95.
+    assert!(
+        theta
+            .as_ref()
+            .is_some_and(|t| t.len() == 4 && (t[0] + 1.95).abs() < 0.1),
+        "θ̂ = {theta:?}"
+    );
+    row(
+        "estimator node (RLS ARX 2/2), linear-miac-gpc",
+        cost,
+        &format!(
+            "{}; {} frames",
+            share(cost, flight.period_ns(NodeRole::Estimator)),
+            frames.len()
+        ),
+    );
+}
