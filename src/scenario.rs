@@ -1,5 +1,6 @@
 //! The scenario file: runtime sections and component configs, loaded and validated once.
 use aeroloop_components::actuators::SurfaceSetConfig;
+use aeroloop_components::adaptive::StateBaselineConfig;
 use aeroloop_components::linear::{LinearPlant, LinearPlantConfig};
 use aeroloop_components::sensors::SensorSetConfig;
 use aeroloop_components::{
@@ -145,8 +146,11 @@ impl Scenario {
         out.extend(component(actuator, "actuator"));
         if plant_ok && actuator_ok {
             out.extend(self.check_surface_count());
+            out.extend(self.check_plant_effect());
         }
-        out.extend(component(self.estimator.validate(), "estimator"));
+        let estimator = self.estimator.validate();
+        let estimator_ok = estimator.is_empty();
+        out.extend(component(estimator, "estimator"));
         let controller = match &self.controller {
             ControllerConfig::Scalar(c) => c.validate(),
             ControllerConfig::InnerLoop(c) => {
@@ -165,7 +169,14 @@ impl Scenario {
             ControllerConfig::AntiWindup(c) => c.validate(self.period_s(NodeRole::Controller)),
             ControllerConfig::Miac(c) => c.validate(self.period_s(NodeRole::Controller)),
         };
+        let controller_ok = controller.is_empty();
         out.extend(component(controller, "controller"));
+        if controller_ok && actuator_ok {
+            out.extend(self.check_command_count());
+        }
+        if controller_ok && estimator_ok {
+            out.extend(self.check_identified_model());
+        }
         let cpus = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
         for role in NODE_ROLES {
             if let Some(cpu) = self.nodes.get(role).cpu.filter(|c| *c >= cpus) {
@@ -200,14 +211,143 @@ impl Scenario {
             ),
             PlantConfig::F16(p) => (p.n_surfaces(), "the columns of plant.effect"),
         };
+        let key = match &self.actuator {
+            ActuatorConfig::FirstOrder(_) => "actuator",
+            ActuatorConfig::SurfaceSet(_) => "actuator.surfaces",
+        };
         (taken != published).then(|| {
             ValueError::new(
-                "actuator.surfaces",
+                key,
                 format!(
                     "the actuator publishes {published} surface deflection(s) but the plant takes {taken} ({what})"
                 ),
             )
         })
+    }
+
+    /// An F-16 plant maps the real surfaces to its effective controls with its own `effect`;
+    /// given beside a surface set, it must be the set's own map (two different maps would make
+    /// the controller's allocation and the airframe disagree about what a surface does).
+    fn check_plant_effect(&self) -> Option<ValueError> {
+        let (PlantConfig::F16(p), ActuatorConfig::SurfaceSet(a)) = (&self.plant, &self.actuator)
+        else {
+            return None;
+        };
+        let effect = p.effect.as_ref()?;
+        (effect != &a.effect).then(|| {
+            ValueError::new(
+                "plant.effect",
+                "differs from actuator.effect: the plant must map the real surfaces to elevator, aileron and rudder exactly as the surface set does",
+            )
+        })
+    }
+
+    /// The controller must command as many virtual controls as the actuator takes (a mismatch
+    /// would pass every table's own checks and then reject every command at run time).
+    fn check_command_count(&self) -> Option<ValueError> {
+        let taken = match &self.actuator {
+            ActuatorConfig::FirstOrder(_) => 1,
+            ActuatorConfig::SurfaceSet(a) => a.virtual_controls.len(),
+        };
+        let columns = |rows: &[Vec<f64>]| rows.first().map_or(0, Vec::len);
+        let (sent, what) = match &self.controller {
+            ControllerConfig::Scalar(_) => (1, "one command"),
+            ControllerConfig::Miac(_) => (1, "one command (a SISO channel)"),
+            ControllerConfig::InnerLoop(c) => (
+                c.inner_loop.baseline.surfaces(),
+                "the columns of controller.inner_loop.baseline.b1",
+            ),
+            ControllerConfig::StateLoop(c) => match &c.baseline {
+                StateBaselineConfig::LqrIntegral(b) => {
+                    (columns(&b.b), "the columns of controller.baseline.b")
+                }
+                StateBaselineConfig::StateFeedback(b) => {
+                    (b.k.len(), "the rows of controller.baseline.k")
+                }
+                StateBaselineConfig::SlowActuator(b) => {
+                    (columns(&b.b), "the columns of controller.baseline.b")
+                }
+            },
+            ControllerConfig::L1(c) => (columns(&c.l1.b1), "the columns of controller.l1.b1"),
+            ControllerConfig::AntiWindup(c) => {
+                (columns(&c.law.b), "the columns of controller.law.b")
+            }
+        };
+        let key = match &self.actuator {
+            ActuatorConfig::FirstOrder(_) => "actuator",
+            ActuatorConfig::SurfaceSet(_) => "actuator.virtual_controls",
+        };
+        (sent != taken).then(|| {
+            ValueError::new(
+                key,
+                format!(
+                    "the actuator takes {taken} command(s) but the controller sends {sent} ({what})"
+                ),
+            )
+        })
+    }
+
+    /// A MIAC controller redesigns from one identification channel of the estimator: its
+    /// parameters must start at the controller's `param_offset`, with the same orders and delay,
+    /// identified at the controller's own period.
+    fn check_identified_model(&self) -> Vec<ValueError> {
+        let ControllerConfig::Miac(c) = &self.controller else {
+            return Vec::new();
+        };
+        let mut out = Vec::new();
+        let mut start = 0;
+        let mut channel = None;
+        let mut starts = Vec::new();
+        for ch in &self.estimator.ident {
+            starts.push(start.to_string());
+            if start == c.param_offset {
+                channel = Some(ch);
+            }
+            start += ch.parameters();
+        }
+        let Some(ch) = channel else {
+            out.push(ValueError::new(
+                "controller.param_offset",
+                format!(
+                    "no [[estimator.ident]] channel starts at parameter {} (channels start at: {})",
+                    c.param_offset,
+                    if starts.is_empty() {
+                        "none configured".to_string()
+                    } else {
+                        starts.join(", ")
+                    }
+                ),
+            ));
+            return out;
+        };
+        for (key, mine, theirs) in [
+            ("controller.na", c.na, ch.na),
+            ("controller.nb", c.nb, ch.nb),
+            ("controller.delay", c.delay, ch.delay),
+        ] {
+            if mine != theirs {
+                out.push(ValueError::new(
+                    key,
+                    format!(
+                        "is {mine} but the estimator channel at parameter {} has {theirs}",
+                        c.param_offset
+                    ),
+                ));
+            }
+        }
+        let (te, tc) = (
+            self.period_s(NodeRole::Estimator),
+            self.period_s(NodeRole::Controller),
+        );
+        if (te - tc).abs() > 1e-9 * tc {
+            out.push(ValueError::new(
+                "nodes.controller.rate_divider",
+                format!(
+                    "the controller runs every {tc} s but its model is identified every {te} s (nodes.estimator.rate_divider): the discrete model only holds at the period it was identified at"
+                ),
+            ));
+        }
+        out
     }
 
     /// The period of `role`'s rate group, s.

@@ -176,18 +176,24 @@ fn an_unwritable_log_path_is_bad_input_and_starts_nothing() {
     assert_clean(&guard.run);
 }
 
-#[test]
-fn a_plant_that_takes_fewer_surfaces_than_the_actuator_publishes() {
-    // The split-elevator F-16: the actuator publishes four surfaces; a plant `effect` with three
-    // columns would reject every surface sample at run time, so `check` refuses it.
+/// The split-elevator F-16 scenario with the plant's `effect` matrix (the first one in the file,
+/// under `[plant]`) replaced by `effect`.
+fn stab_jam_with_plant_effect(effect: &str) -> String {
     let text =
         std::fs::read_to_string(root().join("deploy/f16-ocm-stab-jam.toml")).expect("deploy");
     let plant_effect =
         "effect = [[0.5, 0.5, 0.0, 0.0], [-0.175, 0.175, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]";
     let first = text.find(plant_effect).expect("the plant's effect matrix");
     let mut bad = text.clone();
-    bad.replace_range(
-        first..first + plant_effect.len(),
+    bad.replace_range(first..first + plant_effect.len(), effect);
+    bad
+}
+
+#[test]
+fn a_plant_that_takes_fewer_surfaces_than_the_actuator_publishes() {
+    // The actuator publishes four surfaces; a plant `effect` with three columns would reject
+    // every surface sample at run time, so `check` refuses it.
+    let bad = stab_jam_with_plant_effect(
         "effect = [[0.5, 0.5, 0.0], [-0.175, 0.175, 1.0], [0.0, 0.0, 0.0]]",
     );
     refused(
@@ -196,4 +202,65 @@ fn a_plant_that_takes_fewer_surfaces_than_the_actuator_publishes() {
         line_of(&bad, "surfaces = ["),
         "actuator.surfaces",
     );
+}
+
+#[test]
+fn a_controller_that_sends_fewer_commands_than_the_actuator_takes() {
+    // Study 001's scalar controller sends one command; a surface set with two virtual controls
+    // (both allocated to one surface) would reject every command at run time.
+    let text = ocm();
+    let start = text.find("[actuator]").expect("an actuator table");
+    let end = text.find("[controller]").expect("a controller table");
+    let mut bad = text.clone();
+    bad.replace_range(
+        start..end,
+        r#"[actuator]
+kind = "surface_set"
+virtual_controls = ["a", "b"]
+effective_controls = ["u"]
+allocation = [[0.5, 0.5]]
+effect = [[1.0]]
+surfaces = [{ name = "u", model = { kind = "first_order", lambda_per_s = 0.1 }, min_deg = -90.0, max_deg = 90.0, rate_limit_deg_s = 1000.0 }]
+
+"#,
+    );
+    refused(
+        "command-count",
+        &bad,
+        line_of(&bad, "virtual_controls"),
+        "actuator.virtual_controls",
+    );
+}
+
+#[test]
+fn a_miac_controller_that_does_not_match_its_identification_channel() {
+    let text = std::fs::read_to_string(root().join("deploy/linear-miac-gpc.toml")).expect("deploy");
+    // Parameters of the only channel start at 0.
+    let bad = text.replacen("[controller]\n", "[controller]\nparam_offset = 1\n", 1);
+    refused(
+        "miac-offset",
+        &bad,
+        line_of(&bad, "param_offset"),
+        "controller.param_offset",
+    );
+    // The controller at half the estimator's rate: the discrete model would not hold.
+    let bad = text.replacen(
+        "[plant]\n",
+        "[nodes.controller]\nrate_divider = 2\n\n[plant]\n",
+        1,
+    );
+    refused(
+        "miac-period",
+        &bad,
+        line_of(&bad, "rate_divider"),
+        "nodes.controller.rate_divider",
+    );
+}
+
+#[test]
+fn an_f16_plant_whose_effect_map_differs_from_the_surface_sets() {
+    // The same shape, but no asymmetric moment from the split elevator.
+    let effect = "effect = [[0.5, 0.5, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]]";
+    let bad = stab_jam_with_plant_effect(effect);
+    refused("plant-effect", &bad, line_of(&bad, effect), "plant.effect");
 }

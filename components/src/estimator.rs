@@ -53,28 +53,18 @@ use aeroloop_schemas::{estimate_flags, MAX_PARAMS, MAX_STATES, MAX_SURFACES};
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
-/// Identification condition bits beyond the schema's [`estimate_flags`] (bits 0–2), set in
-/// `Estimate::estimate_flags` by an identifying estimator. They belong in
-/// `aeroloop_schemas::estimate_flags`; they live here until the schema takes them.
+/// The identification condition bits of `Estimate::estimate_flags` an identifying estimator
+/// sets (the schema's [`estimate_flags`], under the names this module uses).
 pub mod ident_flags {
-    /// The identifier's covariance condition estimate exceeds its `max_condition`: some
-    /// parameter direction is not excited (a rank-deficient regressor over the data seen); the
-    /// estimate must not be used for a redesign.
-    pub const ILL_CONDITIONED: u32 = 1 << 3;
-    /// The identified `A(q⁻¹)` has a root on or outside the unit circle.
-    pub const UNSTABLE_MODEL: u32 = 1 << 4;
+    pub use aeroloop_schemas::estimate_flags::{ILL_CONDITIONED, UNSTABLE_MODEL};
 }
 
-/// Event codes of identification and redesign, beyond the schema's `event_code` (1–5). They
-/// belong in `aeroloop_schemas::event_code`; they live here until the schema takes them.
+/// Event codes of identification and redesign (the schema's, under the names this module uses).
 pub mod ident_events {
-    /// An identification channel became ill-conditioned; `value` is the condition estimate.
-    pub const ILL_CONDITIONED: u32 = 40;
-    /// An identification channel's model became unstable; `value` is the channel index.
-    pub const UNSTABLE_MODEL: u32 = 41;
-    /// A redesign was refused and the last good design kept; `value` is the relative change of
-    /// the refused estimate from the design's model.
-    pub const REDESIGN_REFUSED: u32 = 42;
+    pub use aeroloop_schemas::event_code::{
+        MODEL_ILL_CONDITIONED as ILL_CONDITIONED, MODEL_UNSTABLE as UNSTABLE_MODEL,
+        REDESIGN_REFUSED,
+    };
 }
 
 /// The estimator's config: the state estimate is the measurement; optionally the node also

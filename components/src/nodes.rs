@@ -63,7 +63,11 @@ impl StepCore for PlantNode {
     }
 
     fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
-        if let Some(&u) = inputs.surfaces.as_ref().and_then(|s| s.values().first()) {
+        if let Some(&u) = inputs
+            .surfaces
+            .as_ref()
+            .and_then(|s| s.effective_values().first())
+        {
             self.u = u;
         }
         let x = if self.started {

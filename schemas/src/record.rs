@@ -422,7 +422,7 @@ pub fn schema_descriptions() -> Vec<SchemaDescription> {
             "{h}, len, param_len, x[16], params[8], param_variance[8], excitation, estimate_flags"
         )),
         d::<ActuatorCommand>(&format!("{h}, len, u_c[8]")),
-        d::<SurfacePositions>(&format!("{h}, len, saturated, u[8], rate[8]")),
+        d::<SurfacePositions>(&format!("{h}, len, saturated, u[8], rate[8], effective[8]")),
         d::<ControllerTelemetry>(&format!(
             "{h}, len, r_len, x_m[16], e[16], r[8], theta_norm, u_ad_norm, adaptation_on"
         )),

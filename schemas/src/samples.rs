@@ -212,6 +212,12 @@ pub mod estimate_flags {
     pub const REJECTED: u32 = 1 << 1;
     /// The estimate sits on one of its configured bounds.
     pub const BOUNDED: u32 = 1 << 2;
+    /// The identifier's covariance condition estimate exceeds its limit: some parameter
+    /// direction is not excited (a rank-deficient regressor over the data seen); the estimate
+    /// must not be used for a redesign.
+    pub const ILL_CONDITIONED: u32 = 1 << 3;
+    /// The identified model `A(q⁻¹)` has a root on or outside the unit circle.
+    pub const UNSTABLE_MODEL: u32 = 1 << 4;
 }
 
 /// Capacity of an estimate's parameter arrays.
@@ -279,14 +285,21 @@ impl ActuatorCommand {
     }
 }
 
-/// The actuators' surface positions, with rates and saturation flags.
+/// The actuators' surface positions, with rates, saturation flags and the deflections the plant
+/// sees.
+///
+/// Why two deflections: `u` and `rate` are what a position sensor on the actuator measures (what
+/// the estimator's actuator identification and the anti-windup laws need); `effective` is what
+/// the airframe feels — `effectiveness · position`, lower than `u` after a loss-of-effectiveness
+/// failure (a damaged surface that moves but produces less force). Plants read `effective`; the
+/// two are equal for a healthy surface.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "zero-copy", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
 pub struct SurfacePositions {
     /// Common header.
     pub header: Header,
-    /// Entries used in `u` and `rate`.
+    /// Entries used in `u`, `rate` and `effective`.
     pub len: u32,
     /// Bit i set: surface i is at a position or rate limit (for anti-windup laws).
     pub saturated: u32,
@@ -296,26 +309,50 @@ pub struct SurfacePositions {
     /// Surface rates.
     #[serde(with = "crate::trimmed")]
     pub rate: [f64; MAX_SURFACES],
+    /// The deflections the plant sees (`effectiveness · position`).
+    #[serde(with = "crate::trimmed")]
+    pub effective: [f64; MAX_SURFACES],
 }
-sample!(SurfacePositions, Topic::SurfacePositions, 1);
+sample!(SurfacePositions, Topic::SurfacePositions, 2);
 
 impl SurfacePositions {
-    /// Sets positions and rates (equal lengths).
+    /// Sets positions and rates (equal lengths) of healthy surfaces: the effective deflections
+    /// equal the positions.
     pub fn set(&mut self, u: &[f64], rate: &[f64]) -> Result<(), CapacityError> {
-        if rate.len() != u.len() {
-            return Err(CapacityError {
-                len: rate.len(),
-                capacity: u.len(),
-            });
+        self.set_with_effective(u, rate, u)
+    }
+
+    /// Sets positions, rates and the deflections the plant sees (equal lengths).
+    pub fn set_with_effective(
+        &mut self,
+        u: &[f64],
+        rate: &[f64],
+        effective: &[f64],
+    ) -> Result<(), CapacityError> {
+        for other in [rate.len(), effective.len()] {
+            if other != u.len() {
+                return Err(CapacityError {
+                    len: other,
+                    capacity: u.len(),
+                });
+            }
         }
         self.len = copy_in(&mut self.u, u)?;
         copy_in(&mut self.rate, rate)?;
+        copy_in(&mut self.effective, effective)?;
         Ok(())
     }
+
     /// The used positions.
     #[must_use]
     pub fn values(&self) -> &[f64] {
         &self.u[..(self.len as usize).min(MAX_SURFACES)]
+    }
+
+    /// The used deflections the plant sees.
+    #[must_use]
+    pub fn effective_values(&self) -> &[f64] {
+        &self.effective[..(self.len as usize).min(MAX_SURFACES)]
     }
 }
 
@@ -409,6 +446,13 @@ pub mod event_code {
     pub const ADAPTATION_ON: u32 = 4;
     /// A core produced a non-finite output; the last valid output was republished.
     pub const OUTPUT_NON_FINITE: u32 = 5;
+    /// An identification channel became ill-conditioned; `value` is the condition estimate.
+    pub const MODEL_ILL_CONDITIONED: u32 = 6;
+    /// An identification channel's model became unstable; `value` is the channel index.
+    pub const MODEL_UNSTABLE: u32 = 7;
+    /// A redesign from the identified model was refused and the last good design kept; `value`
+    /// is the relative change of the refused estimate from the design's model.
+    pub const REDESIGN_REFUSED: u32 = 8;
 }
 
 /// Capacity of an event's text.

@@ -207,7 +207,8 @@ impl Validate for SurfacePositions {
         check_header(self)?;
         let n = check_len(Topic::SurfacePositions, "u", self.len, MAX_SURFACES)?;
         check_values(Topic::SurfacePositions, "u", &self.u[..n])?;
-        check_values(Topic::SurfacePositions, "rate", &self.rate[..n])
+        check_values(Topic::SurfacePositions, "rate", &self.rate[..n])?;
+        check_values(Topic::SurfacePositions, "effective", &self.effective[..n])
     }
 }
 

@@ -182,6 +182,22 @@ impl Surface {
         self.position
     }
 
+    /// The effectiveness in effect at scenario time `t` (the factor of a loss-of-effectiveness
+    /// failure that has started by then, 1 otherwise): what [`Surface::step`] reports for a frame
+    /// starting at `t`.
+    #[must_use]
+    pub fn effectiveness_at(&self, t: f64) -> f64 {
+        let mut effectiveness = 1.0;
+        for s in self.failures.iter().flatten() {
+            if let FailureMode::LossOfEffectiveness { factor } = s.mode {
+                if t + TIME_TOLERANCE_S >= s.at_s {
+                    effectiveness = factor;
+                }
+            }
+        }
+        effectiveness
+    }
+
     /// The frame period the surface was built for, s.
     #[must_use]
     pub fn period(&self) -> f64 {

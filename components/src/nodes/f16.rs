@@ -14,15 +14,15 @@
 //! north ft, east ft, altitude ft, power %]` — absolute values, not deviations (rates are
 //! deviations anyway at a wings-level trim, where p = q = r = 0).
 //!
-//! In (surface positions), deg, deviations from trim: the actuator node publishes its **real**
-//! surfaces (`SurfaceSetNode` publishes positions, not the set's effective controls), so the
-//! node maps them to the F-16's effective controls `[elevator, aileron, rudder]` itself with
-//! `effect` (3 rows × one column per received surface). Give it the surface set's own `effect`
-//! matrix: for [`crate::actuators::f16_split_elevator`] that is `δe = (δL + δR)/2`,
+//! In (surface samples), deg, deviations from trim: the node reads the deflections the plant
+//! sees (`SurfacePositions::effective`, so a surface's loss of effectiveness reaches the
+//! airframe) of the actuator's **real** surfaces, and maps them to the F-16's effective controls
+//! `[elevator, aileron, rudder]` with `effect` (3 rows × one column per received surface). The
+//! scenario check requires it to equal the surface set's own `effect` matrix when both are given:
+//! for [`crate::actuators::f16_split_elevator`] that is `δe = (δL + δR)/2`,
 //! `δa = δ_aileron + k_asym (δL − δR)/2` — the asymmetric-moment model of a split stabilator
 //! documented in [`crate::actuators`] (a jammed left half shows as a roll input). Absent,
-//! `effect` is the identity: three surfaces `[elevator, aileron, rudder]`. A surface's loss of
-//! effectiveness does not reach the plant on this path (the sample carries positions only).
+//! `effect` is the identity: three surfaces `[elevator, aileron, rudder]`.
 //! Throttle is not a surface: it is held at its trim value.
 //!
 //! # Time and failures
@@ -337,7 +337,7 @@ impl StepCore for F16PlantNode {
 
     fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
         if let Some(s) = inputs.surfaces.as_ref() {
-            if let Err((value, text)) = self.take_surfaces(s.values()) {
+            if let Err((value, text)) = self.take_surfaces(s.effective_values()) {
                 outputs.events.push(event(
                     severity::WARNING,
                     event_code::INPUT_REJECTED,

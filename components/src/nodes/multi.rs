@@ -99,14 +99,14 @@ impl StepCore for LinearPlantNode {
     fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
         let m = self.core.n_inputs();
         if let Some(s) = inputs.surfaces.as_ref() {
-            if s.values().len() == m {
-                self.u[..m].copy_from_slice(s.values());
+            if s.effective_values().len() == m {
+                self.u[..m].copy_from_slice(s.effective_values());
             } else {
                 outputs.events.push(event(
                     NodeRole::Plant,
                     severity::WARNING,
                     event_code::INPUT_REJECTED,
-                    s.values().len() as f64,
+                    s.effective_values().len() as f64,
                     "surfaces: wrong length",
                 ));
             }
@@ -134,9 +134,10 @@ impl StepCore for LinearPlantNode {
 /// A surface set as the actuator node: virtual commands in, real surface deflections and rates
 /// out, with position/rate saturation flags (bit i: surface i limited this frame).
 ///
-/// The published deflection is the one the plant sees, `effectiveness · position`: a loss of
-/// effectiveness (a damaged surface that moves but produces less force) reaches every plant this
-/// way, whatever its model; with effectiveness 1 it is the position exactly.
+/// Each surface publishes its position and rate (what an actuator position sensor measures) and,
+/// apart, the deflection the plant sees, `effectiveness · position`: a loss of effectiveness (a
+/// damaged surface that moves but produces less force) reaches every plant this way, whatever
+/// its model; with effectiveness 1 the two are equal.
 ///
 /// Contract: built for one frame period; the first step outputs the initial positions; every later
 /// step advances `[t − dt, t]` with the command held from before (zero at first), outputs, then
@@ -171,6 +172,7 @@ impl StepCore for SurfaceSetNode {
         let n = self.core.len();
         let mut u = [0.0; MAX_SURFACES];
         let mut rate = [0.0; MAX_SURFACES];
+        let mut effective = [0.0; MAX_SURFACES];
         let mut saturated = 0u32;
         if self.started {
             match self
@@ -179,9 +181,10 @@ impl StepCore for SurfaceSetNode {
             {
                 Ok(out) => {
                     for (i, s) in out.surfaces().iter().enumerate() {
-                        // What the plant sees: a loss of effectiveness scales the deflection.
-                        u[i] = s.effective;
+                        u[i] = s.position;
                         rate[i] = s.rate;
+                        // What the plant sees: a loss of effectiveness scales the deflection.
+                        effective[i] = s.effective;
                         if s.position_saturated || s.rate_saturated {
                             saturated |= 1 << i;
                         }
@@ -191,8 +194,11 @@ impl StepCore for SurfaceSetNode {
             }
         } else {
             self.started = true;
-            for (i, slot) in u.iter_mut().enumerate().take(n) {
-                *slot = self.core.surface(i).map_or(0.0, |s| s.position());
+            for i in 0..n {
+                if let Some(s) = self.core.surface(i) {
+                    u[i] = s.position();
+                    effective[i] = s.effectiveness_at(time.t) * s.position();
+                }
             }
         }
         if let Some(c) = inputs.command.as_ref() {
@@ -209,7 +215,9 @@ impl StepCore for SurfaceSetNode {
             }
         }
         let mut s = SurfacePositions::blank(NodeRole::Actuator);
-        if s.set(&u[..n], &rate[..n]).is_ok() {
+        if s.set_with_effective(&u[..n], &rate[..n], &effective[..n])
+            .is_ok()
+        {
             s.saturated = saturated;
             outputs.surfaces = Some(s);
         }

@@ -133,6 +133,7 @@ fn columns(topic: Topic, w: Widths, wall_clock: bool) -> String {
             c.push_str(",saturated");
             arr(&mut c, "u", w.len);
             arr(&mut c, "rate", w.len);
+            arr(&mut c, "effective", w.len);
         }
         Topic::ControllerTelemetry => {
             c.push_str(",theta_norm,u_ad_norm,adaptation_on");
@@ -239,6 +240,7 @@ fn row(out: &mut String, record: &Record, w: Widths, wall: Option<Option<&WallCl
             let _ = write!(out, ",{}", s.saturated);
             cells(out, s.values(), w.len);
             cells(out, &s.rate[..n], w.len);
+            cells(out, s.effective_values(), w.len);
         }
         Record::ControllerTelemetry(s) => {
             let n = (s.len as usize).min(s.e.len());

@@ -156,6 +156,9 @@ fn event_name(code: u32) -> String {
         event_code::ADAPTATION_OFF => "adaptation_off".into(),
         event_code::ADAPTATION_ON => "adaptation_on".into(),
         event_code::OUTPUT_NON_FINITE => "output_non_finite".into(),
+        event_code::MODEL_ILL_CONDITIONED => "model_ill_conditioned".into(),
+        event_code::MODEL_UNSTABLE => "model_unstable".into(),
+        event_code::REDESIGN_REFUSED => "redesign_refused".into(),
         other => format!("code {other}"),
     }
 }
