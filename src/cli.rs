@@ -2,7 +2,9 @@
 //! scenario, log file).
 use crate::run::{self, NodeOptions, RunOptions};
 use crate::scenario;
+use aeroloop_runtime::launcher::SECONDARY_FAILURE_EXIT;
 use aeroloop_runtime::log::{export_csv, ExportOptions, Summary};
+use aeroloop_runtime::shell::NodeError;
 use aeroloop_runtime::transport::RunId;
 use aeroloop_schemas::NodeRole;
 use clap::{Parser, Subcommand};
@@ -127,6 +129,15 @@ const BAD_INPUT: u8 = 2;
 fn bad_input(msg: impl std::fmt::Display) -> ExitCode {
     eprintln!("error: {msg}");
     ExitCode::from(BAD_INPUT)
+}
+
+/// Whether a node stopped because another node failed (exit code
+/// [`SECONDARY_FAILURE_EXIT`], so the launcher blames the node that failed first).
+fn is_peer_failure(e: &anyhow::Error) -> bool {
+    matches!(
+        e.downcast_ref::<NodeError>(),
+        Some(NodeError::PeerFailed { .. })
+    )
 }
 
 fn failed(msg: impl std::fmt::Display) -> ExitCode {
@@ -274,6 +285,10 @@ pub fn main() -> ExitCode {
                 },
             ) {
                 Ok(()) => ExitCode::SUCCESS,
+                Err(e) if is_peer_failure(&e) => {
+                    eprintln!("error: aeroloop node {role}: {e:#}");
+                    ExitCode::from(SECONDARY_FAILURE_EXIT as u8)
+                }
                 Err(e) => failed(format!("aeroloop node {role}: {e:#}")),
             }
         }

@@ -16,6 +16,52 @@ pub const STOP_GRACE: Duration = Duration::from_secs(3);
 /// How often the launcher looks at its children.
 pub const SUPERVISE_EVERY: Duration = Duration::from_millis(20);
 
+/// The exit code of a node that stops because another node of the group failed (the scheduler
+/// seeing a FAILED heartbeat): a secondary failure, which the launcher never blames while the
+/// primary one is in sight.
+pub const SECONDARY_FAILURE_EXIT: i32 = 3;
+
+/// Who the launcher blames for a failed run: the first node that failed on its own.
+///
+/// Why not simply the first child reaped: the launcher looks at its children every
+/// [`SUPERVISE_EVERY`], and the node that failed and the scheduler that stopped because of it
+/// (exit [`SECONDARY_FAILURE_EXIT`]) can both have exited by the same look. So a secondary failure
+/// is blamed only until a primary one is seen; nodes the launcher itself stopped, and nodes that
+/// exit after the launcher was interrupted or began stopping the group on a primary failure, are
+/// never blamed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Blame {
+    blamed: Option<(NodeRole, bool)>,
+}
+
+impl Blame {
+    /// Takes note of `role` having exited with `exit`; `stopped_by_launcher` when the launcher
+    /// had signalled it, `interrupted` when the launcher was asked to stop.
+    pub fn observe(
+        &mut self,
+        role: NodeRole,
+        exit: &NodeExit,
+        stopped_by_launcher: bool,
+        interrupted: bool,
+    ) {
+        if exit.success() || stopped_by_launcher || interrupted {
+            return;
+        }
+        let secondary = *exit == NodeExit::Code(SECONDARY_FAILURE_EXIT);
+        match self.blamed {
+            None => self.blamed = Some((role, secondary)),
+            Some((_, true)) if !secondary => self.blamed = Some((role, false)),
+            Some(_) => {}
+        }
+    }
+
+    /// The node blamed so far.
+    #[must_use]
+    pub fn blamed(&self) -> Option<NodeRole> {
+        self.blamed.map(|(role, _)| role)
+    }
+}
+
 /// How one node ended.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum NodeExit {
@@ -146,7 +192,7 @@ pub fn launch(
 
     let mut exits: Vec<Option<NodeExit>> = vec![None; children.len()];
     let mut stopped = vec![false; children.len()];
-    let mut first_failure = None;
+    let mut blame = Blame::default();
     let mut interrupted = false;
     let mut stop_at: Option<Instant> = if spawn_error.is_some() {
         Some(Instant::now())
@@ -164,17 +210,12 @@ pub fn launch(
             if exits[i].is_none() {
                 if let Ok(Some(status)) = child.try_wait() {
                     let exit = NodeExit::of(status);
-                    if !exit.success()
-                        && first_failure.is_none()
-                        && stop_at.is_none()
-                        && !interrupted
-                    {
-                        first_failure = Some(*role);
-                    }
+                    blame.observe(*role, &exit, stopped[i], interrupted);
                     exits[i] = Some(exit);
                 }
             }
         }
+        let first_failure = blame.blamed();
         if let Some(sub) = &ticks {
             while let Ok(Some(t)) = sub.receive() {
                 last_frame_seen = Some(t.header.frame);
@@ -224,10 +265,47 @@ pub fn launch(
         .collect();
     Ok(GroupOutcome {
         nodes,
-        first_failure,
+        first_failure: blame.blamed(),
         interrupted,
         last_frame_seen,
         wall: started.elapsed(),
         cleanup,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_secondary_failure_is_blamed_only_until_the_primary_is_seen() {
+        let secondary = NodeExit::Code(SECONDARY_FAILURE_EXIT);
+        // The scheduler is reaped first in the same look as the failing plant.
+        let mut b = Blame::default();
+        b.observe(NodeRole::Scheduler, &secondary, false, false);
+        assert_eq!(b.blamed(), Some(NodeRole::Scheduler));
+        b.observe(NodeRole::Plant, &NodeExit::Code(1), false, false);
+        assert_eq!(b.blamed(), Some(NodeRole::Plant));
+        // A later failure does not replace a primary one.
+        b.observe(NodeRole::Actuator, &NodeExit::Signal(9), false, false);
+        assert_eq!(b.blamed(), Some(NodeRole::Plant));
+    }
+
+    #[test]
+    fn stopped_interrupted_and_clean_exits_are_never_blamed() {
+        let mut b = Blame::default();
+        b.observe(NodeRole::Logger, &NodeExit::Code(0), false, false);
+        b.observe(NodeRole::Estimator, &NodeExit::Signal(15), true, false);
+        b.observe(NodeRole::Controller, &NodeExit::Code(1), false, true);
+        assert_eq!(b.blamed(), None);
+        // A primary failure first: a secondary one after it changes nothing.
+        b.observe(NodeRole::Controller, &NodeExit::Signal(6), false, false);
+        b.observe(
+            NodeRole::Scheduler,
+            &NodeExit::Code(SECONDARY_FAILURE_EXIT),
+            false,
+            false,
+        );
+        assert_eq!(b.blamed(), Some(NodeRole::Controller));
+    }
 }
