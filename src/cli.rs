@@ -200,14 +200,8 @@ pub fn main() -> ExitCode {
                 Err(e) => return bad_input(e),
             };
             if let Some(cpu) = pin_all {
-                let n = std::thread::available_parallelism()
-                    .map(|n| n.get())
-                    .unwrap_or(1);
-                if cpu >= n {
-                    return bad_input(format!(
-                        "--pin-all {cpu}: this machine has CPUs 0..{}",
-                        n - 1
-                    ));
+                if let Err(reason) = scenario::check_cpu(cpu) {
+                    return bad_input(format!("--pin-all {cpu}: {reason}"));
                 }
             }
             let run_id = run_id.unwrap_or_else(RunId::generate);

@@ -177,16 +177,11 @@ impl Scenario {
         if controller_ok && estimator_ok {
             out.extend(self.check_identified_model());
         }
-        let cpus = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
         for role in NODE_ROLES {
-            if let Some(cpu) = self.nodes.get(role).cpu.filter(|c| *c >= cpus) {
-                out.push(ValueError::new(
-                    format!("nodes.{role}.cpu"),
-                    format!(
-                        "CPU {cpu} does not exist on this machine (CPUs 0..{})",
-                        cpus - 1
-                    ),
-                ));
+            if let Some(cpu) = self.nodes.get(role).cpu {
+                if let Err(reason) = check_cpu(cpu) {
+                    out.push(ValueError::new(format!("nodes.{role}.cpu"), reason));
+                }
             }
         }
         if let Err(e) = self.topology() {
@@ -385,6 +380,28 @@ impl Scenario {
             cpu: cpu.or(self.nodes.get(role).cpu),
         })
     }
+}
+
+/// Whether a node may be pinned to `cpu`: it must be in this process's affinity set (which a
+/// container or `taskset` can make smaller than the machine), not merely below the CPU count.
+pub fn check_cpu(cpu: usize) -> Result<(), String> {
+    let allowed: Vec<usize> = core_affinity::get_core_ids()
+        .unwrap_or_default()
+        .into_iter()
+        .map(|c| c.id)
+        .collect();
+    if allowed.contains(&cpu) {
+        return Ok(());
+    }
+    let list: Vec<String> = allowed.iter().map(ToString::to_string).collect();
+    Err(format!(
+        "CPU {cpu} is not one this process may run on (allowed: {})",
+        if list.is_empty() {
+            "unknown".to_string()
+        } else {
+            list.join(", ")
+        }
+    ))
 }
 
 /// Loads and validates the scenario at `path`.

@@ -264,3 +264,42 @@ fn an_f16_plant_whose_effect_map_differs_from_the_surface_sets() {
     let bad = stab_jam_with_plant_effect(effect);
     refused("plant-effect", &bad, line_of(&bad, effect), "plant.effect");
 }
+
+#[test]
+fn pinning_to_a_cpu_outside_the_affinity_set_is_refused() {
+    use std::os::unix::process::CommandExt;
+    let text = format!("{}\n[nodes.plant]\ncpu = 1\n", ocm());
+    let dir = scratch("bad-cpu");
+    let path = write(&dir, "cpu.toml", &text);
+    // `check` restricted to CPU 0, like `taskset -c 0` or a cgroup-limited container: CPU 1 may
+    // exist on the machine but not for this process.
+    let mut cmd = aeroloop();
+    cmd.arg("check").arg(&path);
+    // SAFETY: sched_setaffinity on the child itself, between fork and exec; it touches no memory
+    // of the parent.
+    unsafe {
+        cmd.pre_exec(|| {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            libc::CPU_SET(0, &mut set);
+            if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let out = cmd.output().expect("check runs");
+    assert_eq!(out.status.code(), Some(2), "{}", text_of(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("nodes.plant.cpu") && err.contains("allowed: 0"),
+        "{err}"
+    );
+    // `--pin-all` is checked the same way, before anything starts.
+    let out = aeroloop()
+        .args(["run", "--pin-all", "4096"])
+        .arg(root().join("deploy/scalar-ocm.toml"))
+        .output()
+        .expect("run");
+    assert_eq!(out.status.code(), Some(2), "{}", text_of(&out));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--pin-all 4096"));
+}

@@ -171,12 +171,22 @@ pub fn launch(
     let mut children: Vec<(NodeRole, Child)> = Vec::new();
     let mut spawn_error = None;
     for (role, mut cmd) in nodes {
-        // SAFETY: prctl is async-signal-safe and touches no memory of the parent; it only asks the
-        // kernel to signal this child when the launcher dies.
+        // The launcher's pid, read before fork: the child compares it with its parent after
+        // arming the death signal.
+        let launcher = std::process::id();
+        // SAFETY: prctl and getppid are async-signal-safe and touch no memory of the parent;
+        // prctl only asks the kernel to signal this child when the launcher dies.
         unsafe {
-            cmd.pre_exec(|| {
+            cmd.pre_exec(move || {
                 if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
                     return Err(std::io::Error::last_os_error());
+                }
+                // The launcher may have died between fork and prctl, before the death signal was
+                // armed: the child would then run orphaned. Its parent is no longer the launcher.
+                if libc::getppid() as u32 != launcher {
+                    return Err(std::io::Error::other(
+                        "the launcher exited while starting this node",
+                    ));
                 }
                 Ok(())
             });
