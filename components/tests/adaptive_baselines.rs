@@ -167,6 +167,7 @@ fn ocm_augmentation() -> AugmentationConfig {
             enable_at_s: 0.0,
             disable_at_s: None,
             theta0: None,
+            regressor_norm: None,
         },
         basis: BasisConfig {
             terms: vec![BasisTerm::State, BasisTerm::Bias],

@@ -44,6 +44,7 @@ fn law(gamma: GainConfig, q: Vec<Vec<f64>>) -> AdaptiveLawConfig {
         enable_at_s: 0.0,
         disable_at_s: None,
         theta0: None,
+        regressor_norm: None,
     }
 }
 
@@ -426,4 +427,20 @@ fn the_exact_error_map_matches_its_closed_form_and_accepts_a_fast_model() {
         "gamma",
         "A_m itself is too fast",
     );
+}
+
+/// The check runs at the configured regressor norm: a Γ that is stable for ‖Φ‖ = 1 is refused
+/// once the scenario says its regressor reaches ‖Φ‖ = 40 (the loop gain is Γ‖Φ‖² = 16,000).
+#[test]
+fn the_euler_check_covers_the_configured_regressor_norm() {
+    let mut config = inner_loop();
+    assert!(config.validate().is_empty());
+    if let Some(aug) = &mut config.augmentation {
+        aug.law.regressor_norm = Some(40.0);
+    }
+    check(&config.validate(), "augmentation.law.gamma", "‖Φ‖ = 40");
+    if let Some(aug) = &mut config.augmentation {
+        aug.law.regressor_norm = Some(0.0);
+    }
+    check(&config.validate(), "augmentation.law.regressor_norm", "> 0");
 }

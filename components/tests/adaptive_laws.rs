@@ -35,6 +35,7 @@ fn law_config(law: LawConfig, gamma: GainConfig, q: Vec<Vec<f64>>) -> AdaptiveLa
         enable_at_s: 0.0,
         disable_at_s: None,
         theta0: None,
+        regressor_norm: None,
     }
 }
 

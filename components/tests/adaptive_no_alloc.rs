@@ -73,6 +73,7 @@ fn config(gamma: GainConfig) -> InnerLoopConfig {
                 enable_at_s: 0.0,
                 disable_at_s: None,
                 theta0: None,
+                regressor_norm: None,
             },
             basis: BasisConfig {
                 terms: vec![

@@ -26,6 +26,7 @@ fn mrac(gamma: f64, q: Vec<Vec<f64>>) -> AdaptiveLawConfig {
         enable_at_s: 0.0,
         disable_at_s: None,
         theta0: None,
+        regressor_norm: None,
     }
 }
 

@@ -132,6 +132,11 @@ pub struct AdaptiveLawConfig {
     /// Initial weights `Θ₀` (`N` rows of `k`; default zero).
     #[serde(default)]
     pub theta0: Option<Rows>,
+    /// The regressor norm `‖Φ‖` at which validation checks that forward Euler can integrate
+    /// the law at the controller period (> 0; default [`EULER_CHECK_REGRESSOR_NORM`], a bias
+    /// term alone). Set it to the largest `‖Φ‖` expected in flight to have the check cover it.
+    #[serde(default)]
+    pub regressor_norm: Option<f64>,
 }
 
 /// `true` when `m` is symmetric (relative 1e-10) and Cholesky succeeds.
@@ -257,6 +262,9 @@ impl AdaptiveLawConfig {
             self.divergence.max_weight_norm,
         );
         c.positive("divergence.max_u_ad", self.divergence.max_u_ad);
+        if let Some(phi) = self.regressor_norm {
+            c.positive("regressor_norm", phi);
+        }
         c.finite("enable_at_s", self.enable_at_s);
         if let Some(off) = self.disable_at_s {
             c.finite_and(
@@ -361,8 +369,8 @@ impl AdaptiveLawConfig {
 
     /// The problem, if any, of integrating this law by forward Euler at `period_s` on
     /// `dynamics` (issue 3 part 7): refused (key `gamma`) when the frozen-regressor loop of
-    /// [`AdaptiveLawConfig::euler_spectral_radius`] at `‖Φ‖ = 1` is not stable, with the largest
-    /// scalar `Γ` that is (bisection) in the message.
+    /// [`AdaptiveLawConfig::euler_spectral_radius`] at `‖Φ‖ = regressor_norm` (default 1) is not
+    /// stable, with the largest scalar `Γ` that is (bisection) in the message.
     #[must_use]
     pub fn validate_discretisation(
         &self,
@@ -370,7 +378,10 @@ impl AdaptiveLawConfig {
         period_s: f64,
         error: ErrorPropagation,
     ) -> Vec<ConfigError> {
-        let phi = EULER_CHECK_REGRESSOR_NORM;
+        let phi = self
+            .regressor_norm
+            .filter(|p| p.is_finite() && *p > 0.0)
+            .unwrap_or(EULER_CHECK_REGRESSOR_NORM);
         let Some(rho) = self.euler_spectral_radius(dynamics, period_s, phi, error) else {
             return Vec::new();
         };

@@ -62,6 +62,7 @@
 //!     enable_at_s: 0.0,
 //!     disable_at_s: None,
 //!     theta0: None,
+//!     regressor_norm: None,
 //! };
 //! let model = ErrorDynamics::new(DMatrix::from_element(1, 1, -5.0), DMatrix::from_element(1, 1, 1.0));
 //! let mut law = AdaptiveLaw::new(&config, &model, 1, 0.01)?;
