@@ -1,6 +1,7 @@
 //! The scenario file: runtime sections and component configs, loaded and validated once.
 use aeroloop_components::actuators::SurfaceSetConfig;
 use aeroloop_components::adaptive::StateBaselineConfig;
+use aeroloop_components::estimator::IdentInput;
 use aeroloop_components::linear::{LinearPlant, LinearPlantConfig};
 use aeroloop_components::sensors::SensorSetConfig;
 use aeroloop_components::{
@@ -177,6 +178,9 @@ impl Scenario {
         if controller_ok && estimator_ok {
             out.extend(self.check_identified_model());
         }
+        if plant_ok && actuator_ok && controller_ok && estimator_ok {
+            out.extend(self.check_indices());
+        }
         for role in NODE_ROLES {
             if let Some(cpu) = self.nodes.get(role).cpu {
                 if let Err(reason) = check_cpu(cpu) {
@@ -244,8 +248,25 @@ impl Scenario {
             ActuatorConfig::FirstOrder(_) => 1,
             ActuatorConfig::SurfaceSet(a) => a.virtual_controls.len(),
         };
+        let (sent, what) = self.commands_sent();
+        let key = match &self.actuator {
+            ActuatorConfig::FirstOrder(_) => "actuator",
+            ActuatorConfig::SurfaceSet(_) => "actuator.virtual_controls",
+        };
+        (sent != taken).then(|| {
+            ValueError::new(
+                key,
+                format!(
+                    "the actuator takes {taken} command(s) but the controller sends {sent} ({what})"
+                ),
+            )
+        })
+    }
+
+    /// How many commands the controller sends, and what says so.
+    fn commands_sent(&self) -> (usize, &'static str) {
         let columns = |rows: &[Vec<f64>]| rows.first().map_or(0, Vec::len);
-        let (sent, what) = match &self.controller {
+        match &self.controller {
             ControllerConfig::Scalar(_) => (1, "one command"),
             ControllerConfig::Miac(_) => (1, "one command (a SISO channel)"),
             ControllerConfig::InnerLoop(c) => (
@@ -267,19 +288,97 @@ impl Scenario {
             ControllerConfig::AntiWindup(c) => {
                 (columns(&c.law.b), "the columns of controller.law.b")
             }
+        }
+    }
+
+    /// How many surfaces the actuator publishes.
+    fn surfaces_published(&self) -> usize {
+        match &self.actuator {
+            ActuatorConfig::FirstOrder(_) => 1,
+            ActuatorConfig::SurfaceSet(a) => a.surfaces.len(),
+        }
+    }
+
+    /// How many measurements the plant publishes (the estimate carries them through): its
+    /// sensors when `[sensors]` is given, its outputs otherwise.
+    fn plant_outputs(&self) -> Option<usize> {
+        if let Some(sensors) = &self.sensors {
+            return Some(sensors.sensors.len());
+        }
+        match &self.plant {
+            PlantConfig::Scalar(_) => Some(1),
+            PlantConfig::Linear(p) => Some(p.n_outputs()),
+            PlantConfig::F16(p) => Some(p.output_names().len()),
+        }
+    }
+
+    /// Every index into another node's sample must point at something that node publishes: the
+    /// estimator's identification channels into the plant's outputs, the controller's command
+    /// or the actuator's surfaces; the controller's states into the estimate. An index past the
+    /// end passes each table's own checks and then flies with no identification or no control.
+    fn check_indices(&self) -> Vec<ValueError> {
+        let mut out = Vec::new();
+        let Some(outputs) = self.plant_outputs() else {
+            return out;
         };
-        let key = match &self.actuator {
-            ActuatorConfig::FirstOrder(_) => "actuator",
-            ActuatorConfig::SurfaceSet(_) => "actuator.virtual_controls",
+        let (commands, _) = self.commands_sent();
+        let surfaces = self.surfaces_published();
+        for (i, ch) in self.estimator.ident.iter().enumerate() {
+            if ch.output >= outputs {
+                out.push(ValueError::new(
+                    format!("estimator.ident[{i}].output"),
+                    format!(
+                        "output {} does not exist: the plant publishes {outputs} measurements",
+                        ch.output
+                    ),
+                ));
+            }
+            let (published, what) = match ch.input {
+                IdentInput::Command => (commands, "command(s) the controller sends"),
+                IdentInput::Surface => (surfaces, "surface(s) the actuator publishes"),
+            };
+            if ch.input_index >= published {
+                out.push(ValueError::new(
+                    format!("estimator.ident[{i}].input_index"),
+                    format!(
+                        "input {} does not exist: there are {published} {what}",
+                        ch.input_index
+                    ),
+                ));
+            }
+        }
+        let mut states = |key: &str, indices: &[usize]| {
+            if let Some(i) = indices.iter().find(|i| **i >= outputs) {
+                out.push(ValueError::new(
+                    format!("controller.{key}"),
+                    format!("entry {i} does not exist: the estimate carries the plant's {outputs} measurements"),
+                ));
+            }
         };
-        (sent != taken).then(|| {
-            ValueError::new(
-                key,
-                format!(
-                    "the actuator takes {taken} command(s) but the controller sends {sent} ({what})"
-                ),
-            )
-        })
+        match &self.controller {
+            ControllerConfig::Scalar(_) => {}
+            ControllerConfig::InnerLoop(c) => {
+                states("rate_indices", &c.rate_indices);
+                states("other_indices", &c.other_indices);
+                if let Some(a) = &c.air_data {
+                    for (key, idx) in [
+                        ("air_data.alpha_index", a.alpha_index),
+                        ("air_data.beta_index", a.beta_index),
+                        ("air_data.airspeed_index", a.airspeed_index),
+                        ("air_data.altitude_index", a.altitude_index),
+                    ] {
+                        if let Some(i) = idx {
+                            states(key, &[i]);
+                        }
+                    }
+                }
+            }
+            ControllerConfig::StateLoop(c) => states("state_indices", &c.state_indices),
+            ControllerConfig::L1(c) => states("state_indices", &c.state_indices),
+            ControllerConfig::AntiWindup(c) => states("state_indices", &c.state_indices),
+            ControllerConfig::Miac(c) => states("output", &[c.output]),
+        }
+        out
     }
 
     /// A MIAC controller redesigns from one identification channel of the estimator: its
@@ -315,6 +414,26 @@ impl Scenario {
             ));
             return out;
         };
+        if c.output != ch.output {
+            out.push(ValueError::new(
+                "controller.output",
+                format!(
+                    "controls output {} but the estimator channel at parameter {} identifies output {}: the design would come from another transfer function",
+                    c.output, c.param_offset, ch.output
+                ),
+            ));
+        }
+        match (ch.input, c.actuator_lambda_per_s) {
+            (IdentInput::Surface, None) => out.push(ValueError::new(
+                "controller.actuator_lambda_per_s",
+                "is required: the channel identifies from the surface position (input = \"surface\"), so the design must add the actuator back",
+            )),
+            (IdentInput::Command, Some(_)) => out.push(ValueError::new(
+                "controller.actuator_lambda_per_s",
+                "must not be set: the channel identifies from the command (input = \"command\"), so the identified model already includes the actuator",
+            )),
+            _ => {}
+        }
         for (key, mine, theirs) in [
             ("controller.na", c.na, ch.na),
             ("controller.nb", c.nb, ch.nb),

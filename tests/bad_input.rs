@@ -303,3 +303,64 @@ fn pinning_to_a_cpu_outside_the_affinity_set_is_refused() {
     assert_eq!(out.status.code(), Some(2), "{}", text_of(&out));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--pin-all 4096"));
 }
+
+#[test]
+fn indices_into_other_nodes_samples_must_exist() {
+    let text = std::fs::read_to_string(root().join("deploy/linear-miac-rst.toml")).expect("deploy");
+    // The plant publishes α and q (2 measurements): output 5 of the identification channel and
+    // the controller's output 7 point at nothing.
+    let bad = text.replacen(
+        "[[estimator.ident]]\noutput = 0",
+        "[[estimator.ident]]\noutput = 5",
+        1,
+    );
+    assert_ne!(bad, text, "the channel's output line moved");
+    refused(
+        "ident-output",
+        &bad,
+        line_of(&bad, "output = 5"),
+        "estimator.ident[0].output",
+    );
+    // The controller controlling α while its channel identifies q: another transfer function.
+    let bad = text.replacen(
+        "[[estimator.ident]]\noutput = 0",
+        "[[estimator.ident]]\noutput = 1",
+        1,
+    );
+    refused(
+        "miac-output",
+        &bad,
+        line_of(&bad, "output = 0"),
+        "controller.output",
+    );
+}
+
+#[test]
+fn a_miac_design_that_counts_the_actuator_twice_is_refused() {
+    // The channel identifies from the command (its model includes the actuator) while the design
+    // adds the actuator lag again.
+    let text = std::fs::read_to_string(root().join("deploy/linear-miac-rst.toml")).expect("deploy");
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("input = \"surface\""))
+        .expect("the channel's input");
+    let bad = text.replacen(line, "input = \"command\"", 1);
+    refused(
+        "miac-actuator",
+        &bad,
+        line_of(&bad, "actuator_lambda_per_s"),
+        "controller.actuator_lambda_per_s",
+    );
+}
+
+#[test]
+fn a_controller_state_index_past_the_estimate_is_refused() {
+    let text = std::fs::read_to_string(root().join("deploy/linear-lqr-ocm.toml")).expect("deploy");
+    let bad = edit(&text, "state_indices = [0, 1]", "state_indices = [0, 7]");
+    refused(
+        "state-index",
+        &bad,
+        line_of(&bad, "state_indices"),
+        "controller.state_indices",
+    );
+}
