@@ -117,10 +117,29 @@ fn a_broken_l1_design_is_refused_at_check_with_its_key() {
         ("substeps = 4", "substeps = 0", "controller.l1.substeps"),
         // Four sub-steps per frame are too few for this Γ: the forward-Euler law is unstable.
         ("gamma = 100000.0", "gamma = 1.0e11", "controller.l1.gamma"),
+        // The deploy's L_g = 3 with L_x = 6.92 holds (0.845); L_g = 100 does not.
         (
-            "lipschitz = 1.0",
+            "lipschitz = 3.0",
             "lipschitz = 100.0",
             "controller.l1.lipschitz",
+        ),
+        // So does the paper's k = 20 (‖G‖_L1 = 0.1615, 0.1615 · (3 + 6.92) = 1.60).
+        (
+            "k = [60.0, 60.0, 60.0]",
+            "k = [20.0, 20.0, 20.0]",
+            "controller.l1.lipschitz",
+        ),
+        // A weight-norm trip above the projection's reach (273.9) could never fire.
+        (
+            "max_weight_norm = 100.0",
+            "max_weight_norm = 10000.0",
+            "controller.l1.divergence.max_weight_norm",
+        ),
+        // C(s) unstable for ωk between 1.2 and 1.8: inside [0.1, 1.5] · 1 (k = 1).
+        (
+            "k = [60.0, 60.0, 60.0]\nfilter = { kind = \"first_order\" }",
+            "k = [1.0, 1.0, 1.0]\nfilter = { kind = \"transfer_function\", num = [1.0, 1.0, 5.94], den = [1.0, 1.47, 1.47, 0.0] }",
+            "controller.l1.filter",
         ),
         (
             "filter = { kind = \"first_order\" }",

@@ -4,10 +4,10 @@
 //! effectiveness against the baseline alone, and the refusal of bad designs with the key named.
 use aeroloop_components::adaptive::l1::{
     l1_norm, realise_filter, L1BaselineConfig, L1BoundsConfig, L1Config, L1Controller,
-    L1FilterConfig,
+    L1FilterConfig, OMEGA_GRID,
 };
 use aeroloop_components::adaptive::DivergenceConfig;
-use aeroloop_components::math::zoh;
+use aeroloop_components::math::{lqr, zoh};
 use nalgebra::DMatrix;
 
 // ---------------------------------------------------------------------------------------------
@@ -53,7 +53,7 @@ fn scalar_design(a_m: f64, b: f64, k: f64) -> L1Config {
         substeps: 1,
         regressor_bound: 1.0,
         divergence: DivergenceConfig {
-            max_weight_norm: 1e3,
+            max_weight_norm: 15.0,
             max_u_ad: 1e3,
         },
         enable_at_s: 0.0,
@@ -295,7 +295,7 @@ fn pitch_config(gamma: f64, substeps: usize) -> L1Config {
         substeps,
         regressor_bound: 1.0,
         divergence: DivergenceConfig {
-            max_weight_norm: 1e3,
+            max_weight_norm: 15.0,
             max_u_ad: 1e3,
         },
         enable_at_s: 0.0,
@@ -428,10 +428,17 @@ fn the_l1_condition_is_checked_when_a_lipschitz_bound_is_given() {
     let d = pitch_config(1e5, 1).design().expect("valid");
     let cond = d.l1_condition(0.0, 1e-6).expect("norm");
     eprintln!("pitch design: worst ‖G‖_L1 = {:.4}", cond.g_norm);
+    // L_x = max(|0.1 − 1|, |1.5 − 1|) · Σ|K_x| (one input: K_x's only row), computed here.
+    let l_x = 0.9 * d.k_x.iter().map(|v| v.abs()).sum::<f64>();
+    eprintln!("pitch design: L_x = {l_x:.4} (design {:.4})", cond.l_x);
+    assert!((cond.l_x - l_x).abs() < 1e-12);
     let mut c = pitch_config(1e5, 1);
-    c.lipschitz = Some(0.9 / cond.g_norm);
-    assert!(keys(&c, T).is_empty());
-    c.lipschitz = Some(1.1 / cond.g_norm);
+    let l_g = 0.9 / cond.g_norm - l_x;
+    if l_g >= 0.0 {
+        c.lipschitz = Some(l_g);
+        assert!(keys(&c, T).is_empty());
+    }
+    c.lipschitz = Some((1.1 / cond.g_norm - l_x).max(0.0));
     assert_eq!(keys(&c, T), ["lipschitz"]);
 }
 
@@ -526,4 +533,208 @@ fn a_gamma_too_fast_for_forward_euler_is_refused_and_substeps_cure_it() {
         flown.predictor_error
     );
     assert!(rho > 1.0 && growth > 1.0 && (growth - rho).abs() < 0.05 * rho);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The L1-gain condition with L_x (Eq. (23), Remark 2).
+
+#[test]
+fn the_l1_condition_counts_the_failure_induced_l_x() {
+    // A = a_m − b k_x with K_x = k_x keeps A_m = a_m, so ‖G‖ is the closed form of the scalar
+    // case, worst at ω_l (ω k = 4); ω ∈ [0.2, 2] gives max(|ω_l − 1|, |ω_u − 1|) = 1, L_x = |k_x|.
+    let (a_m, b, kx) = (-1.0, 1.0, -0.8);
+    let worst = scalar_closed_form(a_m, b, 0.2 * 20.0);
+    let mut c = scalar_design(a_m, b, 20.0);
+    c.a = vec![vec![a_m - b * kx]];
+    c.baseline = L1BaselineConfig::Gains {
+        k_x: vec![vec![kx]],
+        k_z: vec![vec![0.5]],
+    };
+    let d = c.design().expect("valid");
+    let l_g = 0.5 / worst;
+    let cond = d.l1_condition(l_g, 1e-7).expect("condition");
+    eprintln!(
+        "scalar: ‖G‖ = {:.6} (closed form {worst:.6}), L_x = {:.4}, L_z = {:.4}, ‖G‖(L_g + L_x) = {:.4}",
+        cond.g_norm, cond.l_x, cond.l_z, cond.product
+    );
+    assert!((cond.g_norm - worst).abs() < 2e-7);
+    assert!((cond.l_x - 0.8).abs() < 1e-12 && (cond.l_z - 0.5).abs() < 1e-12);
+    // ‖G‖ L_g = 0.5 would pass; with L_x, 0.5 + 0.8 · ‖G‖ = 0.5 + 0.8 · worst.
+    assert!((cond.product - (0.5 + 0.8 * worst)).abs() < 1e-6);
+    // Make L_x alone push it over: k_x with ‖G‖ |k_x| = 0.6, L_g with ‖G‖ L_g = 0.5.
+    let kx = -0.6 / worst;
+    c.a = vec![vec![a_m - b * kx]];
+    c.baseline = L1BaselineConfig::Gains {
+        k_x: vec![vec![kx]],
+        k_z: vec![],
+    };
+    c.lipschitz = Some(l_g);
+    assert_eq!(keys(&c, T), ["lipschitz"], "‖G‖(L_g + L_x) = 1.1");
+    c.lipschitz = Some(0.3 / worst);
+    assert!(keys(&c, T).is_empty(), "‖G‖(L_g + L_x) = 0.9");
+}
+
+/// `[controller.l1]` of the deploy and its plant's `theta_star`.
+fn deploy() -> (L1Config, Vec<Vec<f64>>) {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/linear-l1.toml");
+    let text = std::fs::read_to_string(path).expect("deploy");
+    let v: toml::Value = toml::from_str(&text).expect("toml");
+    let l1: L1Config = v["controller"]["l1"].clone().try_into().expect("l1");
+    let theta: Vec<Vec<f64>> = v["plant"]["theta_star"].clone().try_into().expect("theta");
+    (l1, theta)
+}
+
+#[test]
+fn the_deploy_meets_the_l1_condition_with_its_own_lipschitz_bounds() {
+    let (c, theta) = deploy();
+    // L_g of K0 = Θ*ᵀ [p, q, r, 1] in ‖x‖∞: per input (column), Σ over the state rows.
+    let l_g = (0..theta[0].len())
+        .map(|i| theta[..3].iter().map(|r| r[i].abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    assert_eq!(c.lipschitz, Some(l_g), "the deploy's L_g is its K0's");
+    // K_x = −K_lqr, recomputed here from the deploy's A, B1, Q, R.
+    let L1BaselineConfig::Lqr { q, r, .. } = &c.baseline else {
+        panic!("the deploy's baseline is LQR")
+    };
+    let m =
+        |rows: &Vec<Vec<f64>>| DMatrix::from_row_slice(rows.len(), rows[0].len(), &rows.concat());
+    let k = lqr(&m(&c.a), &m(&c.b1), &m(q), &m(r)).expect("lqr");
+    let row_sum = (0..k.nrows())
+        .map(|i| k.row(i).iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max);
+    let spread = (c.omega_lower - 1.0).abs().max((c.omega_upper - 1.0).abs());
+    let d = c.design().expect("design");
+    let cond = d.l1_condition(l_g, 1e-4).expect("condition");
+    eprintln!(
+        "deploy (k = {:?}): ‖K_x‖_L1 = {row_sum:.4}, L_x = {:.4}, L_z = {:.4}, ‖G‖_L1 = {:.4} over {OMEGA_GRID} points, ‖G‖(L_g + L_x) = {:.4}",
+        c.k, cond.l_x, cond.l_z, cond.g_norm, cond.product
+    );
+    // The review's figures: ‖K_x‖_L1 = 7.689, L_x = 6.92.
+    assert!((row_sum - 7.689).abs() < 1e-3);
+    assert!((cond.l_x - spread * row_sum).abs() < 1e-9);
+    assert!(cond.holds && cond.product < 1.0);
+    assert!(c.validate(0.001).is_empty());
+    // The paper's k = 20 does not meet it (the review's ‖G‖ = 0.1615: 0.1615 · 7.92 = 1.28 even
+    // for L_g = 1).
+    let mut paper = c.clone();
+    paper.k = vec![20.0; 3];
+    let cond = paper
+        .design()
+        .expect("design")
+        .l1_condition(1.0, 1e-4)
+        .expect("c");
+    assert!((cond.g_norm - 0.1615).abs() < 5e-4, "{}", cond.g_norm);
+    assert!(!cond.holds);
+    assert_eq!(keys(&paper, 0.001), ["lipschitz"]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Exact stability of C(s) over [ω_l k, ω_u k].
+
+fn with_filter(num: &[f64], den: &[f64], lo: f64, hi: f64, k: f64) -> L1Config {
+    let mut c = scalar_design(-1.0, 1.0, k);
+    c.filter = L1FilterConfig::TransferFunction {
+        num: num.to_vec(),
+        den: den.to_vec(),
+    };
+    c.omega_lower = lo;
+    c.omega_upper = hi;
+    c.omega0 = vec![lo];
+    c
+}
+
+#[test]
+fn an_unstable_gain_window_between_grid_points_is_found() {
+    // D = (s² + s + 5.94)/(s³ + 1.47s² + 1.47s): Den + gN = s³ + (1.47 + g)(s² + s) + 5.94 g,
+    // Routh–Hurwitz: stable iff (1.47 + g)² > 5.94 g ⇔ g² − 3g + 2.1609 > 0, unstable for
+    // g ∈ ((3 − √0.3564)/2, (3 + √0.3564)/2) = (1.2015, 1.7985), crossing at w² = 5.94g/(1.47+g).
+    let (num, den) = ([1.0, 1.0, 5.94], [1.0, 1.47, 1.47, 0.0]);
+    let f = realise_filter(&num, &den).expect("D");
+    let gains = f.imaginary_axis_gains().expect("gains");
+    let r = 0.3564f64.sqrt();
+    let expected = [(3.0 - r) / 2.0, (3.0 + r) / 2.0];
+    eprintln!("crossings {gains:?}, Routh–Hurwitz {expected:?}");
+    assert_eq!(gains.len(), 2);
+    for ((g, w), e) in gains.iter().zip(expected) {
+        assert!((g - e).abs() < 1e-9, "{g} vs {e}");
+        assert!((w * w - 5.94 * e / (1.47 + e)).abs() < 1e-9);
+    }
+    // ω ∈ [1, 9], k = 1: the old 9-point grid (ω = 1, 2, …, 9) missed it.
+    assert_eq!(keys(&with_filter(&num, &den, 1.0, 9.0, 1.0), T), ["filter"]);
+    // Stable on either side of the window.
+    assert!(keys(&with_filter(&num, &den, 1.85, 9.0, 1.0), T).is_empty());
+    assert!(keys(&with_filter(&num, &den, 0.5, 1.15, 1.0), T).is_empty());
+}
+
+#[test]
+fn the_routh_hurwitz_gain_limit_of_a_third_order_loop_is_exact() {
+    // D = 1/(s(s + 1)(s + 2)): s³ + 3s² + 2s + g is stable iff 0 < g < 3 · 2 = 6, crossing ±j√2.
+    let (num, den) = ([1.0], [1.0, 3.0, 2.0, 0.0]);
+    let gains = realise_filter(&num, &den)
+        .expect("D")
+        .imaginary_axis_gains()
+        .expect("gains");
+    assert_eq!(gains.len(), 1);
+    assert!((gains[0].0 - 6.0).abs() < 1e-9 && (gains[0].1 - 2f64.sqrt()).abs() < 1e-9);
+    assert!(keys(&with_filter(&num, &den, 1.0, 5.9, 1.0), T).is_empty());
+    assert_eq!(keys(&with_filter(&num, &den, 1.0, 6.1, 1.0), T), ["filter"]);
+    // Through k: ω ∈ [0.5, 1.6] with k = 4 reaches g = 6.4.
+    assert_eq!(keys(&with_filter(&num, &den, 0.5, 1.6, 4.0), T), ["filter"]);
+    assert!(keys(&with_filter(&num, &den, 0.5, 1.4, 4.0), T).is_empty());
+    // Unstable already at ω_l k.
+    assert_eq!(keys(&with_filter(&num, &den, 6.5, 8.0, 1.0), T), ["filter"]);
+    // D = 1/s never crosses.
+    let first = realise_filter(&[1.0], &[1.0, 0.0]).expect("1/s");
+    assert!(first.imaginary_axis_gains().expect("gains").is_empty());
+}
+
+// ---------------------------------------------------------------------------------------------
+// Switching adaptation on, and the divergence trip's reach.
+
+#[test]
+fn switching_adaptation_on_starts_from_a_zero_prediction_error() {
+    let mut c = pitch_config(1e4, 1);
+    c.enable_at_s = 0.0105;
+    let mut ctl = L1Controller::new(&c, T).expect("valid");
+    let mut first_active = None;
+    for k in 0..30 {
+        let t = k as f64 * T;
+        // x ramps by 0.1 per frame.
+        let x = [0.1 * k as f64, -0.1 * k as f64];
+        let out = ctl.step(t, &x, &[0.0]).expect("lengths");
+        if out.status.active && first_active.is_none() {
+            first_active = Some(k);
+            let err: Vec<f64> = ctl
+                .predictor()
+                .iter()
+                .zip(ctl.state())
+                .map(|(a, b)| a - b)
+                .collect();
+            eprintln!("first active frame {k}: x̂ − x = {err:?}");
+            assert!(err.iter().all(|e| *e == 0.0), "{err:?}");
+        }
+    }
+    assert_eq!(first_active, Some(11));
+}
+
+#[test]
+fn a_divergence_trip_the_projection_makes_unreachable_is_refused() {
+    // Pitch: one input, one command, ω̂(0) = 1 in [0.1, 1.5], θ = σ = 5, k_x = k_z = 10:
+    // √(0.9² + 5² + 5² + 10² + 10²).
+    let c = pitch_config(1e4, 1);
+    let bound = (0.81f64 + 25.0 + 25.0 + 100.0 + 100.0).sqrt();
+    let got = c.estimate_norm_bound().expect("bound");
+    assert!((got - bound).abs() < 1e-12, "{got} vs {bound}");
+    let mut c2 = c.clone();
+    c2.divergence.max_weight_norm = bound;
+    assert_eq!(keys(&c2, T), ["divergence.max_weight_norm"]);
+    c2.divergence.max_weight_norm = 1e4;
+    assert_eq!(keys(&c2, T), ["divergence.max_weight_norm"]);
+    c2.divergence.max_weight_norm = bound - 0.01;
+    assert!(keys(&c2, T).is_empty());
+    // The deploy's: 3 inputs and 3 commands, θ = σ = 50, k_x = k_z = 100.
+    let (d, _) = deploy();
+    let deploy_bound = (3.0 * 0.81f64 + 3.0 * (2500.0 + 2500.0 + 1e4 + 1e4)).sqrt();
+    assert!((d.estimate_norm_bound().expect("b") - deploy_bound).abs() < 1e-9);
+    assert!(d.divergence.max_weight_norm < deploy_bound);
 }

@@ -67,7 +67,7 @@ fn config() -> L1Config {
         substeps: 4,
         regressor_bound: 1.0,
         divergence: DivergenceConfig {
-            max_weight_norm: 1e6,
+            max_weight_norm: 250.0,
             max_u_ad: 1e6,
         },
         enable_at_s: 0.0,

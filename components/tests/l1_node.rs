@@ -41,7 +41,7 @@ fn config() -> L1Config {
         substeps: 1,
         regressor_bound: 1.0,
         divergence: DivergenceConfig {
-            max_weight_norm: 1e3,
+            max_weight_norm: 15.0,
             max_u_ad: 1e3,
         },
         enable_at_s: 0.0,

@@ -28,8 +28,16 @@
 //!   `D(s)`, giving `C_i(s) = ω_i k_i D(s) / (1 + ω_i k_i D(s))` (Eq. (20)); `D = 1/s` gives
 //!   `C = ω k / (s + ω k)` (Eqs. (21)–(22)); any other `D(s) = N(s)/Den(s)` with a pole at 0
 //!   (so `C(0) = 1`) is the shaped filter, e.g. the paper's `C1` (see below);
-//! - the L1-gain condition (Eq. (26), Remark 2): `‖G‖_L1 L < 1` with
-//!   `G(s) = H(s)(I − C(s))`, `H = (sI − A_m)⁻¹ B1` ([`l1_norm`], [`L1Design::l1_condition`]).
+//! - the L1-gain condition (Eq. (26) in the limit of Remark 2): `‖G‖_L1 (L_g + L_x) < 1` with
+//!   `G(s) = H(s)(I − C(s))`, `H = (sI − A_m)⁻¹ B1`, `L_g` the Lipschitz bound of `K0` (the
+//!   config's `lipschitz`) and `L_x = max(|ω_l − 1|, |ω_u − 1|) ‖K_x‖_L1` (Eq. (23)) from the
+//!   design: a failure turns the baseline into uncertainty, `k_x = (ω − I) K_x` (Eq. (17)). `L_z`
+//!   multiplies only `‖z_c‖∞` in Eq. (26) and vanishes from the limit; it is reported, not
+//!   required. `‖G‖_L1` is evaluated on a grid of [`OMEGA_GRID`] points of `[ω_l, ω_u]` (ends
+//!   included), so the condition is checked there, not proven between the points
+//!   ([`l1_norm`], [`L1Design::l1_condition`]). The stability of `C_i(s)` over the whole of
+//!   `[ω_l k_i, ω_u k_i]`, on the other hand, is exact
+//!   ([`FilterRealisation::imaginary_axis_gains`]).
 //!
 //! **Discretisation** (a stated choice, tested in `tests/l1_core.rs`). The controller runs every
 //! `T`; the command `u = u_L + u_ad` is computed at `t_k` and held over `[t_k, t_k + T)`.
@@ -72,8 +80,10 @@
 //! non-finite or over-limit `u_ad` or estimate norm trips adaptation off for good (`u_ad = 0`, the
 //! baseline alone flies, [`AdaptiveStatus::diverged`] once); adaptation runs for
 //! `enable_at_s ≤ t < disable_at_s`, and outside that window `u_ad = 0`, the estimates are frozen,
-//! the filter is at rest and the predictor is re-initialised at the measured state every frame (so
-//! switching on starts from `x̃ = 0`).
+//! the filter is at rest and the predictor follows the measured state; the first active frame
+//! copies the state of *that* frame into `x̂`, so switching on starts from `x̃ = 0`. The weight-norm
+//! trip's `max_weight_norm` must lie below the largest norm the projection sets allow
+//! ([`L1Config::estimate_norm_bound`]), or it could never fire.
 //!
 //! Design decision: run-time sizes (`DMatrix`, slices) preallocated in `new`, loops in `step`
 //! (no allocation: `tests/l1_no_alloc.rs`), as in [`super::law`]. The rejected alternative —
@@ -96,7 +106,7 @@ mod norm;
 
 pub use config::{
     euler_spectral_radius, realise_filter, FilterRealisation, L1BaselineConfig, L1BoundsConfig,
-    L1Config, L1Design, L1FilterConfig, L1TelemetryKind, CHECK_TOLERANCE,
+    L1Config, L1Design, L1FilterConfig, L1TelemetryKind, CHECK_TOLERANCE, OMEGA_GRID,
 };
 pub use norm::{l1_norm, L1Condition, L1Norm, L1NormError};
 
@@ -159,6 +169,8 @@ pub struct L1Controller {
     fil_c: Vec<f64>,
     // State.
     started: bool,
+    /// Adaptation ran in the previous frame (its `x̂` is a prediction, not a stale copy).
+    was_active: bool,
     tripped: bool,
     omega0: Vec<f64>,
     omega_hat: Vec<f64>,
@@ -199,6 +211,56 @@ fn mat_vec(out: &mut [f64], m: &DMatrix<f64>, v: &[f64], beta: f64) {
     }
 }
 
+/// The ZOH matrices of one controller (see [`L1Controller`]'s call contract).
+struct Discrete {
+    /// Predictor over one sub-step, inputs `[B1 B_m]`.
+    pred: crate::math::ZohModel,
+    /// Reference model over one frame.
+    reference: crate::math::ZohModel,
+    /// The baseline's own states over one frame: `ẋ_c = A_cc x_c + [A_cp B2_c] [x_p; z_c]`.
+    ctl_ad: DMatrix<f64>,
+    ctl_b: DMatrix<f64>,
+    /// `D(s)` over one frame.
+    filter: crate::math::ZohModel,
+}
+
+/// Discretises `design` at frame `period_s` and sub-step `h`; a failure names the part of the
+/// config its matrix comes from (`baseline` for `A_m`, `a` for the controller states, `filter`).
+fn discretise(design: &L1Design, period_s: f64, h: f64) -> Result<Discrete, InvalidConfig> {
+    let zoh_err = |key: &'static str| {
+        move |e: crate::math::DiscretiseError| bad_config(key, format!("ZOH: {e}"))
+    };
+    let (n, m) = design.b1.shape();
+    let q = design.b2.ncols();
+    let np = design.measured_states;
+    let nc = n - np;
+    let mut pb = DMatrix::zeros(n, m + q);
+    pb.view_mut((0, 0), (n, m)).copy_from(&design.b1);
+    pb.view_mut((0, m), (n, q)).copy_from(&design.b_m);
+    let pred = zoh(&design.a_m, &pb, h).map_err(zoh_err("baseline"))?;
+    let reference = zoh(&design.a_m, &design.b_m, period_s).map_err(zoh_err("baseline"))?;
+    let (ctl_ad, ctl_b) = if nc > 0 {
+        let acc = design.a.view((np, np), (nc, nc)).into_owned();
+        let mut bc = DMatrix::zeros(nc, np + q);
+        bc.view_mut((0, 0), (nc, np))
+            .copy_from(&design.a.view((np, 0), (nc, np)));
+        bc.view_mut((0, np), (nc, q))
+            .copy_from(&design.b2.view((np, 0), (nc, q)));
+        let d = zoh(&acc, &bc, period_s).map_err(zoh_err("a"))?;
+        (d.ad, d.bd)
+    } else {
+        (DMatrix::zeros(0, 0), DMatrix::zeros(0, np + q))
+    };
+    let filter = zoh(&design.filter.a, &design.filter.b, period_s).map_err(zoh_err("filter"))?;
+    Ok(Discrete {
+        pred,
+        reference,
+        ctl_ad,
+        ctl_b,
+        filter,
+    })
+}
+
 fn bad_config(key: &str, reason: String) -> InvalidConfig {
     InvalidConfig {
         errors: vec![ConfigError::new(key, reason)],
@@ -221,27 +283,7 @@ impl L1Controller {
         let np = design.measured_states;
         let nc = n - np;
         let h = period_s / config.substeps as f64;
-        let zoh_err = |e: crate::math::DiscretiseError| bad_config("a", format!("ZOH: {e}"));
-        // Predictor over one sub-step, inputs [B1 B_m].
-        let mut pb = DMatrix::zeros(n, m + q);
-        pb.view_mut((0, 0), (n, m)).copy_from(&design.b1);
-        pb.view_mut((0, m), (n, q)).copy_from(&design.b_m);
-        let pred = zoh(&design.a_m, &pb, h).map_err(zoh_err)?;
-        let rf = zoh(&design.a_m, &design.b_m, period_s).map_err(zoh_err)?;
-        // Controller states: ẋ_c = A_cc x_c + [A_cp B2_c] [x_p; z_c].
-        let (ctl_ad, ctl_b) = if nc > 0 {
-            let acc = design.a.view((np, np), (nc, nc)).into_owned();
-            let mut bc = DMatrix::zeros(nc, np + q);
-            bc.view_mut((0, 0), (nc, np))
-                .copy_from(&design.a.view((np, 0), (nc, np)));
-            bc.view_mut((0, np), (nc, q))
-                .copy_from(&design.b2.view((np, 0), (nc, q)));
-            let d = zoh(&acc, &bc, period_s).map_err(zoh_err)?;
-            (d.ad, d.bd)
-        } else {
-            (DMatrix::zeros(0, 0), DMatrix::zeros(0, np + q))
-        };
-        let fil = zoh(&design.filter.a, &design.filter.b, period_s).map_err(zoh_err)?;
+        let dm = discretise(&design, period_s, h)?;
         let d = design.filter.order();
         let b = config.bounds;
         let proj_err = |e: crate::math::ProjectionError| bad_config("bounds", e.to_string());
@@ -269,17 +311,18 @@ impl L1Controller {
             proj_kx: Projection::new(b.k_x, b.epsilon).map_err(proj_err)?,
             proj_kz: Projection::new(b.k_z, b.epsilon).map_err(proj_err)?,
             pb1: &design.p * &design.b1,
-            pred_ad: pred.ad,
-            pred_b1: pred.bd.columns(0, m).into_owned(),
-            pred_bz: pred.bd.columns(m, q).into_owned(),
-            ref_ad: rf.ad,
-            ref_bz: rf.bd,
-            ctl_ad,
-            ctl_b,
-            fil_ad: fil.ad,
-            fil_bd: fil.bd.column(0).iter().copied().collect(),
+            pred_ad: dm.pred.ad,
+            pred_b1: dm.pred.bd.columns(0, m).into_owned(),
+            pred_bz: dm.pred.bd.columns(m, q).into_owned(),
+            ref_ad: dm.reference.ad,
+            ref_bz: dm.reference.bd,
+            ctl_ad: dm.ctl_ad,
+            ctl_b: dm.ctl_b,
+            fil_ad: dm.filter.ad,
+            fil_bd: dm.filter.bd.column(0).iter().copied().collect(),
             fil_c: design.filter.c.row(0).iter().copied().collect(),
             started: false,
+            was_active: false,
             tripped: false,
             omega_hat: omega0.clone(),
             omega0,
@@ -409,6 +452,7 @@ impl L1Controller {
     /// Back to the initial estimates (module docs).
     pub fn reset(&mut self) {
         self.started = false;
+        self.was_active = false;
         self.tripped = false;
         self.omega_hat.copy_from_slice(&self.omega0);
         self.theta.fill(0.0);
@@ -449,9 +493,12 @@ impl L1Controller {
         }
         let in_window = t >= self.enable_at_s && t < self.disable_at_s;
         let active = in_window && !self.tripped;
-        if !active {
-            // Off: the predictor restarts at the measurement, the filter at rest.
+        if !active || !self.was_active {
+            // Off, or switching on now: the predictor starts at this frame's measurement (x̃ = 0).
             self.x_hat.copy_from_slice(&self.x);
+        }
+        if !active {
+            // Off: the filter at rest.
             self.xi.fill(0.0);
         }
         self.x_hat_at.copy_from_slice(&self.x_hat);
@@ -517,6 +564,7 @@ impl L1Controller {
             mat_vec(&mut self.tmp[..nc], &self.ctl_b, &self.ctl_in, 1.0);
             self.x_c.copy_from_slice(&self.tmp[..nc]);
         }
+        self.was_active = active && !diverged;
         Ok(L1Output {
             status: self.status(active && !diverged, diverged),
             command_finite,
@@ -627,5 +675,71 @@ mod tests {
         let cl = f.closed_loop(20.0);
         assert_eq!(cl.a[(0, 0)], -20.0);
         assert_eq!(cl.c[(0, 0)], 20.0);
+    }
+
+    /// A design with two measured states and one controller state (an integrator).
+    fn design() -> L1Design {
+        let config = L1Config {
+            a: vec![
+                vec![-1.0, 0.0, 0.0],
+                vec![0.0, -2.0, 0.0],
+                vec![-1.0, 0.0, 0.0],
+            ],
+            b1: vec![vec![1.0], vec![1.0], vec![0.0]],
+            b2: vec![vec![0.0], vec![0.0], vec![1.0]],
+            measured_states: Some(2),
+            baseline: L1BaselineConfig::Gains {
+                k_x: vec![vec![0.0, 0.0, 1.0]],
+                k_z: vec![],
+            },
+            lyapunov_q: vec![
+                vec![1.0, 0.0, 0.0],
+                vec![0.0, 1.0, 0.0],
+                vec![0.0, 0.0, 1.0],
+            ],
+            gamma: 10.0,
+            omega_lower: 0.5,
+            omega_upper: 1.5,
+            omega0: vec![],
+            bounds: L1BoundsConfig {
+                theta: 1.0,
+                sigma: 1.0,
+                k_x: 1.0,
+                k_z: 1.0,
+                epsilon: 0.1,
+            },
+            k: vec![10.0],
+            filter: L1FilterConfig::FirstOrder,
+            substeps: 1,
+            regressor_bound: 1.0,
+            divergence: crate::adaptive::DivergenceConfig {
+                max_weight_norm: 1.0,
+                max_u_ad: 10.0,
+            },
+            enable_at_s: 0.0,
+            disable_at_s: None,
+            lipschitz: None,
+        };
+        config.design().expect("valid")
+    }
+
+    #[test]
+    fn each_discretisation_failure_names_its_own_key() {
+        let keys = |d: &L1Design| match discretise(d, 0.01, 0.01) {
+            Ok(_) => vec![],
+            Err(e) => e.errors.into_iter().map(|e| e.key).collect::<Vec<_>>(),
+        };
+        let ok = design();
+        assert!(keys(&ok).is_empty());
+        let mut d = ok.clone();
+        d.filter.a[(0, 0)] = f64::NAN;
+        assert_eq!(keys(&d), ["filter"]);
+        let mut d = ok.clone();
+        d.a_m[(0, 0)] = f64::INFINITY;
+        assert_eq!(keys(&d), ["baseline"]);
+        let mut d = ok.clone();
+        // The integrator's own row of A (a controller state).
+        d.a[(2, 2)] = f64::NAN;
+        assert_eq!(keys(&d), ["a"]);
     }
 }

@@ -121,9 +121,12 @@ pub struct L1Config {
     /// Adaptation stops at this scenario time, s (> `enable_at_s`; default never).
     #[serde(default)]
     pub disable_at_s: Option<f64>,
-    /// A Lipschitz bound `L` of the uncertainty: when given, validation requires the L1-gain
-    /// condition `‖G‖_L1 L < 1` over `[ω_l, ω_u]` ([`L1Design::l1_condition`], to
-    /// [`CHECK_TOLERANCE`]); key `lipschitz`.
+    /// `L_g`, a (global) Lipschitz bound of the unknown nonlinearity `K0(t, x)` alone, in the
+    /// ∞-norm of `x` (Remark 2). When given, validation requires the L1-gain condition
+    /// `‖G‖_L1 (L_g + L_x) < 1`, where `L_x = max(|ω_l − 1|, |ω_u − 1|) ‖K_x‖_L1` (Eq. (23)) is
+    /// computed here from the design: the failure-induced `k_x = (ω − I) K_x` (Eq. (17)) is part
+    /// of the uncertainty the filter must cancel. `‖G‖_L1` is the worst over a grid of `ω`
+    /// ([`L1Design::l1_condition`], to [`CHECK_TOLERANCE`]); key `lipschitz`.
     #[serde(default)]
     pub lipschitz: Option<f64>,
 }
@@ -170,6 +173,105 @@ impl FilterRealisation {
             b: self.b.clone(),
             c: &self.c * gain,
         }
+    }
+
+    /// `(Den, N)` of `D(s) = N(s)/Den(s)`, lowest power first, `Den` monic (read back from the
+    /// companion form).
+    #[must_use]
+    pub fn polynomials(&self) -> (Vec<f64>, Vec<f64>) {
+        let d = self.order();
+        let mut den: Vec<f64> = (0..d).map(|j| -self.a[(d - 1, j)]).collect();
+        den.push(1.0);
+        let num = (0..d).map(|j| self.c[(0, j)]).collect();
+        (den, num)
+    }
+
+    /// Every loop gain `g > 0` at which `C = gD/(1 + gD)` has a pole on the imaginary axis, as
+    /// `(g, w)` with the pole at `s = ±jw`, sorted by `g`. Allocates (validation only).
+    ///
+    /// Why exact rather than sampled: the poles are the roots of `Den(s) + g N(s)`, which move
+    /// continuously with `g` and never escape to infinity (`N` has the lower degree), so `C` is
+    /// stable on a whole interval of gains iff it is stable at one gain of it and no root crosses
+    /// the axis inside it. A crossing at `s = jw` needs `g = −Den(jw)/N(jw)` real, i.e.
+    /// `Im(Den(jw) · conj N(jw)) = 0`: an odd polynomial `w J(w²)`. `w = 0` gives `g = 0`
+    /// (`Den(0) = 0`, `N(0) ≠ 0`); the other crossings are the positive real roots `v = w²` of `J`.
+    /// Near-real roots count as real (a tangency splits into a close complex pair), so the list
+    /// errs towards refusing.
+    ///
+    /// # Errors
+    /// When `J` is too long for the root finder, or `D(jw)` is real for every `w` (then `D` is even
+    /// and the poles of `C` are symmetric about the axis: `C` is never asymptotically stable).
+    pub fn imaginary_axis_gains(&self) -> Result<Vec<(f64, f64)>, String> {
+        use nalgebra::Complex;
+        let (den, num) = self.polynomials();
+        // P(jw) = re(w) + j im(w), both polynomials in w (lowest power first).
+        let split = |p: &[f64]| {
+            let mut re = vec![0.0; p.len()];
+            let mut im = vec![0.0; p.len()];
+            for (k, &c) in p.iter().enumerate() {
+                let sign = if (k / 2) % 2 == 0 { 1.0 } else { -1.0 };
+                if k % 2 == 0 {
+                    re[k] = sign * c;
+                } else {
+                    im[k] = sign * c;
+                }
+            }
+            (re, im)
+        };
+        let mul = |a: &[f64], b: &[f64]| {
+            let mut out = vec![0.0; a.len() + b.len() - 1];
+            for (i, x) in a.iter().enumerate() {
+                for (j, y) in b.iter().enumerate() {
+                    out[i + j] += x * y;
+                }
+            }
+            out
+        };
+        let (den_re, den_im) = split(&den);
+        let (num_re, num_im) = split(&num);
+        // Im(Den conj N) = den_im num_re − den_re num_im.
+        let a = mul(&den_im, &num_re);
+        let b = mul(&den_re, &num_im);
+        let imag: Vec<f64> = a.iter().zip(&b).map(|(x, y)| x - y).collect();
+        // Odd in w: J_k = imag_{2k+1}, highest power first, leading zeros trimmed.
+        let scale = imag.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if scale == 0.0 {
+            return Err("D(jw) is real for every w: the poles of C(s) are symmetric about the imaginary axis, never all in the left half-plane".into());
+        }
+        let mut j: Vec<f64> = imag.iter().skip(1).step_by(2).rev().copied().collect();
+        while j.first().is_some_and(|v| v.abs() <= 1e-13 * scale) {
+            j.remove(0);
+        }
+        if j.len() < 2 {
+            return Ok(Vec::new());
+        }
+        let roots = crate::redesign::Poly::new(&j)
+            .and_then(|p| p.roots())
+            .map_err(|e| format!("crossing polynomial: {e}"))?;
+        let eval = |p: &[f64], s: Complex<f64>| {
+            p.iter()
+                .rev()
+                .fold(Complex::new(0.0, 0.0), |acc, &c| acc * s + c)
+        };
+        let mut out = Vec::new();
+        for v in roots {
+            if v.re <= 0.0 || v.im.abs() > 1e-6 * v.norm().max(1.0) {
+                continue;
+            }
+            let w = v.re.sqrt();
+            let s = Complex::new(0.0, w);
+            let n = eval(&num, s);
+            if n.norm() <= 1e-12 * num.iter().fold(0.0f64, |m, c| m.max(c.abs())) {
+                // N(jw) = 0: no finite gain puts a root there.
+                continue;
+            }
+            let g = -(eval(&den, s) / n).re;
+            if g.is_finite() && g > 0.0 {
+                out.push((g, w));
+            }
+        }
+        out.sort_by(|x, y| x.0.total_cmp(&y.0));
+        Ok(out)
     }
 }
 
@@ -234,6 +336,35 @@ pub fn realise_filter(num: &[f64], den: &[f64]) -> Result<FilterRealisation, (St
     Ok(FilterRealisation { a, b, c })
 }
 
+impl L1Design {
+    /// `max(|ω_l − 1|, |ω_u − 1|)`, the largest `|ω_i − 1|` a failure can bring.
+    fn omega_spread(&self) -> f64 {
+        let (lo, hi) = self.omega_bounds;
+        (lo - 1.0).abs().max((hi - 1.0).abs())
+    }
+
+    /// `L_x = max(|ω_l − 1|, |ω_u − 1|) ‖K_x‖_L1` (Eq. (23)): the Lipschitz bound of the
+    /// failure-induced `k_xᵀ x = (ω − I) K_x x` (Eq. (17)); `‖K_x‖_L1` is the largest absolute row
+    /// sum of our `m × n` `K_x` (the paper's `K_x` is its transpose, summed over a column).
+    #[must_use]
+    pub fn l_x(&self) -> f64 {
+        self.omega_spread() * max_row_sum(&self.k_x)
+    }
+
+    /// `L_z = max(|ω_l − 1|, |ω_u − 1|) ‖K_z‖_L1` (Eq. (23)). It enters Eq. (26) only multiplied
+    /// by `‖z_c‖∞`, and drops out of the limit `ρ_r → ∞` of Remark 2: reported, not required.
+    #[must_use]
+    pub fn l_z(&self) -> f64 {
+        self.omega_spread() * max_row_sum(&self.k_z)
+    }
+}
+
+fn max_row_sum(m: &DMatrix<f64>) -> f64 {
+    (0..m.nrows())
+        .map(|r| m.row(r).iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0, f64::max)
+}
+
 /// The design derived from a valid [`L1Config`]: the matrices every evaluation needs.
 #[derive(Debug, Clone, PartialEq)]
 pub struct L1Design {
@@ -263,8 +394,10 @@ pub struct L1Design {
     pub measured_states: usize,
 }
 
-/// Points of `[ω_l, ω_u]` at which the filter's stability and the L1 gain are evaluated.
-const OMEGA_GRID: usize = 9;
+/// Points of `[ω_l, ω_u]` (both ends included, evenly spaced) at which the L1 gain is
+/// evaluated. A grid, not a bound: `‖G‖_L1` between two points is not checked. (The filter's
+/// stability is exact: [`FilterRealisation::imaginary_axis_gains`].)
+pub const OMEGA_GRID: usize = 17;
 
 pub(super) fn omega_grid(lo: f64, hi: f64) -> impl Iterator<Item = f64> {
     (0..OMEGA_GRID).map(move |i| lo + (hi - lo) * i as f64 / (OMEGA_GRID - 1) as f64)
@@ -449,22 +582,46 @@ impl L1Config {
                 }
             },
         };
-        // C_i(s) must be stable for every ω in [ω_l, ω_u] (Eq. (20): "strictly proper stable").
+        // C_i(s) must be stable for every ω in [ω_l, ω_u] (Eq. (20): "strictly proper stable"):
+        // exactly, at ω_l k_i and by the imaginary-axis crossings in between
+        // ([`FilterRealisation::imaginary_axis_gains`]).
         if let Some(f) = &filter {
             if omega_ok {
+                let crossings = f.imaginary_axis_gains();
                 'axes: for (i, &k) in self.k.iter().enumerate() {
                     if !(k.is_finite() && k > 0.0) {
                         continue;
                     }
-                    for w in omega_grid(self.omega_lower, self.omega_upper) {
-                        let abscissa = spectral_abscissa(&f.closed_loop(w * k).a);
-                        if abscissa >= 0.0 {
+                    let (g_lo, g_hi) = (self.omega_lower * k, self.omega_upper * k);
+                    for (w, g) in [(self.omega_lower, g_lo), (self.omega_upper, g_hi)] {
+                        let abscissa = spectral_abscissa(&f.closed_loop(g).a);
+                        if abscissa.is_nan() || abscissa >= 0.0 {
                             c.fail(
                                 "filter",
                                 &format!(
                                     "C(s) = ωkD/(1 + ωkD) is unstable for ω = {w}, k[{i}] = {k} (pole real part {abscissa:.4})"
                                 ),
                             );
+                            break 'axes;
+                        }
+                    }
+                    match &crossings {
+                        Ok(list) => {
+                            if let Some((g, w)) =
+                                list.iter().find(|(g, _)| *g >= g_lo && *g <= g_hi)
+                            {
+                                c.fail(
+                                    "filter",
+                                    &format!(
+                                        "C(s) = ωkD/(1 + ωkD) has poles at ±{w:.4}j for ω = {:.4} (ωk = {g:.4}), k[{i}] = {k}: it is unstable inside [omega_lower, omega_upper]",
+                                        g / k
+                                    ),
+                                );
+                                break 'axes;
+                            }
+                        }
+                        Err(e) => {
+                            c.fail("filter", e);
                             break 'axes;
                         }
                     }
@@ -545,6 +702,17 @@ impl L1Config {
                 None => c.fail("gamma", "forward-Euler stability could not be evaluated"),
             }
         }
+        if let Some(bound) = self.estimate_norm_bound() {
+            let max = self.divergence.max_weight_norm;
+            if max.is_finite() && max >= bound {
+                c.fail(
+                    "divergence.max_weight_norm",
+                    &format!(
+                        "{max} can never trip: projection and clipping keep the estimate norm ≤ {bound:.4} (from bounds, omega_lower/omega_upper and omega0); choose a value below it"
+                    ),
+                );
+            }
+        }
         if let Some(l) = self.lipschitz {
             if c.finite("lipschitz", l) && l < 0.0 {
                 c.fail("lipschitz", &format!("must be >= 0, got {l}"));
@@ -554,8 +722,8 @@ impl L1Config {
                     Ok(cond) => c.fail(
                         "lipschitz",
                         &format!(
-                            "the L1-gain condition fails: ‖G‖_L1 L = {:.4} · {l} = {:.4} ≥ 1 (raise k, or the filter's bandwidth)",
-                            cond.g_norm, cond.product
+                            "the L1-gain condition fails: ‖G‖_L1 (L_g + L_x) = {:.4} · ({l} + {:.4}) = {:.4} ≥ 1, with ‖G‖_L1 the worst over {OMEGA_GRID} points of [omega_lower, omega_upper] and L_x = max(|ω_l − 1|, |ω_u − 1|) ‖K_x‖_L1 (Eq. (23)) (raise k or the filter's bandwidth, or narrow the ω range)",
+                            cond.g_norm, cond.l_x, cond.product
                         ),
                     ),
                     Err(e) => c.fail("lipschitz", &format!("‖G‖_L1: {e}")),
@@ -563,6 +731,28 @@ impl L1Config {
             }
         }
         c.finish()
+    }
+
+    /// The largest norm the estimates can reach (the quantity the divergence trip watches,
+    /// `ω̂ − ω̂(0)` included): every estimate at the edge of its projection set, which the clip
+    /// after each Euler step enforces. `None` when the shapes are not known (an invalid `b1`).
+    #[must_use]
+    pub fn estimate_norm_bound(&self) -> Option<f64> {
+        let m = self.b1.first()?.len();
+        let q = self.b2.first().map_or(0, Vec::len);
+        let (lo, hi) = (self.omega_lower, self.omega_upper);
+        let omega: f64 = (0..m)
+            .map(|i| {
+                let w0 = self.omega0.get(i).copied().unwrap_or(1.0);
+                let d = (w0 - lo).abs().max((hi - w0).abs());
+                d * d
+            })
+            .sum();
+        let b = &self.bounds;
+        let kz = if q > 0 { b.k_z * b.k_z } else { 0.0 };
+        let per_input = b.theta * b.theta + b.sigma * b.sigma + b.k_x * b.k_x + kz;
+        let total = (omega + m as f64 * per_input).sqrt();
+        total.is_finite().then_some(total)
     }
 }
 

@@ -1,6 +1,6 @@
 //! The L1 norm of a stable system by integrating its impulse response, and the L1-gain
-//! condition `‖G‖_L1 L < 1` of study 002 (Eq. (26), Remark 2) with `G(s) = H(s)(I − C(s))`,
-//! `H = (sI − A_m)⁻¹ B1`.
+//! condition `‖G‖_L1 (L_g + L_x) < 1` of study 002 (Eq. (26) in the limit of Remark 2, `L_x` of
+//! Eq. (23)) with `G(s) = H(s)(I − C(s))`, `H = (sI − A_m)⁻¹ B1`, evaluated on a grid of `ω`.
 use super::config::{omega_grid, L1Design};
 use crate::math::{eigenvalues, solve_lyapunov_p, spectral_abscissa};
 use nalgebra::DMatrix;
@@ -180,13 +180,20 @@ pub fn l1_norm(
 /// What [`L1Design::l1_condition`] found.
 #[derive(Debug, Clone, PartialEq)]
 pub struct L1Condition {
-    /// `max over ω ∈ [ω_l, ω_u]^m` of `‖G‖_L1` (on the grid of the docs).
+    /// `max over ω ∈ [ω_l, ω_u]^m` of `‖G‖_L1`, evaluated on [`OMEGA_GRID`](super::OMEGA_GRID) evenly spaced points
+    /// of `[ω_l, ω_u]` (both ends included) per input: a grid, not a bound between its points.
     pub g_norm: f64,
-    /// The Lipschitz bound `L` given.
-    pub lipschitz: f64,
-    /// `‖G‖_L1 · L`.
+    /// `L_g`, the Lipschitz bound of the nonlinearity given.
+    pub l_g: f64,
+    /// `L_x` of the design (Eq. (23), [`L1Design::l_x`]).
+    pub l_x: f64,
+    /// `L_z` of the design (Eq. (23), [`L1Design::l_z`]): reported only, it drops out of
+    /// Remark 2's condition.
+    pub l_z: f64,
+    /// `‖G‖_L1 · (L_g + L_x)`.
     pub product: f64,
-    /// `product < 1` (Remark 2: the condition of Eq. (26) for a globally Lipschitz uncertainty).
+    /// `product < 1`: Remark 2, the limit of Eq. (26) for a globally Lipschitz `K0`,
+    /// `‖G‖_L1 < 1/L` with `L = L_g + L_x`.
     pub holds: bool,
 }
 
@@ -230,13 +237,14 @@ impl L1Design {
         l1_norm(&a, &b, &c, tol)
     }
 
-    /// `‖G‖_L1 · L < 1` over `ω ∈ [ω_l, ω_u]^m`: each column of `G` depends on its own `ω_j`
-    /// only, so the worst row sum is `max_r Σ_j max_{ω_j} ∫|g_rj|`, evaluated on a grid of
-    /// points of `[ω_l, ω_u]` (both ends included).
+    /// `‖G‖_L1 (L_g + L_x) < 1` over `ω ∈ [ω_l, ω_u]^m` (Remark 2) for the nonlinearity's
+    /// Lipschitz bound `l_g`, with `L_x` from the design ([`L1Design::l_x`]). Each column of `G`
+    /// depends on its own `ω_j` only, so the worst row sum is `max_r Σ_j max_{ω_j} ∫|g_rj|`,
+    /// evaluated on [`OMEGA_GRID`](super::OMEGA_GRID) evenly spaced points of `[ω_l, ω_u]` (both ends included).
     ///
     /// # Errors
     /// [`L1NormError`].
-    pub fn l1_condition(&self, lipschitz: f64, tol: f64) -> Result<L1Condition, L1NormError> {
+    pub fn l1_condition(&self, l_g: f64, tol: f64) -> Result<L1Condition, L1NormError> {
         let (n, m) = self.b1.shape();
         let mut worst = DMatrix::<f64>::zeros(n, m);
         let (lo, hi) = self.omega_bounds;
@@ -247,10 +255,13 @@ impl L1Design {
             }
         }
         let g_norm = (0..n).map(|r| worst.row(r).sum()).fold(0.0, f64::max);
-        let product = g_norm * lipschitz;
+        let l_x = self.l_x();
+        let product = g_norm * (l_g + l_x);
         Ok(L1Condition {
             g_norm,
-            lipschitz,
+            l_g,
+            l_x,
+            l_z: self.l_z(),
             product,
             holds: product < 1.0,
         })
