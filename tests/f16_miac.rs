@@ -107,6 +107,25 @@ fn series(log: &Path) -> Series {
     (est, tel)
 }
 
+/// The controller's commands (surface 0) in log order, one per controller frame.
+fn commands(log: &Path) -> Vec<f64> {
+    let mut reader = LogReader::open(log).expect("log");
+    reader
+        .records()
+        .filter_map(|e| match e.expect("record").record {
+            Record::ActuatorCommand(c) => c.values().first().copied(),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The largest change of the command between consecutive controller frames.
+fn max_rate(u: &[f64]) -> f64 {
+    u.windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .fold(0.0, f64::max)
+}
+
 fn rms(tel: &[(f64, f64, f64)], from: f64, to: f64) -> f64 {
     let v: Vec<f64> = tel
         .iter()
@@ -293,6 +312,18 @@ fn miac_identifies_the_f16_follows_the_cg_shift_and_tracks() {
     // No departure: α within 4° of trim, Vt within 10 % of the trim speed.
     assert!((alpha_lo - alpha_trim).abs() < 4.0 / deg && (alpha_hi - alpha_trim).abs() < 4.0 / deg);
     assert!(vt_lo > 0.9 * vt && vt_hi < 1.1 * vt);
+    // The command keeps GPC's rate limit with the dither on (a ±0.3° PRBS flip on top of a full
+    // 1° move must not make 1.6°), and that limit is inside the elevator servo's rate limit.
+    let du_max = num(&v["controller"]["design"]["du_max"]);
+    let servo = num(&v["actuator"]["surfaces"][0]["rate_limit_deg_s"]);
+    let (rate, fixed_rate) = (max_rate(&commands(&log)), max_rate(&commands(&fixed)));
+    eprintln!(
+        "f16 MIAC: largest command change {rate:.4}° per frame (fixed design {fixed_rate:.4}°), \
+         du_max {du_max}° = {:.0} deg/s, servo {servo} deg/s",
+        du_max / period
+    );
+    assert!(du_max / period < servo, "du_max is inside the servo's rate");
+    assert!(rate <= du_max + 1e-9 && fixed_rate <= du_max + 1e-9);
 
     // Multi-process and in-process give the same records.
     let in_process = run_ok(&dir, "miac-in-process", &text, &["--in-process"]);

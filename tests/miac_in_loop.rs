@@ -116,6 +116,25 @@ fn series(log: &Path) -> Series {
     (est, tel)
 }
 
+/// The controller's commands (surface 0) in log order, one per controller frame.
+fn commands(log: &Path) -> Vec<f64> {
+    let mut reader = LogReader::open(log).expect("log");
+    reader
+        .records()
+        .filter_map(|e| match e.expect("record").record {
+            Record::ActuatorCommand(c) => c.values().first().copied(),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The largest change of the command between consecutive controller frames.
+fn max_rate(u: &[f64]) -> f64 {
+    u.windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .fold(0.0, f64::max)
+}
+
 fn rms(tel: &[(f64, f64, f64)], from: f64, to: f64) -> f64 {
     let v: Vec<f64> = tel
         .iter()
@@ -208,6 +227,17 @@ fn check_design(name: &str, rms_after_max: f64) {
     // design of the nominal model.
     assert!(ra < rms_after_max, "{name} RMS after the change: {ra}");
     assert!(ra < fa, "{name}: MIAC {ra} vs fixed {fa} after the change");
+    // GPC: the applied command, dither included, keeps the configured rate limit.
+    let v: toml::Value = toml::from_str(&text).expect("scenario parses");
+    if let Some(du_max) = v["controller"]["design"].get("du_max") {
+        let du_max = du_max.as_float().expect("du_max");
+        let rate = max_rate(&commands(&log));
+        eprintln!("{name}: largest command change {rate:.4} per frame (du_max {du_max})");
+        assert!(
+            rate <= du_max + 1e-9,
+            "{name}: |Δu| {rate} > du_max {du_max}"
+        );
+    }
 
     // Multi-process and in-process give the same records.
     let in_process = run_ok(

@@ -33,7 +33,10 @@
 //! [`ident_flags::ILL_CONDITIONED`] (the covariance condition estimate exceeds `max_condition`:
 //! a rank-deficient regressor over the data seen) and [`ident_flags::UNSTABLE_MODEL`] (`Â` has a
 //! root on or outside the unit circle). Events are raised when a condition starts, not every
-//! frame it lasts.
+//! frame it lasts. With several channels the schema's bits are their OR, and each channel's
+//! ill-conditioned and unstable bits are also published on their own, keyed by where its `θ̂`
+//! starts in `params` (layout in [`ident_flags`]): one unexcited channel must not stop the
+//! redesigns of a controller that uses another.
 //!
 //! Design decision: the channel's orders are chosen in the scenario, but [`Rls`] and
 //! [`ArxRegressor`] are sized by a const generic (fixed-size nalgebra types, no heap per sample).
@@ -53,10 +56,76 @@ use aeroloop_schemas::{estimate_flags, MAX_PARAMS, MAX_STATES, MAX_SURFACES};
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
-/// The identification condition bits of `Estimate::estimate_flags` an identifying estimator
-/// sets (the schema's [`estimate_flags`], under the names this module uses).
 pub mod ident_flags {
+    //! The identification condition bits of `Estimate::estimate_flags` an identifying
+    //! estimator sets (the schema's [`estimate_flags`](aeroloop_schemas::estimate_flags), under
+    //! the names this module uses), and where each channel's own condition is published.
+    //!
+    //! Layout of `estimate_flags` with identification channels (bit 0 least significant):
+    //!
+    //! | bits   | meaning                                                                  |
+    //! |--------|--------------------------------------------------------------------------|
+    //! | 0–4    | the schema's bits, OR-ed over all channels ("any channel")               |
+    //! | 8 + o  | [`ILL_CONDITIONED`] of the channel whose `θ̂` starts at `params[o]`       |
+    //! | 16 + o | [`UNSTABLE_MODEL`] of the channel whose `θ̂` starts at `params[o]`        |
+    //! | others | 0                                                                        |
+    //!
+    //! Why the channel is named by its parameter offset `o` rather than by its index: a
+    //! consumer (the MIAC controller) already names its channel by `param_offset`, so it needs
+    //! no second index that could disagree with it, and `o < MAX_PARAMS = 8` fits one byte for
+    //! any number of channels (each has ≥ 1 parameter). Bits 0–4 keep the schema's meaning, so a
+    //! reader that knows only the schema sees "some channel is ill-conditioned", and with one
+    //! channel they are exactly that channel's flags. A reader that wants one channel's
+    //! condition uses [`channel_ill_conditioned`], which falls back on the summary bit when the
+    //! per-channel byte is empty (an estimator that publishes only the schema's bits:
+    //! conservative, never permissive). `excitation` stays the smallest over the channels (the
+    //! sample has no per-channel slot for it).
     pub use aeroloop_schemas::estimate_flags::{ILL_CONDITIONED, UNSTABLE_MODEL};
+    use aeroloop_schemas::MAX_PARAMS;
+
+    /// First bit of the per-channel [`ILL_CONDITIONED`] byte.
+    pub const ILL_CONDITIONED_AT_SHIFT: u32 = 8;
+    /// First bit of the per-channel [`UNSTABLE_MODEL`] byte.
+    pub const UNSTABLE_MODEL_AT_SHIFT: u32 = 16;
+    /// The per-channel [`ILL_CONDITIONED`] byte.
+    pub const ILL_CONDITIONED_BY_CHANNEL: u32 = 0xff << ILL_CONDITIONED_AT_SHIFT;
+
+    // One bit per possible parameter offset must fit the byte.
+    const _: () = assert!(MAX_PARAMS <= 8);
+
+    /// The bit saying the channel starting at `params[offset]` is ill-conditioned (0 for an
+    /// offset beyond the estimate).
+    #[must_use]
+    pub const fn ill_conditioned_at(offset: usize) -> u32 {
+        if offset < MAX_PARAMS {
+            1 << (ILL_CONDITIONED_AT_SHIFT + offset as u32)
+        } else {
+            0
+        }
+    }
+
+    /// The bit saying the channel starting at `params[offset]` has an unstable `Â` (0 for an
+    /// offset beyond the estimate).
+    #[must_use]
+    pub const fn unstable_model_at(offset: usize) -> u32 {
+        if offset < MAX_PARAMS {
+            1 << (UNSTABLE_MODEL_AT_SHIFT + offset as u32)
+        } else {
+            0
+        }
+    }
+
+    /// Whether the channel starting at `params[offset]` is ill-conditioned according to
+    /// `flags`: its own bit when the estimator published per-channel bits, the "any channel"
+    /// summary otherwise.
+    #[must_use]
+    pub const fn channel_ill_conditioned(flags: u32, offset: usize) -> bool {
+        if flags & ILL_CONDITIONED_BY_CHANNEL != 0 {
+            flags & ill_conditioned_at(offset) != 0
+        } else {
+            flags & ILL_CONDITIONED != 0
+        }
+    }
 }
 
 /// Event codes of identification and redesign (the schema's, under the names this module uses).

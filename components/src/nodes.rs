@@ -84,7 +84,9 @@ impl StepCore for PlantNode {
 /// estimator configured, also ε̂ in `params[0]` (its gain R in `param_variance[0]`, `ψ²` in
 /// `excitation`); with identification channels, their `θ̂` one after the other in `params`, the
 /// covariance diagonals in `param_variance`, the smallest excitation `φᵀFφ` of the frame in
-/// `excitation` and the OR of the channels' flags in `estimate_flags`.
+/// `excitation`, and in `estimate_flags` the OR of the channels' flags plus each channel's own
+/// ill-conditioned and unstable bits keyed by its parameter offset (layout:
+/// [`crate::estimator::ident_flags`]).
 ///
 /// Contract: no sensors released yet: no output. The ε estimator learns from surface 0's
 /// position `u` and rate `u̇` (the actuator's output of the previous frame) and the command `u_c`
@@ -153,6 +155,7 @@ impl EstimatorNode {
         est: &mut Estimate,
         outputs: &mut Outputs,
     ) {
+        use crate::estimator::ident_flags;
         let sensors = inputs.sensors.as_ref();
         let (mut theta, mut variance) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS]);
         let (mut n, mut flags, mut excitation) = (0usize, 0u32, f64::INFINITY);
@@ -180,8 +183,15 @@ impl EstimatorNode {
             let p = ch.theta().len();
             theta[n..n + p].copy_from_slice(ch.theta());
             variance[n..n + p].copy_from_slice(ch.variance());
-            n += p;
             flags |= s.flags;
+            // This channel's own condition, keyed by its parameter offset `n`.
+            if s.flags & ident_flags::ILL_CONDITIONED != 0 {
+                flags |= ident_flags::ill_conditioned_at(n);
+            }
+            if s.flags & ident_flags::UNSTABLE_MODEL != 0 {
+                flags |= ident_flags::unstable_model_at(n);
+            }
+            n += p;
             excitation = excitation.min(s.excitation);
             if s.rejected_started {
                 let topic = if y_bad { Topic::Sensors } else { input_topic };

@@ -1,5 +1,6 @@
 //! The estimator node with identification channels and the MIAC controller node (R-S-T and GPC)
-//! allocate nothing per step — redesigns, refusals and refused samples included — measured by a
+//! allocate nothing per step — redesigns, refusals, refused samples and an estimate without the
+//! controlled output (its event) included — measured by a
 //! counting global allocator (per thread). Construction may allocate; only steps are counted.
 use aeroloop_components::estimator::ident_flags;
 use aeroloop_components::{EstimatorNode, MiacNode, MiacNodeConfig, PassThroughEstimatorConfig};
@@ -100,14 +101,22 @@ fn miac_steps_do_not_allocate_with_redesigns_and_refusals() {
         let mut out = Outputs::default();
         let n = allocations_in(|| {
             for k in 0..1000u64 {
-                // The estimate moves, is flagged now and then, and is unstable once in a while.
+                // The estimate moves, is flagged now and then (this channel, then another one),
+                // is unstable once in a while, and lacks the output for a few frames.
                 let s = 1.0 + 0.3 * ((k / 50) % 3) as f64;
                 let a2 = if k % 200 == 100 { 1.2 } else { 0.951229 };
-                let _ = est.set(&[0.01 * wiggle(k)]);
+                let y = 0.01 * wiggle(k);
+                let _ = est.set(if k % 250 < 5 {
+                    &[]
+                } else {
+                    std::slice::from_ref(&y)
+                });
                 let _ =
                     est.set_params(&[-1.948694, a2, -0.0011800 * s, -0.0011605 * s], &[1e-3; 4]);
                 est.estimate_flags = if k % 150 < 10 {
-                    ident_flags::ILL_CONDITIONED
+                    ident_flags::ILL_CONDITIONED | ident_flags::ill_conditioned_at(0)
+                } else if k % 150 < 20 {
+                    ident_flags::ILL_CONDITIONED | ident_flags::ill_conditioned_at(4)
                 } else {
                     0
                 };

@@ -498,7 +498,8 @@ fn gpc_commands_respect_the_limits_around_trim() {
         y: [0.0; 2],
         p: [0.0; 2],
     };
-    let (mut y, mut at_limit) = (0.0, 0);
+    // The applied command starts from trim + u_initial (0), where GPC's own history starts.
+    let (mut y, mut at_limit, mut at_rate, mut prev, mut worst_rate) = (0.0, 0, 0, 1.0, 0.0f64);
     for k in 0..400u64 {
         let inputs = Inputs {
             estimate: Some(estimate_of(y, &theta, 0)),
@@ -511,9 +512,19 @@ fn gpc_commands_respect_the_limits_around_trim() {
         if u == -1.0 || u == 3.0 {
             at_limit += 1;
         }
+        // The total command — GPC's move plus a dither flip of up to 2 × 0.05 — keeps du_max.
+        let rate = (u - prev).abs();
+        worst_rate = worst_rate.max(rate);
+        assert!(rate <= 0.1 + 1e-12, "frame {k}: |Δu| = {rate}");
+        if rate > 0.1 - 1e-12 {
+            at_rate += 1;
+        }
+        prev = u;
         y = plant.step(u - 1.0);
     }
+    eprintln!("gpc limits: {at_limit} frames at ±2, {at_rate} at |Δu| = 0.1 (max {worst_rate})");
     assert!(at_limit > 10, "the limits were exercised: {at_limit}");
+    assert!(at_rate > 10, "the rate limit was exercised: {at_rate}");
 }
 
 #[test]
@@ -556,4 +567,149 @@ fn miac_config_problems_are_named_by_key() {
     assert_eq!(e.len(), 1);
     assert_eq!(e[0].key, "initial_model");
     assert!(MiacNode::new(&c, T).is_err());
+}
+
+/// Drives a [`MiacNode`] with one estimate and counts the events of `code`.
+fn step_counting(node: &mut MiacNode, k: u64, est: Estimate, code: u32) -> (Outputs, usize) {
+    let inputs = Inputs {
+        estimate: Some(est),
+        ..Inputs::default()
+    };
+    let mut out = Outputs::default();
+    node.step(&time(k), &inputs, &mut out);
+    let n = out
+        .events
+        .as_slice()
+        .iter()
+        .filter(|e| e.code == code)
+        .count();
+    (out, n)
+}
+
+#[test]
+fn an_ill_conditioned_channel_does_not_block_another_channels_redesigns() {
+    // Two channels from one command: channel 0 (params 0..2) sees y0(k) = 0.9 y0(k−1) +
+    // 0.5 u(k−1) under a PRBS; channel 1 (params 2..4) sees y1 ≡ 0, so φ1 = [0, u] has rank one
+    // and that channel is ill-conditioned (as in the rank-one test above).
+    let c: PassThroughEstimatorConfig = toml::from_str(
+        "[[ident]]\noutput = 0\ninput = \"command\"\nna = 1\nnb = 1\n\
+         [[ident]]\noutput = 1\ninput = \"command\"\nna = 1\nnb = 1\n\
+         rls = { initial_covariance = 1e8, max_trace_per_parameter = 1e8 }",
+    )
+    .unwrap();
+    let mut est_node = EstimatorNode::new(&c).unwrap();
+    let controller = |output: usize, offset: usize| {
+        let c: MiacNodeConfig = toml::from_str(&format!(
+            "output = {output}\nparam_offset = {offset}\nna = 1\nnb = 1\nadapt_after_s = 1.0\n\
+             initial_model = {{ a = [-0.8], b = [0.4] }}\ndesign = {{ kind = \"gpc\" }}\n\
+             supervisor = {{ every_frames = 25 }}"
+        ))
+        .unwrap();
+        MiacNode::new(&c, T).unwrap()
+    };
+    let (mut miac0, mut miac1) = (controller(0, 0), controller(1, 2));
+    let (mut y0, mut u_prev) = (0.0, None::<f64>);
+    let (mut refused0, mut refused1) = (0, 0);
+    for k in 0..300u64 {
+        if let Some(u) = u_prev {
+            y0 = 0.9 * y0 + 0.5 * u;
+        }
+        let mut s = Sensors::blank(NodeRole::Plant);
+        s.set(&[y0, 0.0]).unwrap();
+        let mut cmd = aeroloop_schemas::ActuatorCommand::blank(NodeRole::Controller);
+        let inputs = Inputs {
+            sensors: Some(s),
+            command: u_prev.map(|u| {
+                cmd.set(&[u]).unwrap();
+                cmd
+            }),
+            ..Inputs::default()
+        };
+        let mut out = Outputs::default();
+        est_node.step(&time(k), &inputs, &mut out);
+        let est = estimate(&out);
+        if time(k).t >= 1.0 {
+            // The summary says "some channel is ill-conditioned" (what the controller used to
+            // read), the per-channel bits say which one.
+            let f = est.estimate_flags;
+            assert_ne!(f & ident_flags::ILL_CONDITIONED, 0, "frame {k}: {f:#x}");
+            assert_ne!(
+                f & ident_flags::ill_conditioned_at(2),
+                0,
+                "frame {k}: {f:#x}"
+            );
+            assert_eq!(
+                f & ident_flags::ill_conditioned_at(0),
+                0,
+                "frame {k}: {f:#x}"
+            );
+        }
+        refused0 += step_counting(&mut miac0, k, est, ident_events::REDESIGN_REFUSED).1;
+        refused1 += step_counting(&mut miac1, k, est, ident_events::REDESIGN_REFUSED).1;
+        u_prev = Some(prbs(k));
+    }
+    let design0: Vec<f64> = miac0.design_parameters().collect();
+    eprintln!(
+        "two channels: MIAC 0 {} redesigns, design {design0:?}; MIAC 1 {} redesigns, {} refusals",
+        miac0.redesigns(),
+        miac1.redesigns(),
+        miac1.refusals()
+    );
+    // Channel 0's controller redesigns on schedule (frames 50..300, every 25) from the true model.
+    assert_eq!(refused0, 0);
+    assert_eq!(miac0.refusals(), 0);
+    assert!(miac0.redesigns() >= 10, "{}", miac0.redesigns());
+    assert!(
+        (design0[0] + 0.9).abs() < 1e-5 && (design0[1] - 0.5).abs() < 1e-5,
+        "{design0:?}"
+    );
+    // Channel 1's controller refuses its own ill-conditioned estimate, with one event.
+    assert_eq!(miac1.redesigns(), 0);
+    assert!(miac1.refusals() >= 10, "{}", miac1.refusals());
+    assert_eq!(refused1, 1);
+}
+
+#[test]
+fn per_channel_flags_fall_back_on_the_summary_bit() {
+    use ident_flags::{channel_ill_conditioned, ill_conditioned_at, ILL_CONDITIONED};
+    // The layout of the estimator docs: bit 8 + offset.
+    assert_eq!(ill_conditioned_at(0), 1 << 8);
+    assert_eq!(ill_conditioned_at(7), 1 << 15);
+    assert_eq!(ill_conditioned_at(8), 0);
+    assert_eq!(ident_flags::unstable_model_at(3), 1 << 19);
+    // An estimator that publishes only the schema's bit: every channel counts as flagged.
+    assert!(channel_ill_conditioned(ILL_CONDITIONED, 0));
+    assert!(channel_ill_conditioned(ILL_CONDITIONED, 4));
+    // With per-channel bits, only the named channel.
+    let f = ILL_CONDITIONED | ill_conditioned_at(4);
+    assert!(channel_ill_conditioned(f, 4));
+    assert!(!channel_ill_conditioned(f, 0));
+    assert!(!channel_ill_conditioned(0, 0));
+}
+
+#[test]
+fn an_estimate_without_the_output_raises_one_event_per_loss() {
+    let theta = true_theta(A, B);
+    let mut node = miac(RST, "output = 3", theta);
+    let short = estimate_of(0.0, &theta, 0); // one entry: no entry 3
+    let mut full = short;
+    full.set(&[0.0; 4]).unwrap();
+    let mut events = 0;
+    for k in 0..50u64 {
+        let (out, n) = step_counting(&mut node, k, short, event_code::INPUT_REJECTED);
+        assert!(
+            out.command.is_none() && out.telemetry.is_none(),
+            "frame {k}"
+        );
+        events += n;
+    }
+    assert_eq!(events, 1, "one event when the loss starts");
+    for k in 50..60u64 {
+        let (out, n) = step_counting(&mut node, k, full, event_code::INPUT_REJECTED);
+        assert!(out.command.is_some(), "frame {k}: control resumes");
+        assert_eq!(n, 0);
+    }
+    let (out, n) = step_counting(&mut node, 60, short, event_code::INPUT_REJECTED);
+    assert!(out.command.is_none());
+    assert_eq!(n, 1, "a new loss is reported again");
 }

@@ -7,8 +7,10 @@
 //! estimate's `params`; this node reads its channel's slice, and a [`RedesignSupervisor`] decides
 //! when the controller is recomputed from it: every `every_frames` frames or when `θ̂` moved by
 //! more than `relative_change`, refusing (and keeping the last good design) when the estimate is
-//! non-finite, flagged ill-conditioned by the estimator ([`ident_flags::ILL_CONDITIONED`]),
-//! unstable (with `require_stable_model`), or gives no design. The designs:
+//! non-finite, flagged ill-conditioned by the estimator — this channel's own bit, found by
+//! `param_offset` ([`ident_flags::channel_ill_conditioned`]), so another channel's poor
+//! excitation does not freeze this design — unstable (with `require_stable_model`), or gives no
+//! design. The designs:
 //! - **R-S-T** (study 004 eq. 24): `S u + R y = T (B_m/A_m) r`, `A S + q⁻ᵈ B R = P` with the
 //!   configured closed-loop poles `P`, `T = P / B(1)`, `A_m` the tracking reference model;
 //! - **GPC** (study 004 eqs. 25–27): CARIMA predictor, horizons `n_y = 20`, `n_u = 10` by
@@ -17,8 +19,16 @@
 //! Command: `u = u_trim + u_design + dither` — off-trim (the designs work on deviations of `y`,
 //! `r` and `u` from the trims, as the identifier does), plus a seeded PRBS dither (amplitude,
 //! clock period in frames) that keeps the loop exciting the identifier (study 004 §V: "a
-//! pseudo-random binary sequence was added as a dither to input"). With GPC the total command is
-//! also clipped to the configured limits (in deviation units, shifted by the trim).
+//! pseudo-random binary sequence was added as a dither to input"). With GPC the total command
+//! obeys GPC's limits too (in deviation units, shifted by the trim): its change from the command
+//! applied on the previous frame is clipped to `±du_max`, then its magnitude to
+//! `[u_min, u_max]` — so a PRBS flip (a step of twice the amplitude) on top of a full GPC move
+//! cannot exceed the rate the limits promise (the interval is never empty: the previous command
+//! was inside the magnitude limits). GPC's own Δu history holds its own moves, the dither not
+//! included; the applied command differs from `GPC + dither` only while this clip acts, and (a
+//! rate limiter, not an integrator) catches up as soon as GPC's move and the dither's step leave
+//! room within `du_max` — so GPC's predictor is off by that lag alone. Feeding GPC the applied
+//! move would need an input on [`GpcController`] that `step` does not have.
 //!
 //! Before the first redesign, and until `adapt_after_s`, the node flies the fixed design computed
 //! from `initial_model` (e.g. the nominal model of the flight condition), so the identifier can
@@ -133,7 +143,12 @@ pub struct MiacNodeConfig {
     /// the estimator identified from (its `input = "surface"`), 1/s; absent: the identified model
     /// is already the one from the command. With it, each design model is the identified one
     /// times the actuator at this node's period, `α = e^{−λT}`: `A (1 − α q⁻¹)`, `(1 − α) B`,
-    /// one more frame of delay (the actuator latches the command for the next frame).
+    /// one more frame of delay. The extra delay is the zero-order-hold discretisation of the lag,
+    /// `p(t+1) = α p(t) + (1 − α) u_c(t)`, i.e. `(1 − α) q⁻¹ / (1 − α q⁻¹)`: the position at the
+    /// end of a frame is moved only by the command held over that frame. That is how the
+    /// actuator node (`SurfaceSetNode`) advances — it integrates `[t − T, t]` with the command
+    /// latched before, publishes, then latches the new one — so the surface it publishes at `t`
+    /// does not yet contain the command of `t`.
     #[serde(default)]
     pub actuator_lambda_per_s: Option<f64>,
 }
@@ -320,11 +335,14 @@ impl Redesign for Design {
 ///
 /// Contract: built for the controller's period `period_s` (the R-S-T poles are mapped with it;
 /// the estimator must run at the same period for `θ̂` to be a model at this sample time). No
-/// estimate yet (or one without `y`): no output. Each step: from `adapt_after_s` on, when the
-/// estimate carries this channel's parameters, the supervisor may redesign (a refusal that
-/// starts a streak raises [`ident_events::REDESIGN_REFUSED`]); then the design computes the
-/// deviation command from `r − y_trim` and `y − y_trim`, the dither is added and the command
-/// published with the telemetry. A non-finite command is withheld with an
+/// estimate yet: no output. An estimate without entry `output`: no output, and an
+/// [`event_code::INPUT_REJECTED`] event when that starts (control is lost until it returns).
+/// Each step: from `adapt_after_s` on, when the estimate carries this channel's parameters, the
+/// supervisor may redesign (a refusal that starts a streak raises
+/// [`ident_events::REDESIGN_REFUSED`]); then the design computes the
+/// deviation command from `r − y_trim` and `y − y_trim`, the dither is added (with GPC: the sum
+/// rate- and magnitude-limited against the previous applied command) and the command published
+/// with the telemetry. A non-finite command is withheld with an
 /// [`event_code::OUTPUT_NON_FINITE`] event. No allocation per step.
 #[derive(Debug, Clone)]
 pub struct MiacNode {
@@ -335,6 +353,11 @@ pub struct MiacNode {
     identified_in_force: bool,
     refusing: bool,
     short_estimate: bool,
+    /// The estimate lacked entry `output` on the last step (event raised).
+    missing_output: bool,
+    /// The command applied on the previous frame (GPC's rate limit of the total command);
+    /// starts at `command_trim + u_initial`, where GPC's own history starts.
+    u_applied: f64,
     /// `y*(t), y*(t−1), …` (R-S-T), for the promised response.
     y_star: [f64; POLY_CAPACITY],
     /// The actuator pole at this node's period, when configured.
@@ -374,6 +397,12 @@ impl MiacNode {
             identified_in_force: false,
             refusing: false,
             short_estimate: false,
+            missing_output: false,
+            u_applied: config.command_trim
+                + match &config.design {
+                    MiacDesignConfig::Gpc(g) => g.u_initial,
+                    MiacDesignConfig::Rst(_) => 0.0,
+                },
             y_star: [0.0; POLY_CAPACITY],
             alpha: config.actuator_pole(period_s),
         })
@@ -416,7 +445,7 @@ impl MiacNode {
         let Ok(model) = design_model(&theta[..na], &theta[na..], c.delay, self.alpha) else {
             return;
         };
-        let ill = flags & ident_flags::ILL_CONDITIONED != 0;
+        let ill = ident_flags::channel_ill_conditioned(flags, o);
         let step = self.supervisor.step(&model, ill, &mut self.design);
         match step.status {
             RedesignStatus::Held => {}
@@ -466,8 +495,18 @@ impl StepCore for MiacNode {
             return;
         };
         let Some(&y) = est.values().get(self.config.output) else {
+            if !self.missing_output {
+                outputs.events.push(event(
+                    severity::WARNING,
+                    event_code::INPUT_REJECTED,
+                    est.values().len() as f64,
+                    "miac: estimate lacks output",
+                ));
+            }
+            self.missing_output = true;
             return;
         };
+        self.missing_output = false;
         if time.t >= self.config.adapt_after_s {
             self.supervise(est.parameters(), est.estimate_flags, outputs);
         }
@@ -497,7 +536,12 @@ impl StepCore for MiacNode {
         let dither = self.dither.as_mut().map_or(0.0, Prbs::next_sample);
         let mut u = u_trim + u_dev + dither;
         if let MiacDesignConfig::Gpc(g) = &self.config.design {
-            u = u.clamp(u_trim + g.u_min, u_trim + g.u_max);
+            // Rate first, around the applied command, then magnitude: the interval
+            // [max(prev − du_max, min), min(prev + du_max, max)] holds prev, so it is not empty.
+            let prev = self.u_applied;
+            let lo = (prev - g.du_max).max(u_trim + g.u_min);
+            let hi = (prev + g.du_max).min(u_trim + g.u_max);
+            u = u.clamp(lo, hi);
         }
         if !u.is_finite() {
             outputs.events.push(event(
@@ -513,6 +557,7 @@ impl StepCore for MiacNode {
             return;
         }
         outputs.command = Some(cmd);
+        self.u_applied = u;
         let mut tel = ControllerTelemetry::blank(NodeRole::Controller);
         tel.len = 1;
         tel.r_len = 1;
