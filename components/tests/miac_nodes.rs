@@ -528,6 +528,67 @@ fn gpc_commands_respect_the_limits_around_trim() {
 }
 
 #[test]
+fn gpc_history_holds_the_applied_commands_dither_and_clips_included() {
+    // The deploy's dither (±0.3, bit held 3 frames) with a rate limit of 0.1 (which a dither flip
+    // always hits) and of 1.0 (which the dither alone seldom hits): the applied command differs
+    // from GPC's own on most frames, by the dither and by the clip. GPC's history must be the
+    // applied one: u(t−1) = the last command − trim, and the past moves Δu(t−1−i) = the
+    // differences of the published commands (u(−1) = trim + u_initial = trim).
+    let theta = true_theta(A, B);
+    let trim = 1.0;
+    for (du_max, clip_frames) in [(0.1, 300..=400), (1.0, 1..=100)] {
+        let gpc = format!(
+            "{{ kind = \"gpc\", lambda = 0.1, u_min = -2.0, u_max = 2.0, du_max = {du_max:?} }}"
+        );
+        let mut node = miac(
+            &gpc,
+            "command_trim = 1.0\ndither = { amplitude = 0.3, clock_period = 3, seed = 7 }\n\
+             reference = [{ axis = 0, kind = \"doublet\", amplitude = 10.0, start_s = 0.1, duration_s = 2.0 }]",
+            theta,
+        );
+        let mut plant = ArxLoop {
+            theta,
+            alpha: (-20.2 * T).exp(),
+            y: [0.0; 2],
+            p: [0.0; 2],
+        };
+        let (mut y, mut applied, mut at_rate) = (0.0, vec![0.0], 0);
+        let mut worst = 0.0f64;
+        for k in 0..400u64 {
+            let inputs = Inputs {
+                estimate: Some(estimate_of(y, &theta, 0)),
+                ..Inputs::default()
+            };
+            let mut out = Outputs::default();
+            node.step(&time(k), &inputs, &mut out);
+            let u = out.command.unwrap().values()[0];
+            applied.push(u - trim);
+            let n = applied.len();
+            at_rate += usize::from((applied[n - 1] - applied[n - 2]).abs() > du_max - 1e-12);
+            let g = node.gpc().expect("a GPC design");
+            worst = worst.max((g.last_input() - applied[n - 1]).abs());
+            for (i, du) in g.past_moves().iter().enumerate() {
+                // Move i back: applied[n−1−i] − applied[n−2−i]; zero before the first frame.
+                let expected = if i + 2 <= n {
+                    applied[n - 1 - i] - applied[n - 2 - i]
+                } else {
+                    0.0
+                };
+                worst = worst.max((du - expected).abs());
+            }
+            y = plant.step(u - trim);
+        }
+        eprintln!(
+            "du_max {du_max}: gpc history vs applied commands: max difference {worst:.1e}; rate \
+             clip bound on {at_rate} of 400 frames"
+        );
+        // Round-off of the trim only (u − 1 + 1): GPC's own moves would be off by the dither.
+        assert!(worst < 1e-14, "du_max {du_max}: {worst}");
+        assert!(clip_frames.contains(&at_rate), "du_max {du_max}: {at_rate}");
+    }
+}
+
+#[test]
 fn miac_config_problems_are_named_by_key() {
     let c: MiacNodeConfig = toml::from_str(
         "na = 2\nnb = 7\nparam_offset = 1\noutput = 40\nadapt_after_s = -1.0\n\

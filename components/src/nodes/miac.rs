@@ -20,15 +20,21 @@
 //! `r` and `u` from the trims, as the identifier does), plus a seeded PRBS dither (amplitude,
 //! clock period in frames) that keeps the loop exciting the identifier (study 004 §V: "a
 //! pseudo-random binary sequence was added as a dither to input"). With GPC the total command
-//! obeys GPC's limits too (in deviation units, shifted by the trim): its change from the command
-//! applied on the previous frame is clipped to `±du_max`, then its magnitude to
-//! `[u_min, u_max]` — so a PRBS flip (a step of twice the amplitude) on top of a full GPC move
-//! cannot exceed the rate the limits promise (the interval is never empty: the previous command
-//! was inside the magnitude limits). GPC's own Δu history holds its own moves, the dither not
-//! included; the applied command differs from `GPC + dither` only while this clip acts, and (a
-//! rate limiter, not an integrator) catches up as soon as GPC's move and the dither's step leave
-//! room within `du_max` — so GPC's predictor is off by that lag alone. Feeding GPC the applied
-//! move would need an input on [`GpcController`] that `step` does not have.
+//! obeys GPC's limits too (in deviation units): its change from the command applied on the
+//! previous frame is clipped to `±du_max`, then its magnitude to `[u_min, u_max]` — so a PRBS
+//! flip (a step of twice the amplitude) on top of a full GPC move cannot exceed the rate the
+//! limits promise (the interval is never empty: the previous command was inside the magnitude
+//! limits).
+//!
+//! GPC's input history holds the **applied** commands (deviations from trim), dither and both
+//! clips included: each frame the node runs GPC, forms the applied command and reports it back
+//! ([`GpcController::record_applied`]), so GPC's past moves and `u(t−1)` are the ones the plant
+//! received. Why: the receding-horizon move is computed from the CARIMA prediction (study 004
+//! eqs. 25–27), and a predictor fed GPC's own moves — inputs the plant never got whenever the
+//! dither is on or a clip binds — mispredicts the free response by the dither filtered through
+//! the model, every frame. When GPC refuses a sample (non-finite `r` or `y`: its histories do
+//! not advance), the node holds the previous applied command without dither, so the plant's
+//! input stays the one GPC's history ends with.
 //!
 //! Before the first redesign, and until `adapt_after_s`, the node flies the fixed design computed
 //! from `initial_model` (e.g. the nominal model of the flight condition), so the identifier can
@@ -341,8 +347,8 @@ impl Redesign for Design {
 /// supervisor may redesign (a refusal that starts a streak raises
 /// [`ident_events::REDESIGN_REFUSED`]); then the design computes the
 /// deviation command from `r − y_trim` and `y − y_trim`, the dither is added (with GPC: the sum
-/// rate- and magnitude-limited against the previous applied command) and the command published
-/// with the telemetry. A non-finite command is withheld with an
+/// rate- and magnitude-limited against the previous applied command, and the result reported
+/// back to GPC as the applied input) and the command published with the telemetry. A non-finite command is withheld with an
 /// [`event_code::OUTPUT_NON_FINITE`] event. No allocation per step.
 #[derive(Debug, Clone)]
 pub struct MiacNode {
@@ -355,9 +361,6 @@ pub struct MiacNode {
     short_estimate: bool,
     /// The estimate lacked entry `output` on the last step (event raised).
     missing_output: bool,
-    /// The command applied on the previous frame (GPC's rate limit of the total command);
-    /// starts at `command_trim + u_initial`, where GPC's own history starts.
-    u_applied: f64,
     /// `y*(t), y*(t−1), …` (R-S-T), for the promised response.
     y_star: [f64; POLY_CAPACITY],
     /// The actuator pole at this node's period, when configured.
@@ -398,11 +401,6 @@ impl MiacNode {
             refusing: false,
             short_estimate: false,
             missing_output: false,
-            u_applied: config.command_trim
-                + match &config.design {
-                    MiacDesignConfig::Gpc(g) => g.u_initial,
-                    MiacDesignConfig::Rst(_) => 0.0,
-                },
             y_star: [0.0; POLY_CAPACITY],
             alpha: config.actuator_pole(period_s),
         })
@@ -418,6 +416,15 @@ impl MiacNode {
     #[must_use]
     pub fn refusals(&self) -> u64 {
         self.supervisor.refusals()
+    }
+
+    /// The GPC controller (its applied-input history), when the design is GPC.
+    #[must_use]
+    pub fn gpc(&self) -> Option<&GpcController> {
+        match &self.design {
+            Design::Gpc(c) => Some(c),
+            Design::Rst(_) => None,
+        }
     }
 
     /// The parameters `[a…, b…]` of the design in force.
@@ -479,6 +486,26 @@ impl MiacNode {
     }
 }
 
+/// One GPC frame: GPC's command plus `dither`, clipped — rate first, around the previous applied
+/// command, then magnitude: `[max(prev − du_max, u_min), min(prev + du_max, u_max)]` holds
+/// `prev`, so it is not empty — and recorded in GPC's history as the applied input (module docs).
+/// Deviation units. A refused sample holds `prev`; a non-finite result (returned, so the node
+/// withholds it) records `prev`, which the actuator keeps.
+fn gpc_applied(c: &mut GpcController, r: f64, y: f64, dither: f64) -> f64 {
+    let prev = c.last_input();
+    let o = c.step(r, y);
+    if o.rejected {
+        return prev;
+    }
+    let g = c.config();
+    let lo = (prev - g.du_max).max(g.u_min);
+    let hi = (prev + g.du_max).min(g.u_max);
+    let u = (o.u + dither).clamp(lo, hi);
+    let recorded = c.record_applied(if u.is_finite() { u } else { prev });
+    debug_assert!(recorded, "an accepted step and a command within the limits");
+    u
+}
+
 fn event(severity: u16, code: u32, value: f64, text: &str) -> Event {
     let mut e = Event::new(severity, code, value, text);
     e.header = Event::blank(NodeRole::Controller).header;
@@ -513,7 +540,8 @@ impl StepCore for MiacNode {
         let r: f64 = self.config.reference.iter().map(|p| p.at(time.t)).sum();
         let (y_trim, u_trim) = (self.config.output_trim, self.config.command_trim);
         let (dr, dy) = (r - y_trim, y - y_trim);
-        let (u_dev, x_m) = match &mut self.design {
+        let dither = self.dither.as_mut().map_or(0.0, Prbs::next_sample);
+        let (u, x_m) = match &mut self.design {
             Design::Rst(c) => {
                 let o = c.step(dr, dy);
                 if !o.rejected {
@@ -529,20 +557,10 @@ impl StepCore for MiacNode {
                     .map(|(bi, v)| bi * v)
                     .sum::<f64>()
                     / b.eval(1.0);
-                (o.u, promised + y_trim)
+                (u_trim + o.u + dither, promised + y_trim)
             }
-            Design::Gpc(c) => (c.step(dr, dy).u, r),
+            Design::Gpc(c) => (u_trim + gpc_applied(c, dr, dy, dither), r),
         };
-        let dither = self.dither.as_mut().map_or(0.0, Prbs::next_sample);
-        let mut u = u_trim + u_dev + dither;
-        if let MiacDesignConfig::Gpc(g) = &self.config.design {
-            // Rate first, around the applied command, then magnitude: the interval
-            // [max(prev − du_max, min), min(prev + du_max, max)] holds prev, so it is not empty.
-            let prev = self.u_applied;
-            let lo = (prev - g.du_max).max(u_trim + g.u_min);
-            let hi = (prev + g.du_max).min(u_trim + g.u_max);
-            u = u.clamp(lo, hi);
-        }
         if !u.is_finite() {
             outputs.events.push(event(
                 severity::ERROR,
@@ -557,7 +575,6 @@ impl StepCore for MiacNode {
             return;
         }
         outputs.command = Some(cmd);
-        self.u_applied = u;
         let mut tel = ControllerTelemetry::blank(NodeRole::Controller);
         tel.len = 1;
         tel.r_len = 1;

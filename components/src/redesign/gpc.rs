@@ -1,4 +1,15 @@
 //! Generalised predictive control (study 004 eqs. 25–27; Clarke, Mohtadi & Tuffs 1987).
+//!
+//! What the input history holds: the CARIMA predictor (eq. 25) forms the free response from
+//! the past moves `Δu(t−1), Δu(t−2), …` and the previous input `u(t−1)` that the next move is
+//! added to (the `P Δu_past` of eq. 27). Those must be the inputs the **plant received**, not the
+//! ones the controller asked for: the receding-horizon move is only optimal for the horizon the
+//! predictor sees, and a predictor fed inputs the plant never got mispredicts by their
+//! difference filtered through `q⁻ᵈB/A` — a persistent bias for as long as the host changes the
+//! input (a dither added to the command, a limit outside GPC). [`GpcController::step`] records
+//! its own (clipped) move, which is the applied one when the host applies `u` unchanged; a host
+//! that changes it reports what it applied with [`GpcController::record_applied`] on the same
+//! sample, which rewrites that move as `u − u(t−1)` and `u(t−1)` as `u` for the next step.
 use super::{shift_in, ArxModel, BuildError, DesignError, Poly, Redesign, POLY_CAPACITY};
 use crate::config::{into_result, Checks, ConfigError};
 use serde::{Deserialize, Serialize};
@@ -95,9 +106,10 @@ impl GpcConfig {
 #[derive(Debug, Clone, Copy, PartialEq)]
 #[must_use]
 pub struct GpcOutput {
-    /// The applied control `u(t) = u(t−1) + Δu(t)`, within `[u_min, u_max]`.
+    /// The control `u(t) = u(t−1) + Δu(t)`, within `[u_min, u_max]` (a host that applies another
+    /// input reports it with [`GpcController::record_applied`]).
     pub u: f64,
-    /// The applied move `Δu(t)`, within `±du_max`.
+    /// The move `Δu(t)`, within `±du_max`.
     pub du: f64,
     /// The unconstrained receding-horizon move (eq. 27, first row).
     pub du_unconstrained: f64,
@@ -121,14 +133,17 @@ pub struct GpcOutput {
 /// Constraints, by **clipping** (not a QP): the applied move is clipped to
 /// `[max(−du_max, u_min − u(t−1)), min(du_max, u_max − u(t−1))]`, which is never empty because
 /// `u(t−1)` is within the limits, so inputs and rates always respect the limits exactly; the
-/// predictor is fed the applied move. The price: under active limits the move is not the
+/// predictor is fed the applied move (or the host's, through [`GpcController::record_applied`]).
+/// The price: under active limits the move is not the
 /// constrained optimum over the horizon (a QP over the `n_u` moves would be).
 ///
 /// Call contract: [`GpcController::new`] validates, sizes every buffer from the horizons and
 /// designs from the initial model; [`GpcController::step`]`(r(t), y(t))` returns `u(t)` (a
 /// non-finite sample is refused, the previous `u` returned). [`Redesign::redesign`] recomputes
 /// `K` into a scratch buffer and swaps it in only when the whole design succeeded (model
-/// orders must stay those of the initial model). Neither allocates.
+/// orders must stay those of the initial model). [`GpcController::record_applied`]`(u)`, after an
+/// accepted step and before the next, replaces that sample's input by the one the plant got
+/// (within `[u_min, u_max]`; finite). None of them allocates.
 #[derive(Debug, Clone, PartialEq)]
 pub struct GpcController {
     config: GpcConfig,
@@ -148,9 +163,13 @@ pub struct GpcController {
     f: Vec<f64>,
     /// `y(t), y(t−1), …`.
     y: [f64; POLY_CAPACITY],
-    /// `Δu(t−1), Δu(t−2), …`.
+    /// `Δu(t−1), Δu(t−2), …` of the inputs applied to the plant.
     du: [f64; POLY_CAPACITY],
+    /// The input applied on the last sample, `u(t−1)` of the next step.
     u_prev: f64,
+    /// The input before the last accepted step's (what its move is measured from), while
+    /// [`GpcController::record_applied`] may still amend that step; `None` otherwise.
+    amendable_from: Option<f64>,
 }
 
 impl GpcController {
@@ -171,6 +190,7 @@ impl GpcController {
             y: [0.0; POLY_CAPACITY],
             du: [0.0; POLY_CAPACITY],
             u_prev: config.u_initial,
+            amendable_from: None,
         };
         c.design(model)?;
         Ok(c)
@@ -230,6 +250,8 @@ impl GpcController {
     /// One sample: `u(t)` from the setpoint `r(t)` (held over the horizon) and `y(t)`.
     pub fn step(&mut self, r: f64, y: f64) -> GpcOutput {
         if !(r.is_finite() && y.is_finite()) {
+            // Nothing entered the histories, so there is no sample to amend either.
+            self.amendable_from = None;
             return GpcOutput {
                 u: self.u_prev,
                 du: 0.0,
@@ -267,6 +289,7 @@ impl GpcController {
         let u = (self.u_prev + clipped).clamp(c.u_min, c.u_max);
         let du = if limited { u - self.u_prev } else { clipped };
         shift_in(&mut self.du, du);
+        self.amendable_from = Some(self.u_prev);
         self.u_prev = u;
         GpcOutput {
             u,
@@ -277,12 +300,53 @@ impl GpcController {
         }
     }
 
+    /// Records `u` as the input actually applied on the last step's sample (module docs): that
+    /// sample's move becomes `u − u(t−1)` and the next step starts from `u`. Returns false and
+    /// changes nothing when there is no step to amend (none yet, the last one was rejected, or
+    /// a [`GpcController::reset`] since), or `u` is non-finite or outside `[u_min, u_max]` (the
+    /// next step's clip interval holds `u(t−1)` only if `u(t−1)` is within the limits). A rate
+    /// beyond `du_max` is recorded as applied: the plant got it. May be called again on the same
+    /// sample (the last call counts). No allocation.
+    #[must_use]
+    pub fn record_applied(&mut self, u: f64) -> bool {
+        let c = &self.config;
+        let Some(before) = self.amendable_from else {
+            return false;
+        };
+        if !(u.is_finite() && u >= c.u_min && u <= c.u_max) {
+            return false;
+        }
+        self.du[0] = u - before;
+        self.u_prev = u;
+        true
+    }
+
     /// Zero histories; `u(t−1)` back to `u_initial` (the design stays).
     pub fn reset(&mut self) {
         self.y = [0.0; POLY_CAPACITY];
         self.du = [0.0; POLY_CAPACITY];
         self.f.fill(0.0);
         self.u_prev = self.config.u_initial;
+        self.amendable_from = None;
+    }
+
+    /// The input applied on the last sample: `u(t−1)` of the next step.
+    #[must_use]
+    pub fn last_input(&self) -> f64 {
+        self.u_prev
+    }
+
+    /// The past moves `Δu(t−1), Δu(t−2), …` the predictor uses (of the applied inputs;
+    /// [`POLY_CAPACITY`] entries, zero before the first sample).
+    #[must_use]
+    pub fn past_moves(&self) -> &[f64] {
+        &self.du
+    }
+
+    /// The config the controller was built with.
+    #[must_use]
+    pub fn config(&self) -> &GpcConfig {
+        &self.config
     }
 
     /// The gain row `K = e₁ᵀ (HᵀH + λI)⁻¹ Hᵀ` (length `n_y`).
