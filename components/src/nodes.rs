@@ -240,7 +240,13 @@ impl EstimatorNode {
 }
 
 /// An event with its header's source set (the shell stamps the rest).
-fn node_event(role: NodeRole, severity: u16, code: u32, value: f64, text: &str) -> Event {
+pub(crate) fn node_event(
+    role: NodeRole,
+    severity: u16,
+    code: u32,
+    value: f64,
+    text: &str,
+) -> Event {
     let mut e = Event::new(severity, code, value, text);
     e.header = Event::blank(role).header;
     e

@@ -5,11 +5,12 @@
 //! model of the actuator limits, which the inner loop does not have. The law itself is
 //! [`crate::adaptive::anti_windup::AntiWindupMrac`]; this adapter picks the state entries out of
 //! the estimate, builds the reference `r` from pilot inputs, sends `sat(u)` and reports.
+use super::node_event;
 use crate::adaptive::anti_windup::{AntiWindupConfig, AntiWindupMrac};
 use crate::config::{Checks, ConfigError, InvalidConfig};
 use crate::nodes::PilotInput;
 use aeroloop_schemas::{
-    event_code, severity, ActuatorCommand, ControllerTelemetry, Event, FrameTime, Inputs, NodeRole,
+    event_code, severity, ActuatorCommand, ControllerTelemetry, FrameTime, Inputs, NodeRole,
     Outputs, Sample, StepCore, MAX_STATES, MAX_SURFACES,
 };
 use serde::{Deserialize, Serialize};
@@ -73,25 +74,11 @@ impl AntiWindupNodeConfig {
                 &format!("more inputs than a command's {MAX_SURFACES}"),
             );
         }
-        for (i, p) in self.pilot.iter().enumerate() {
-            if p.axis >= n_r {
-                c.fail(
-                    &format!("pilot[{i}].axis"),
-                    &format!("reference {} does not exist (the law has {n_r})", p.axis),
-                );
-            }
-            c.finite(&format!("pilot[{i}].amplitude"), p.amplitude);
-            c.non_negative(&format!("pilot[{i}].start_s"), p.start_s);
-            c.non_negative(&format!("pilot[{i}].duration_s"), p.duration_s);
-        }
+        PilotInput::check_schedule(&mut c, "pilot", &self.pilot, n_r, |axis| {
+            format!("reference {axis} does not exist (the law has {n_r})")
+        });
         c.finish()
     }
-}
-
-fn event(severity: u16, code: u32, value: f64, text: &str) -> Event {
-    let mut e = Event::new(severity, code, value, text);
-    e.header = Event::blank(NodeRole::Controller).header;
-    e
 }
 
 /// The anti-windup MRAC controller node.
@@ -147,7 +134,8 @@ impl StepCore for AntiWindupNode {
         let mut x = [0.0; MAX_STATES];
         for (slot, &i) in x.iter_mut().zip(&self.config.state_indices) {
             let Some(v) = values.get(i) else {
-                outputs.events.push(event(
+                outputs.events.push(node_event(
+                    NodeRole::Controller,
                     severity::WARNING,
                     event_code::INPUT_REJECTED,
                     values.len() as f64,
@@ -159,14 +147,13 @@ impl StepCore for AntiWindupNode {
         }
         let n_r = self.core.references();
         let mut r = [0.0; MAX_SURFACES];
-        for p in &self.config.pilot {
-            r[p.axis] += p.at(time.t);
-        }
+        PilotInput::sum_into(&self.config.pilot, time.t, &mut r);
         let Ok(status) = self.core.step(time.t, &x[..n_p], &r[..n_r]) else {
             return;
         };
         if status.diverged {
-            outputs.events.push(event(
+            outputs.events.push(node_event(
+                NodeRole::Controller,
                 severity::WARNING,
                 event_code::ADAPTATION_OFF,
                 status.gain_norm,
@@ -175,7 +162,8 @@ impl StepCore for AntiWindupNode {
         }
         let u = self.core.command();
         if u.iter().any(|v| !v.is_finite()) {
-            outputs.events.push(event(
+            outputs.events.push(node_event(
+                NodeRole::Controller,
                 severity::ERROR,
                 event_code::OUTPUT_NON_FINITE,
                 0.0,

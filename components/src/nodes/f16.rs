@@ -32,6 +32,7 @@
 //! a `C_mα` change, on this aircraft) act on every interval starting at `t_change` or later
 //! (within 1e-9 s); the models for them are built in `new`, so the step switches a reference.
 use super::multi::publish_measured;
+use super::node_event;
 use crate::config::{Checks, ConfigError, InvalidConfig};
 use crate::f16::{
     trim, F16Config, F16Error, Trim, TrimError, TrimRequest, TrimSolverConfig, F16, N_CONTROLS,
@@ -39,8 +40,7 @@ use crate::f16::{
 };
 use crate::sensors::{SensorSet, SensorSetConfig};
 use aeroloop_schemas::{
-    event_code, severity, Event, FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore,
-    MAX_SURFACES,
+    event_code, severity, FrameTime, Inputs, NodeRole, Outputs, StepCore, MAX_SURFACES,
 };
 use serde::{Deserialize, Serialize};
 
@@ -216,12 +216,6 @@ impl F16PlantConfig {
     }
 }
 
-fn event(severity: u16, code: u32, value: f64, text: &str) -> Event {
-    let mut e = Event::new(severity, code, value, text);
-    e.header = Event::blank(NodeRole::Plant).header;
-    e
-}
-
 /// The nonlinear F-16 as the plant node (see the module docs for signals, units and timing).
 ///
 /// Contract: [`F16PlantNode::new`] validates, trims (refusing an impossible trim) and builds one
@@ -338,7 +332,8 @@ impl StepCore for F16PlantNode {
     fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
         if let Some(s) = inputs.surfaces.as_ref() {
             if let Err((value, text)) = self.take_surfaces(s.effective_values()) {
-                outputs.events.push(event(
+                outputs.events.push(node_event(
+                    NodeRole::Plant,
                     severity::WARNING,
                     event_code::INPUT_REJECTED,
                     value,
@@ -357,7 +352,8 @@ impl StepCore for F16PlantNode {
             if next.iter().all(|v| v.is_finite()) {
                 self.x = next;
             } else {
-                outputs.events.push(event(
+                outputs.events.push(node_event(
+                    NodeRole::Plant,
                     severity::ERROR,
                     event_code::OUTPUT_NON_FINITE,
                     time.t,

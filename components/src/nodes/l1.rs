@@ -6,10 +6,11 @@
 //! ([`crate::adaptive::l1::L1Controller`]); this file only decides which estimate entry is which
 //! state, what the command is at `t`, and what goes into the telemetry sample.
 use super::multi::PilotInput;
+use super::node_event;
 use crate::adaptive::l1::{L1Config, L1Controller, L1TelemetryKind};
 use crate::config::{Checks, ConfigError, InvalidConfig};
 use aeroloop_schemas::{
-    event_code, severity, ActuatorCommand, ControllerTelemetry, Event, FrameTime, Inputs, NodeRole,
+    event_code, severity, ActuatorCommand, ControllerTelemetry, FrameTime, Inputs, NodeRole,
     Outputs, Sample, StepCore, MAX_STATES, MAX_SURFACES,
 };
 use serde::{Deserialize, Serialize};
@@ -79,25 +80,11 @@ impl L1NodeConfig {
                 );
             }
         }
-        for (i, p) in self.reference.iter().enumerate() {
-            if p.axis >= q {
-                c.fail(
-                    &format!("reference[{i}].axis"),
-                    &format!("command {} does not exist (b2 has {q} columns)", p.axis),
-                );
-            }
-            c.finite(&format!("reference[{i}].amplitude"), p.amplitude);
-            c.non_negative(&format!("reference[{i}].start_s"), p.start_s);
-            c.non_negative(&format!("reference[{i}].duration_s"), p.duration_s);
-        }
+        PilotInput::check_schedule(&mut c, "reference", &self.reference, q, |axis| {
+            format!("command {axis} does not exist (b2 has {q} columns)")
+        });
         c.finish()
     }
-}
-
-fn event(code: u32, sev: u16, value: f64, text: &str) -> Event {
-    let mut e = Event::new(sev, code, value, text);
-    e.header = Event::blank(NodeRole::Controller).header;
-    e
 }
 
 /// The L1 controller node.
@@ -157,9 +144,10 @@ impl StepCore for L1Node {
             match values.get(i) {
                 Some(v) => *slot = *v,
                 None => {
-                    outputs.events.push(event(
-                        event_code::INPUT_REJECTED,
+                    outputs.events.push(node_event(
+                        NodeRole::Controller,
                         severity::WARNING,
+                        event_code::INPUT_REJECTED,
                         values.len() as f64,
                         "estimate too short",
                     ));
@@ -168,24 +156,24 @@ impl StepCore for L1Node {
             }
         }
         let mut z = [0.0; MAX_SURFACES];
-        for p in &self.reference {
-            z[p.axis] += p.at(time.t);
-        }
+        PilotInput::sum_into(&self.reference, time.t, &mut z);
         let Ok(out) = self.core.step(time.t, &x[..np], &z[..q]) else {
             return;
         };
         if out.status.diverged {
-            outputs.events.push(event(
-                event_code::ADAPTATION_OFF,
+            outputs.events.push(node_event(
+                NodeRole::Controller,
                 severity::WARNING,
+                event_code::ADAPTATION_OFF,
                 out.status.weight_norm,
                 "adaptation off: divergence",
             ));
         }
         if !out.command_finite {
-            outputs.events.push(event(
-                event_code::OUTPUT_NON_FINITE,
+            outputs.events.push(node_event(
+                NodeRole::Controller,
                 severity::ERROR,
+                event_code::OUTPUT_NON_FINITE,
                 0.0,
                 "l1 u non-finite",
             ));

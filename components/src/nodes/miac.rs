@@ -52,6 +52,7 @@
 //! implements [`Redesign`] for it, so one supervisor drives either without a trait object
 //! (rejected: `Box<dyn Redesign>`, which would also need a second trait for `step`).
 use super::multi::PilotInput;
+use super::node_event;
 use crate::config::{Checks, ConfigError, InvalidConfig};
 use crate::estimator::{ident_events, ident_flags};
 use crate::ident::{Prbs, PrbsConfig};
@@ -61,7 +62,7 @@ use crate::redesign::{
     POLY_MAX_DEGREE,
 };
 use aeroloop_schemas::{
-    event_code, severity, ActuatorCommand, ControllerTelemetry, Event, FrameTime, Inputs, NodeRole,
+    event_code, severity, ActuatorCommand, ControllerTelemetry, FrameTime, Inputs, NodeRole,
     Outputs, Sample, StepCore, MAX_PARAMS, MAX_STATES,
 };
 use serde::{Deserialize, Serialize};
@@ -225,17 +226,9 @@ impl MiacNodeConfig {
         if let Some(d) = &self.dither {
             c.nested("dither", d.validate());
         }
-        for (i, p) in self.reference.iter().enumerate() {
-            if p.axis != 0 {
-                c.fail(
-                    &format!("reference[{i}].axis"),
-                    "must be 0 (one SISO channel)",
-                );
-            }
-            c.finite(&format!("reference[{i}].amplitude"), p.amplitude);
-            c.non_negative(&format!("reference[{i}].start_s"), p.start_s);
-            c.non_negative(&format!("reference[{i}].duration_s"), p.duration_s);
-        }
+        PilotInput::check_schedule(&mut c, "reference", &self.reference, 1, |_| {
+            "must be 0 (one SISO channel)".to_string()
+        });
         c.finite("output_trim", self.output_trim);
         c.finite("command_trim", self.command_trim);
         let design_errors = match &self.design {
@@ -438,7 +431,8 @@ impl MiacNode {
         let (o, na, nb) = (c.param_offset, c.na, c.nb);
         let Some(theta) = params.get(o..o + na + nb) else {
             if !self.short_estimate {
-                outputs.events.push(event(
+                outputs.events.push(node_event(
+                    NodeRole::Controller,
                     severity::WARNING,
                     event_code::INPUT_REJECTED,
                     params.len() as f64,
@@ -473,7 +467,8 @@ impl MiacNode {
                     } else {
                         0.0
                     };
-                    outputs.events.push(event(
+                    outputs.events.push(node_event(
+                        NodeRole::Controller,
                         severity::WARNING,
                         ident_events::REDESIGN_REFUSED,
                         value,
@@ -506,12 +501,6 @@ fn gpc_applied(c: &mut GpcController, r: f64, y: f64, dither: f64) -> f64 {
     u
 }
 
-fn event(severity: u16, code: u32, value: f64, text: &str) -> Event {
-    let mut e = Event::new(severity, code, value, text);
-    e.header = Event::blank(NodeRole::Controller).header;
-    e
-}
-
 impl StepCore for MiacNode {
     fn role(&self) -> NodeRole {
         NodeRole::Controller
@@ -523,7 +512,8 @@ impl StepCore for MiacNode {
         };
         let Some(&y) = est.values().get(self.config.output) else {
             if !self.missing_output {
-                outputs.events.push(event(
+                outputs.events.push(node_event(
+                    NodeRole::Controller,
                     severity::WARNING,
                     event_code::INPUT_REJECTED,
                     est.values().len() as f64,
@@ -562,7 +552,8 @@ impl StepCore for MiacNode {
             Design::Gpc(c) => (u_trim + gpc_applied(c, dr, dy, dither), r),
         };
         if !u.is_finite() {
-            outputs.events.push(event(
+            outputs.events.push(node_event(
+                NodeRole::Controller,
                 severity::ERROR,
                 event_code::OUTPUT_NON_FINITE,
                 0.0,

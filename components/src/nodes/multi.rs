@@ -5,21 +5,61 @@
 //! `[t − dt, t]`; a node's first step integrates nothing and outputs its initial state. Which
 //! sample entries mean what is fixed by the configs (the plant's output names, the controller's
 //! `rate_indices`/`other_indices`), not by the runtime.
+use super::node_event;
 use crate::actuators::{SurfaceSet, SurfaceSetConfig};
-use crate::adaptive::{BasisTerm, InnerLoopConfig, InnerLoopController, InnerLoopInputs};
+use crate::adaptive::{
+    AdaptiveStatus, BasisTerm, InnerLoopConfig, InnerLoopController, InnerLoopInputs,
+};
 use crate::config::{Checks, ConfigError, InvalidConfig};
 use crate::linear::{LinearPlant, LinearPlantConfig};
 use crate::sensors::{SensorSet, SensorSetConfig};
 use aeroloop_schemas::{
-    event_code, severity, ActuatorCommand, ControllerTelemetry, Event, FrameTime, Inputs, NodeRole,
+    event_code, severity, ActuatorCommand, ControllerTelemetry, FrameTime, Inputs, NodeRole,
     Outputs, Sample, Sensors, StepCore, SurfacePositions, MAX_STATES, MAX_SURFACES,
 };
 use serde::{Deserialize, Serialize};
 
-pub(crate) fn event(role: NodeRole, severity: u16, code: u32, value: f64, text: &str) -> Event {
-    let mut e = Event::new(severity, code, value, text);
-    e.header = Event::blank(role).header;
-    e
+/// The end of a step every augmented controller node shares: a non-finite command is withheld
+/// with an [`event_code::OUTPUT_NON_FINITE`] event (`non_finite_text`); adaptation tripping off
+/// raises [`event_code::ADAPTATION_OFF`]; `was_active` follows the law; the command is
+/// published. Returns the weight norm for the telemetry (0 without augmentation), or `None` when
+/// no command was published.
+pub(crate) fn publish_command(
+    outputs: &mut Outputs,
+    command: &[f64],
+    finite: bool,
+    adaptation: Option<AdaptiveStatus>,
+    was_active: &mut bool,
+    non_finite_text: &str,
+) -> Option<f64> {
+    if !finite {
+        outputs.events.push(node_event(
+            NodeRole::Controller,
+            severity::ERROR,
+            event_code::OUTPUT_NON_FINITE,
+            0.0,
+            non_finite_text,
+        ));
+        return None;
+    }
+    let mut weight_norm = 0.0;
+    if let Some(a) = adaptation {
+        weight_norm = a.weight_norm;
+        if a.diverged {
+            outputs.events.push(node_event(
+                NodeRole::Controller,
+                severity::WARNING,
+                event_code::ADAPTATION_OFF,
+                a.weight_norm,
+                "adaptation off: divergence",
+            ));
+        }
+        *was_active = a.active;
+    }
+    let mut cmd = ActuatorCommand::blank(NodeRole::Controller);
+    cmd.set(command).ok()?;
+    outputs.command = Some(cmd);
+    Some(weight_norm)
 }
 
 /// The linear plant as a node: surface positions in (one per plant input, in order), outputs
@@ -102,7 +142,7 @@ impl StepCore for LinearPlantNode {
             if s.effective_values().len() == m {
                 self.u[..m].copy_from_slice(s.effective_values());
             } else {
-                outputs.events.push(event(
+                outputs.events.push(node_event(
                     NodeRole::Plant,
                     severity::WARNING,
                     event_code::INPUT_REJECTED,
@@ -205,7 +245,7 @@ impl StepCore for SurfaceSetNode {
             if c.values().len() == self.n_virtual {
                 self.v[..self.n_virtual].copy_from_slice(c.values());
             } else {
-                outputs.events.push(event(
+                outputs.events.push(node_event(
                     NodeRole::Actuator,
                     severity::WARNING,
                     event_code::INPUT_REJECTED,
@@ -253,6 +293,35 @@ pub enum PilotShape {
 }
 
 impl PilotInput {
+    /// Checks the schedule `key = [...]`: each entry's axis below `axes` (otherwise the reason
+    /// `axis_reason(axis)`), a finite amplitude, a non-negative start and duration.
+    pub(crate) fn check_schedule(
+        c: &mut Checks,
+        key: &str,
+        schedule: &[PilotInput],
+        axes: usize,
+        axis_reason: impl Fn(usize) -> String,
+    ) {
+        for (i, p) in schedule.iter().enumerate() {
+            if p.axis >= axes {
+                c.fail(&format!("{key}[{i}].axis"), &axis_reason(p.axis));
+            }
+            c.finite(&format!("{key}[{i}].amplitude"), p.amplitude);
+            c.non_negative(&format!("{key}[{i}].start_s"), p.start_s);
+            c.non_negative(&format!("{key}[{i}].duration_s"), p.duration_s);
+        }
+    }
+
+    /// Adds each entry's value at `t` to its axis of `r` (an axis beyond `r` is ignored;
+    /// [`PilotInput::check_schedule`] refuses one at validation).
+    pub(crate) fn sum_into(schedule: &[PilotInput], t: f64, r: &mut [f64]) {
+        for p in schedule {
+            if let Some(slot) = r.get_mut(p.axis) {
+                *slot += p.at(t);
+            }
+        }
+    }
+
     /// The input's value at `t`.
     #[must_use]
     pub fn at(&self, t: f64) -> f64 {
@@ -411,20 +480,9 @@ impl InnerLoopNodeConfig {
                 );
             }
         }
-        for (i, p) in self.pilot.iter().enumerate() {
-            if p.axis >= axes {
-                c.fail(
-                    &format!("pilot[{i}].axis"),
-                    &format!(
-                        "axis {} does not exist (the reference model has {axes})",
-                        p.axis
-                    ),
-                );
-            }
-            c.finite(&format!("pilot[{i}].amplitude"), p.amplitude);
-            c.non_negative(&format!("pilot[{i}].start_s"), p.start_s);
-            c.non_negative(&format!("pilot[{i}].duration_s"), p.duration_s);
-        }
+        PilotInput::check_schedule(&mut c, "pilot", &self.pilot, axes, |axis| {
+            format!("axis {axis} does not exist (the reference model has {axes})")
+        });
         c.finish()
     }
 }
@@ -483,7 +541,7 @@ impl StepCore for InnerLoopNode {
             self.config.other_indices.len(),
         );
         if !pick(&self.config.rate_indices, &mut x) || !pick(&self.config.other_indices, &mut z) {
-            outputs.events.push(event(
+            outputs.events.push(node_event(
                 NodeRole::Controller,
                 severity::WARNING,
                 event_code::INPUT_REJECTED,
@@ -492,15 +550,13 @@ impl StepCore for InnerLoopNode {
             ));
             return;
         }
-        for p in &self.config.pilot {
-            delta[p.axis] += p.at(time.t);
-        }
+        PilotInput::sum_into(&self.config.pilot, time.t, &mut delta);
         let (dynamic_pressure, alpha, beta) = match &self.config.air_data {
             None => (self.config.dynamic_pressure, 0.0, 0.0),
             Some(a) => match a.read(values, self.config.dynamic_pressure) {
                 Some(air) => air,
                 None => {
-                    outputs.events.push(event(
+                    outputs.events.push(node_event(
                         NodeRole::Controller,
                         severity::WARNING,
                         event_code::INPUT_REJECTED,
@@ -522,35 +578,16 @@ impl StepCore for InnerLoopNode {
         let Ok(out) = self.core.step(time.t, &step_inputs) else {
             return;
         };
-        if !out.command_finite {
-            outputs.events.push(event(
-                NodeRole::Controller,
-                severity::ERROR,
-                event_code::OUTPUT_NON_FINITE,
-                0.0,
-                "inner loop u_c non-finite",
-            ));
+        let Some(weight_norm) = publish_command(
+            outputs,
+            self.core.command(),
+            out.command_finite,
+            out.adaptation,
+            &mut self.was_active,
+            "inner loop u_c non-finite",
+        ) else {
             return;
-        }
-        let mut weight_norm = 0.0;
-        if let Some(a) = out.adaptation {
-            weight_norm = a.weight_norm;
-            if a.diverged {
-                outputs.events.push(event(
-                    NodeRole::Controller,
-                    severity::WARNING,
-                    event_code::ADAPTATION_OFF,
-                    a.weight_norm,
-                    "adaptation off: divergence",
-                ));
-            }
-            self.was_active = a.active;
-        }
-        let mut cmd = ActuatorCommand::blank(NodeRole::Controller);
-        if cmd.set(self.core.command()).is_err() {
-            return;
-        }
-        outputs.command = Some(cmd);
+        };
         let mut tel = ControllerTelemetry::blank(NodeRole::Controller);
         let n = nx.min(MAX_STATES);
         let x_m = self.core.reference_rate();

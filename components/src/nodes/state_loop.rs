@@ -5,15 +5,16 @@
 //! Same conventions as the inner-loop node: the states are picked from the estimate by index,
 //! the references come from a pilot schedule, no estimate yet means no output, a non-finite
 //! command is withheld with an event, and adaptation tripping off raises one event.
-use super::multi::{event, PilotInput};
+use super::multi::{publish_command, PilotInput};
+use super::node_event;
 use crate::adaptive::{
     AugmentationConfig, SlowActuatorLawInput, StateBaselineConfig, StateLoopConfig,
     StateLoopController,
 };
 use crate::config::{Checks, ConfigError, InvalidConfig};
 use aeroloop_schemas::{
-    event_code, severity, ActuatorCommand, ControllerTelemetry, FrameTime, Inputs, NodeRole,
-    Outputs, Sample, StepCore, MAX_PARAMS, MAX_STATES, MAX_SURFACES,
+    event_code, severity, ControllerTelemetry, FrameTime, Inputs, NodeRole, Outputs, Sample,
+    StepCore, MAX_PARAMS, MAX_STATES, MAX_SURFACES,
 };
 use serde::{Deserialize, Serialize};
 
@@ -147,21 +148,10 @@ impl StateLoopNodeConfig {
                 }
             }
         }
-        for (i, p) in self.pilot.iter().enumerate() {
-            if p.axis >= core.references() {
-                c.fail(
-                    &format!("pilot[{i}].axis"),
-                    &format!(
-                        "reference {} does not exist (the loop has {})",
-                        p.axis,
-                        core.references()
-                    ),
-                );
-            }
-            c.finite(&format!("pilot[{i}].amplitude"), p.amplitude);
-            c.non_negative(&format!("pilot[{i}].start_s"), p.start_s);
-            c.non_negative(&format!("pilot[{i}].duration_s"), p.duration_s);
-        }
+        let references = core.references();
+        PilotInput::check_schedule(&mut c, "pilot", &self.pilot, references, |axis| {
+            format!("reference {axis} does not exist (the loop has {references})")
+        });
         c.finish()
     }
 }
@@ -206,7 +196,7 @@ impl StepCore for StateLoopNode {
             match values.get(i) {
                 Some(v) => *slot = *v,
                 None => {
-                    outputs.events.push(event(
+                    outputs.events.push(node_event(
                         NodeRole::Controller,
                         severity::WARNING,
                         event_code::INPUT_REJECTED,
@@ -225,43 +215,20 @@ impl StepCore for StateLoopNode {
         }
         let p = self.core.references().min(MAX_STATES);
         let mut r = [0.0; MAX_STATES];
-        for pilot in &self.config.pilot {
-            if let Some(slot) = r.get_mut(pilot.axis) {
-                *slot += pilot.at(time.t);
-            }
-        }
+        PilotInput::sum_into(&self.config.pilot, time.t, &mut r);
         let Ok(out) = self.core.step(time.t, &x[..n], &r[..p]) else {
             return;
         };
-        if !out.command_finite {
-            outputs.events.push(event(
-                NodeRole::Controller,
-                severity::ERROR,
-                event_code::OUTPUT_NON_FINITE,
-                0.0,
-                "state loop u non-finite",
-            ));
+        let Some(weight_norm) = publish_command(
+            outputs,
+            self.core.command(),
+            out.command_finite,
+            out.adaptation,
+            &mut self.was_active,
+            "state loop u non-finite",
+        ) else {
             return;
-        }
-        let mut weight_norm = 0.0;
-        if let Some(a) = out.adaptation {
-            weight_norm = a.weight_norm;
-            if a.diverged {
-                outputs.events.push(event(
-                    NodeRole::Controller,
-                    severity::WARNING,
-                    event_code::ADAPTATION_OFF,
-                    a.weight_norm,
-                    "adaptation off: divergence",
-                ));
-            }
-            self.was_active = a.active;
-        }
-        let mut cmd = ActuatorCommand::blank(NodeRole::Controller);
-        if cmd.set(self.core.command()).is_err() {
-            return;
-        }
-        outputs.command = Some(cmd);
+        };
         let mut tel = ControllerTelemetry::blank(NodeRole::Controller);
         let x_m = self.core.reference_state();
         let e = self.core.error();
