@@ -107,35 +107,6 @@ fn series(log: &Path) -> Series {
     (est, tel)
 }
 
-/// The controller's commands (surface 0) in log order, one per controller frame.
-fn commands(log: &Path) -> Vec<f64> {
-    let mut reader = LogReader::open(log).expect("log");
-    reader
-        .records()
-        .filter_map(|e| match e.expect("record").record {
-            Record::ActuatorCommand(c) => c.values().first().copied(),
-            _ => None,
-        })
-        .collect()
-}
-
-/// The largest change of the command between consecutive controller frames.
-fn max_rate(u: &[f64]) -> f64 {
-    u.windows(2)
-        .map(|w| (w[1] - w[0]).abs())
-        .fold(0.0, f64::max)
-}
-
-fn rms(tel: &[(f64, f64, f64)], from: f64, to: f64) -> f64 {
-    let v: Vec<f64> = tel
-        .iter()
-        .filter(|(t, _, _)| *t >= from && *t < to)
-        .map(|(_, e, _)| e * e)
-        .collect();
-    assert!(!v.is_empty(), "no telemetry in [{from}, {to})");
-    (v.iter().sum::<f64>() / v.len() as f64).sqrt()
-}
-
 /// Over the estimates of `[from, to)`: the largest `‖θ̂(t) − θ̂(end)‖ / ‖θ̂(end)‖`, the mean ω and
 /// gain, and their spreads (max − min) / |mean|.
 struct Window {

@@ -5,8 +5,6 @@
 //! records as an in-process one, and a broken design is refused at `check` with its key.
 mod common;
 
-use aeroloop_runtime::log::LogReader;
-use aeroloop_schemas::record::Record;
 use common::*;
 use std::path::Path;
 
@@ -15,22 +13,7 @@ const FAILURE: &str = "at_s = 5.0, mode = { kind = \"loss_of_effectiveness\", fa
 /// RMS of the telemetry's `e` over samples with `from ≤ t < to`, and whether every one of them
 /// had adaptation on.
 fn rms_between(log: &Path, from: f64, to: f64) -> (f64, bool) {
-    let mut reader = LogReader::open(log).expect("log");
-    let (mut sum, mut n, mut all_on) = (0.0, 0usize, true);
-    for e in reader.records() {
-        if let Record::ControllerTelemetry(t) = e.expect("record").record {
-            let ts = t.header.sample_time_ns as f64 * 1e-9;
-            if ts >= from && ts < to {
-                for v in &t.e[..t.len as usize] {
-                    sum += v * v;
-                    n += 1;
-                }
-                all_on &= t.adaptation_on == 1;
-            }
-        }
-    }
-    assert!(n > 0, "no telemetry between {from} and {to} s");
-    ((sum / n as f64).sqrt(), all_on)
+    telemetry_error_rms(log, from, to, None)
 }
 
 fn scenario() -> String {

@@ -187,3 +187,34 @@ pub fn telemetry_error_rms(log: &Path, from: f64, to: f64, entry: Option<usize>)
     assert!(n > 0, "no telemetry between {from} and {to} s");
     ((sum / n as f64).sqrt(), all_on)
 }
+
+/// The controller's commands (surface 0) in log order, one per controller frame.
+pub fn commands(log: &Path) -> Vec<f64> {
+    use aeroloop_schemas::record::Record;
+    let mut reader = aeroloop_runtime::log::LogReader::open(log).expect("log");
+    reader
+        .records()
+        .filter_map(|e| match e.expect("record").record {
+            Record::ActuatorCommand(c) => c.values().first().copied(),
+            _ => None,
+        })
+        .collect()
+}
+
+/// The largest change of the command between consecutive controller frames.
+pub fn max_rate(u: &[f64]) -> f64 {
+    u.windows(2)
+        .map(|w| (w[1] - w[0]).abs())
+        .fold(0.0, f64::max)
+}
+
+/// RMS of the error `e` of `(t, e, _)` telemetry samples with `from ≤ t < to`.
+pub fn rms(tel: &[(f64, f64, f64)], from: f64, to: f64) -> f64 {
+    let v: Vec<f64> = tel
+        .iter()
+        .filter(|(t, _, _)| *t >= from && *t < to)
+        .map(|(_, e, _)| e * e)
+        .collect();
+    assert!(!v.is_empty(), "no telemetry in [{from}, {to})");
+    (v.iter().sum::<f64>() / v.len() as f64).sqrt()
+}
