@@ -21,7 +21,7 @@
 //! `step(...)` writes the command for `t_k` and advances the integrator (if any); `reset()` zeroes
 //! the integrator. `step` does not allocate; it fails only on slices of the wrong length
 //! (nothing changes then).
-use super::{check_period, checked_matrix, positive_entries, Rows};
+use super::{check_period, checked_matrix, checked_square, positive_entries, Rows};
 use crate::config::{Checks, ConfigError, InvalidConfig};
 use crate::math::{check_len, lqr, LengthMismatch, PseudoInverseAllocation, RiccatiError};
 use nalgebra::{DMatrix, DVector, DVectorView};
@@ -338,16 +338,7 @@ impl LqrIntegralConfig {
         &self,
         c: &mut Checks,
     ) -> Option<(DMatrix<f64>, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)> {
-        let a = checked_matrix(c, "a", &self.a, (None, None), "square");
-        let a = a.filter(|a| {
-            if !a.is_square() {
-                c.fail(
-                    "a",
-                    &format!("must be square, got {}×{}", a.nrows(), a.ncols()),
-                );
-            }
-            a.is_square()
-        });
+        let a = checked_square(c, "a", &self.a);
         let n = a.as_ref().map(DMatrix::nrows);
         let b = checked_matrix(c, "b", &self.b, (n, None), "states × inputs");
         let cm = checked_matrix(c, "c", &self.c, (None, n), "outputs × states");

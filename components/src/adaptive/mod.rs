@@ -133,6 +133,20 @@ pub(crate) fn to_matrix(rows: &[Vec<f64>]) -> Result<DMatrix<f64>, String> {
     Ok(DMatrix::from_fn(n, m, |i, j| rows[i][j]))
 }
 
+/// The square matrix at `key`, recording a problem (and returning `None`) when it is not a
+/// finite matrix or not square.
+pub(crate) fn checked_square(c: &mut Checks, key: &str, rows: &[Vec<f64>]) -> Option<DMatrix<f64>> {
+    checked_matrix(c, key, rows, (None, None), "square").filter(|a| {
+        if !a.is_square() {
+            c.fail(
+                key,
+                &format!("must be square, got {}×{}", a.nrows(), a.ncols()),
+            );
+        }
+        a.is_square()
+    })
+}
+
 /// The matrix at `key`, recording a problem (and returning `None`) when it is not a finite
 /// rectangular matrix or not of the `rows × cols` shape given (`None` = any).
 pub(crate) fn checked_matrix(

@@ -18,7 +18,7 @@
 //! instant `t_k` (state, and its derivative with `input` applied) and leaves the state at
 //! `t_{k+1} = t_k + period_s` (input held); `reset()` returns to the initial state. `step` does
 //! not allocate; it fails only on an input of the wrong length (nothing changes then).
-use super::{check_period, checked_matrix, Rows};
+use super::{check_period, checked_matrix, checked_square, Rows};
 use crate::config::{into_result, Checks, ConfigError, InvalidConfig};
 use crate::math::{check_len, spectral_abscissa, zoh, LengthMismatch};
 use nalgebra::{DMatrix, DVector, DVectorView, Matrix2, Vector2};
@@ -210,17 +210,7 @@ impl LinearReferenceConfig {
     }
 
     fn matrices(&self, c: &mut Checks) -> Option<(DMatrix<f64>, DMatrix<f64>, DVector<f64>)> {
-        let a = checked_matrix(c, "a_m", &self.a_m, (None, None), "square");
-        let a = a.filter(|a| {
-            let square = a.is_square();
-            if !square {
-                c.fail(
-                    "a_m",
-                    &format!("must be square, got {}×{}", a.nrows(), a.ncols()),
-                );
-            }
-            square
-        });
+        let a = checked_square(c, "a_m", &self.a_m);
         let n = a.as_ref().map(DMatrix::nrows);
         let b = checked_matrix(c, "b_m", &self.b_m, (n, None), "as many rows as a_m");
         let a = a.filter(|a| {

@@ -25,7 +25,7 @@ use super::basis::{Basis, BasisInputs, BasisTerm, PlantDimensions};
 use super::inner_loop::AugmentationConfig;
 use super::law::{AdaptiveLaw, AdaptiveLawError, AdaptiveStatus, ErrorDynamics, ErrorPropagation};
 use super::reference::{LinearReferenceConfig, LinearReferenceModel};
-use super::{checked_matrix, positive_entries, Rows};
+use super::{checked_matrix, checked_square, positive_entries, Rows};
 use crate::config::{into_result, Checks, ConfigError, InvalidConfig};
 use crate::math::{check_len, spectral_abscissa, LengthMismatch};
 use nalgebra::{DMatrix, DVector, DVectorView};
@@ -164,16 +164,7 @@ impl SlowActuatorConfig {
         &self,
         c: &mut Checks,
     ) -> Option<(SlowActuator, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)> {
-        let a = checked_matrix(c, "a", &self.a, (None, None), "square");
-        let a = a.filter(|a| {
-            if !a.is_square() {
-                c.fail(
-                    "a",
-                    &format!("must be square, got {}×{}", a.nrows(), a.ncols()),
-                );
-            }
-            a.is_square()
-        });
+        let a = checked_square(c, "a", &self.a);
         let n = a.as_ref().map(DMatrix::nrows);
         let b = checked_matrix(
             c,
@@ -304,16 +295,7 @@ impl StateFeedbackDesignConfig {
         &self,
         c: &mut Checks,
     ) -> Option<(StateFeedback, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)> {
-        let a = checked_matrix(c, "a", &self.a, (None, None), "square");
-        let a = a.filter(|a| {
-            if !a.is_square() {
-                c.fail(
-                    "a",
-                    &format!("must be square, got {}×{}", a.nrows(), a.ncols()),
-                );
-            }
-            a.is_square()
-        });
+        let a = checked_square(c, "a", &self.a);
         let n = a.as_ref().map(DMatrix::nrows);
         let b = checked_matrix(c, "b", &self.b, (n, None), "states × inputs");
         let m = b.as_ref().map(DMatrix::ncols);
