@@ -3,7 +3,8 @@
 //! A step core is a pure state machine: the node shell (or the in-process runner) hands it the
 //! frame's time as a value and the inputs its links released, and it writes its outputs. It never
 //! reads a clock, touches IPC, does I/O, allocates or blocks.
-use crate::samples::*;
+use crate::samples::Event;
+use crate::topics::{Inputs, Outputs};
 use crate::NodeRole;
 
 /// The time of one frame, as values (no clock object is ever handed to a core).
@@ -15,20 +16,6 @@ pub struct FrameTime {
     pub t: f64,
     /// Time since this node's previous step, seconds (its rate group's period).
     pub dt: f64,
-}
-
-/// The inputs released to a node this frame: for every link it consumes, the sample the link
-/// released (already validated), or the last valid one held; `None` until a first valid sample.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Inputs {
-    /// From the plant.
-    pub sensors: Option<Sensors>,
-    /// From the estimator.
-    pub estimate: Option<Estimate>,
-    /// From the controller.
-    pub command: Option<ActuatorCommand>,
-    /// From the actuator.
-    pub surfaces: Option<SurfacePositions>,
 }
 
 /// Capacity of the events one step may raise.
@@ -70,36 +57,6 @@ impl EventQueue {
     pub fn clear(&mut self) {
         self.len = 0;
         self.dropped = 0;
-    }
-}
-
-/// The outputs of one step. The core fills the payload of the samples it produces (the shell
-/// stamps their headers: source, frame, sequence number, times, validity).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Outputs {
-    /// Plant output.
-    pub sensors: Option<Sensors>,
-    /// Estimator output.
-    pub estimate: Option<Estimate>,
-    /// Controller output.
-    pub command: Option<ActuatorCommand>,
-    /// Controller telemetry.
-    pub telemetry: Option<ControllerTelemetry>,
-    /// Actuator output.
-    pub surfaces: Option<SurfacePositions>,
-    /// Events raised during the step.
-    pub events: EventQueue,
-}
-
-impl Outputs {
-    /// Clears every output before a step.
-    pub fn clear(&mut self) {
-        self.sensors = None;
-        self.estimate = None;
-        self.command = None;
-        self.telemetry = None;
-        self.surfaces = None;
-        self.events.clear();
     }
 }
 

@@ -31,13 +31,17 @@ mod header;
 pub mod record;
 mod samples;
 mod topic;
+mod topics;
 pub mod trimmed;
 mod validate;
 
-pub use crate::core::{EventQueue, FrameTime, Inputs, Outputs, StepCore};
+pub use crate::core::{EventQueue, FrameTime, StepCore};
 pub use header::{flags, Header};
 pub use samples::*;
 pub use topic::{NodeRole, Topic, NODE_ROLES};
+pub use topics::{
+    DataSample, Fill, Inputs, Latest, Outputs, PerTopic, SampleSink, Slot, Visit, VisitMut, Wire,
+};
 pub use validate::{SampleError, Validate};
 
 /// Capacity of every state-sized array (sensors, estimate, reference model).
