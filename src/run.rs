@@ -2,12 +2,12 @@
 //! `aeroloop node` (one process of a group, started by the launcher).
 use crate::scenario::Scenario;
 use crate::wiring;
-use aeroloop_runtime::frame_log::wall_now_ns;
-use aeroloop_runtime::launcher::{self, GroupOutcome};
 use aeroloop_runtime::log::{LogWriter, Summary};
+use aeroloop_runtime::process::common::wall_now_ns;
+use aeroloop_runtime::process::launcher::{self, GroupOutcome};
+use aeroloop_runtime::process::{inprocess, logger, scheduler, shell};
 use aeroloop_runtime::scenario::Loaded;
 use aeroloop_runtime::transport::RunId;
-use aeroloop_runtime::{inprocess, logger, scheduler, shell};
 use aeroloop_schemas::record::{schema_descriptions, LogHeader, Provenance, FORMAT_VERSION};
 use aeroloop_schemas::NodeRole;
 use anyhow::Context;

@@ -9,12 +9,12 @@ use aeroloop_components::{
     InnerLoopNodeConfig, L1NodeConfig, MiacNodeConfig, PassThroughEstimatorConfig,
     ScalarControllerConfig, ScalarPlantConfig, StateLoopNodeConfig,
 };
+use aeroloop_runtime::process::NodeContext;
 use aeroloop_runtime::scenario::{
     self as loader, FaultSection, Loaded, NodesSection, RunSection, ScenarioLoadError,
     SchedulerSection, ValueError,
 };
-use aeroloop_runtime::shell::NodeContext;
-use aeroloop_runtime::topology::{standard_links, Topology};
+use aeroloop_runtime::time::{standard_links, Topology};
 use aeroloop_runtime::transport::RunId;
 use aeroloop_schemas::{NodeRole, NODE_ROLES};
 use serde::Deserialize;
@@ -471,7 +471,7 @@ impl Scenario {
     }
 
     /// The rate groups and links of this scenario.
-    pub fn topology(&self) -> Result<Topology, aeroloop_runtime::topology::TopologyError> {
+    pub fn topology(&self) -> Result<Topology, aeroloop_runtime::time::TopologyError> {
         let mut dividers = [1u32; NODE_ROLES.len()];
         for role in NODE_ROLES {
             dividers[role as usize] = self.nodes.get(role).rate_divider;

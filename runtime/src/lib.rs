@@ -1,9 +1,11 @@
 //! aeroloop-runtime: the process side of aeroloop.
 //!
-//! It moves [`aeroloop_schemas`] samples between processes over iceoryx2 shared memory
-//! ([`transport`]), owns time ([`scheduler`], [`topology`]), wraps step cores in process shells
-//! ([`shell`]), launches and supervises a process group ([`launcher`]), runs the same cores in one
-//! thread ([`inprocess`]), writes and reads the log ([`log`]) and loads scenarios ([`scenario`]).
+//! Its rooms follow the architecture: [`time`] (base tick, rate groups, links, the tick of each
+//! frame), [`node`] (what a node does in a frame, free of I/O), [`transport`] (samples and
+//! doorbells over iceoryx2 shared memory — the only room that names iceoryx2), [`process`] (the
+//! launcher, the scheduler, the step-core shells, the logger, and the in-process mode), [`log`]
+//! (the log file: a frame's records, writer, reader, summary, export) and [`scenario`] (loading
+//! with file:line:key diagnostics, and the runtime's own sections).
 //!
 //! Design decision: the runtime never names a control law. It drives any
 //! [`aeroloop_schemas::StepCore`]; the binary builds the cores from the scenario and hands them in.
@@ -14,7 +16,7 @@
 //! upstream frame each link releases:
 //!
 //! ```
-//! use aeroloop_runtime::topology::{standard_links, Topology};
+//! use aeroloop_runtime::time::{standard_links, Topology};
 //! use aeroloop_schemas::{NodeRole, Topic};
 //! // 1 kHz base tick; estimator and controller every 10th tick; 1 s.
 //! let topo = Topology::new(1000.0, [1, 1, 10, 10, 1, 1], standard_links(), 1.0).unwrap();
@@ -25,16 +27,11 @@
 //! assert_eq!(tick.release(Topic::SurfacePositions, NodeRole::Plant), Some(26));
 //! ```
 #![warn(missing_docs)]
+#![warn(unreachable_pub)]
 
-pub mod frame_log;
-pub mod inprocess;
-pub mod launcher;
 pub mod log;
-pub mod logger;
 pub mod node;
+pub mod process;
 pub mod scenario;
-pub mod scheduler;
-pub mod shell;
-pub mod signals;
-pub mod topology;
+pub mod time;
 pub mod transport;

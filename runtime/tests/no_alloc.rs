@@ -1,8 +1,8 @@
 //! The per-frame path of the runtime allocates nothing once warm: the node runner's release check,
 //! latching, stepping and stamping, and the logger's frame assembly and record encoding.
-use aeroloop_runtime::frame_log::FrameLog;
+use aeroloop_runtime::log::FrameLog;
 use aeroloop_runtime::node::{Inbox, NodeRunner};
-use aeroloop_runtime::topology::{standard_links, Topology};
+use aeroloop_runtime::time::{standard_links, Topology};
 use aeroloop_schemas::record::RecordEncoder;
 use aeroloop_schemas::{
     flags, ActuatorCommand, FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore,
@@ -68,12 +68,12 @@ fn node_runner_and_frame_log_do_not_allocate_per_frame() {
         inbox.put(c);
         assert!(runner.ready(&topo, &tick, inbox));
         let p = *runner.step(&topo, &tick, inbox).expect("scheduled");
-        log.push(tick, 1);
+        log.push_own(tick, 1);
         log.push(c, 2);
         if let Some(s) = p.outputs.surfaces {
             log.push(s, 3);
         }
-        log.push(p.heartbeat, 4);
+        log.push_own(p.heartbeat, 4);
         log.encode(enc);
         enc.clear();
         p.outputs.surfaces.map(|s| s.u[0])

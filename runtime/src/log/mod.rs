@@ -56,6 +56,7 @@
 //! [`RecordEncoder`]: aeroloop_schemas::record::RecordEncoder
 
 mod export;
+mod frame;
 mod reader;
 mod summary;
 mod writer;
@@ -64,9 +65,10 @@ mod writer;
 mod tests;
 
 pub use export::{export_csv, ExportError, ExportOptions, ExportStats, ExportedFile};
+pub use frame::{Collected, Collecting, FrameLog, Logged, ReceivedAt};
 pub use reader::{Damage, LogEntry, LogReadError, LogReader, RawEntry, Records, TailState};
 pub use summary::{
     EventCount, Gap, SourceCount, StreamStats, Summary, SummaryBuilder, TopicCount, Tracking,
     FIRST_GAPS,
 };
-pub use writer::{LogAppendError, LogCreateError, LogFlushError, LogWriter};
+pub use writer::{LogAppendError, LogCreateError, LogError, LogFlushError, LogWriter};

@@ -16,7 +16,7 @@ const BUFFER: usize = 64 * 1024;
 #[derive(Debug, thiserror::Error)]
 pub enum LogCreateError {
     /// The parent directory could not be created.
-    #[error("cannot create the log directory {path}: {source}")]
+    #[error("cannot create the log directory {path}")]
     CreateDir {
         /// The directory.
         path: PathBuf,
@@ -30,10 +30,10 @@ pub enum LogCreateError {
         path: PathBuf,
     },
     /// The header could not be encoded (a programming error in the header's types).
-    #[error("cannot encode the log header: {0}")]
+    #[error("cannot encode the log header")]
     EncodeHeader(#[source] postcard::Error),
     /// The temporary file could not be created, written, synced or renamed into place.
-    #[error("cannot write the log {path}: {source}")]
+    #[error("cannot write the log {path}")]
     Write {
         /// The file that failed (the temporary file or the final path).
         path: PathBuf,
@@ -42,11 +42,26 @@ pub enum LogCreateError {
     },
 }
 
+/// Why the log of a run could not be kept: any of the writer's operations failed. The processes
+/// that write a log (the logger, the in-process runner) report this, with the cause as its source.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    /// The log could not be created.
+    #[error(transparent)]
+    Create(#[from] LogCreateError),
+    /// Records could not be appended.
+    #[error(transparent)]
+    Append(#[from] LogAppendError),
+    /// The log could not be flushed or synced.
+    #[error(transparent)]
+    Flush(#[from] LogFlushError),
+}
+
 /// Why records could not be appended.
 #[derive(Debug, thiserror::Error)]
 pub enum LogAppendError {
     /// The write failed (disk full, I/O error); the log may end in a torn record.
-    #[error("cannot append to the log {path}: {source}")]
+    #[error("cannot append to the log {path}")]
     Write {
         /// The log file.
         path: PathBuf,
@@ -59,7 +74,7 @@ pub enum LogAppendError {
 #[derive(Debug, thiserror::Error)]
 pub enum LogFlushError {
     /// Writing the buffered bytes to the file failed.
-    #[error("cannot flush the log {path}: {source}")]
+    #[error("cannot flush the log {path}")]
     Flush {
         /// The log file.
         path: PathBuf,
@@ -67,7 +82,7 @@ pub enum LogFlushError {
         source: io::Error,
     },
     /// `fsync` failed: the bytes may not survive a power loss.
-    #[error("cannot sync the log {path} to disk: {source}")]
+    #[error("cannot sync the log {path} to disk")]
     Sync {
         /// The log file.
         path: PathBuf,

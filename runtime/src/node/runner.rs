@@ -1,138 +1,15 @@
-//! The node runner: the part of a node shell that involves no I/O — input histories, the release
-//! check, validation, latching of held inputs, header stamping and the heartbeat. The process shell
-//! ([`crate::shell`]) and the in-process runner ([`crate::inprocess`]) both drive cores through it,
-//! which is why the two modes produce the same records.
-use crate::topology::Topology;
+//! The node runner: the part of a node shell that involves no I/O — the release check, latching
+//! of held inputs, header stamping, placeholders for missing outputs and the heartbeat. The process
+//! shell ([`crate::process::shell`]) and the in-process runner ([`crate::process::inprocess`]) both
+//! drive cores through it, which is why the two modes produce the same records.
+use super::inbox::{Inbox, Latch};
+use crate::time::Topology;
 use aeroloop_schemas::{
-    event_code, flags, health, severity, ActuatorCommand, Estimate, Event, Heartbeat, Inputs,
-    NodeRole, Outputs, Sample, Sensors, StepCore, SurfacePositions, Tick, Topic, Validate,
+    event_code, flags, health, severity, DataSample, Event, Heartbeat, Latest, NodeRole, Sample,
+    StepCore, Tick, Topic, VisitMut,
 };
-
-/// Samples of one input topic remembered by a consumer (a link may release an older frame).
-pub const HISTORY: usize = 16;
-
-/// What arrived for one upstream frame.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Arrival {
-    /// A sample that passed validation.
-    Valid,
-    /// A sample that failed validation (counted and evented when a link releases it).
-    Rejected,
-    /// The producer stepped but had no output for the topic (e.g. a withheld non-finite command):
-    /// the consumer holds its last valid input, without counting a rejection.
-    NoOutput,
-}
-
-/// One remembered upstream sample and what became of it.
-#[derive(Debug, Clone, Copy)]
-struct Entry<T> {
-    frame: u64,
-    arrival: Arrival,
-    sample: T,
-}
-
-/// A fixed-size ring of the last [`HISTORY`] samples of one topic, by frame.
-#[derive(Debug, Clone)]
-pub struct History<T: Sample> {
-    ring: [Option<Entry<T>>; HISTORY],
-    next: usize,
-}
-
-impl<T: Sample> Default for History<T> {
-    fn default() -> Self {
-        History {
-            ring: [None; HISTORY],
-            next: 0,
-        }
-    }
-}
-
-impl<T: Sample> History<T> {
-    fn insert(&mut self, frame: u64, arrival: Arrival, sample: T) {
-        self.ring[self.next] = Some(Entry {
-            frame,
-            arrival,
-            sample,
-        });
-        self.next = (self.next + 1) % HISTORY;
-    }
-
-    /// What arrived for `frame`, with the sample.
-    fn find(&self, frame: u64) -> Option<(Arrival, T)> {
-        self.ring
-            .iter()
-            .flatten()
-            .find(|e| e.frame == frame)
-            .map(|e| (e.arrival, e.sample))
-    }
-}
-
-/// What a node has received, per input topic.
-#[derive(Debug, Clone, Default)]
-pub struct Inbox {
-    sensors: History<Sensors>,
-    estimate: History<Estimate>,
-    command: History<ActuatorCommand>,
-    surfaces: History<SurfacePositions>,
-}
-
-/// An input sample type a node can consume.
-pub trait InputSample: Sample + Validate {
-    /// This type's history in an inbox.
-    fn history(inbox: &mut Inbox) -> &mut History<Self>;
-    /// This type's history in an inbox, read-only.
-    fn history_ref(inbox: &Inbox) -> &History<Self>;
-    /// This type's slot in [`Inputs`].
-    fn slot(inputs: &mut Inputs) -> &mut Option<Self>;
-}
-
-macro_rules! input_sample {
-    ($ty:ty, $field:ident) => {
-        impl InputSample for $ty {
-            fn history(inbox: &mut Inbox) -> &mut History<Self> {
-                &mut inbox.$field
-            }
-            fn history_ref(inbox: &Inbox) -> &History<Self> {
-                &inbox.$field
-            }
-            fn slot(inputs: &mut Inputs) -> &mut Option<Self> {
-                &mut inputs.$field
-            }
-        }
-    };
-}
-input_sample!(Sensors, sensors);
-input_sample!(Estimate, estimate);
-input_sample!(ActuatorCommand, command);
-input_sample!(SurfacePositions, surfaces);
-
-impl Inbox {
-    /// Files a received sample under its frame, validating it first. A sample that fails validation
-    /// is remembered as rejected and one the producer marked "no output" as such, so the consumer
-    /// holds its last valid input instead of waiting. Rejections are counted when a link releases
-    /// the frame ([`NodeRunner::step`]), not here: arrival order must not show in the records.
-    pub fn put<T: InputSample>(&mut self, sample: T) {
-        let frame = sample.header().frame;
-        let arrival = if sample.header().flags & flags::NO_OUTPUT != 0 {
-            Arrival::NoOutput
-        } else if sample.validate().is_ok() && sample.header().is_valid() {
-            Arrival::Valid
-        } else {
-            Arrival::Rejected
-        };
-        T::history(self).insert(frame, arrival, sample);
-    }
-
-    fn arrived(&self, topic: Topic, frame: u64) -> bool {
-        match topic {
-            Topic::Sensors => self.sensors.find(frame).is_some(),
-            Topic::Estimate => self.estimate.find(frame).is_some(),
-            Topic::ActuatorCommand => self.command.find(frame).is_some(),
-            Topic::SurfacePositions => self.surfaces.find(frame).is_some(),
-            _ => true,
-        }
-    }
-}
+use aeroloop_schemas::{Inputs, Outputs};
+use core::convert::Infallible;
 
 /// The stamped samples one step produced, ready to publish, in canonical order.
 #[derive(Debug, Clone, Copy, Default)]
@@ -270,17 +147,7 @@ impl NodeRunner {
         let mut rejected_topic = None;
         for link in topology.inputs_of(self.role) {
             let released = tick.release(link.topic, self.role);
-            let latched = match link.topic {
-                Topic::Sensors => latch::<Sensors>(&mut self.latched, inbox, released),
-                Topic::Estimate => latch::<Estimate>(&mut self.latched, inbox, released),
-                Topic::ActuatorCommand => {
-                    latch::<ActuatorCommand>(&mut self.latched, inbox, released)
-                }
-                Topic::SurfacePositions => {
-                    latch::<SurfacePositions>(&mut self.latched, inbox, released)
-                }
-                _ => Latch::Fresh,
-            };
+            let latched = inbox.latch(link.topic, released, &mut self.latched);
             held_now |= latched != Latch::Fresh;
             if latched == Latch::Rejected {
                 // Counted here, by released frame, so the count and the event land in the same
@@ -310,28 +177,13 @@ impl NodeRunner {
         let t_ns = topology.time_ns(k);
         let extra = if held_now { flags::INPUT_HELD } else { 0 };
         let (role, seq) = (self.role, &mut self.seq);
-        if let Some(s) = out.sensors.as_mut() {
-            stamp(s, role, seq.take(Topic::Sensors), k, t_ns, extra);
-        }
-        if let Some(s) = out.estimate.as_mut() {
-            stamp(s, role, seq.take(Topic::Estimate), k, t_ns, extra);
-        }
-        if let Some(s) = out.command.as_mut() {
-            stamp(s, role, seq.take(Topic::ActuatorCommand), k, t_ns, extra);
-        }
-        if let Some(s) = out.surfaces.as_mut() {
-            stamp(s, role, seq.take(Topic::SurfacePositions), k, t_ns, extra);
-        }
-        if let Some(s) = out.telemetry.as_mut() {
-            stamp(
-                s,
-                role,
-                seq.take(Topic::ControllerTelemetry),
-                k,
-                t_ns,
-                extra,
-            );
-        }
+        let Ok(()) = out.visit_mut(&mut Stamper {
+            role,
+            seq,
+            frame: k,
+            time_ns: t_ns,
+            extra_flags: extra,
+        });
         for e in out.events.as_mut_slice() {
             stamp(e, role, seq.take(Topic::Event), k, t_ns, 0);
         }
@@ -354,50 +206,60 @@ impl NodeRunner {
     }
 }
 
-/// What a link gave a consumer this tick.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Latch {
-    /// A new valid sample.
-    Fresh,
-    /// Nothing new (no release, or the producer had no output): the last valid input is held.
-    Held,
-    /// The released sample failed validation: the last valid input is held.
-    Rejected,
-}
-
-/// Latches the released sample of `T` into `inputs`.
-fn latch<T: InputSample>(inputs: &mut Inputs, inbox: &Inbox, released: Option<u64>) -> Latch {
-    match released.and_then(|f| T::history_ref(inbox).find(f)) {
-        Some((Arrival::Valid, sample)) => {
-            *T::slot(inputs) = Some(sample);
-            Latch::Fresh
-        }
-        Some((Arrival::Rejected, _)) => Latch::Rejected,
-        Some((Arrival::NoOutput, _)) | None => Latch::Held,
-    }
-}
-
 /// For every linked topic `role` produces but the core left empty this step, a blank sample
 /// flagged [`flags::NO_OUTPUT`] (and not valid): consumers waiting for the frame then go on and hold
 /// their last valid input, instead of waiting for a sample that will never come.
 fn mark_missing_outputs(topology: &Topology, role: NodeRole, out: &mut Outputs) {
-    fn blank<T: Sample>(role: NodeRole) -> Option<T> {
-        let mut s = T::blank(role);
-        s.header_mut().flags = flags::NO_OUTPUT;
-        Some(s)
-    }
-    for link in topology
-        .links()
-        .iter()
-        .filter(|l| l.topic.producer() == Some(role))
-    {
-        match link.topic {
-            Topic::Sensors if out.sensors.is_none() => out.sensors = blank(role),
-            Topic::Estimate if out.estimate.is_none() => out.estimate = blank(role),
-            Topic::ActuatorCommand if out.command.is_none() => out.command = blank(role),
-            Topic::SurfacePositions if out.surfaces.is_none() => out.surfaces = blank(role),
-            _ => {}
+    let Ok(()) = out.visit_mut(&mut Placeholders { topology, role });
+}
+
+/// Stamps the header of every output of one step.
+struct Stamper<'a> {
+    role: NodeRole,
+    seq: &'a mut Sequences,
+    frame: u64,
+    time_ns: i64,
+    extra_flags: u16,
+}
+
+impl VisitMut<Latest> for Stamper<'_> {
+    type Error = Infallible;
+    fn visit<T: DataSample>(&mut self, slot: &mut Option<T>) -> Result<(), Infallible> {
+        if let Some(s) = slot.as_mut() {
+            let seq = self.seq.take(T::TOPIC);
+            stamp(
+                s,
+                self.role,
+                seq,
+                self.frame,
+                self.time_ns,
+                self.extra_flags,
+            );
         }
+        Ok(())
+    }
+}
+
+/// Fills the "no output" placeholders of [`mark_missing_outputs`].
+struct Placeholders<'a> {
+    topology: &'a Topology,
+    role: NodeRole,
+}
+
+impl VisitMut<Latest> for Placeholders<'_> {
+    type Error = Infallible;
+    fn visit<T: DataSample>(&mut self, slot: &mut Option<T>) -> Result<(), Infallible> {
+        let linked = self
+            .topology
+            .links()
+            .iter()
+            .any(|l| l.topic == T::TOPIC && l.topic.producer() == Some(self.role));
+        if linked && slot.is_none() {
+            let mut s = T::blank(self.role);
+            s.header_mut().flags = flags::NO_OUTPUT;
+            *slot = Some(s);
+        }
+        Ok(())
     }
 }
 
@@ -457,8 +319,8 @@ impl HeartbeatSource {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::topology::{standard_links, Topology};
-    use aeroloop_schemas::FrameTime;
+    use crate::time::{standard_links, Topology};
+    use aeroloop_schemas::{ActuatorCommand, FrameTime, Inputs, SurfacePositions};
 
     /// Echoes the command it sees as a surface position.
     struct Echo;

@@ -6,20 +6,13 @@
 //! will ring this tick (nodes with no same-tick input), producers ring their consumers, every
 //! producer rings the logger, and only the logger — the last to finish a frame, since it waits for
 //! everyone's heartbeat — rings the scheduler.
-use crate::frame_log::wall_now_ns;
-use crate::shell::{alarm, start, wait, NodeContext, NodeError};
-use crate::topology::Topology;
+use super::common::{
+    alarm, members, start, wait, wall_now_ns, NodeContext, NodeError, JOIN_TIMEOUT,
+};
+use crate::time::Topology;
 use crate::transport::{Publisher, Ringer, Subscriber};
 use aeroloop_schemas::{health, Heartbeat, NodeRole, Tick, NODE_ROLES};
 use std::time::{Duration, Instant};
-
-/// How long the scheduler waits for every node to join.
-pub const JOIN_TIMEOUT: Duration = Duration::from_secs(30);
-
-/// The nodes other than the scheduler, in data-flow order.
-pub fn members() -> impl Iterator<Item = NodeRole> {
-    NODE_ROLES.into_iter().filter(|r| *r != NodeRole::Scheduler)
-}
 
 /// Whether the scheduler must ring `role` in frame `k` (no producer that runs in `k` will).
 #[must_use]
@@ -147,7 +140,7 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::topology::standard_links;
+    use crate::time::standard_links;
 
     #[test]
     fn only_nodes_without_a_running_producer_are_rung() {

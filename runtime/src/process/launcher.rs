@@ -4,8 +4,8 @@
 //! Children are started with `PR_SET_PDEATHSIG`, so a launcher killed outright does not leave them
 //! running. A child that exits with an error (or is killed by a signal) stops the group: the others
 //! get SIGTERM (the logger flushes every completed frame), and SIGKILL after [`STOP_GRACE`].
-use crate::signals;
-use crate::transport::{cleanup_run, CleanupReport, RunId, TransportBuilder};
+use super::signals;
+use crate::transport::{cleanup_run, quiet_iceoryx2, CleanupReport, RunId, TransportBuilder};
 use aeroloop_schemas::{NodeRole, Tick};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::process::{Child, Command, ExitStatus};
@@ -140,7 +140,7 @@ impl GroupOutcome {
 #[derive(Debug, thiserror::Error)]
 pub enum LaunchError {
     /// A node process could not be spawned.
-    #[error("spawning {role}: {source}")]
+    #[error("spawning {role}")]
     Spawn {
         /// Role.
         role: NodeRole,
@@ -148,8 +148,8 @@ pub enum LaunchError {
         source: std::io::Error,
     },
     /// The launcher's signal handlers could not be installed.
-    #[error("installing signal handlers: {0}")]
-    Signals(std::io::Error),
+    #[error("installing signal handlers")]
+    Signals(#[source] std::io::Error),
 }
 
 /// Starts `nodes` (role and fully prepared command each), supervises them to the end, reaps them
@@ -161,7 +161,7 @@ pub fn launch(
 ) -> Result<GroupOutcome, LaunchError> {
     signals::install().map_err(LaunchError::Signals)?;
     let started = Instant::now();
-    crate::transport::quiet_iceoryx2();
+    quiet_iceoryx2();
     // The launcher watches ticks for progress only; if that fails the run goes on without it.
     let watcher = TransportBuilder::new(run.clone(), "launcher").create().ok();
     let ticks = watcher

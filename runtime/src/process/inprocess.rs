@@ -1,12 +1,12 @@
 //! In-process mode: the same cores, ticks, links and log records as a multi-process run, in one
 //! thread and without IPC. It is the reference for the blocks' numerics and the lower bound the
 //! multi-process overhead is measured against.
-use crate::frame_log::{wall_now_ns, FrameLog};
-use crate::log::LogWriter;
+use super::common::wall_now_ns;
+use crate::log::{FrameLog, LogError, LogWriter};
 use crate::node::{HeartbeatSource, Inbox, NodeRunner};
-use crate::topology::Topology;
+use crate::time::Topology;
 use aeroloop_schemas::record::RecordEncoder;
-use aeroloop_schemas::{health, NodeRole, StepCore, Topic};
+use aeroloop_schemas::{health, DataSample, NodeRole, SampleSink, StepCore};
 
 /// Why an in-process run stopped.
 #[derive(Debug, thiserror::Error)]
@@ -24,8 +24,8 @@ pub enum InProcessError {
         node: NodeRole,
     },
     /// The log could not be written.
-    #[error("log: {0}")]
-    Log(String),
+    #[error("log")]
+    Log(#[from] LogError),
 }
 
 /// Runs every frame of `topology` with `cores` (one per role from plant to actuator), writing the
@@ -49,23 +49,21 @@ pub fn run_in_process(
         return Err(InProcessError::Cores(format!("got {roles:?}")));
     }
     let mut inboxes: Vec<Inbox> = vec![Inbox::default(); runners.len()];
-    let index = |role: NodeRole| expected.iter().position(|r| *r == role);
     let mut frame_log = FrameLog::new();
     let mut enc = RecordEncoder::with_capacity(64 * 1024);
     let mut logger_beats = HeartbeatSource::default();
-    let log_err = |e: &dyn std::fmt::Display| InProcessError::Log(e.to_string());
 
     for r in &mut runners {
-        frame_log.push(r.starting_heartbeat(), wall_now_ns());
+        frame_log.push_own(r.starting_heartbeat(), wall_now_ns());
     }
-    frame_log.push(
+    frame_log.push_own(
         logger_beats.beat(NodeRole::Logger, health::STARTING, u64::MAX, 0),
         wall_now_ns(),
     );
 
     for k in 0..=topology.last_frame() {
         let tick = topology.tick(k);
-        frame_log.push(tick, wall_now_ns());
+        frame_log.push_own(tick, wall_now_ns());
         for i in 0..runners.len() {
             let role = runners[i].role();
             if !tick.runs(role) {
@@ -82,51 +80,58 @@ pub fn run_in_process(
             };
             let p = *p;
             let now = wall_now_ns();
-            let o = &p.outputs;
-            let mut deliver = |topic: Topic, put: &mut dyn FnMut(&mut Inbox)| {
-                for c in topology.consumers_of(topic) {
-                    if let Some(j) = index(c) {
-                        put(&mut inboxes[j]);
-                    }
-                }
-            };
-            if let Some(s) = o.sensors {
-                deliver(Topic::Sensors, &mut |ib| ib.put(s));
-                frame_log.push(s, now);
+            p.outputs.emit(&mut Deliver {
+                topology,
+                roles: &expected,
+                inboxes: &mut inboxes,
+                frame_log: &mut frame_log,
+                now,
+            });
+            for e in p.outputs.events.as_slice() {
+                frame_log.push_own(*e, now);
             }
-            if let Some(s) = o.estimate {
-                deliver(Topic::Estimate, &mut |ib| ib.put(s));
-                frame_log.push(s, now);
-            }
-            if let Some(s) = o.command {
-                deliver(Topic::ActuatorCommand, &mut |ib| ib.put(s));
-                frame_log.push(s, now);
-            }
-            if let Some(s) = o.surfaces {
-                deliver(Topic::SurfacePositions, &mut |ib| ib.put(s));
-                frame_log.push(s, now);
-            }
-            if let Some(s) = o.telemetry {
-                frame_log.push(s, now);
-            }
-            for e in o.events.as_slice() {
-                frame_log.push(*e, now);
-            }
-            frame_log.push(p.heartbeat, now);
+            frame_log.push_own(p.heartbeat, now);
         }
         let state = if tick.is_end() {
             health::FINISHED
         } else {
             health::RUNNING
         };
-        frame_log.push(
+        frame_log.push_own(
             logger_beats.beat(NodeRole::Logger, state, k, tick.header.sample_time_ns),
             wall_now_ns(),
         );
         frame_log.encode(&mut enc);
-        writer.append(enc.bytes()).map_err(|e| log_err(&e))?;
+        writer.append(enc.bytes()).map_err(LogError::from)?;
         enc.clear();
         progress(k);
     }
     Ok(())
+}
+
+/// Hands a step's outputs to the inboxes of their consumers and to the frame's log.
+struct Deliver<'a> {
+    topology: &'a Topology,
+    /// The step-core roles, in the order of `inboxes`.
+    roles: &'a [NodeRole],
+    /// One inbox per role of `roles`.
+    inboxes: &'a mut [Inbox],
+    frame_log: &'a mut FrameLog,
+    now: u64,
+}
+
+impl SampleSink for Deliver<'_> {
+    fn put<T: DataSample>(&mut self, sample: T) {
+        for c in self.topology.consumers_of(T::TOPIC) {
+            if let Some(inbox) = self
+                .roles
+                .iter()
+                .position(|r| *r == c)
+                .and_then(|i| self.inboxes.get_mut(i))
+            {
+                inbox.put(sample);
+            }
+        }
+        self.frame_log.push(sample, self.now);
+    }
 }

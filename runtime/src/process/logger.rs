@@ -6,20 +6,15 @@
 //! through a [`FrameLog`], reports done, and rings the scheduler. It flushes every
 //! [`FLUSH_EVERY`] frames and whenever it stops — at the end, on SIGTERM from the launcher, on an
 //! error — so a failed run leaves a readable log of every completed frame.
-use crate::frame_log::{wall_now_ns, FrameLog, Logged};
-use crate::log::LogWriter;
+use super::common::{
+    alarm, inject_faults, members, patience, receive_tick, send_heartbeat, start, wait,
+    wall_now_ns, NodeContext, NodeError,
+};
+use crate::log::{FrameLog, LogError, LogWriter, Logged};
 use crate::node::HeartbeatSource;
-use crate::scheduler::members;
-use crate::shell::{
-    alarm, inject_faults, patience, receive_tick, send_heartbeat, start, wait, NodeContext,
-    NodeError,
-};
-use crate::transport::{IoError, Subscriber};
+use crate::transport::{drain, subscribers, IoError, Subscriber};
 use aeroloop_schemas::record::{LogHeader, RecordEncoder};
-use aeroloop_schemas::{
-    health, ActuatorCommand, ControllerTelemetry, Estimate, Event, Heartbeat, NodeRole, Sensors,
-    SurfacePositions, Tick,
-};
+use aeroloop_schemas::{health, Event, Heartbeat, NodeRole, Tick};
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use std::path::Path;
 use std::time::Instant;
@@ -33,13 +28,14 @@ fn producers() -> impl Iterator<Item = NodeRole> {
     members().filter(|r| *r != NodeRole::Logger)
 }
 
-fn drain<T: Logged + ZeroCopySend>(
+/// Collects every pending heartbeat or event of one subscriber.
+fn drain_own<T: Logged + ZeroCopySend>(
     sub: &Subscriber<T>,
     log: &mut FrameLog,
     now: u64,
 ) -> Result<(), IoError> {
     while let Some(s) = sub.receive()? {
-        log.push(s, now);
+        log.push_own(s, now);
     }
     Ok(())
 }
@@ -59,17 +55,12 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
     let role = NodeRole::Logger;
     let transport = start(ctx, role)?;
     inject_faults(ctx, role, 0.0, true)?;
-    let log_err = |e: &dyn std::fmt::Display| NodeError::Log(e.to_string());
-    let mut writer = LogWriter::create(path, header).map_err(|e| log_err(&e))?;
+    let mut writer = LogWriter::create(path, header).map_err(LogError::from)?;
     let result = (|| {
         let doorbell = transport.doorbell(role)?;
         let _alarm = alarm(ctx, role)?;
         let ticks = transport.subscriber::<Tick>(NodeRole::Scheduler)?;
-        let sensors = transport.subscriber::<Sensors>(NodeRole::Plant)?;
-        let estimate = transport.subscriber::<Estimate>(NodeRole::Estimator)?;
-        let command = transport.subscriber::<ActuatorCommand>(NodeRole::Controller)?;
-        let telemetry = transport.subscriber::<ControllerTelemetry>(NodeRole::Controller)?;
-        let surfaces = transport.subscriber::<SurfacePositions>(NodeRole::Actuator)?;
+        let data = subscribers(&transport, |_| true)?;
         let heartbeats: Vec<Subscriber<Heartbeat>> = producers()
             .map(|r| transport.subscriber(r))
             .collect::<Result<_, _>>()?;
@@ -83,7 +74,7 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
         let mut frame_log = FrameLog::new();
         let mut enc = RecordEncoder::with_capacity(64 * 1024);
         let starting = beats.beat(role, health::STARTING, u64::MAX, 0);
-        frame_log.push(starting, wall_now_ns());
+        frame_log.push_own(starting, wall_now_ns());
         send_heartbeat(&my_heartbeat, starting)?;
         scheduler.ring()?;
         let mut pending: Option<Tick> = None;
@@ -94,7 +85,7 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
             receive_tick(&ticks, role, &mut pending)?;
             if let (false, Some(t)) = (had_tick, pending) {
                 since = Instant::now();
-                frame_log.push(t, wall_now_ns());
+                frame_log.push_own(t, wall_now_ns());
                 if !started {
                     my_heartbeat.update_connections()?;
                     started = true;
@@ -102,19 +93,15 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
             }
             let now = wall_now_ns();
             for sub in &heartbeats {
-                drain(sub, &mut frame_log, now)?;
+                drain_own(sub, &mut frame_log, now)?;
             }
             if let Some(tick) = pending.filter(|t| complete(&frame_log, t)) {
                 // Every node publishes its data and events before its heartbeat, so once the
                 // heartbeats are in, so is everything of the frame. Drained in the other order, a
                 // sample published between the two drains would slip into the next frame.
-                drain(&sensors, &mut frame_log, now)?;
-                drain(&estimate, &mut frame_log, now)?;
-                drain(&command, &mut frame_log, now)?;
-                drain(&telemetry, &mut frame_log, now)?;
-                drain(&surfaces, &mut frame_log, now)?;
+                drain(&data, &mut frame_log.received_at(now))?;
                 for sub in &events {
-                    drain(sub, &mut frame_log, now)?;
+                    drain_own(sub, &mut frame_log, now)?;
                 }
                 let k = tick.header.frame;
                 inject_faults(ctx, role, tick.header.sample_time_ns as f64 * 1e-9, false)?;
@@ -124,12 +111,12 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
                     health::RUNNING
                 };
                 let hb = beats.beat(role, state, k, tick.header.sample_time_ns);
-                frame_log.push(hb, now);
+                frame_log.push_own(hb, now);
                 frame_log.encode(&mut enc);
-                writer.append(enc.bytes()).map_err(|e| log_err(&e))?;
+                writer.append(enc.bytes()).map_err(LogError::from)?;
                 enc.clear();
                 if k % FLUSH_EVERY == 0 {
-                    writer.flush().map_err(|e| log_err(&e))?;
+                    writer.flush().map_err(LogError::from)?;
                 }
                 send_heartbeat(&my_heartbeat, hb)?;
                 scheduler.ring()?;
@@ -151,6 +138,8 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
         }
     })();
     // Whatever happened, keep every completed frame.
-    let closed = writer.finish().map_err(|e| log_err(&e));
+    let closed = writer
+        .finish()
+        .map_err(|e| NodeError::Log(LogError::from(e)));
     result.and(closed)
 }

@@ -1,0 +1,186 @@
+//! A consumer's inbox: per data topic, a short history of the samples that arrived, by the frame
+//! they were made in. A link may release an older frame than the newest (rate groups today, link
+//! delays tomorrow), so a consumer looks its inputs up by released frame, never by arrival order —
+//! which is why a multi-process run and an in-process run give a node the same inputs.
+use aeroloop_schemas::{
+    flags, DataSample, Inputs, Latest, PerTopic, Sample, SampleSink, Slot, Topic, Visit, VisitMut,
+};
+use core::convert::Infallible;
+
+/// Samples of one input topic remembered by a consumer (a link may release an older frame).
+pub const HISTORY: usize = 16;
+
+/// What arrived for one upstream frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Arrival {
+    /// A sample that passed validation.
+    Valid,
+    /// A sample that failed validation (counted and evented when a link releases it).
+    Rejected,
+    /// The producer stepped but had no output for the topic (e.g. a withheld non-finite command):
+    /// the consumer holds its last valid input, without counting a rejection.
+    NoOutput,
+}
+
+/// One remembered upstream sample and what became of it.
+#[derive(Debug, Clone, Copy)]
+struct Entry<T> {
+    frame: u64,
+    arrival: Arrival,
+    sample: T,
+}
+
+/// A fixed-size ring of the last [`HISTORY`] samples of one topic, by frame.
+#[derive(Debug, Clone)]
+pub struct History<T: Sample> {
+    ring: [Option<Entry<T>>; HISTORY],
+    next: usize,
+}
+
+impl<T: Sample> Default for History<T> {
+    fn default() -> Self {
+        History {
+            ring: [None; HISTORY],
+            next: 0,
+        }
+    }
+}
+
+impl<T: Sample> History<T> {
+    fn insert(&mut self, frame: u64, arrival: Arrival, sample: T) {
+        self.ring[self.next] = Some(Entry {
+            frame,
+            arrival,
+            sample,
+        });
+        self.next = (self.next + 1) % HISTORY;
+    }
+
+    /// What arrived for `frame`, with the sample.
+    fn find(&self, frame: u64) -> Option<(Arrival, T)> {
+        self.ring
+            .iter()
+            .flatten()
+            .find(|e| e.frame == frame)
+            .map(|e| (e.arrival, e.sample))
+    }
+}
+
+/// Slots holding a [`History`] of each topic.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Histories;
+
+impl Slot for Histories {
+    type Of<T: DataSample> = History<T>;
+}
+
+/// What a node has received, per data topic.
+#[derive(Debug, Clone, Default)]
+pub struct Inbox {
+    histories: PerTopic<Histories>,
+}
+
+/// What a link gave a consumer this tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Latch {
+    /// A new valid sample.
+    Fresh,
+    /// Nothing new (no release, or the producer had no output): the last valid input is held.
+    Held,
+    /// The released sample failed validation: the last valid input is held.
+    Rejected,
+}
+
+impl Inbox {
+    /// Files a received sample under its frame, validating it first. A sample that fails validation
+    /// is remembered as rejected and one the producer marked "no output" as such, so the consumer
+    /// holds its last valid input instead of waiting. Rejections are counted when a link releases
+    /// the frame ([`super::NodeRunner::step`]), not here: arrival order must not show in the records.
+    pub fn put<T: DataSample>(&mut self, sample: T) {
+        let frame = sample.header().frame;
+        let arrival = if sample.header().flags & flags::NO_OUTPUT != 0 {
+            Arrival::NoOutput
+        } else if sample.validate().is_ok() && sample.header().is_valid() {
+            Arrival::Valid
+        } else {
+            Arrival::Rejected
+        };
+        self.histories.get_mut::<T>().insert(frame, arrival, sample);
+    }
+
+    /// Whether the sample of `topic` made in `frame` has arrived (valid, rejected or a "no
+    /// output" placeholder). Topics that are not data topics carry nothing to wait for.
+    #[must_use]
+    pub fn arrived(&self, topic: Topic, frame: u64) -> bool {
+        let mut v = Arrived {
+            topic,
+            frame,
+            arrived: true,
+        };
+        let Ok(()) = self.histories.visit(&mut v);
+        v.arrived
+    }
+
+    /// Latches the sample of `topic` released in frame `released` into `inputs`, and says what
+    /// the link gave.
+    pub fn latch(&self, topic: Topic, released: Option<u64>, inputs: &mut Inputs) -> Latch {
+        let mut v = Latcher {
+            inbox: self,
+            topic,
+            released,
+            latch: Latch::Fresh,
+        };
+        let Ok(()) = inputs.visit_mut(&mut v);
+        v.latch
+    }
+}
+
+impl SampleSink for Inbox {
+    fn put<T: DataSample>(&mut self, sample: T) {
+        Inbox::put(self, sample);
+    }
+}
+
+/// Finds whether `topic`'s sample of `frame` arrived.
+struct Arrived {
+    topic: Topic,
+    frame: u64,
+    arrived: bool,
+}
+
+impl Visit<Histories> for Arrived {
+    type Error = Infallible;
+    fn visit<T: DataSample>(&mut self, h: &History<T>) -> Result<(), Infallible> {
+        if T::TOPIC == self.topic {
+            self.arrived = h.find(self.frame).is_some();
+        }
+        Ok(())
+    }
+}
+
+/// Latches `topic`'s released sample into its input slot.
+struct Latcher<'a> {
+    inbox: &'a Inbox,
+    topic: Topic,
+    released: Option<u64>,
+    latch: Latch,
+}
+
+impl VisitMut<Latest> for Latcher<'_> {
+    type Error = Infallible;
+    fn visit<T: DataSample>(&mut self, slot: &mut Option<T>) -> Result<(), Infallible> {
+        if T::TOPIC != self.topic {
+            return Ok(());
+        }
+        let history = self.inbox.histories.get::<T>();
+        self.latch = match self.released.and_then(|f| history.find(f)) {
+            Some((Arrival::Valid, sample)) => {
+                *slot = Some(sample);
+                Latch::Fresh
+            }
+            Some((Arrival::Rejected, _)) => Latch::Rejected,
+            Some((Arrival::NoOutput, _)) | None => Latch::Held,
+        };
+        Ok(())
+    }
+}

@@ -1,0 +1,234 @@
+//! What every process of a group shares — the scheduler, the step-core shells and the logger: the
+//! run's [`NodeContext`], [`NodeError`], start-up (signals, pinning, the transport), the alarm,
+//! waits bounded by a watchdog, tick reception, heartbeats sent outside a step, fault injection
+//! and the wall clock.
+//!
+//! Why one file: these are the process side's conventions (how long a node waits, what it does on
+//! SIGTERM, how a fault is injected), and each process must follow them the same way. Kept in one
+//! place, no process module imports another.
+use super::signals;
+use crate::log::LogError;
+use crate::scenario::{FaultKind, FaultSection};
+use crate::time::Topology;
+use crate::transport::{
+    quiet_iceoryx2, Alarm, Doorbell, IoError, Publisher, RunId, Subscriber, Transport,
+    TransportBuilder, TransportError,
+};
+use aeroloop_schemas::{Heartbeat, NodeRole, SampleError, Tick, Validate, NODE_ROLES};
+use std::time::{Duration, Instant};
+
+/// How often a process's [`Alarm`] rings its doorbell so it looks at signals and the watchdog.
+pub const POLL: Duration = Duration::from_millis(20);
+
+/// How long the scheduler waits for every node to join (and a node for its first tick, at least).
+pub const JOIN_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// What every process of a run needs to know about it.
+#[derive(Debug, Clone)]
+pub struct NodeContext {
+    /// The run.
+    pub run: RunId,
+    /// Rate groups and links.
+    pub topology: Topology,
+    /// A node that sees no progress for this long gives up.
+    pub watchdog: Duration,
+    /// Faults to inject (tests).
+    pub faults: Vec<FaultSection>,
+    /// Pin this process to this CPU.
+    pub cpu: Option<usize>,
+}
+
+/// Why a node stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// Its ports could not be made.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// Sending, receiving or ringing failed.
+    #[error(transparent)]
+    Io(#[from] IoError),
+    /// No progress within the watchdog time.
+    #[error("no progress for {waited:?} (waiting for {waiting_for})")]
+    Watchdog {
+        /// The node.
+        node: NodeRole,
+        /// How long it waited.
+        waited: Duration,
+        /// What it was waiting for.
+        waiting_for: String,
+    },
+    /// SIGTERM or SIGINT arrived.
+    #[error("stopped by SIGTERM/SIGINT")]
+    Terminated(NodeRole),
+    /// A fault injected by the scenario.
+    #[error("injected fault {kind:?}")]
+    InjectedFault {
+        /// The node.
+        node: NodeRole,
+        /// The fault.
+        kind: FaultKind,
+    },
+    /// A tick failed validation: the scheduler and this node disagree on the contract.
+    #[error("invalid tick: {error}")]
+    BadTick {
+        /// The node.
+        node: NodeRole,
+        /// What was wrong.
+        error: SampleError,
+    },
+    /// Pinning to the requested CPU failed.
+    #[error("cannot pin to CPU {cpu} (this machine has {available})")]
+    Pin {
+        /// The node.
+        node: NodeRole,
+        /// The CPU asked for.
+        cpu: usize,
+        /// CPUs available.
+        available: usize,
+    },
+    /// Signal handlers could not be installed.
+    #[error("installing signal handlers")]
+    Signals {
+        /// The node.
+        node: NodeRole,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Another node of the group reported failure on its heartbeat.
+    #[error("{peer} reported failure{}", frame.map(|k| format!(" in frame {k}")).unwrap_or_default())]
+    PeerFailed {
+        /// The failed node.
+        peer: NodeRole,
+        /// The frame it failed in (None while joining).
+        frame: Option<u64>,
+    },
+    /// The log could not be written (logger only).
+    #[error("log")]
+    Log(#[from] LogError),
+}
+
+/// The nodes other than the scheduler, in data-flow order.
+pub fn members() -> impl Iterator<Item = NodeRole> {
+    NODE_ROLES.into_iter().filter(|r| *r != NodeRole::Scheduler)
+}
+
+/// Common start of every process: signals, pinning, the transport.
+pub fn start(ctx: &NodeContext, role: NodeRole) -> Result<Transport, NodeError> {
+    signals::install().map_err(|source| NodeError::Signals { node: role, source })?;
+    if let Some(cpu) = ctx.cpu {
+        pin(role, cpu)?;
+    }
+    quiet_iceoryx2();
+    Ok(TransportBuilder::new(ctx.run.clone(), role.name()).create()?)
+}
+
+/// Starts the alarm that bounds every doorbell wait of `role` to [`POLL`].
+pub fn alarm(ctx: &NodeContext, role: NodeRole) -> Result<Alarm, NodeError> {
+    Ok(Alarm::start(&ctx.run, role, POLL)?)
+}
+
+/// Pins the calling thread to `cpu`.
+pub fn pin(role: NodeRole, cpu: usize) -> Result<(), NodeError> {
+    let cores = core_affinity::get_core_ids().unwrap_or_default();
+    let available = cores.len();
+    match cores.into_iter().find(|c| c.id == cpu) {
+        Some(core) if core_affinity::set_for_current(core) => Ok(()),
+        _ => Err(NodeError::Pin {
+            node: role,
+            cpu,
+            available,
+        }),
+    }
+}
+
+/// Applies a scheduled fault of `role` due at simulated time `t` (seconds).
+pub fn inject_faults(
+    ctx: &NodeContext,
+    role: NodeRole,
+    t: f64,
+    at_start: bool,
+) -> Result<(), NodeError> {
+    for f in ctx.faults.iter().filter(|f| f.node == role) {
+        match f.kind {
+            FaultKind::FailAtStart if at_start => {
+                return Err(NodeError::InjectedFault {
+                    node: role,
+                    kind: f.kind,
+                });
+            }
+            FaultKind::Exit if !at_start && t >= f.at_s => {
+                eprintln!("aeroloop {role}: injected fault: exiting at t = {t} s");
+                std::process::exit(1);
+            }
+            FaultKind::Abort if !at_start && t >= f.at_s => {
+                eprintln!("aeroloop {role}: injected fault: aborting at t = {t} s");
+                std::process::abort();
+            }
+            _ => {}
+        }
+    }
+    Ok(())
+}
+
+/// Sends a heartbeat now (outside a step: starting, finished, failed).
+pub fn send_heartbeat(p: &Publisher<Heartbeat>, mut hb: Heartbeat) -> Result<(), IoError> {
+    hb.header.publish_wall_ns = wall_now_ns();
+    p.send(&hb).map(|_| ())
+}
+
+/// Takes the newest pending tick, validated.
+pub fn receive_tick(
+    sub: &Subscriber<Tick>,
+    role: NodeRole,
+    pending: &mut Option<Tick>,
+) -> Result<(), NodeError> {
+    while let Some(t) = sub.receive()? {
+        t.validate()
+            .map_err(|error| NodeError::BadTick { node: role, error })?;
+        *pending = Some(t);
+    }
+    Ok(())
+}
+
+/// Waits on the doorbell once; errors on a termination request or an expired watchdog.
+pub fn wait(
+    doorbell: &Doorbell,
+    role: NodeRole,
+    since: Instant,
+    watchdog: Duration,
+    what: &dyn Fn() -> String,
+) -> Result<(), NodeError> {
+    doorbell.wait()?;
+    if signals::termination_requested() {
+        return Err(NodeError::Terminated(role));
+    }
+    let waited = since.elapsed();
+    if waited > watchdog {
+        return Err(NodeError::Watchdog {
+            node: role,
+            waited,
+            waiting_for: what(),
+        });
+    }
+    Ok(())
+}
+
+/// How long a node waits without progress: the watchdog once ticking, and while joining at least
+/// as long as the scheduler waits for the group to join.
+pub fn patience(ctx: &NodeContext, ticking: bool) -> Duration {
+    if ticking {
+        ctx.watchdog
+    } else {
+        JOIN_TIMEOUT.max(ctx.watchdog)
+    }
+}
+
+/// Wall clock now, ns since the Unix epoch (a process's one clock read per cycle).
+#[must_use]
+pub fn wall_now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}

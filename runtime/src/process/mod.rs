@@ -1,0 +1,16 @@
+//! The process group and how it executes: the [`launcher`] spawns one process per role — the
+//! [`scheduler`] that owns time, a [`shell`] around each step core, the [`logger`] — and supervises
+//! them; [`inprocess`] runs the same cores, ticks and records in one thread instead.
+//!
+//! What every process shares (context, errors, start-up, waits, heartbeats, fault injection, the
+//! wall clock) lives in [`common`], so no process module imports another; [`signals`] turns
+//! termination requests into a flag the processes poll.
+pub mod common;
+pub mod inprocess;
+pub mod launcher;
+pub mod logger;
+pub mod scheduler;
+pub mod shell;
+pub mod signals;
+
+pub use common::{NodeContext, NodeError};

@@ -1,0 +1,42 @@
+//! Scenarios: loading a TOML file to a typed, validated value, or errors that name the file, the
+//! line and the full dotted key, like a compiler's diagnostics.
+//!
+//! A scenario's top-level type belongs to the binary (it composes the runtime's sections below with
+//! the components' configs), so [`load`] is generic over it and takes the semantic validation as a
+//! closure. Loading runs three checks, each reported with its own [`ScenarioLoadError`] variant:
+//! 1. TOML syntax ([`ScenarioLoadError::Syntax`]);
+//! 2. structure against the type: unknown keys (every section is `deny_unknown_fields`), missing
+//!    fields, wrong types ([`ScenarioLoadError::Structure`]);
+//! 3. values: every [`ValueError`] the validation returns, all at once, each located in the file
+//!    ([`ScenarioLoadError::Values`]).
+//!
+//! Design decision: validation returns key paths (`"nodes.plant.rate_divider"`) and this module
+//! finds them in the parsed document's spans, instead of deserializing every field as
+//! `toml::Spanned<T>`. The config types stay plain (cores take them as they are) and the location
+//! logic lives in one place.
+//!
+//! ```
+//! use aeroloop_runtime::scenario::{load_str, RunSection, ScenarioLoadError};
+//! use std::path::Path;
+//! #[derive(serde::Deserialize)]
+//! #[serde(deny_unknown_fields)]
+//! struct Scenario { run: RunSection }
+//! let text = "[run]\nname = \"hover\"\nduration_s = -1.0\n";
+//! let err = load_str::<Scenario>(Path::new("x.toml"), text, |s| s.run.validate("run"))
+//!     .err()
+//!     .unwrap();
+//! assert_eq!(err.to_string(), "x.toml:3:1: run.duration_s: must be finite and > 0, got -1");
+//! ```
+//!
+//! Rooms: [`load`](load()) (syntax, structure, values located in the file) and the runtime's own
+//! sections (`[run]`, `[scheduler]`, `[nodes.<role>]`, `[[fault]]`).
+mod load;
+mod sections;
+#[cfg(test)]
+mod tests;
+
+pub use load::{load, load_str, Loaded, LocatedValueError, ScenarioLoadError, ValueError};
+pub use sections::{
+    FaultKind, FaultSection, NodeSection, NodesSection, RunSection, SchedulerSection,
+    MAX_BASE_RATE_HZ,
+};

@@ -1,0 +1,357 @@
+//! Loading and section validation, on the composition the binary uses.
+use super::load::{line_col, locate_key, parse_path, render_path, Seg};
+use super::*;
+use aeroloop_schemas::NodeRole;
+use serde::Deserialize;
+use std::path::Path;
+use toml::de::DeTable;
+
+/// A component-like table, as the controller crate would define it.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ControllerConfig {
+    gamma: f64,
+    epsilon: f64,
+}
+
+/// A scenario composed the way the binary composes one.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Scenario {
+    run: RunSection,
+    scheduler: SchedulerSection,
+    #[serde(default)]
+    nodes: NodesSection,
+    controller: ControllerConfig,
+    #[serde(default)]
+    fault: Vec<FaultSection>,
+}
+
+fn validate(s: &Scenario) -> Vec<ValueError> {
+    let mut out = s.run.validate("run");
+    out.extend(s.scheduler.validate("scheduler"));
+    out.extend(s.nodes.validate("nodes"));
+    if s.controller.epsilon.is_nan() || s.controller.epsilon <= 0.0 {
+        out.push(ValueError::new(
+            "controller.epsilon",
+            format!("must be > 0, got {}", s.controller.epsilon),
+        ));
+    }
+    if s.controller.gamma.is_nan() || s.controller.gamma < 0.0 {
+        out.push(ValueError::new(
+            "controller.gamma",
+            format!("must be >= 0, got {}", s.controller.gamma),
+        ));
+    }
+    out.extend(FaultSection::validate_all(&s.fault, "fault"));
+    out
+}
+
+const VALID: &str = r#"# a hover scenario
+[run]
+name = "hover"
+duration_s = 20.0
+seed = 42
+
+[scheduler]
+base_rate_hz = 1000.0
+
+[nodes.controller]
+rate_divider = 10
+cpu = 2
+
+[controller]
+gamma = 5.0
+epsilon = 0.1
+
+[[fault]]
+node = "estimator"
+kind = "exit"
+at_s = 3.5
+
+[[fault]]
+node = "plant"
+kind = "fail_at_start"
+"#;
+
+fn load_text(text: &str) -> Result<Loaded<Scenario>, ScenarioLoadError> {
+    load_str(Path::new("deploy/x.toml"), text, validate)
+}
+
+/// (line, key, message) of a structure error.
+fn structure(text: &str) -> (usize, Option<String>, String) {
+    match load_text(text) {
+        Err(ScenarioLoadError::Structure {
+            line, key, message, ..
+        }) => (line, key, message),
+        other => panic!("expected a structure error, got {other:?}"),
+    }
+}
+
+/// (line, key, reason) of every value error.
+fn values(text: &str) -> Vec<(usize, String, String)> {
+    match load_text(text) {
+        Err(ScenarioLoadError::Values { errors, .. }) => errors
+            .into_iter()
+            .map(|e| (e.line, e.key, e.reason))
+            .collect(),
+        other => panic!("expected value errors, got {other:?}"),
+    }
+}
+
+#[test]
+fn a_valid_file_loads_with_defaults() {
+    let loaded = load_text(VALID).unwrap();
+    let s = &loaded.value;
+    assert_eq!(s.run.name, "hover");
+    assert_eq!(s.run.seed, 42);
+    assert_eq!(s.scheduler.watchdog_ms, 5000);
+    assert_eq!(s.nodes.controller.rate_divider, 10);
+    assert_eq!(s.nodes.controller.cpu, Some(2));
+    assert_eq!(s.nodes.get(NodeRole::Plant), &NodeSection::default());
+    assert_eq!(
+        s.controller,
+        ControllerConfig {
+            gamma: 5.0,
+            epsilon: 0.1
+        }
+    );
+    assert_eq!(
+        s.fault,
+        vec![
+            FaultSection {
+                node: NodeRole::Estimator,
+                kind: FaultKind::Exit,
+                at_s: 3.5
+            },
+            FaultSection {
+                node: NodeRole::Plant,
+                kind: FaultKind::FailAtStart,
+                at_s: 0.0
+            },
+        ]
+    );
+    assert_eq!(loaded.text, VALID);
+    assert_eq!(loaded.path, Path::new("deploy/x.toml"));
+}
+
+#[test]
+fn load_reads_the_file_and_reports_a_missing_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("s.toml");
+    std::fs::write(&path, VALID).unwrap();
+    let loaded = load::<Scenario>(&path, validate).unwrap();
+    assert_eq!(loaded.value.run.duration_s, 20.0);
+    let missing = dir.path().join("nope.toml");
+    let err = load::<Scenario>(&missing, validate).unwrap_err();
+    assert!(matches!(err, ScenarioLoadError::Read { .. }));
+    assert!(err
+        .to_string()
+        .starts_with(&format!("{}: cannot read", missing.display())));
+}
+
+#[test]
+fn syntax_error_names_its_line() {
+    let text = VALID.replace("seed = 42", "seed = = 42");
+    let err = load_text(&text).unwrap_err();
+    let ScenarioLoadError::Syntax { line, column, .. } = &err else {
+        panic!("expected a syntax error, got {err:?}")
+    };
+    assert_eq!((*line, *column), (5, 8));
+    assert!(
+        err.to_string()
+            .starts_with("deploy/x.toml:5:8: TOML syntax error: "),
+        "{err}"
+    );
+}
+
+#[test]
+fn unknown_key_names_its_line_and_full_path() {
+    let text = VALID.replace("cpu = 2", "cpu = 2\npriority = 3");
+    let (line, key, message) = structure(&text);
+    assert_eq!(
+        (line, key.as_deref()),
+        (13, Some("nodes.controller.priority"))
+    );
+    assert!(message.contains("unknown field `priority`"), "{message}");
+    // In a component table and in an array of tables too.
+    let text = VALID.replace("epsilon = 0.1", "epsilon = 0.1\nsigma = 1");
+    assert_eq!(structure(&text).0, 17);
+    assert_eq!(structure(&text).1.as_deref(), Some("controller.sigma"));
+    let text = VALID.replace(
+        "kind = \"fail_at_start\"",
+        "kind = \"fail_at_start\"\nwhen = 1",
+    );
+    let (line, key, _) = structure(&text);
+    assert_eq!((line, key.as_deref()), (26, Some("fault[1].when")));
+    let err = load_text(&text).unwrap_err().to_string();
+    assert!(
+        err.starts_with("deploy/x.toml:26:1: fault[1].when: unknown field `when`"),
+        "{err}"
+    );
+}
+
+#[test]
+fn missing_field_names_its_table_and_full_key() {
+    let text = VALID.replace("gamma = 5.0\n", "");
+    let (line, key, message) = structure(&text);
+    assert_eq!((line, key.as_deref()), (14, Some("controller.gamma")));
+    assert!(message.contains("missing field `gamma`"), "{message}");
+    let text = VALID.replace("kind = \"exit\"\n", "");
+    let (line, key, _) = structure(&text);
+    assert_eq!((line, key.as_deref()), (18, Some("fault[0].kind")));
+    // A missing section is a missing field of the root.
+    let text = VALID.replace("[scheduler]\nbase_rate_hz = 1000.0\n", "");
+    let (line, key, _) = structure(&text);
+    assert_eq!((line, key.as_deref()), (1, Some("scheduler")));
+}
+
+#[test]
+fn wrong_type_names_the_value() {
+    let text = VALID.replace("duration_s = 20.0", "duration_s = \"long\"");
+    let (line, key, message) = structure(&text);
+    assert_eq!((line, key.as_deref()), (4, Some("run.duration_s")));
+    assert!(message.contains("invalid type"), "{message}");
+    let text = VALID.replace("kind = \"exit\"", "kind = \"explode\"");
+    let (line, key, message) = structure(&text);
+    assert_eq!((line, key.as_deref()), (20, Some("fault[0].kind")));
+    assert!(message.contains("unknown variant `explode`"), "{message}");
+    let text = VALID.replace("rate_divider = 10", "rate_divider = -1");
+    assert_eq!(
+        structure(&text).1.as_deref(),
+        Some("nodes.controller.rate_divider")
+    );
+}
+
+#[test]
+fn out_of_range_values_are_all_reported_with_their_lines() {
+    let text = VALID
+        .replace("duration_s = 20.0", "duration_s = -1")
+        .replace("rate_divider = 10", "rate_divider = 0")
+        .replace("epsilon = 0.1", "epsilon = -0.1")
+        .replace("at_s = 3.5", "at_s = nan");
+    let errors = values(&text);
+    assert_eq!(
+        errors,
+        vec![
+            (
+                4,
+                "run.duration_s".into(),
+                "must be finite and > 0, got -1".into()
+            ),
+            (
+                11,
+                "nodes.controller.rate_divider".into(),
+                "must be >= 1, got 0".into()
+            ),
+            (
+                16,
+                "controller.epsilon".into(),
+                "must be > 0, got -0.1".into()
+            ),
+            (
+                21,
+                "fault[0].at_s".into(),
+                "must be finite and >= 0, got NaN".into()
+            ),
+        ]
+    );
+    let err = load_text(&text).unwrap_err().to_string();
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 4);
+    assert_eq!(
+        lines[2],
+        "deploy/x.toml:16:1: controller.epsilon: must be > 0, got -0.1"
+    );
+}
+
+#[test]
+fn a_defaulted_key_is_located_at_its_table() {
+    // The logger has no table: its rate_divider defaults... to 1, which is fine; give it one
+    // explicitly in a table, and a scheduler whose default watchdog is fine but rate is not.
+    let text = VALID
+        .replace("base_rate_hz = 1000.0", "base_rate_hz = 200000.0")
+        .replace(
+            "[nodes.controller]",
+            "[nodes.logger]\nrate_divider = 2\n\n[nodes.controller]",
+        );
+    let errors = values(&text);
+    assert_eq!(
+        errors,
+        vec![
+            (
+                8,
+                "scheduler.base_rate_hz".into(),
+                "must be > 0 and <= 100000, got 200000".into()
+            ),
+            (
+                11,
+                "nodes.logger.rate_divider".into(),
+                "must be 1: the logger runs on every tick, got 2".into()
+            ),
+        ]
+    );
+    // A key absent from the file: its table's line; a table absent too: the root (line 1).
+    let doc = DeTable::parse(VALID).unwrap();
+    assert_eq!(
+        line_col(VALID, locate_key(&doc, "scheduler.watchdog_ms")).0,
+        7
+    );
+    // `nodes` exists (through `[nodes.controller]`), `nodes.plant` does not.
+    assert_eq!(
+        line_col(VALID, locate_key(&doc, "nodes.plant.rate_divider")).0,
+        10
+    );
+    assert_eq!(line_col(VALID, locate_key(&doc, "logging.level")).0, 1);
+    assert_eq!(line_col(VALID, locate_key(&doc, "fault[1].at_s")).0, 23);
+}
+
+#[test]
+fn section_validation() {
+    let run = RunSection {
+        name: " ".into(),
+        duration_s: f64::INFINITY,
+        seed: 0,
+    };
+    let keys: Vec<String> = run.validate("run").into_iter().map(|e| e.key).collect();
+    assert_eq!(keys, ["run.name", "run.duration_s"]);
+    let sched = SchedulerSection {
+        base_rate_hz: 0.0,
+        watchdog_ms: 0,
+    };
+    let keys: Vec<String> = sched.validate("").into_iter().map(|e| e.key).collect();
+    assert_eq!(keys, ["base_rate_hz", "watchdog_ms"]);
+    let mut nodes = NodesSection::default();
+    assert!(nodes.validate("nodes").is_empty());
+    nodes.scheduler.rate_divider = 4;
+    nodes.plant.rate_divider = 0;
+    let keys: Vec<String> = nodes.validate("nodes").into_iter().map(|e| e.key).collect();
+    assert_eq!(
+        keys,
+        ["nodes.scheduler.rate_divider", "nodes.plant.rate_divider"]
+    );
+    let fault = FaultSection {
+        node: NodeRole::Plant,
+        kind: FaultKind::Abort,
+        at_s: -1.0,
+    };
+    assert_eq!(
+        FaultSection::validate_all(&[fault], "fault")[0].key,
+        "fault[0].at_s"
+    );
+}
+
+#[test]
+fn key_paths_parse_and_render() {
+    let p = parse_path("fault[1].at_s");
+    assert_eq!(
+        p,
+        vec![
+            Seg::Key("fault".into()),
+            Seg::Index(1),
+            Seg::Key("at_s".into())
+        ]
+    );
+    assert_eq!(render_path(&p), "fault[1].at_s");
+    assert_eq!(line_col("a\nbé c", 5), (2, 3));
+}

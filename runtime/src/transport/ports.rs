@@ -1,0 +1,112 @@
+//! The typed ports of a run: [`Publisher`] and [`Subscriber`] of one topic, and the two ends of a
+//! node's doorbell, [`Doorbell`] (the node's listener) and [`Ringer`] (a producer's notifier).
+//!
+//! Every port is made by [`super::Transport`]; these types only send, receive, ring and wait, and
+//! name the service or node in their errors.
+use super::error::IoError;
+use super::service::Svc;
+use aeroloop_schemas::{NodeRole, Sample};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher as IoxPublisher;
+use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
+use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+
+/// A typed publisher of one topic (one per topic and source node).
+pub struct Publisher<T: Sample + ZeroCopySend + 'static> {
+    pub(super) port: IoxPublisher<Svc, T, ()>,
+    pub(super) service: String,
+}
+
+impl<T: Sample + ZeroCopySend + 'static> Publisher<T> {
+    /// Sends a copy of `sample`; returns the number of subscribers reached.
+    pub fn send(&self, sample: &T) -> Result<usize, IoError> {
+        self.port
+            .send_copy(*sample)
+            .map_err(|source| IoError::Send {
+                service: self.service.clone(),
+                source,
+            })
+    }
+
+    /// Connects to subscribers created since the last call (connections are made lazily).
+    pub fn update_connections(&self) -> Result<(), IoError> {
+        use iceoryx2::port::update_connections::UpdateConnections;
+        self.port
+            .update_connections()
+            .map_err(|source| IoError::Connect {
+                service: self.service.clone(),
+                source,
+            })
+    }
+}
+
+/// A typed subscriber of one topic.
+pub struct Subscriber<T: Sample + ZeroCopySend + 'static> {
+    pub(super) port: IoxSubscriber<Svc, T, ()>,
+    pub(super) service: String,
+}
+
+impl<T: Sample + ZeroCopySend + 'static> Subscriber<T> {
+    /// Takes the oldest pending sample, if any.
+    pub fn receive(&self) -> Result<Option<T>, IoError> {
+        match self.port.receive() {
+            Ok(Some(s)) => Ok(Some(*s.payload())),
+            Ok(None) => Ok(None),
+            Err(source) => Err(IoError::Receive {
+                service: self.service.clone(),
+                source,
+            }),
+        }
+    }
+}
+
+/// The listening end of a node's doorbell.
+pub struct Doorbell {
+    pub(super) port: Listener<Svc>,
+    pub(super) node: NodeRole,
+}
+
+impl Doorbell {
+    /// Blocks (in the kernel, on the semaphore's futex) until rung or interrupted by a signal;
+    /// drains every pending ring. Returns the rings seen (0 when a signal interrupted the wait).
+    ///
+    /// There is deliberately no timed wait: iceoryx2 0.10 implements the semaphore's timed wait
+    /// on the monotonic clock as a yield-and-sleep poll, which is neither blocking nor fast. Bounded
+    /// waiting comes from an [`Alarm`] ringing the doorbell instead.
+    pub fn wait(&self) -> Result<u64, IoError> {
+        match self.port.blocking_wait(|_| {}) {
+            Ok(n) => Ok(n),
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(0),
+            Err(source) => Err(IoError::Wait {
+                node: self.node.name(),
+                source,
+            }),
+        }
+    }
+}
+
+/// The ringing end of another node's doorbell.
+pub struct Ringer {
+    pub(super) port: Notifier<Svc>,
+    pub(super) node: NodeRole,
+}
+
+impl Ringer {
+    /// Rings the doorbell.
+    pub fn ring(&self) -> Result<(), IoError> {
+        self.port
+            .notify()
+            .map(|_| ())
+            .map_err(|source| IoError::Ring {
+                node: self.node.name(),
+                source,
+            })
+    }
+
+    /// The node whose doorbell this rings.
+    #[must_use]
+    pub fn target(&self) -> NodeRole {
+        self.node
+    }
+}

@@ -1,0 +1,159 @@
+//! A run's identity on the machine: its id, the iceoryx2 configuration that isolates it (file
+//! prefix and root directory), and the removal of whatever a run leaves behind.
+use super::error::TransportError;
+use super::service::Svc;
+use iceoryx2::config::Config;
+use iceoryx2::node::{Node, NodeState};
+use iceoryx2::prelude::{CallbackProgression, FileName, Path, SemanticString};
+use std::path::PathBuf;
+
+/// A run id: names the run's services and files. Lowercase letters, digits and '-', 1..=24 bytes.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct RunId(String);
+
+/// A run id that breaks the rules.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("run id {0:?} is invalid: use 1 to 24 of a-z, 0-9 and '-'")]
+pub struct RunIdError(pub String);
+
+impl RunId {
+    /// Checks and wraps a run id.
+    pub fn new(id: &str) -> Result<Self, RunIdError> {
+        let ok = !id.is_empty()
+            && id.len() <= 24
+            && id
+                .bytes()
+                .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-');
+        if ok {
+            Ok(RunId(id.to_string()))
+        } else {
+            Err(RunIdError(id.to_string()))
+        }
+    }
+
+    /// A fresh run id from the process id and the wall clock.
+    #[must_use]
+    pub fn generate() -> Self {
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos())
+            .unwrap_or(0);
+        let mixed = (nanos as u64) ^ (u64::from(std::process::id()) << 40);
+        RunId(format!("r{:x}", mixed & 0xffff_ffff_ffff))
+    }
+
+    /// The id as text.
+    #[must_use]
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// The iceoryx2 file prefix of this run (every shared-memory file of the run starts with it).
+    #[must_use]
+    pub fn file_prefix(&self) -> String {
+        format!("al_{}_", self.0)
+    }
+
+    /// The iceoryx2 root directory of this run (node and service descriptions, sockets).
+    #[must_use]
+    pub fn root_dir(&self) -> PathBuf {
+        PathBuf::from(format!("/tmp/iceoryx2/aeroloop/{}/", self.0))
+    }
+}
+
+impl core::fmt::Display for RunId {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// The iceoryx2 configuration of one run: its own prefix and root directory.
+pub fn run_config(run: &RunId) -> Result<Config, TransportError> {
+    let err = |what: &'static str| {
+        move |source| TransportError::Config {
+            run: run.to_string(),
+            what,
+            source,
+        }
+    };
+    let mut cfg = Config::default();
+    cfg.global.prefix = FileName::new(run.file_prefix().as_bytes()).map_err(err("prefix"))?;
+    let root = run.root_dir();
+    let root = Path::new(root.to_string_lossy().as_bytes()).map_err(err("root path"))?;
+    cfg.global.set_root_path(&root);
+    Ok(cfg)
+}
+
+/// What [`cleanup_run`] removed.
+#[derive(Debug, Default, Clone, PartialEq, Eq)]
+pub struct CleanupReport {
+    /// Dead iceoryx2 nodes whose resources were removed.
+    pub dead_nodes: usize,
+    /// Files removed from `/dev/shm`.
+    pub shm_files: usize,
+    /// Whether the run's root directory was removed.
+    pub root_dir_removed: bool,
+}
+
+/// Removes every iceoryx2 resource of `run`: dead nodes' stale resources first (the iceoryx2 way),
+/// then whatever is left under the run's prefix in `/dev/shm` and the run's root directory. Call it
+/// only when no process of the run is alive.
+pub fn cleanup_run(run: &RunId) -> CleanupReport {
+    let mut report = CleanupReport::default();
+    if let Ok(cfg) = run_config(run) {
+        let _ = Node::<Svc>::list(&cfg, |state| {
+            if let NodeState::Dead(dead) = state {
+                if dead.try_remove_stale_resources().is_ok() {
+                    report.dead_nodes += 1;
+                }
+            }
+            CallbackProgression::Continue
+        });
+    }
+    let prefix = run.file_prefix();
+    report.shm_files = remove_prefixed("/dev/shm", &prefix);
+    report.root_dir_removed = std::fs::remove_dir_all(run.root_dir()).is_ok();
+    report
+}
+
+fn remove_prefixed(dir: &str, prefix: &str) -> usize {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    entries
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(prefix))
+        .filter(|e| std::fs::remove_file(e.path()).is_ok())
+        .count()
+}
+
+/// Resources of `run` still present: `/dev/shm` files with its prefix and its root directory.
+#[must_use]
+pub fn leftovers(run: &RunId) -> Vec<PathBuf> {
+    let prefix = run.file_prefix();
+    let mut found: Vec<PathBuf> = std::fs::read_dir("/dev/shm")
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+        .map(|e| e.path())
+        .collect();
+    if run.root_dir().exists() {
+        found.push(run.root_dir());
+    }
+    found
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn run_ids_are_checked() {
+        assert!(RunId::new("t-42").is_ok());
+        assert!(RunId::new("").is_err());
+        assert!(RunId::new("Has Space").is_err());
+        assert!(RunId::new(&"x".repeat(25)).is_err());
+        assert!(RunId::new(RunId::generate().as_str()).is_ok());
+    }
+}

@@ -1,0 +1,53 @@
+//! The iceoryx2 service variant every aeroloop port uses, and the queue depth of its subscribers.
+//!
+//! Why a variant of our own: iceoryx2's `ipc::Service` wakes listeners through a Unix datagram
+//! socket; the semaphore-based counting event costs a third less per wake-up on one core (see
+//! `IOX2_NOTES.md`) and needs no file descriptor, which a single doorbell per node does not miss.
+/// iceoryx2's inter-process service with the semaphore-based counting event as its event
+/// mechanism (everything else as `iceoryx2::service::ipc::Service`).
+#[derive(Debug, Clone)]
+pub struct FastIpc {}
+
+mod fast_ipc {
+    use super::FastIpc;
+    use core::fmt::Debug;
+    use iceoryx2::service::internal::ServiceInternal;
+    use iceoryx2_bb_elementary_traits::testing::abandonable::Abandonable;
+    use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+    use iceoryx2_cal::shm_allocator::bump_allocator::BumpAllocator;
+    use iceoryx2_cal::shm_allocator::pool_allocator::PoolAllocator;
+    use iceoryx2_cal::*;
+
+    impl iceoryx2::service::Service for FastIpc {
+        type StaticStorage = static_storage::recommended::Ipc;
+        type ConfigSerializer = serialize::recommended::Recommended;
+        type PersistentDynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+            dynamic_storage::recommended::PersistentIpc<T>;
+        type Bag = bag::recommended::Recommended;
+        type DynamicStorage<T: Debug + Send + Sync + ZeroCopySend + 'static> =
+            dynamic_storage::recommended::Ipc<T>;
+        type ServiceNameHasher = hash::recommended::Recommended;
+        type SharedMemory = shared_memory::recommended::Ipc<PoolAllocator>;
+        type ResizableSharedMemory = resizable_shared_memory::recommended::Ipc<PoolAllocator>;
+        type Connection = zero_copy_connection::recommended::Ipc;
+        type Event = event::SemaphoreShmCountingBitSet;
+        type Monitoring = monitoring::recommended::Ipc;
+        type Reactor = reactor::recommended::Ipc;
+        type ArcThreadSafetyPolicy<T: Send + Debug + Abandonable> =
+            arc_sync_policy::single_threaded::SingleThreaded<T>;
+        type BlackboardMgmt<KeyType: Send + Sync + Debug + ZeroCopySend + 'static> =
+            dynamic_storage::recommended::Ipc<KeyType>;
+        type BlackboardPayload = shared_memory::recommended::Ipc<BumpAllocator>;
+        type UniqueId = iceoryx2::unique_id_generator::unique_system_id::UniqueSystemId;
+    }
+
+    impl ServiceInternal<FastIpc> for FastIpc {}
+}
+
+/// The service variant every aeroloop port uses.
+pub type Svc = FastIpc;
+
+/// Samples a subscriber buffers. In lockstep a producer publishes at most one sample per topic per
+/// tick and the barrier keeps consumers within one tick, so nothing is ever overwritten; the slack
+/// is for rate groups and future link delays.
+pub const SUBSCRIBER_BUFFER: usize = 16;
