@@ -2,12 +2,12 @@
 //! scenario, log file).
 use crate::run::{self, NodeOptions, RunOptions};
 use crate::scenario;
-use aeroloop_runtime::launcher::SECONDARY_FAILURE_EXIT;
 use aeroloop_runtime::log::{export_csv, ExportOptions, Summary};
-use aeroloop_runtime::shell::NodeError;
+use aeroloop_runtime::process::launcher::{GroupOutcome, SECONDARY_FAILURE_EXIT};
+use aeroloop_runtime::process::NodeError;
 use aeroloop_runtime::transport::RunId;
 use aeroloop_schemas::NodeRole;
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -22,77 +22,13 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 enum Cmd {
     /// Run a scenario: launch the process group in lockstep (or in one thread), then summarise.
-    Run {
-        /// The scenario file.
-        scenario: PathBuf,
-        /// Step the same cores in one thread, without IPC.
-        #[arg(long)]
-        in_process: bool,
-        /// Where to write the log (default runs/<name>-<run id>.alog).
-        #[arg(long)]
-        log: Option<PathBuf>,
-        /// Run id (names the run's shared memory; default generated).
-        #[arg(long)]
-        run_id: Option<String>,
-        /// Pin every node to this CPU (overrides the scenario's [nodes.*] cpu).
-        #[arg(long)]
-        pin_all: Option<usize>,
-        /// Print the summary as JSON instead of tables.
-        #[arg(long)]
-        json: bool,
-    },
+    Run(RunArgs),
     /// Validate a scenario without running it.
-    Check {
-        /// The scenario file.
-        scenario: PathBuf,
-    },
+    Check(CheckArgs),
     /// One process of a group (started by `aeroloop run`).
-    Node {
-        /// scheduler, plant, estimator, controller, actuator or logger.
-        role: String,
-        /// The run this node belongs to.
-        #[arg(long)]
-        run_id: String,
-        /// The scenario file.
-        #[arg(long)]
-        scenario: PathBuf,
-        /// The log file (logger only).
-        #[arg(long)]
-        log: Option<PathBuf>,
-        /// Pin to this CPU.
-        #[arg(long)]
-        cpu: Option<usize>,
-    },
+    Node(NodeArgs),
     /// Trim the Stevens & Lewis F-16 and print the trim, its linearisation and modes.
-    Trim {
-        /// True airspeed, ft/s.
-        #[arg(long)]
-        speed: f64,
-        /// Altitude, ft.
-        #[arg(long, default_value_t = 0.0)]
-        altitude: f64,
-        /// Centre of gravity, fraction of the mean aerodynamic chord.
-        #[arg(long, default_value_t = 0.35)]
-        xcg: f64,
-        /// Flight-path angle, deg.
-        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-        gamma: f64,
-        /// Coordinated turn at this turn rate, rad/s.
-        #[arg(long, allow_negative_numbers = true)]
-        turn_rate: Option<f64>,
-        /// Steady pull-up at this pitch rate, rad/s.
-        #[arg(long, allow_negative_numbers = true)]
-        pull_up: Option<f64>,
-        /// Relative central-difference step of the linearisation.
-        #[arg(long, default_value_t = 1e-5)]
-        step: f64,
-        /// Also print the 13-state A and B.
-        #[arg(long)]
-        full: bool,
-        /// JSON instead of tables.
-        #[arg(long)]
-        json: bool,
-    },
+    Trim(TrimCmdArgs),
     /// Read a log.
     Log {
         #[command(subcommand)]
@@ -103,24 +39,112 @@ enum Cmd {
 #[derive(Debug, Subcommand)]
 enum LogCmd {
     /// Run metrics: tracking error, control effort, samples per topic, gaps.
-    Summary {
-        /// The log file.
-        log: PathBuf,
-        /// JSON instead of a table.
-        #[arg(long)]
-        json: bool,
-    },
+    Summary(SummaryArgs),
     /// Export the log as CSV, one file per topic.
-    Export {
-        /// The log file.
-        log: PathBuf,
-        /// The output directory.
-        #[arg(long)]
-        csv: PathBuf,
-        /// Add the wall-clock publish/receive columns.
-        #[arg(long)]
-        wall_clock: bool,
-    },
+    Export(ExportArgs),
+}
+
+// The arguments of `aeroloop run` (a plain comment: a doc comment here would replace the subcommand's).
+#[derive(Debug, Args)]
+struct RunArgs {
+    /// The scenario file.
+    scenario: PathBuf,
+    /// Step the same cores in one thread, without IPC.
+    #[arg(long)]
+    in_process: bool,
+    /// Where to write the log (default runs/<name>-<run id>.alog).
+    #[arg(long)]
+    log: Option<PathBuf>,
+    /// Run id (names the run's shared memory; default generated).
+    #[arg(long)]
+    run_id: Option<String>,
+    /// Pin every node to this CPU (overrides the scenario's [nodes.*] cpu).
+    #[arg(long)]
+    pin_all: Option<usize>,
+    /// Print the summary as JSON instead of tables.
+    #[arg(long)]
+    json: bool,
+}
+
+// The arguments of `aeroloop check` (a plain comment: a doc comment here would replace the subcommand's).
+#[derive(Debug, Args)]
+struct CheckArgs {
+    /// The scenario file.
+    scenario: PathBuf,
+}
+
+// The arguments of `aeroloop node` (a plain comment: a doc comment here would replace the subcommand's).
+#[derive(Debug, Args)]
+struct NodeArgs {
+    /// scheduler, plant, estimator, controller, actuator or logger.
+    role: String,
+    /// The run this node belongs to.
+    #[arg(long)]
+    run_id: String,
+    /// The scenario file.
+    #[arg(long)]
+    scenario: PathBuf,
+    /// The log file (logger only).
+    #[arg(long)]
+    log: Option<PathBuf>,
+    /// Pin to this CPU.
+    #[arg(long)]
+    cpu: Option<usize>,
+}
+
+// The arguments of `aeroloop trim` (a plain comment: a doc comment here would replace the subcommand's).
+#[derive(Debug, Args)]
+struct TrimCmdArgs {
+    /// True airspeed, ft/s.
+    #[arg(long)]
+    speed: f64,
+    /// Altitude, ft.
+    #[arg(long, default_value_t = 0.0)]
+    altitude: f64,
+    /// Centre of gravity, fraction of the mean aerodynamic chord.
+    #[arg(long, default_value_t = 0.35)]
+    xcg: f64,
+    /// Flight-path angle, deg.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    gamma: f64,
+    /// Coordinated turn at this turn rate, rad/s.
+    #[arg(long, allow_negative_numbers = true)]
+    turn_rate: Option<f64>,
+    /// Steady pull-up at this pitch rate, rad/s.
+    #[arg(long, allow_negative_numbers = true)]
+    pull_up: Option<f64>,
+    /// Relative central-difference step of the linearisation.
+    #[arg(long, default_value_t = 1e-5)]
+    step: f64,
+    /// Also print the 13-state A and B.
+    #[arg(long)]
+    full: bool,
+    /// JSON instead of tables.
+    #[arg(long)]
+    json: bool,
+}
+
+// The arguments of `aeroloop log summary` (a plain comment: a doc comment here would replace the subcommand's).
+#[derive(Debug, Args)]
+struct SummaryArgs {
+    /// The log file.
+    log: PathBuf,
+    /// JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+// The arguments of `aeroloop log export` (a plain comment: a doc comment here would replace the subcommand's).
+#[derive(Debug, Args)]
+struct ExportArgs {
+    /// The log file.
+    log: PathBuf,
+    /// The output directory.
+    #[arg(long)]
+    csv: PathBuf,
+    /// Add the wall-clock publish/receive columns.
+    #[arg(long)]
+    wall_clock: bool,
 }
 
 /// Exit code for bad input.
@@ -171,188 +195,193 @@ pub fn main() -> ExitCode {
         }
     };
     match cli.command {
-        Cmd::Check { scenario } => match load_and_build(&scenario) {
-            Ok(l) => {
-                println!(
-                    "{}: ok ({} ticks at {} Hz)",
-                    scenario.display(),
-                    l.value.topology().map(|t| t.last_frame() + 1).unwrap_or(0),
-                    l.value.scheduler.base_rate_hz
-                );
-                ExitCode::SUCCESS
-            }
-            Err(e) => bad_input(e),
-        },
-        Cmd::Run {
-            scenario,
-            in_process,
-            log,
-            run_id,
-            pin_all,
-            json,
-        } => {
-            let loaded = match load_and_build(&scenario) {
-                Ok(l) => l,
-                Err(e) => return bad_input(e),
-            };
-            let run_id = match run_id.map(|r| RunId::new(&r)).transpose() {
-                Ok(r) => r,
-                Err(e) => return bad_input(e),
-            };
-            if let Some(cpu) = pin_all {
-                if let Err(reason) = scenario::check_cpu(cpu) {
-                    return bad_input(format!("--pin-all {cpu}: {reason}"));
-                }
-            }
-            let run_id = run_id.unwrap_or_else(RunId::generate);
-            let log = log.unwrap_or_else(|| run::default_log_path(&loaded.value, &run_id));
-            if let Err(e) = run::prepare_log(&log) {
-                return bad_input(format!("--log: {e:#}"));
-            }
-            let opts = RunOptions {
-                in_process,
-                log: Some(log),
-                run_id: Some(run_id),
-                pin_all,
-                progress: !json,
-            };
-            match run::run(&loaded, &opts) {
-                Ok(result) => {
-                    if json {
-                        match Summary::from_path(&result.log)
-                            .map_err(anyhow::Error::from)
-                            .and_then(|s| Ok(s.to_json()?))
-                        {
-                            Ok(j) => println!("{j}"),
-                            Err(e) => eprintln!("error: summary of {}: {e}", result.log.display()),
-                        }
-                    } else {
-                        print!("{}", run::report(&result));
-                    }
-                    match &result.group {
-                        Some(g) if !g.success() => {
-                            let who = g.first_failure.map_or_else(
-                                || "the launcher was interrupted".to_string(),
-                                |r| {
-                                    let exit = g
-                                        .nodes
-                                        .iter()
-                                        .find(|n| n.role == r)
-                                        .map(|n| n.exit.to_string())
-                                        .unwrap_or_default();
-                                    format!("node {r} failed ({exit})")
-                                },
-                            );
-                            failed(format!("{who}; the log so far is {}", result.log.display()))
-                        }
-                        _ => ExitCode::SUCCESS,
-                    }
-                }
-                Err(e) => failed(format!("{e:#}")),
-            }
-        }
-        Cmd::Node {
-            role,
-            run_id,
-            scenario,
-            log,
-            cpu,
-        } => {
-            let Some(role) = NodeRole::from_name(&role) else {
-                return bad_input(format!("unknown node role {role:?}"));
-            };
-            let run_id = match RunId::new(&run_id) {
-                Ok(r) => r,
-                Err(e) => return bad_input(e),
-            };
-            let loaded = match scenario::load(&scenario) {
-                Ok(l) => l,
-                Err(e) => return bad_input(e),
-            };
-            match run::node(
-                &loaded,
-                &NodeOptions {
-                    role,
-                    run_id,
-                    log,
-                    cpu,
-                },
-            ) {
-                Ok(()) => ExitCode::SUCCESS,
-                Err(e) if is_peer_failure(&e) => {
-                    eprintln!("error: aeroloop node {role}: {e:#}");
-                    ExitCode::from(SECONDARY_FAILURE_EXIT as u8)
-                }
-                Err(e) => failed(format!("aeroloop node {role}: {e:#}")),
-            }
-        }
-        Cmd::Trim {
-            speed,
-            altitude,
-            xcg,
-            gamma,
-            turn_rate,
-            pull_up,
-            step,
-            full,
-            json,
-        } => {
-            let args = crate::trim::TrimArgs {
-                speed_ft_s: speed,
-                altitude_ft: altitude,
-                xcg,
-                gamma_deg: gamma,
-                turn_rate_rad_s: turn_rate,
-                pull_up_rad_s: pull_up,
-                step,
-            };
-            match crate::trim::run(&args) {
-                Ok(report) if json => match serde_json::to_string_pretty(&report) {
-                    Ok(j) => {
-                        println!("{j}");
-                        ExitCode::SUCCESS
-                    }
-                    Err(e) => failed(e),
-                },
-                Ok(report) => {
-                    print!("{}", report.render(full));
-                    ExitCode::SUCCESS
-                }
-                Err(e @ crate::trim::TrimCommandError::BadRequest(_)) => bad_input(e),
-                Err(e) => failed(e),
-            }
-        }
+        Cmd::Check(args) => check(&args),
+        Cmd::Run(args) => run_scenario(args),
+        Cmd::Node(args) => node(args),
+        Cmd::Trim(args) => trim(&args),
         Cmd::Log {
-            command: LogCmd::Summary { log, json },
-        } => match Summary::from_path(&log) {
-            Ok(s) if json => match s.to_json() {
-                Ok(j) => {
-                    println!("{j}");
-                    ExitCode::SUCCESS
-                }
-                Err(e) => failed(e),
-            },
-            Ok(s) => {
-                print!("{}", s.render_table());
-                ExitCode::SUCCESS
-            }
-            Err(e) => bad_input(e),
-        },
+            command: LogCmd::Summary(args),
+        } => log_summary(&args),
         Cmd::Log {
-            command:
-                LogCmd::Export {
-                    log,
-                    csv,
-                    wall_clock,
-                },
-        } => match export_csv(&log, &csv, ExportOptions { wall_clock }) {
-            Ok(stats) => {
-                for f in &stats.files {
-                    println!("{}: {} rows", f.path.display(), f.rows);
+            command: LogCmd::Export(args),
+        } => log_export(&args),
+    }
+}
+
+/// `aeroloop check`: validates a scenario and builds its cores, starting nothing.
+fn check(args: &CheckArgs) -> ExitCode {
+    match load_and_build(&args.scenario) {
+        Ok(l) => {
+            println!(
+                "{}: ok ({} ticks at {} Hz)",
+                args.scenario.display(),
+                l.value.topology().map(|t| t.last_frame() + 1).unwrap_or(0),
+                l.value.scheduler.base_rate_hz
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => bad_input(e),
+    }
+}
+
+/// `aeroloop run`: checks everything it was given, runs the scenario, prints the report.
+fn run_scenario(args: RunArgs) -> ExitCode {
+    let loaded = match load_and_build(&args.scenario) {
+        Ok(l) => l,
+        Err(e) => return bad_input(e),
+    };
+    let run_id = match args.run_id.map(|r| RunId::new(&r)).transpose() {
+        Ok(r) => r,
+        Err(e) => return bad_input(e),
+    };
+    if let Some(cpu) = args.pin_all {
+        if let Err(reason) = scenario::check_cpu(cpu) {
+            return bad_input(format!("--pin-all {cpu}: {reason}"));
+        }
+    }
+    let run_id = run_id.unwrap_or_else(RunId::generate);
+    let log = args
+        .log
+        .unwrap_or_else(|| run::default_log_path(&loaded.value, &run_id));
+    if let Err(e) = run::prepare_log(&log) {
+        return bad_input(format!("--log: {e:#}"));
+    }
+    let opts = RunOptions {
+        in_process: args.in_process,
+        log: Some(log),
+        run_id: Some(run_id),
+        pin_all: args.pin_all,
+        progress: !args.json,
+    };
+    match run::run(&loaded, &opts) {
+        Ok(result) => {
+            if args.json {
+                match Summary::from_path(&result.log)
+                    .map_err(anyhow::Error::from)
+                    .and_then(|s| Ok(s.to_json()?))
+                {
+                    Ok(j) => println!("{j}"),
+                    Err(e) => eprintln!("error: summary of {}: {e}", result.log.display()),
                 }
+            } else {
+                print!("{}", run::report(&result));
+            }
+            match &result.group {
+                Some(g) if !g.success() => failed(format!(
+                    "{}; the log so far is {}",
+                    blame(g),
+                    result.log.display()
+                )),
+                _ => ExitCode::SUCCESS,
+            }
+        }
+        Err(e) => failed(format!("{e:#}")),
+    }
+}
+
+/// Who a failed group run is blamed on, as the report says it.
+fn blame(g: &GroupOutcome) -> String {
+    g.first_failure.map_or_else(
+        || "the launcher was interrupted".to_string(),
+        |r| {
+            let exit = g
+                .nodes
+                .iter()
+                .find(|n| n.role == r)
+                .map(|n| n.exit.to_string())
+                .unwrap_or_default();
+            format!("node {r} failed ({exit})")
+        },
+    )
+}
+
+/// `aeroloop node`: one process of a group, as the launcher starts it.
+fn node(args: NodeArgs) -> ExitCode {
+    let Some(role) = NodeRole::from_name(&args.role) else {
+        return bad_input(format!("unknown node role {:?}", args.role));
+    };
+    let run_id = match RunId::new(&args.run_id) {
+        Ok(r) => r,
+        Err(e) => return bad_input(e),
+    };
+    let loaded = match scenario::load(&args.scenario) {
+        Ok(l) => l,
+        Err(e) => return bad_input(e),
+    };
+    let opts = NodeOptions {
+        role,
+        run_id,
+        log: args.log,
+        cpu: args.cpu,
+    };
+    match run::node(&loaded, &opts) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if is_peer_failure(&e) => {
+            eprintln!("error: aeroloop node {role}: {e:#}");
+            ExitCode::from(SECONDARY_FAILURE_EXIT as u8)
+        }
+        Err(e) => failed(format!("aeroloop node {role}: {e:#}")),
+    }
+}
+
+/// `aeroloop trim`: trims the F-16 and prints the trim, its linearisation and modes.
+fn trim(args: &TrimCmdArgs) -> ExitCode {
+    let request = crate::trim::TrimArgs {
+        speed_ft_s: args.speed,
+        altitude_ft: args.altitude,
+        xcg: args.xcg,
+        gamma_deg: args.gamma,
+        turn_rate_rad_s: args.turn_rate,
+        pull_up_rad_s: args.pull_up,
+        step: args.step,
+    };
+    match crate::trim::run(&request) {
+        Ok(report) if args.json => match serde_json::to_string_pretty(&report) {
+            Ok(j) => {
+                println!("{j}");
                 ExitCode::SUCCESS
             }
-            Err(e) => bad_input(e),
+            Err(e) => failed(e),
         },
+        Ok(report) => {
+            print!("{}", report.render(args.full));
+            ExitCode::SUCCESS
+        }
+        Err(e @ crate::trim::TrimCommandError::BadRequest(_)) => bad_input(e),
+        Err(e) => failed(e),
+    }
+}
+
+/// `aeroloop log summary`: the run metrics of a log.
+fn log_summary(args: &SummaryArgs) -> ExitCode {
+    match Summary::from_path(&args.log) {
+        Ok(s) if args.json => match s.to_json() {
+            Ok(j) => {
+                println!("{j}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => failed(e),
+        },
+        Ok(s) => {
+            print!("{}", s.render_table());
+            ExitCode::SUCCESS
+        }
+        Err(e) => bad_input(e),
+    }
+}
+
+/// `aeroloop log export`: one CSV file per topic.
+fn log_export(args: &ExportArgs) -> ExitCode {
+    let opts = ExportOptions {
+        wall_clock: args.wall_clock,
+    };
+    match export_csv(&args.log, &args.csv, opts) {
+        Ok(stats) => {
+            for f in &stats.files {
+                println!("{}: {} rows", f.path.display(), f.rows);
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => bad_input(e),
     }
 }
