@@ -55,12 +55,16 @@ fn node_failing_at_start_up_stops_the_group() {
     );
     let guard = RunGuard::new("fstart");
     let log = dir.join("run.alog");
-    let started = Instant::now();
     let out = run(&path, &guard.run, &log, &[]);
     failed_with_readable_log(&out, "controller", "exit code 1", &log, 0..1);
+    // Stopped by the launcher on the controller's exit, not by a peer's watchdog: no node reports
+    // having waited without progress, and the failure is the injected one.
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("no progress for"), "{}", text(&out));
     assert!(
-        started.elapsed() < Duration::from_secs(20),
-        "the group is stopped promptly, not by a watchdog"
+        err.contains("injected fault FailAtStart"),
+        "the controller names its fault: {}",
+        text(&out)
     );
     assert_clean(&guard.run);
 }
@@ -187,12 +191,9 @@ fn a_controller_withholding_non_finite_commands_does_not_stall_the_group() {
     assert!(base.contains("gamma = 1000.0"));
     let text = base.replace("gamma = 1000.0", "gamma = 1e300");
     let dir = scratch("fault-non-finite");
-    let started = Instant::now();
+    // A stall would end in a watchdog failure (exit 1); `run_ok` asserts a clean exit, and every
+    // tick is in the log.
     let log = run_ok(&dir, "non-finite", &text, &[]);
-    assert!(
-        started.elapsed() < Duration::from_secs(60),
-        "no watchdog stall"
-    );
     let s = Summary::from_path(&log).expect("log");
     assert_eq!(s.ticks, 10_001);
     let withheld = s
