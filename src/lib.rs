@@ -4,6 +4,7 @@
 //! This is the one place that knows both the runtime and the components: the runtime drives any
 //! `StepCore`, the components know nothing of processes, and [`wiring`] connects the two.
 #![warn(missing_docs)]
+#![warn(unreachable_pub)]
 
 pub mod cli;
 pub mod run;

@@ -3,7 +3,6 @@
 //! A step core is a pure state machine: the node shell (or the in-process runner) hands it the
 //! frame's time as a value and the inputs its links released, and it writes its outputs. It never
 //! reads a clock, touches IPC, does I/O, allocates or blocks.
-use crate::samples::Event;
 use crate::topics::{Inputs, Outputs};
 use crate::NodeRole;
 
@@ -16,48 +15,6 @@ pub struct FrameTime {
     pub t: f64,
     /// Time since this node's previous step, seconds (its rate group's period).
     pub dt: f64,
-}
-
-/// Capacity of the events one step may raise.
-pub const MAX_EVENTS_PER_STEP: usize = 4;
-
-/// A fixed-capacity queue of the events raised during one step.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct EventQueue {
-    events: [Event; MAX_EVENTS_PER_STEP],
-    len: usize,
-    dropped: u32,
-}
-
-impl EventQueue {
-    /// Queues an event; past the capacity the event is counted as dropped.
-    pub fn push(&mut self, e: Event) {
-        if self.len < MAX_EVENTS_PER_STEP {
-            self.events[self.len] = e;
-            self.len += 1;
-        } else {
-            self.dropped = self.dropped.saturating_add(1);
-        }
-    }
-    /// The queued events.
-    #[must_use]
-    pub fn as_slice(&self) -> &[Event] {
-        &self.events[..self.len]
-    }
-    /// The queued events, for the shell that stamps their headers.
-    pub fn as_mut_slice(&mut self) -> &mut [Event] {
-        &mut self.events[..self.len]
-    }
-    /// Events that did not fit since the last clear.
-    #[must_use]
-    pub fn dropped(&self) -> u32 {
-        self.dropped
-    }
-    /// Empties the queue.
-    pub fn clear(&mut self) {
-        self.len = 0;
-        self.dropped = 0;
-    }
 }
 
 /// A block of the loop as a pure state machine.

@@ -25,8 +25,10 @@
 //! assert_eq!(NodeRole::Plant.name(), "plant");
 //! ```
 #![warn(missing_docs)]
+#![warn(unreachable_pub)]
 
 mod core;
+mod events;
 mod header;
 pub mod record;
 mod samples;
@@ -35,7 +37,8 @@ mod topics;
 pub mod trimmed;
 mod validate;
 
-pub use crate::core::{EventQueue, FrameTime, StepCore};
+pub use crate::core::{FrameTime, StepCore};
+pub use events::{EventQueue, MAX_EVENTS_PER_STEP};
 pub use header::{flags, Header};
 pub use samples::*;
 pub use topic::{NodeRole, Topic, NODE_ROLES};

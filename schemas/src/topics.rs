@@ -33,7 +33,7 @@
 //! let _ = inputs.visit(&mut present);
 //! assert_eq!(present.0, vec![Topic::Sensors]);
 //! ```
-use crate::core::EventQueue;
+use crate::events::EventQueue;
 use crate::samples::{ActuatorCommand, ControllerTelemetry, Estimate, SurfacePositions};
 use crate::{Sample, Sensors, Validate};
 
