@@ -4,4 +4,4 @@
 //! model of a networked control system (link delays, loss, sampling changes) belongs here.
 mod topology;
 
-pub use topology::{standard_links, Link, Topology, TopologyError, MAX_FRAMES};
+pub use topology::{standard_links, Link, Topology, TopologyError, MAX_FRAMES, STEP_ROLES};

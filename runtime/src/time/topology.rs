@@ -12,6 +12,14 @@ use aeroloop_schemas::{
     NO_RELEASE, TICK_END,
 };
 
+/// The roles that host a step core, in data-flow order.
+pub const STEP_ROLES: [NodeRole; 4] = [
+    NodeRole::Plant,
+    NodeRole::Estimator,
+    NodeRole::Controller,
+    NodeRole::Actuator,
+];
+
 /// The most frames a run may have.
 pub const MAX_FRAMES: f64 = 1e12;
 
@@ -45,6 +53,15 @@ pub enum TopologyError {
     /// A link's topic has no single producer.
     #[error("topic {0} has no single producer and cannot be a link")]
     NoProducer(Topic),
+    /// A same-tick link (lag 0) runs against the data-flow order, so no order of the tick could
+    /// serve its consumer after its producer.
+    #[error("link {topic} → {consumer} has lag 0 but {consumer} steps before the producer of {topic}: give it lag 1")]
+    AgainstDataFlow {
+        /// The link's topic.
+        topic: Topic,
+        /// The link's consumer.
+        consumer: NodeRole,
+    },
 }
 
 /// Rate groups, links and run length: everything the scheduler needs to issue ticks.
@@ -121,6 +138,17 @@ impl Topology {
         if let Some(l) = links.iter().find(|l| l.topic.producer().is_none()) {
             return Err(TopologyError::NoProducer(l.topic));
         }
+        // Within a tick the nodes step in data-flow order (the order of NODE_ROLES), each rung by
+        // the one before: a same-tick input must come from a node earlier in that order.
+        if let Some(l) = links
+            .iter()
+            .find(|l| l.lag == 0 && l.topic.producer().is_some_and(|p| p >= l.consumer))
+        {
+            return Err(TopologyError::AgainstDataFlow {
+                topic: l.topic,
+                consumer: l.consumer,
+            });
+        }
         let frames = (duration_s * base_rate_hz).round();
         // 1e12 frames (over 30 years at 1 kHz) keeps every frame and time computation far from
         // integer overflow.
@@ -170,6 +198,21 @@ impl Topology {
     #[must_use]
     pub fn runs(&self, role: NodeRole, k: u64) -> bool {
         k == self.last_frame || k.is_multiple_of(u64::from(self.dividers[role as usize]))
+    }
+
+    /// The step-core nodes that run in frame `k`, in the order they step: data-flow order, each
+    /// rung by the one before it (the first by the scheduler, the last rings the scheduler).
+    pub fn chain(&self, k: u64) -> impl Iterator<Item = NodeRole> + '_ {
+        STEP_ROLES.into_iter().filter(move |r| self.runs(*r, k))
+    }
+
+    /// Who `role` rings once it has stepped frame `k`: the next node of the frame's
+    /// [`chain`](Self::chain), or the scheduler after the last.
+    #[must_use]
+    pub fn next_in_chain(&self, role: NodeRole, k: u64) -> NodeRole {
+        self.chain(k)
+            .find(|r| *r > role)
+            .unwrap_or(NodeRole::Scheduler)
     }
 
     /// The newest frame ≤ `k` in which `role` ran, if any.
@@ -300,7 +343,41 @@ mod tests {
     }
 
     #[test]
+    fn the_chain_steps_the_scheduled_nodes_in_data_flow_order() {
+        let t = scalar([1, 1, 10, 10, 1, 1]);
+        let chain = |k| t.chain(k).collect::<Vec<_>>();
+        assert_eq!(
+            chain(10),
+            vec![
+                NodeRole::Plant,
+                NodeRole::Estimator,
+                NodeRole::Controller,
+                NodeRole::Actuator
+            ]
+        );
+        assert_eq!(chain(11), vec![NodeRole::Plant, NodeRole::Actuator]);
+        assert_eq!(t.next_in_chain(NodeRole::Plant, 11), NodeRole::Actuator);
+        assert_eq!(t.next_in_chain(NodeRole::Plant, 10), NodeRole::Estimator);
+        assert_eq!(t.next_in_chain(NodeRole::Actuator, 11), NodeRole::Scheduler);
+        // A frame where no step core runs has an empty chain.
+        let sparse = scalar([1, 2, 2, 2, 2, 1]);
+        assert_eq!(sparse.chain(3).count(), 0);
+    }
+
+    #[test]
     fn bad_topologies_are_refused() {
+        let backward = vec![Link {
+            topic: Topic::SurfacePositions,
+            consumer: NodeRole::Plant,
+            lag: 0,
+        }];
+        assert_eq!(
+            Topology::new(1e3, [1; 6], backward, 1.0),
+            Err(TopologyError::AgainstDataFlow {
+                topic: Topic::SurfacePositions,
+                consumer: NodeRole::Plant
+            })
+        );
         assert_eq!(
             Topology::new(0.0, [1; 6], vec![], 1.0),
             Err(TopologyError::BaseRate(0.0))
