@@ -3,8 +3,9 @@
 //!
 //! Each mode runs `ROUNDS` times, interleaved (A B C A B C ...), because these machines are shared
 //! and noisy: only figures from one interleaved session are comparable. Throughput is measured
-//! inside the run, from the logger's wall-clock receive stamps of the first and last tick, so
-//! process start-up and teardown are left out (they are reported separately as whole-run wall
+//! inside the run, from the wall-clock publish stamps of the first and last tick (the scheduler's
+//! clock; in-process, where a tick is not published, the stamp of the frame's start), so process
+//! start-up and teardown are left out (they are reported separately as whole-run wall
 //! time). Tick-to-tick intervals go into an HDR histogram for the median and tail.
 //!
 //! Run: `cargo bench --bench lockstep_throughput` (env `AEROLOOP_BENCH_SECONDS`, default 20
@@ -80,7 +81,13 @@ fn measure(scenario: &Path, dir: &Path, mode: &Mode, round: usize) -> Sample {
     for e in reader.records() {
         if let Record::WallClock(w) = e.expect("record").record {
             if w.topic == aeroloop_schemas::Topic::Tick as u16 {
-                stamps.push(w.receive_wall_ns);
+                // The logger receives ticks in batches of its window: the publish stamp is when
+                // the scheduler released the tick.
+                stamps.push(if w.publish_wall_ns != 0 {
+                    w.publish_wall_ns
+                } else {
+                    w.receive_wall_ns
+                });
             }
         }
     }

@@ -7,7 +7,7 @@ use aeroloop_runtime::process::common::wall_now_ns;
 use aeroloop_runtime::process::launcher::{self, GroupOutcome};
 use aeroloop_runtime::process::{inprocess, logger, scheduler, shell};
 use aeroloop_runtime::scenario::Loaded;
-use aeroloop_runtime::transport::RunId;
+use aeroloop_runtime::transport::{QueueDepth, RunId};
 use aeroloop_schemas::record::{schema_descriptions, LogHeader, Provenance, FORMAT_VERSION};
 use aeroloop_schemas::NodeRole;
 use anyhow::Context;
@@ -161,7 +161,8 @@ pub fn run(loaded: &Loaded<Scenario>, opts: &RunOptions) -> anyhow::Result<RunRe
             (*role, cmd)
         })
         .collect();
-    let outcome = launcher::launch(&run, nodes, |k| bar.set_position(k + 1))?;
+    let depth = QueueDepth::for_log_window(s.scheduler.log_window);
+    let outcome = launcher::launch(&run, depth, nodes, |k| bar.set_position(k + 1))?;
     bar.finish_and_clear();
     Ok(RunResult {
         log,

@@ -497,6 +497,7 @@ impl Scenario {
             watchdog: Duration::from_millis(self.scheduler.watchdog_ms),
             faults: self.fault.clone(),
             cpu: cpu.or(self.nodes.get(role).cpu),
+            log_window: self.scheduler.log_window,
         })
     }
 }

@@ -59,6 +59,7 @@ mod export;
 mod frame;
 mod reader;
 mod summary;
+mod window;
 mod writer;
 
 #[cfg(test)]
@@ -71,4 +72,5 @@ pub use summary::{
     EventCount, Gap, SourceCount, StreamStats, Summary, SummaryBuilder, TopicCount, Tracking,
     FIRST_GAPS,
 };
+pub use window::{FrameWindow, WindowAt};
 pub use writer::{LogAppendError, LogCreateError, LogError, LogFlushError, LogWriter};

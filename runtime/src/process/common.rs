@@ -11,7 +11,7 @@ use crate::log::LogError;
 use crate::scenario::{FaultKind, FaultSection};
 use crate::time::Topology;
 use crate::transport::{
-    quiet_iceoryx2, Alarm, Doorbell, IoError, Publisher, RunId, Subscriber, Transport,
+    quiet_iceoryx2, Alarm, Doorbell, IoError, Publisher, QueueDepth, RunId, Subscriber, Transport,
     TransportBuilder, TransportError,
 };
 use aeroloop_schemas::{Heartbeat, NodeRole, SampleError, Tick, Validate, NODE_ROLES};
@@ -36,6 +36,16 @@ pub struct NodeContext {
     pub faults: Vec<FaultSection>,
     /// Pin this process to this CPU.
     pub cpu: Option<usize>,
+    /// How many frames the logger may lag behind the loop (`[scheduler] log_window`).
+    pub log_window: u32,
+}
+
+impl NodeContext {
+    /// The queue depths every process of this run opens its services with.
+    #[must_use]
+    pub fn queue_depth(&self) -> QueueDepth {
+        QueueDepth::for_log_window(self.log_window)
+    }
 }
 
 /// Why a node stopped with an error.
@@ -120,7 +130,9 @@ pub fn start(ctx: &NodeContext, role: NodeRole) -> Result<Transport, NodeError> 
         pin(role, cpu)?;
     }
     quiet_iceoryx2();
-    Ok(TransportBuilder::new(ctx.run.clone(), role.name()).create()?)
+    Ok(TransportBuilder::new(ctx.run.clone(), role.name())
+        .queue_depth(ctx.queue_depth())
+        .create()?)
 }
 
 /// Starts the alarm that bounds every doorbell wait of `role` to [`POLL`].

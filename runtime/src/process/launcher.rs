@@ -5,7 +5,9 @@
 //! running. A child that exits with an error (or is killed by a signal) stops the group: the others
 //! get SIGTERM (the logger flushes every completed frame), and SIGKILL after [`STOP_GRACE`].
 use super::signals;
-use crate::transport::{cleanup_run, quiet_iceoryx2, CleanupReport, RunId, TransportBuilder};
+use crate::transport::{
+    cleanup_run, quiet_iceoryx2, CleanupReport, QueueDepth, RunId, TransportBuilder,
+};
 use aeroloop_schemas::{NodeRole, Tick};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::process::{Child, Command, ExitStatus};
@@ -153,9 +155,12 @@ pub enum LaunchError {
 }
 
 /// Starts `nodes` (role and fully prepared command each), supervises them to the end, reaps them
-/// and cleans the run's resources. `progress` is called with the newest frame ticked.
+/// and cleans the run's resources. `progress` is called with the newest frame ticked; `depth` is
+/// the run's queue depths (the launcher watches the tick topic, whose service every process must
+/// open alike).
 pub fn launch(
     run: &RunId,
+    depth: QueueDepth,
     nodes: Vec<(NodeRole, Command)>,
     mut progress: impl FnMut(u64),
 ) -> Result<GroupOutcome, LaunchError> {
@@ -163,7 +168,10 @@ pub fn launch(
     let started = Instant::now();
     quiet_iceoryx2();
     // The launcher watches ticks for progress only; if that fails the run goes on without it.
-    let watcher = TransportBuilder::new(run.clone(), "launcher").create().ok();
+    let watcher = TransportBuilder::new(run.clone(), "launcher")
+        .queue_depth(depth)
+        .create()
+        .ok();
     let ticks = watcher
         .as_ref()
         .and_then(|t| t.subscriber::<Tick>(NodeRole::Scheduler).ok());

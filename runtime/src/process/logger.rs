@@ -1,26 +1,27 @@
 //! The logger process: writes every sample of every topic, frame by frame, in canonical order.
 //!
-//! The logger is inside the lockstep barrier: it completes frame k only when it holds tick k and the
-//! heartbeat for frame k of every node scheduled in it (each node publishes its heartbeat after its
-//! data, so by then all of the frame's samples are in the logger's queues). It then writes the frame
-//! through a [`FrameLog`], reports done, and rings the scheduler. It flushes every
-//! [`FLUSH_EVERY`] frames and whenever it stops — at the end, on SIGTERM from the launcher, on an
-//! error — so a failed run leaves a readable log of every completed frame.
+//! The logger is outside the lockstep chain, with a window of `log_window` frames: it files every
+//! sample it receives under the frame stamped in its header ([`FrameWindow`]), and writes frame k
+//! once it holds tick k and the heartbeat for frame k of every node scheduled in it (each node
+//! publishes its heartbeat after its data, so by then all of the frame's samples are in the
+//! logger's queues). It is rung by the scheduler when the window is full and at the end; it then
+//! writes every complete frame, flushes them to the OS, and only then reports the newest one done
+//! and rings the scheduler — so a frame acknowledged to the scheduler survives a SIGKILL of the
+//! logger. Whenever it stops — at the end, on SIGTERM from the launcher, on an error — it writes
+//! every complete frame it holds and flushes, so a failed run leaves a readable log of them.
 use super::common::{
-    alarm, inject_faults, members, patience, receive_tick, send_heartbeat, start, wait,
-    wall_now_ns, NodeContext, NodeError,
+    alarm, inject_faults, members, patience, send_heartbeat, start, wait, wall_now_ns, NodeContext,
+    NodeError,
 };
-use crate::log::{FrameLog, LogError, LogWriter, Logged};
+use crate::log::{FrameLog, FrameWindow, LogError, LogWriter, Logged};
 use crate::node::HeartbeatSource;
-use crate::transport::{drain, subscribers, IoError, Subscriber};
+use crate::transport::{drain, subscribers, IoError, Publisher, Ringer, Subscriber, Subscribing};
 use aeroloop_schemas::record::{LogHeader, RecordEncoder};
-use aeroloop_schemas::{health, Event, Heartbeat, NodeRole, Tick};
+use aeroloop_schemas::{health, Event, Heartbeat, NodeRole, PerTopic, Tick, Validate};
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
+use std::collections::VecDeque;
 use std::path::Path;
 use std::time::Instant;
-
-/// Frames between flushes of the log to the kernel.
-pub const FLUSH_EVERY: u64 = 64;
 
 /// The nodes whose samples the logger collects (everyone but itself and the scheduler, whose ticks
 /// it subscribes to directly).
@@ -28,19 +29,20 @@ fn producers() -> impl Iterator<Item = NodeRole> {
     members().filter(|r| *r != NodeRole::Logger)
 }
 
-/// Collects every pending heartbeat or event of one subscriber.
+/// Files every pending heartbeat or event of one subscriber under its frame.
 fn drain_own<T: Logged + ZeroCopySend>(
     sub: &Subscriber<T>,
-    log: &mut FrameLog,
+    window: &mut FrameWindow,
     now: u64,
 ) -> Result<(), IoError> {
     while let Some(s) = sub.receive()? {
-        log.push_own(s, now);
+        window.push_own(s, now);
     }
     Ok(())
 }
 
-/// Whether frame `k` is complete: every producer scheduled in it has reported it done.
+/// Whether the frame `log` holds is complete: every producer scheduled in `tick` has reported it
+/// done.
 fn complete(log: &FrameLog, tick: &Tick) -> bool {
     let k = tick.header.frame;
     producers().filter(|r| tick.runs(*r)).all(|r| {
@@ -50,95 +52,189 @@ fn complete(log: &FrameLog, tick: &Tick) -> bool {
     })
 }
 
+/// The logger's ports.
+struct Ports {
+    ticks: Subscriber<Tick>,
+    data: PerTopic<Subscribing>,
+    heartbeats: Vec<Subscriber<Heartbeat>>,
+    events: Vec<Subscriber<Event>>,
+    heartbeat: Publisher<Heartbeat>,
+    scheduler: Ringer,
+}
+
+/// The logger's state between wake-ups.
+struct Logger<'a> {
+    ctx: &'a NodeContext,
+    writer: LogWriter,
+    window: FrameWindow,
+    /// Ticks received and not yet written, in frame order.
+    ticks: VecDeque<Tick>,
+    beats: HeartbeatSource,
+    enc: RecordEncoder,
+    /// The newest heartbeat written but not yet reported to the scheduler.
+    unreported: Option<Heartbeat>,
+}
+
+/// What one pass over the queues came to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Pass {
+    /// Nothing new was received.
+    Idle,
+    /// Samples arrived (or frames were written); the end frame is not written yet.
+    Progress,
+    /// The end frame is written.
+    Finished,
+}
+
+impl Logger<'_> {
+    /// Reads every queue, files what arrived, and writes every frame that is complete.
+    fn pass(&mut self, p: &Ports) -> Result<Pass, NodeError> {
+        let role = NodeRole::Logger;
+        let now = wall_now_ns();
+        let mut progress = false;
+        while let Some(t) = p.ticks.receive()? {
+            t.validate()
+                .map_err(|error| NodeError::BadTick { node: role, error })?;
+            self.window.push_own(t, now);
+            self.ticks.push_back(t);
+            progress = true;
+        }
+        for sub in &p.heartbeats {
+            drain_own(sub, &mut self.window, now)?;
+        }
+        // Every node publishes its data and events before its heartbeat: the frames the
+        // heartbeats drained above complete have all their samples in the queues now. Drained in
+        // the other order, a frame could be written before its last samples were read.
+        drain(&p.data, &mut self.window.received_at(now))?;
+        for sub in &p.events {
+            drain_own(sub, &mut self.window, now)?;
+        }
+        while let Some(tick) = self.ticks.front().copied() {
+            let k = tick.header.frame;
+            if k != self.window.next() || !complete(self.window.next_frame(), &tick) {
+                break;
+            }
+            inject_faults(
+                self.ctx,
+                role,
+                tick.header.sample_time_ns as f64 * 1e-9,
+                false,
+            )?;
+            let state = if tick.is_end() {
+                health::FINISHED
+            } else {
+                health::RUNNING
+            };
+            let hb = self.beats.beat(role, state, k, tick.header.sample_time_ns);
+            self.window.push_own(hb, now);
+            self.window.encode_next(&mut self.enc);
+            self.writer
+                .append(self.enc.bytes())
+                .map_err(LogError::from)?;
+            self.enc.clear();
+            self.ticks.pop_front();
+            self.unreported = Some(hb);
+            progress = true;
+            if tick.is_end() {
+                return Ok(Pass::Finished);
+            }
+        }
+        Ok(if progress { Pass::Progress } else { Pass::Idle })
+    }
+
+    /// Hands every written frame to the OS, then reports the newest done and rings the scheduler.
+    fn report(&mut self, p: &Ports) -> Result<(), NodeError> {
+        if let Some(hb) = self.unreported.take() {
+            self.writer.flush().map_err(LogError::from)?;
+            send_heartbeat(&p.heartbeat, hb)?;
+            p.scheduler.ring()?;
+        }
+        Ok(())
+    }
+
+    /// Warns of samples the window could not file (none in a healthy lockstep run).
+    fn warn_lost(&self) {
+        let lost: Vec<String> = self
+            .window
+            .lost()
+            .map(|(topic, n)| format!("{topic} {n}"))
+            .collect();
+        if !lost.is_empty() {
+            eprintln!(
+                "aeroloop logger: samples outside the log window, not written: {}",
+                lost.join(", ")
+            );
+        }
+    }
+}
+
 /// Runs the logger until the end tick has been written; the log goes to `path`.
 pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<(), NodeError> {
     let role = NodeRole::Logger;
     let transport = start(ctx, role)?;
     inject_faults(ctx, role, 0.0, true)?;
-    let mut writer = LogWriter::create(path, header).map_err(LogError::from)?;
+    let writer = LogWriter::create(path, header).map_err(LogError::from)?;
+    let mut logger = Logger {
+        ctx,
+        writer,
+        window: FrameWindow::new(ctx.log_window as usize),
+        ticks: VecDeque::with_capacity(ctx.log_window as usize + 2),
+        beats: HeartbeatSource::default(),
+        enc: RecordEncoder::with_capacity(64 * 1024),
+        unreported: None,
+    };
     let result = (|| {
         let doorbell = transport.doorbell(role)?;
         let _alarm = alarm(ctx, role)?;
-        let ticks = transport.subscriber::<Tick>(NodeRole::Scheduler)?;
-        let data = subscribers(&transport, |_| true)?;
-        let heartbeats: Vec<Subscriber<Heartbeat>> = producers()
-            .map(|r| transport.subscriber(r))
-            .collect::<Result<_, _>>()?;
-        let events: Vec<Subscriber<Event>> = producers()
-            .map(|r| transport.subscriber(r))
-            .collect::<Result<_, _>>()?;
-        let my_heartbeat = transport.publisher::<Heartbeat>(role)?;
-        let scheduler = transport.ringer(NodeRole::Scheduler)?;
-
-        let mut beats = HeartbeatSource::default();
-        let mut frame_log = FrameLog::new();
-        let mut enc = RecordEncoder::with_capacity(64 * 1024);
-        let starting = beats.beat(role, health::STARTING, u64::MAX, 0);
-        frame_log.push_own(starting, wall_now_ns());
-        send_heartbeat(&my_heartbeat, starting)?;
-        scheduler.ring()?;
-        let mut pending: Option<Tick> = None;
+        let ports = Ports {
+            ticks: transport.subscriber::<Tick>(NodeRole::Scheduler)?,
+            data: subscribers(&transport, |_| true)?,
+            heartbeats: producers()
+                .map(|r| transport.subscriber(r))
+                .collect::<Result<_, _>>()?,
+            events: producers()
+                .map(|r| transport.subscriber(r))
+                .collect::<Result<_, _>>()?,
+            heartbeat: transport.publisher::<Heartbeat>(role)?,
+            scheduler: transport.ringer(NodeRole::Scheduler)?,
+        };
+        let starting = logger.beats.beat(role, health::STARTING, u64::MAX, 0);
+        logger.window.push_own(starting, wall_now_ns());
+        send_heartbeat(&ports.heartbeat, starting)?;
+        ports.scheduler.ring()?;
         let mut since = Instant::now();
         let mut started = false;
         loop {
-            let had_tick = pending.is_some();
-            receive_tick(&ticks, role, &mut pending)?;
-            if let (false, Some(t)) = (had_tick, pending) {
-                since = Instant::now();
-                frame_log.push_own(t, wall_now_ns());
-                if !started {
-                    my_heartbeat.update_connections()?;
-                    started = true;
-                }
+            let pass = logger.pass(&ports)?;
+            if !started && !logger.ticks.is_empty() {
+                ports.heartbeat.update_connections()?;
+                started = true;
             }
-            let now = wall_now_ns();
-            for sub in &heartbeats {
-                drain_own(sub, &mut frame_log, now)?;
-            }
-            if let Some(tick) = pending.filter(|t| complete(&frame_log, t)) {
-                // Every node publishes its data and events before its heartbeat, so once the
-                // heartbeats are in, so is everything of the frame. Drained in the other order, a
-                // sample published between the two drains would slip into the next frame.
-                drain(&data, &mut frame_log.received_at(now))?;
-                for sub in &events {
-                    drain_own(sub, &mut frame_log, now)?;
-                }
-                let k = tick.header.frame;
-                inject_faults(ctx, role, tick.header.sample_time_ns as f64 * 1e-9, false)?;
-                let state = if tick.is_end() {
-                    health::FINISHED
-                } else {
-                    health::RUNNING
-                };
-                let hb = beats.beat(role, state, k, tick.header.sample_time_ns);
-                frame_log.push_own(hb, now);
-                frame_log.encode(&mut enc);
-                writer.append(enc.bytes()).map_err(LogError::from)?;
-                enc.clear();
-                if k % FLUSH_EVERY == 0 {
-                    writer.flush().map_err(LogError::from)?;
-                }
-                send_heartbeat(&my_heartbeat, hb)?;
-                scheduler.ring()?;
-                pending = None;
-                since = Instant::now();
-                if tick.is_end() {
-                    return Ok(());
-                }
-                continue;
+            logger.report(&ports)?;
+            match pass {
+                Pass::Finished => return Ok(()),
+                Pass::Progress => since = Instant::now(),
+                Pass::Idle => {}
             }
             if !started {
-                my_heartbeat.update_connections()?;
+                ports.heartbeat.update_connections()?;
             }
-            let what = || match pending {
-                Some(t) => format!("heartbeats of frame {}", t.header.frame),
-                None => "the next tick".to_string(),
-            };
-            wait(&doorbell, role, since, patience(ctx, started), &what)?;
+            let next = logger.window.next();
+            let what = || format!("heartbeats of frame {next}");
+            if let Err(e) = wait(&doorbell, role, since, patience(ctx, started), &what) {
+                // Stopping: keep every frame that is complete.
+                if matches!(e, NodeError::Terminated(_)) {
+                    logger.pass(&ports)?;
+                    logger.report(&ports)?;
+                }
+                return Err(e);
+            }
         }
     })();
+    logger.warn_lost();
     // Whatever happened, keep every completed frame.
-    let closed = writer
+    let closed = logger
+        .writer
         .finish()
         .map_err(|e| NodeError::Log(LogError::from(e)));
     result.and(closed)

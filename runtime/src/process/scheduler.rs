@@ -1,11 +1,13 @@
 //! The scheduler process: owns time. It waits until every node has joined, then issues tick after
-//! tick, each only when every node scheduled in the previous one — the logger included — has
-//! reported done for it (the lockstep barrier).
+//! tick, each only when every node scheduled in the previous one has reported done for it (the
+//! lockstep barrier) and the logger is at most `log_window` frames behind.
 //!
-//! Wake-ups are kept to what the barrier needs: the scheduler rings only the nodes that no producer
-//! will ring this tick (nodes with no same-tick input), producers ring their consumers, every
-//! producer rings the logger, and only the logger — the last to finish a frame, since it waits for
-//! everyone's heartbeat — rings the scheduler.
+//! Wake-ups are kept to what the data flow needs: the nodes of a frame step in a chain, in
+//! data-flow order ([`Topology::chain`]) — the scheduler rings the first, each rings the next, the
+//! last rings the scheduler — so one process is runnable at a time and each is woken once. The
+//! logger is outside the chain: it collects frames in a window and is rung by the scheduler only
+//! when the window is full, and at the end, then writes every complete frame in one go and rings
+//! back once. Its done report for frame k means frame k has been handed to the OS (flushed).
 use super::common::{
     alarm, members, start, wait, wall_now_ns, NodeContext, NodeError, JOIN_TIMEOUT,
 };
@@ -14,18 +16,11 @@ use crate::transport::{Publisher, Ringer, Subscriber};
 use aeroloop_schemas::{health, Heartbeat, NodeRole, Tick, NODE_ROLES};
 use std::time::{Duration, Instant};
 
-/// Whether the scheduler must ring `role` in frame `k` (no producer that runs in `k` will).
+/// Whether tick `k` may be issued with the logger's window of `window` frames, the logger having
+/// written every frame before `next_unlogged`: at most `window` frames are issued and unwritten.
 #[must_use]
-pub fn scheduler_rings(topo: &Topology, role: NodeRole, k: u64) -> bool {
-    if !topo.runs(role, k) {
-        return false;
-    }
-    if role == NodeRole::Logger {
-        return !members().any(|r| r != NodeRole::Logger && topo.runs(r, k));
-    }
-    !topo
-        .inputs_of(role)
-        .any(|l| l.lag == 0 && l.topic.producer().is_some_and(|p| topo.runs(p, k)))
+pub fn window_open(k: u64, next_unlogged: u64, window: u32) -> bool {
+    k < next_unlogged.saturating_add(u64::from(window))
 }
 
 /// Progress of the barrier: the last frame each member reported.
@@ -46,10 +41,16 @@ impl Reports {
         }
     }
 
+    /// The step-core nodes scheduled in frame `k` that have not reported it done.
     fn missing(&self, topo: &Topology, k: u64) -> Vec<NodeRole> {
-        members()
-            .filter(|r| topo.runs(*r, k) && self.done[*r as usize] != Some(k))
+        topo.chain(k)
+            .filter(|r| self.done[*r as usize] != Some(k))
             .collect()
+    }
+
+    /// The first frame the logger has not reported written.
+    fn next_unlogged(&self) -> u64 {
+        self.done[NodeRole::Logger as usize].map_or(0, |d| d + 1)
     }
 
     fn failed(&self) -> Option<NodeRole> {
@@ -80,6 +81,12 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
     let ringers: Vec<Ringer> = members()
         .map(|r| transport.ringer(r))
         .collect::<Result<_, _>>()?;
+    let ring = |role: NodeRole| -> Result<(), NodeError> {
+        match ringers.iter().find(|r| r.target() == role) {
+            Some(r) => Ok(r.ring()?),
+            None => Ok(()),
+        }
+    };
     let mut reports = Reports {
         done: [None; 6],
         state: [health::STARTING; 6],
@@ -123,37 +130,60 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
     })?;
     ticks.update_connections()?;
 
+    let window = ctx.log_window;
+    let logged = |k: u64| {
+        move |r: &Reports| -> Vec<NodeRole> {
+            if window_open(k, r.next_unlogged(), window) {
+                Vec::new()
+            } else {
+                vec![NodeRole::Logger]
+            }
+        }
+    };
     for k in 0..=topo.last_frame() {
+        if !window_open(k, reports.next_unlogged(), window) {
+            // The window is full: the logger writes what it holds, then rings back.
+            ring(NodeRole::Logger)?;
+            settle(
+                &mut reports,
+                Some(k.saturating_sub(u64::from(window))),
+                ctx.watchdog,
+                &logged(k),
+            )?;
+        }
         let mut tick = topo.tick(k);
         tick.header.publish_wall_ns = wall_now_ns();
         ticks.send(&tick)?;
-        for r in &ringers {
-            if scheduler_rings(topo, r.target(), k) {
-                r.ring()?;
-            }
+        if let Some(first) = topo.chain(k).next() {
+            ring(first)?;
         }
         settle(&mut reports, Some(k), ctx.watchdog, &|r| r.missing(topo, k))?;
     }
+    // Every frame is stepped: the run ends when the logger has written the last one.
+    let last = topo.last_frame();
+    ring(NodeRole::Logger)?;
+    settle(&mut reports, Some(last), ctx.watchdog, &|r| {
+        if r.next_unlogged() > last {
+            Vec::new()
+        } else {
+            vec![NodeRole::Logger]
+        }
+    })?;
     Ok(())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::time::standard_links;
 
     #[test]
-    fn only_nodes_without_a_running_producer_are_rung() {
-        let topo = Topology::new(1000.0, [1, 1, 10, 10, 1, 1], standard_links(), 1.0).unwrap();
-        // Frame 10: plant (its input is lagged) is rung; estimator, controller, actuator and logger
-        // are rung by their producers.
-        let rung = |k| {
-            members()
-                .filter(|r| scheduler_rings(&topo, *r, k))
-                .collect::<Vec<_>>()
-        };
-        assert_eq!(rung(10), vec![NodeRole::Plant]);
-        // Frame 11: controller does not run, so the actuator's command is old: the scheduler rings it.
-        assert_eq!(rung(11), vec![NodeRole::Plant, NodeRole::Actuator]);
+    fn the_window_holds_at_most_its_width_of_unwritten_frames() {
+        // Nothing written yet: ticks 0..W may go out, tick W waits.
+        assert!(window_open(0, 0, 4) && window_open(3, 0, 4));
+        assert!(!window_open(4, 0, 4));
+        // Frames 0..=5 written: ticks up to 9 may go out.
+        assert!(window_open(9, 6, 4) && !window_open(10, 6, 4));
+        // A window of one: the logger writes each frame before the next tick.
+        assert!(window_open(7, 7, 1) && !window_open(8, 7, 1));
     }
 }

@@ -3,14 +3,15 @@
 //! A shell waits on its node's doorbell (never spinning), drains its subscribers into the
 //! [`Inbox`], and when the tick it holds releases inputs that have all arrived, it steps the core
 //! through the [`NodeRunner`], publishes the outputs and a heartbeat (which doubles as its "done
-//! with frame k" report), and rings the doorbells of the nodes that consume what it published.
+//! with frame k" report), and rings the next node of the frame's chain — the next scheduled node
+//! in data-flow order, or the scheduler after the last ([`Topology::next_in_chain`]).
 //! The clock is read once per cycle, for the wall-clock publish stamp only.
 use super::common::{
     alarm, inject_faults, patience, receive_tick, send_heartbeat, start, wait, wall_now_ns,
     NodeContext, NodeError,
 };
 use crate::node::{Inbox, NodeRunner, Produced};
-use crate::time::Topology;
+use crate::time::{Topology, STEP_ROLES};
 use crate::transport::{
     drain, publish, publishers, subscribers, update_connections, IoError, Publisher, Publishing,
     Ringer, Subscribing, Transport, TransportError,
@@ -21,39 +22,31 @@ use std::time::Instant;
 /// The ports of a step-core node: subscribers of the topics it consumes, publishers of what it
 /// produces, and the doorbells to ring after publishing.
 struct Ports {
+    role: NodeRole,
     inputs: PerTopic<Subscribing>,
     outputs: PerTopic<Publishing>,
     heartbeat: Publisher<Heartbeat>,
     event: Publisher<Event>,
-    /// Rung after a step: the same-tick consumers of this node's topics that run in the tick, and
-    /// the logger.
-    consumers: Vec<Ringer>,
+    /// The nodes after this one in the data-flow order (one of them is rung after a step), and
+    /// the scheduler (rung after the last node of a frame).
+    next: Vec<Ringer>,
     scheduler: Ringer,
 }
 
 impl Ports {
     fn new(t: &Transport, topo: &Topology, role: NodeRole) -> Result<Self, TransportError> {
-        // Same-tick consumers wait for this node's output; a lagged consumer (the plant's view of
-        // the actuator) is rung by the scheduler in the next tick instead.
-        let mut rung: Vec<NodeRole> = topo
-            .links()
-            .iter()
-            .filter(|l| l.lag == 0 && l.topic.producer() == Some(role))
-            .map(|l| l.consumer)
-            .collect();
-        rung.push(NodeRole::Logger);
-        rung.sort();
-        rung.dedup();
-        let consumers = rung
+        let next = STEP_ROLES
             .into_iter()
+            .filter(|r| *r > role)
             .map(|r| t.ringer(r))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Ports {
+            role,
             inputs: subscribers(t, |topic| topo.inputs_of(role).any(|l| l.topic == topic))?,
             outputs: publishers(t, role, |_| true)?,
             heartbeat: t.publisher(role)?,
             event: t.publisher(role)?,
-            consumers,
+            next,
             scheduler: t.ringer(NodeRole::Scheduler)?,
         })
     }
@@ -64,7 +57,7 @@ impl Ports {
         self.event.update_connections()
     }
 
-    fn publish(&self, p: &Produced, tick: &Tick) -> Result<(), IoError> {
+    fn publish(&self, topo: &Topology, p: &Produced, tick: &Tick) -> Result<(), IoError> {
         let now = wall_now_ns();
         publish(&self.outputs, &p.outputs, now)?;
         for e in p.outputs.events.as_slice() {
@@ -76,12 +69,15 @@ impl Ports {
         let mut hb = p.heartbeat;
         hb.header.publish_wall_ns = now;
         self.heartbeat.send(&hb)?;
-        for r in self
-            .consumers
-            .iter()
-            .filter(|r| r.target() == NodeRole::Logger || tick.runs(r.target()))
-        {
-            r.ring()?;
+        // The next node of the frame's chain, or the scheduler after the last.
+        let k = tick.header.frame;
+        match topo.next_in_chain(self.role, k) {
+            NodeRole::Scheduler => self.scheduler.ring()?,
+            next => {
+                if let Some(r) = self.next.iter().find(|r| r.target() == next) {
+                    r.ring()?;
+                }
+            }
         }
         Ok(())
     }
@@ -127,12 +123,11 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
             if runner.ready(topo, &tick, &inbox) {
                 inject_faults(ctx, role, tick.header.sample_time_ns as f64 * 1e-9, false)?;
                 if let Some(p) = runner.step(topo, &tick, &inbox) {
-                    ports.publish(p, &tick)?;
+                    ports.publish(topo, p, &tick)?;
                 }
                 pending = None;
                 since = Instant::now();
                 if tick.is_end() {
-                    ports.scheduler.ring()?;
                     return Ok(());
                 }
                 continue;

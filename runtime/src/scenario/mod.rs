@@ -38,5 +38,5 @@ mod tests;
 pub use load::{load, load_str, Loaded, LocatedValueError, ScenarioLoadError, ValueError};
 pub use sections::{
     FaultKind, FaultSection, NodeSection, NodesSection, RunSection, SchedulerSection,
-    MAX_BASE_RATE_HZ,
+    DEFAULT_LOG_WINDOW, MAX_BASE_RATE_HZ, MAX_LOG_WINDOW,
 };

@@ -53,6 +53,15 @@ fn default_watchdog_ms() -> u64 {
     5000
 }
 
+/// The logger's window when a scenario sets none.
+pub const DEFAULT_LOG_WINDOW: u32 = 64;
+/// The largest logger window: every subscriber's queue holds a window of samples.
+pub const MAX_LOG_WINDOW: u32 = 4096;
+
+fn default_log_window() -> u32 {
+    DEFAULT_LOG_WINDOW
+}
+
 /// `[scheduler]`: the base tick and the lockstep watchdog.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -63,6 +72,10 @@ pub struct SchedulerSection {
     /// default 5000, > 0.
     #[serde(default = "default_watchdog_ms")]
     pub watchdog_ms: u64,
+    /// How many frames the logger may lag behind the loop: in lockstep the scheduler issues tick
+    /// k only once the logger has written frame k − `log_window`; default 64, 1..=4096.
+    #[serde(default = "default_log_window")]
+    pub log_window: u32,
 }
 
 impl SchedulerSection {
@@ -79,6 +92,15 @@ impl SchedulerSection {
         }
         if self.watchdog_ms == 0 {
             out.push(ValueError::new(join(prefix, "watchdog_ms"), "must be > 0"));
+        }
+        if !(1..=MAX_LOG_WINDOW).contains(&self.log_window) {
+            out.push(ValueError::new(
+                join(prefix, "log_window"),
+                format!(
+                    "must be >= 1 and <= {MAX_LOG_WINDOW} frames, got {}",
+                    self.log_window
+                ),
+            ));
         }
         out
     }

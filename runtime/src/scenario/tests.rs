@@ -318,9 +318,19 @@ fn section_validation() {
     let sched = SchedulerSection {
         base_rate_hz: 0.0,
         watchdog_ms: 0,
+        log_window: 0,
     };
     let keys: Vec<String> = sched.validate("").into_iter().map(|e| e.key).collect();
-    assert_eq!(keys, ["base_rate_hz", "watchdog_ms"]);
+    assert_eq!(keys, ["base_rate_hz", "watchdog_ms", "log_window"]);
+    let too_wide = SchedulerSection {
+        base_rate_hz: 1000.0,
+        watchdog_ms: 1,
+        log_window: MAX_LOG_WINDOW + 1,
+    };
+    let errors = too_wide.validate("scheduler");
+    assert_eq!(errors.len(), 1);
+    assert_eq!(errors[0].key, "scheduler.log_window");
+    assert!(errors[0].reason.contains("<= 4096"), "{}", errors[0].reason);
     let mut nodes = NodesSection::default();
     assert!(nodes.validate("nodes").is_empty());
     nodes.scheduler.rate_divider = 4;

@@ -4,7 +4,7 @@
 use super::error::TransportError;
 use super::ports::{Doorbell, Publisher, Ringer, Subscriber};
 use super::run::{run_config, RunId};
-use super::service::{Svc, SUBSCRIBER_BUFFER};
+use super::service::{QueueDepth, Svc};
 use aeroloop_schemas::{NodeRole, Sample, Topic};
 use iceoryx2::node::{Node, NodeBuilder};
 use iceoryx2::prelude::{NodeName, ServiceName};
@@ -21,6 +21,7 @@ pub struct Transport {
     node: Node<Svc>,
     run: RunId,
     name: String,
+    depth: QueueDepth,
 }
 
 impl core::fmt::Debug for Transport {
@@ -37,16 +38,25 @@ impl core::fmt::Debug for Transport {
 pub struct TransportBuilder {
     run: RunId,
     name: String,
+    depth: QueueDepth,
 }
 
 impl TransportBuilder {
-    /// A transport for `run`, with node name `name` (e.g. the role).
+    /// A transport for `run`, with node name `name` (e.g. the role), and the default queue depths.
     #[must_use]
     pub fn new(run: RunId, name: &str) -> Self {
         TransportBuilder {
             run,
             name: name.to_string(),
+            depth: QueueDepth::default(),
         }
+    }
+
+    /// The subscribers' queue depths; every process of a run must use the same.
+    #[must_use]
+    pub fn queue_depth(mut self, depth: QueueDepth) -> Self {
+        self.depth = depth;
+        self
     }
 
     /// Creates the iceoryx2 node. iceoryx2's own signal handling is off: the shells handle
@@ -70,6 +80,7 @@ impl TransportBuilder {
             node,
             run: self.run,
             name: self.name,
+            depth: self.depth,
         })
     }
 }
@@ -108,7 +119,7 @@ impl Transport {
             .service_builder(&name)
             .publish_subscribe::<T>()
             .enable_safe_overflow(true)
-            .subscriber_max_buffer_size(SUBSCRIBER_BUFFER)
+            .subscriber_max_buffer_size(self.depth.of(T::TOPIC))
             .history_size(1)
             .max_publishers(1)
             .max_subscribers(8)
@@ -145,7 +156,7 @@ impl Transport {
         let (f, service) = self.pubsub::<T>(source)?;
         let port = f
             .subscriber_builder()
-            .buffer_size(SUBSCRIBER_BUFFER)
+            .buffer_size(self.depth.of(T::TOPIC))
             .create()
             .map_err(|source| TransportError::Subscriber {
                 service: service.clone(),

@@ -27,7 +27,7 @@ pub use attach::{quiet_iceoryx2, Transport, TransportBuilder};
 pub use error::{IoError, TransportError};
 pub use ports::{Doorbell, Publisher, Ringer, Subscriber};
 pub use run::{cleanup_run, leftovers, run_config, CleanupReport, RunId, RunIdError};
-pub use service::{FastIpc, Svc, SUBSCRIBER_BUFFER};
+pub use service::{FastIpc, QueueDepth, Svc};
 pub use sets::{
     drain, publish, publishers, subscribers, update_connections, Publishing, Subscribing,
 };

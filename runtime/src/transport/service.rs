@@ -1,8 +1,9 @@
-//! The iceoryx2 service variant every aeroloop port uses, and the queue depth of its subscribers.
+//! The iceoryx2 service variant every aeroloop port uses, and the queue depths of its subscribers.
 //!
 //! Why a variant of our own: iceoryx2's `ipc::Service` wakes listeners through a Unix datagram
 //! socket; the semaphore-based counting event costs a third less per wake-up on one core (see
 //! `IOX2_NOTES.md`) and needs no file descriptor, which a single doorbell per node does not miss.
+use aeroloop_schemas::{Topic, MAX_EVENTS_PER_STEP};
 /// iceoryx2's inter-process service with the semaphore-based counting event as its event
 /// mechanism (everything else as `iceoryx2::service::ipc::Service`).
 #[derive(Debug, Clone)]
@@ -47,7 +48,41 @@ mod fast_ipc {
 /// The service variant every aeroloop port uses.
 pub type Svc = FastIpc;
 
-/// Samples a subscriber buffers. In lockstep a producer publishes at most one sample per topic per
-/// tick and the barrier keeps consumers within one tick, so nothing is ever overwritten; the slack
-/// is for rate groups and future link delays.
-pub const SUBSCRIBER_BUFFER: usize = 16;
+/// How many samples each subscriber of a run holds, per kind of topic. Every process of a run
+/// must open its services with the same depths (iceoryx2 refuses a subscriber deeper than its
+/// service), so they derive from one scenario setting, the logger's window.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct QueueDepth {
+    samples: usize,
+    events: usize,
+}
+
+impl Default for QueueDepth {
+    /// The depths of a process that does not log (16 frames of slack).
+    fn default() -> Self {
+        QueueDepth::for_log_window(14)
+    }
+}
+
+impl QueueDepth {
+    /// Depths that let the logger lag `window` frames behind the loop without losing a sample: a
+    /// node publishes at most one sample per topic and [`MAX_EVENTS_PER_STEP`] events per frame,
+    /// and two frames of slack cover the frame being made and the one being read.
+    #[must_use]
+    pub fn for_log_window(window: u32) -> Self {
+        let frames = window as usize + 2;
+        QueueDepth {
+            samples: frames,
+            events: frames * MAX_EVENTS_PER_STEP,
+        }
+    }
+
+    /// The depth of `topic`'s subscribers.
+    #[must_use]
+    pub fn of(&self, topic: Topic) -> usize {
+        match topic {
+            Topic::Event => self.events,
+            _ => self.samples,
+        }
+    }
+}
