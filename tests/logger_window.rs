@@ -1,0 +1,101 @@
+//! The logger outside the lockstep barrier: whatever its window, and however far it lags behind the
+//! loop, a lockstep run writes the same records as the in-process run, and a logger that stops for
+//! a while holds the loop back (the window is back-pressure) without losing a sample.
+mod common;
+
+use aeroloop_runtime::log::Summary;
+use common::*;
+
+/// scalar-ocm for `seconds` with `[scheduler] log_window = window`.
+fn with_window(seconds: f64, window: u32) -> String {
+    let text = deploy_with_duration("scalar-ocm.toml", seconds);
+    assert!(
+        text.contains("[scheduler]\n"),
+        "scalar-ocm has a [scheduler] table"
+    );
+    text.replace(
+        "[scheduler]\n",
+        &format!("[scheduler]\nlog_window = {window}\n"),
+    )
+}
+
+#[test]
+fn every_window_writes_the_in_process_records() {
+    let dir = scratch("log-window");
+    let reference = record_bytes(&run_ok(
+        &dir,
+        "in-process",
+        &with_window(3.0, 64),
+        &["--in-process"],
+    ));
+    // One frame (the logger writes each frame before the next tick), an odd width that does not
+    // divide the rate groups, the default, and wider than the run.
+    for window in [1, 7, 64, 4096] {
+        let log = run_ok(&dir, &format!("w{window}"), &with_window(3.0, window), &[]);
+        assert!(
+            record_bytes(&log) == reference,
+            "log_window = {window}: the records differ from the in-process run"
+        );
+    }
+}
+
+#[test]
+fn a_stopped_logger_holds_the_loop_back_and_loses_nothing() {
+    let dir = scratch("log-stopped");
+    let path = write(&dir, "scenario.toml", &with_window(20.0, 16));
+    let guard = RunGuard::new("lstop");
+    let log = dir.join("run.alog");
+    let child = aeroloop()
+        .arg("run")
+        .arg(&path)
+        .arg("--run-id")
+        .arg(guard.run.as_str())
+        .arg("--log")
+        .arg(&log)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn aeroloop run");
+    // Wait until the run is ticking (the log has grown past its header), then stop the logger.
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while !std::fs::metadata(&log)
+        .map(|m| m.len() > 50_000)
+        .unwrap_or(false)
+    {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the run never started"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let logger = processes_of(&guard.run)
+        .into_iter()
+        .find(|pid| {
+            std::fs::read(format!("/proc/{pid}/cmdline"))
+                .map(|c| c.split(|b| *b == 0).any(|a| a == b"logger"))
+                .unwrap_or(false)
+        })
+        .expect("the logger runs");
+    // SAFETY: SIGSTOP / SIGCONT of the logger process of this test's run.
+    assert_eq!(
+        unsafe { libc::kill(logger as libc::pid_t, libc::SIGSTOP) },
+        0
+    );
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    // SAFETY: as above.
+    assert_eq!(
+        unsafe { libc::kill(logger as libc::pid_t, libc::SIGCONT) },
+        0
+    );
+    let out = child.wait_with_output().expect("launcher exits");
+    assert!(out.status.success(), "{}", text(&out));
+    let s = Summary::from_path(&log).expect("log");
+    assert_eq!(s.ticks, 20_001, "every tick written");
+    assert!(
+        s.streams.iter().all(|st| st.gaps == 0),
+        "no sample missing: {:?}",
+        s.streams
+    );
+    assert!(s.tail.is_clean());
+    assert_clean(&guard.run);
+}
