@@ -453,6 +453,10 @@ pub mod event_code {
     /// A redesign from the identified model was refused and the last good design kept; `value`
     /// is the relative change of the refused estimate from the design's model.
     pub const REDESIGN_REFUSED: u32 = 8;
+    /// A released input can no longer arrive — a newer frame of its topic is in, and it is not
+    /// (evicted from the consumer's history, or dropped by a full queue); the last valid one was
+    /// held; `value` is the topic id.
+    pub const INPUT_LOST: u32 = 9;
 }
 
 /// Capacity of an event's text.

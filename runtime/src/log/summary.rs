@@ -159,6 +159,7 @@ fn event_name(code: u32) -> String {
         event_code::MODEL_ILL_CONDITIONED => "model_ill_conditioned".into(),
         event_code::MODEL_UNSTABLE => "model_unstable".into(),
         event_code::REDESIGN_REFUSED => "redesign_refused".into(),
+        event_code::INPUT_LOST => "input_lost".into(),
         other => format!("code {other}"),
     }
 }

@@ -35,6 +35,9 @@ struct Entry<T> {
 pub struct History<T: Sample> {
     ring: [Option<Entry<T>>; HISTORY],
     next: usize,
+    /// The newest frame received: a producer publishes in frame order, so a frame older than this
+    /// that is not in the ring will never arrive.
+    newest: Option<u64>,
 }
 
 impl<T: Sample> Default for History<T> {
@@ -42,6 +45,7 @@ impl<T: Sample> Default for History<T> {
         History {
             ring: [None; HISTORY],
             next: 0,
+            newest: None,
         }
     }
 }
@@ -54,6 +58,13 @@ impl<T: Sample> History<T> {
             sample,
         });
         self.next = (self.next + 1) % HISTORY;
+        self.newest = Some(self.newest.map_or(frame, |n| n.max(frame)));
+    }
+
+    /// Whether the sample of `frame` can no longer arrive: a newer frame is in, and `frame` is not
+    /// (it was evicted from the ring, or dropped by a full queue before it reached the inbox).
+    fn lost(&self, frame: u64) -> bool {
+        self.newest.is_some_and(|n| n > frame) && self.find(frame).is_none()
     }
 
     /// What arrived for `frame`, with the sample.
@@ -89,6 +100,9 @@ pub enum Latch {
     Held,
     /// The released sample failed validation: the last valid input is held.
     Rejected,
+    /// The released sample can no longer arrive (evicted or dropped): the last valid input is
+    /// held.
+    Lost,
 }
 
 impl Inbox {
@@ -109,7 +123,8 @@ impl Inbox {
     }
 
     /// Whether the sample of `topic` made in `frame` has arrived (valid, rejected or a "no
-    /// output" placeholder). Topics that are not data topics carry nothing to wait for.
+    /// output" placeholder) or can no longer arrive: either way there is nothing to wait for.
+    /// Topics that are not data topics carry nothing to wait for.
     #[must_use]
     pub fn arrived(&self, topic: Topic, frame: u64) -> bool {
         let mut v = Arrived {
@@ -152,7 +167,7 @@ impl Visit<Histories> for Arrived {
     type Error = Infallible;
     fn visit<T: DataSample>(&mut self, h: &History<T>) -> Result<(), Infallible> {
         if T::TOPIC == self.topic {
-            self.arrived = h.find(self.frame).is_some();
+            self.arrived = h.find(self.frame).is_some() || h.lost(self.frame);
         }
         Ok(())
     }
@@ -179,6 +194,7 @@ impl VisitMut<Latest> for Latcher<'_> {
                 Latch::Fresh
             }
             Some((Arrival::Rejected, _)) => Latch::Rejected,
+            None if self.released.is_some_and(|f| history.lost(f)) => Latch::Lost,
             Some((Arrival::NoOutput, _)) | None => Latch::Held,
         };
         Ok(())

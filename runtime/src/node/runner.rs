@@ -145,15 +145,20 @@ impl NodeRunner {
         let k = tick.header.frame;
         let mut held_now = false;
         let mut rejected_topic = None;
+        let mut lost_topic = None;
         for link in topology.inputs_of(self.role) {
             let released = tick.release(link.topic, self.role);
             let latched = inbox.latch(link.topic, released, &mut self.latched);
             held_now |= latched != Latch::Fresh;
-            if latched == Latch::Rejected {
+            match latched {
                 // Counted here, by released frame, so the count and the event land in the same
                 // frame whatever the arrival order.
-                self.rejected += 1;
-                rejected_topic = Some(link.topic);
+                Latch::Rejected => {
+                    self.rejected += 1;
+                    rejected_topic = Some(link.topic);
+                }
+                Latch::Lost => lost_topic = Some(link.topic),
+                Latch::Fresh | Latch::Held => {}
             }
         }
         if held_now {
@@ -171,6 +176,14 @@ impl NodeRunner {
                 event_code::INPUT_REJECTED,
                 f64::from(topic as u16),
                 "input rejected",
+            ));
+        }
+        if let Some(topic) = lost_topic {
+            out.events.push(Event::new(
+                severity::WARNING,
+                event_code::INPUT_LOST,
+                f64::from(topic as u16),
+                "input lost",
             ));
         }
         mark_missing_outputs(topology, self.role, out);
@@ -319,6 +332,7 @@ impl HeartbeatSource {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::node::HISTORY;
     use crate::time::{standard_links, Topology};
     use aeroloop_schemas::{ActuatorCommand, FrameTime, Inputs, SurfacePositions};
 
@@ -391,6 +405,41 @@ mod tests {
             assert!(a.outputs.events.as_slice().is_empty());
         }
         assert_eq!(actuator.heartbeat(health::RUNNING, 2).held_inputs, 1);
+    }
+
+    #[test]
+    fn a_released_frame_that_can_no_longer_arrive_is_held_as_lost_not_waited_for() {
+        let topo = Topology::new(1000.0, [1, 1, 1, 1, 1, 1], standard_links(), 1.0).unwrap();
+        let mut runner = NodeRunner::new(Box::new(Echo));
+        let mut inbox = Inbox::default();
+        inbox.put(command(0, 0.5));
+        let _ = runner.step(&topo, &topo.tick(0), &inbox).unwrap();
+        // Frame 1's command was dropped on the way (a full queue): frame 2's is in first.
+        inbox.put(command(2, 0.7));
+        let tick1 = topo.tick(1);
+        assert!(
+            runner.ready(&topo, &tick1, &inbox),
+            "frame 1 can no longer arrive: nothing to wait for"
+        );
+        let p = runner.step(&topo, &tick1, &inbox).unwrap();
+        let s = p.outputs.surfaces.unwrap();
+        assert_eq!(s.u[0], 0.5, "the last valid command is held");
+        assert_ne!(s.header.flags & flags::INPUT_HELD, 0);
+        let events = p.outputs.events.as_slice();
+        assert_eq!(events.len(), 1);
+        assert_eq!(events[0].code, event_code::INPUT_LOST);
+        assert_eq!(events[0].value, f64::from(Topic::ActuatorCommand as u16));
+        assert_eq!(
+            (p.heartbeat.rejected_inputs, p.heartbeat.held_inputs),
+            (0, 1)
+        );
+        // A frame not yet made is still waited for.
+        assert!(!runner.ready(&topo, &topo.tick(3), &inbox));
+        // Evicted from the history: frames 4..=20 arrive, frame 4 is pushed out of the ring.
+        for k in 4..=(4 + HISTORY as u64) {
+            inbox.put(command(k, 1.0));
+        }
+        assert!(runner.ready(&topo, &topo.tick(4), &inbox));
     }
 
     #[test]
