@@ -111,7 +111,7 @@ pub use config::{
 pub use norm::{l1_norm, L1Condition, L1Norm, L1NormError};
 
 use super::AdaptiveStatus;
-use crate::config::{ConfigError, InvalidConfig};
+use crate::config::{into_result, ConfigError, InvalidConfig};
 use crate::math::{check_len, zoh, IntervalProjection, LengthMismatch, Projection};
 use nalgebra::DMatrix;
 
@@ -273,10 +273,7 @@ impl L1Controller {
     /// # Errors
     /// [`InvalidConfig`] with every problem's key.
     pub fn new(config: &L1Config, period_s: f64) -> Result<Self, InvalidConfig> {
-        let errors = config.validate(period_s);
-        if !errors.is_empty() {
-            return Err(InvalidConfig { errors });
-        }
+        into_result(config.validate(period_s))?;
         let design = config.design().map_err(|errors| InvalidConfig { errors })?;
         let (n, m) = design.b1.shape();
         let q = design.b2.ncols();

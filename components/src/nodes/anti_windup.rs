@@ -5,13 +5,15 @@
 //! model of the actuator limits, which the inner loop does not have. The law itself is
 //! [`crate::adaptive::anti_windup::AntiWindupMrac`]; this adapter picks the state entries out of
 //! the estimate, builds the reference `r` from pilot inputs, sends `sat(u)` and reports.
-use super::node_event;
+use super::common::{
+    adaptation_off, command_non_finite, estimate_states, publish_telemetry, send_command,
+    PilotInput,
+};
 use crate::adaptive::anti_windup::{AntiWindupConfig, AntiWindupMrac};
-use crate::config::{Checks, ConfigError, InvalidConfig};
-use crate::nodes::PilotInput;
+use crate::config::{into_result, Checks, ConfigError, InvalidConfig};
 use aeroloop_schemas::{
-    event_code, severity, ActuatorCommand, ControllerTelemetry, FrameTime, Inputs, NodeRole,
-    Outputs, Sample, StepCore, MAX_STATES, MAX_SURFACES,
+    ControllerTelemetry, FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore, MAX_STATES,
+    MAX_SURFACES,
 };
 use serde::{Deserialize, Serialize};
 
@@ -88,9 +90,9 @@ impl AntiWindupNodeConfig {
 /// `sat(u)` (the command after the controller's model of the actuator limits). Telemetry: the
 /// plant part of `x_m` and `e = x_m − x` (the library's sign; the law works with `x − x_m`), `r`,
 /// `theta_norm = ‖K‖_F`, `u_ad_norm = ‖Δu‖ = ‖sat(u) − u‖`, and whether adaptation ran. The
-/// divergence trip raises [`event_code::ADAPTATION_OFF`] once; a non-finite command is withheld
-/// with [`event_code::OUTPUT_NON_FINITE`]; an estimate too short for `state_indices` is not used
-/// ([`event_code::INPUT_REJECTED`]).
+/// divergence trip raises [`event_code::ADAPTATION_OFF`](aeroloop_schemas::event_code::ADAPTATION_OFF) once; a non-finite command is withheld
+/// with [`event_code::OUTPUT_NON_FINITE`](aeroloop_schemas::event_code::OUTPUT_NON_FINITE); an estimate too short for `state_indices` is not used
+/// ([`event_code::INPUT_REJECTED`](aeroloop_schemas::event_code::INPUT_REJECTED)).
 #[derive(Debug, Clone)]
 pub struct AntiWindupNode {
     core: AntiWindupMrac,
@@ -100,10 +102,7 @@ pub struct AntiWindupNode {
 impl AntiWindupNode {
     /// A node running every `period_s` seconds, or every problem of `config`.
     pub fn new(config: &AntiWindupNodeConfig, period_s: f64) -> Result<Self, InvalidConfig> {
-        let errors = config.validate(period_s);
-        if !errors.is_empty() {
-            return Err(InvalidConfig { errors });
-        }
+        into_result(config.validate(period_s))?;
         let core = AntiWindupMrac::new(&config.law, period_s).map_err(|e| InvalidConfig {
             errors: vec![ConfigError::new("law", e.to_string())],
         })?;
@@ -126,24 +125,10 @@ impl StepCore for AntiWindupNode {
     }
 
     fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
-        let Some(est) = inputs.estimate.as_ref() else {
-            return;
-        };
-        let values = est.values();
         let n_p = self.config.state_indices.len();
         let mut x = [0.0; MAX_STATES];
-        for (slot, &i) in x.iter_mut().zip(&self.config.state_indices) {
-            let Some(v) = values.get(i) else {
-                outputs.events.push(node_event(
-                    NodeRole::Controller,
-                    severity::WARNING,
-                    event_code::INPUT_REJECTED,
-                    values.len() as f64,
-                    "estimate too short",
-                ));
-                return;
-            };
-            *slot = *v;
+        if estimate_states(inputs, &self.config.state_indices, &mut x, outputs).is_none() {
+            return;
         }
         let n_r = self.core.references();
         let mut r = [0.0; MAX_SURFACES];
@@ -152,30 +137,16 @@ impl StepCore for AntiWindupNode {
             return;
         };
         if status.diverged {
-            outputs.events.push(node_event(
-                NodeRole::Controller,
-                severity::WARNING,
-                event_code::ADAPTATION_OFF,
-                status.gain_norm,
-                "adaptation off: divergence",
-            ));
+            adaptation_off(outputs, status.gain_norm);
         }
         let u = self.core.command();
         if u.iter().any(|v| !v.is_finite()) {
-            outputs.events.push(node_event(
-                NodeRole::Controller,
-                severity::ERROR,
-                event_code::OUTPUT_NON_FINITE,
-                0.0,
-                "anti-windup u non-finite",
-            ));
+            command_non_finite(outputs, "anti-windup u non-finite");
             return;
         }
-        let mut cmd = ActuatorCommand::blank(NodeRole::Controller);
-        if cmd.set(u).is_err() {
+        if !send_command(outputs, u) {
             return;
         }
-        outputs.command = Some(cmd);
         let mut tel = ControllerTelemetry::blank(NodeRole::Controller);
         let (x_m, e) = (self.core.reference_state(), self.core.error());
         tel.len = n_p as u32;
@@ -183,11 +154,13 @@ impl StepCore for AntiWindupNode {
             tel.x_m[i] = x_m[i];
             tel.e[i] = -e[i];
         }
-        tel.r_len = n_r as u32;
-        tel.r[..n_r].copy_from_slice(&r[..n_r]);
-        tel.theta_norm = status.gain_norm;
-        tel.u_ad_norm = status.delta_u_norm;
-        tel.adaptation_on = u32::from(status.active);
-        outputs.telemetry = Some(tel);
+        publish_telemetry(
+            outputs,
+            tel,
+            &r[..n_r],
+            status.gain_norm,
+            status.delta_u_norm,
+            status.active,
+        );
     }
 }

@@ -31,8 +31,7 @@
 //! Scheduled CG changes (`changes = [{ t = 13.0, xcg = 0.40 }]`: study 000's "[A] matrix" failure,
 //! a `C_mα` change, on this aircraft) act on every interval starting at `t_change` or later
 //! (within 1e-9 s); the models for them are built in `new`, so the step switches a reference.
-use super::multi::publish_measured;
-use super::node_event;
+use super::common::{node_event, publish_measured};
 use crate::config::{Checks, ConfigError, InvalidConfig};
 use crate::f16::{
     trim, F16Config, F16Error, Trim, TrimError, TrimRequest, TrimSolverConfig, F16, N_CONTROLS,

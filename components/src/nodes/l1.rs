@@ -5,13 +5,15 @@
 //! Why a thin adapter: everything that can be tested without samples lives in the core
 //! ([`crate::adaptive::l1::L1Controller`]); this file only decides which estimate entry is which
 //! state, what the command is at `t`, and what goes into the telemetry sample.
-use super::multi::PilotInput;
-use super::node_event;
+use super::common::{
+    adaptation_off, command_non_finite, estimate_states, norm, publish_telemetry, send_command,
+    PilotInput,
+};
 use crate::adaptive::l1::{L1Config, L1Controller, L1TelemetryKind};
-use crate::config::{Checks, ConfigError, InvalidConfig};
+use crate::config::{into_result, Checks, ConfigError, InvalidConfig};
 use aeroloop_schemas::{
-    event_code, severity, ActuatorCommand, ControllerTelemetry, FrameTime, Inputs, NodeRole,
-    Outputs, Sample, StepCore, MAX_STATES, MAX_SURFACES,
+    ControllerTelemetry, FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore, MAX_STATES,
+    MAX_SURFACES,
 };
 use serde::{Deserialize, Serialize};
 
@@ -90,9 +92,9 @@ impl L1NodeConfig {
 /// The L1 controller node.
 ///
 /// Contract: runs every `period_s` (the controller's rate group). No estimate yet: no output. An
-/// estimate too short for `state_indices`: no output, an [`event_code::INPUT_REJECTED`] event. A
-/// non-finite command is withheld with an [`event_code::OUTPUT_NON_FINITE`] event; adaptation
-/// tripping off raises [`event_code::ADAPTATION_OFF`] once. Telemetry: `x_m` and `e` over the
+/// estimate too short for `state_indices`: no output, an [`event_code::INPUT_REJECTED`](aeroloop_schemas::event_code::INPUT_REJECTED) event. A
+/// non-finite command is withheld with an [`event_code::OUTPUT_NON_FINITE`](aeroloop_schemas::event_code::OUTPUT_NON_FINITE) event; adaptation
+/// tripping off raises [`event_code::ADAPTATION_OFF`](aeroloop_schemas::event_code::ADAPTATION_OFF) once. Telemetry: `x_m` and `e` over the
 /// measured states (see [`L1TelemetryKind`]), `r = z_c`, `theta_norm` the norm of every
 /// estimate (`ω̂ − ω̂(0)`, `θ̂`, `σ̂`, `k̂_x`, `k̂_z`), `‖u_ad‖`, adaptation on.
 #[derive(Debug, Clone)]
@@ -106,10 +108,7 @@ pub struct L1Node {
 impl L1Node {
     /// A node running every `period_s` seconds, or every problem of `config`.
     pub fn new(config: &L1NodeConfig, period_s: f64) -> Result<Self, InvalidConfig> {
-        let errors = config.validate(period_s);
-        if !errors.is_empty() {
-            return Err(InvalidConfig { errors });
-        }
+        into_result(config.validate(period_s))?;
         let core = L1Controller::new(&config.l1, period_s).map_err(|e| InvalidConfig {
             errors: e.errors.into_iter().map(|e| e.within("l1")).collect(),
         })?;
@@ -134,26 +133,10 @@ impl StepCore for L1Node {
     }
 
     fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
-        let Some(est) = inputs.estimate.as_ref() else {
-            return;
-        };
-        let values = est.values();
         let (_, m, q, np) = self.core.dimensions();
         let mut x = [0.0; MAX_STATES];
-        for (slot, &i) in x.iter_mut().zip(&self.indices) {
-            match values.get(i) {
-                Some(v) => *slot = *v,
-                None => {
-                    outputs.events.push(node_event(
-                        NodeRole::Controller,
-                        severity::WARNING,
-                        event_code::INPUT_REJECTED,
-                        values.len() as f64,
-                        "estimate too short",
-                    ));
-                    return;
-                }
-            }
+        if estimate_states(inputs, &self.indices, &mut x, outputs).is_none() {
+            return;
         }
         let mut z = [0.0; MAX_SURFACES];
         PilotInput::sum_into(&self.reference, time.t, &mut z);
@@ -161,29 +144,15 @@ impl StepCore for L1Node {
             return;
         };
         if out.status.diverged {
-            outputs.events.push(node_event(
-                NodeRole::Controller,
-                severity::WARNING,
-                event_code::ADAPTATION_OFF,
-                out.status.weight_norm,
-                "adaptation off: divergence",
-            ));
+            adaptation_off(outputs, out.status.weight_norm);
         }
         if !out.command_finite {
-            outputs.events.push(node_event(
-                NodeRole::Controller,
-                severity::ERROR,
-                event_code::OUTPUT_NON_FINITE,
-                0.0,
-                "l1 u non-finite",
-            ));
+            command_non_finite(outputs, "l1 u non-finite");
             return;
         }
-        let mut cmd = ActuatorCommand::blank(NodeRole::Controller);
-        if cmd.set(&self.core.command()[..m]).is_err() {
+        if !send_command(outputs, &self.core.command()[..m]) {
             return;
         }
-        outputs.command = Some(cmd);
         let mut tel = ControllerTelemetry::blank(NodeRole::Controller);
         let shown = match self.telemetry {
             L1TelemetryKind::Reference => self.core.reference(),
@@ -194,11 +163,13 @@ impl StepCore for L1Node {
             tel.x_m[i] = shown[i];
             tel.e[i] = shown[i] - x[i];
         }
-        tel.r_len = q as u32;
-        tel.r[..q].copy_from_slice(&z[..q]);
-        tel.theta_norm = out.status.weight_norm;
-        tel.u_ad_norm = self.core.u_ad().iter().map(|v| v * v).sum::<f64>().sqrt();
-        tel.adaptation_on = u32::from(out.status.active);
-        outputs.telemetry = Some(tel);
+        publish_telemetry(
+            outputs,
+            tel,
+            &z[..q],
+            out.status.weight_norm,
+            norm(self.core.u_ad()),
+            out.status.active,
+        );
     }
 }

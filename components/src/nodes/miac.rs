@@ -51,9 +51,8 @@
 //! Design decision: the node holds the controller as an enum of the two concrete designs and
 //! implements [`Redesign`] for it, so one supervisor drives either without a trait object
 //! (rejected: `Box<dyn Redesign>`, which would also need a second trait for `step`).
-use super::multi::PilotInput;
-use super::node_event;
-use crate::config::{Checks, ConfigError, InvalidConfig};
+use super::common::{command_non_finite, node_event, publish_telemetry, send_command, PilotInput};
+use crate::config::{into_result, Checks, ConfigError, InvalidConfig};
 use crate::estimator::{ident_events, ident_flags};
 use crate::ident::{Prbs, PrbsConfig};
 use crate::redesign::{
@@ -62,8 +61,8 @@ use crate::redesign::{
     POLY_MAX_DEGREE,
 };
 use aeroloop_schemas::{
-    event_code, severity, ActuatorCommand, ControllerTelemetry, FrameTime, Inputs, NodeRole,
-    Outputs, Sample, StepCore, MAX_PARAMS, MAX_STATES,
+    event_code, severity, ControllerTelemetry, FrameTime, Inputs, NodeRole, Outputs, Sample,
+    StepCore, MAX_PARAMS, MAX_STATES,
 };
 use serde::{Deserialize, Serialize};
 
@@ -363,10 +362,7 @@ pub struct MiacNode {
 impl MiacNode {
     /// A node running every `period_s` seconds, or every problem of `config`.
     pub fn new(config: &MiacNodeConfig, period_s: f64) -> Result<Self, InvalidConfig> {
-        let errors = config.validate(period_s);
-        if !errors.is_empty() {
-            return Err(InvalidConfig { errors });
-        }
+        into_result(config.validate(period_s))?;
         let fail = |key: &str, reason: String| InvalidConfig {
             errors: vec![ConfigError::new(key, reason)],
         };
@@ -552,35 +548,30 @@ impl StepCore for MiacNode {
             Design::Gpc(c) => (u_trim + gpc_applied(c, dr, dy, dither), r),
         };
         if !u.is_finite() {
-            outputs.events.push(node_event(
-                NodeRole::Controller,
-                severity::ERROR,
-                event_code::OUTPUT_NON_FINITE,
-                0.0,
-                "miac u non-finite",
-            ));
+            command_non_finite(outputs, "miac u non-finite");
             return;
         }
-        let mut cmd = ActuatorCommand::blank(NodeRole::Controller);
-        if cmd.set(&[u]).is_err() {
+        if !send_command(outputs, &[u]) {
             return;
         }
-        outputs.command = Some(cmd);
         let mut tel = ControllerTelemetry::blank(NodeRole::Controller);
         tel.len = 1;
-        tel.r_len = 1;
         tel.x_m[0] = x_m;
         tel.e[0] = x_m - y;
-        tel.r[0] = r;
-        tel.theta_norm = self
+        let theta_norm = self
             .supervisor
             .last_good()
             .parameters()
             .map(|p| p * p)
             .sum::<f64>()
             .sqrt();
-        tel.u_ad_norm = self.supervisor.redesigns() as f64;
-        tel.adaptation_on = u32::from(self.identified_in_force);
-        outputs.telemetry = Some(tel);
+        publish_telemetry(
+            outputs,
+            tel,
+            &[r],
+            theta_norm,
+            self.supervisor.redesigns() as f64,
+            self.identified_in_force,
+        );
     }
 }

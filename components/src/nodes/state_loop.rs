@@ -5,16 +5,15 @@
 //! Same conventions as the inner-loop node: the states are picked from the estimate by index,
 //! the references come from a pilot schedule, no estimate yet means no output, a non-finite
 //! command is withheld with an event, and adaptation tripping off raises one event.
-use super::multi::{publish_command, PilotInput};
-use super::node_event;
+use super::common::{estimate_states, norm, publish_command, publish_telemetry, PilotInput};
 use crate::adaptive::{
     AugmentationConfig, SlowActuatorLawInput, StateBaselineConfig, StateLoopConfig,
     StateLoopController,
 };
-use crate::config::{Checks, ConfigError, InvalidConfig};
+use crate::config::{into_result, Checks, ConfigError, InvalidConfig};
 use aeroloop_schemas::{
-    event_code, severity, ControllerTelemetry, FrameTime, Inputs, NodeRole, Outputs, Sample,
-    StepCore, MAX_PARAMS, MAX_STATES, MAX_SURFACES,
+    ControllerTelemetry, FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore, MAX_PARAMS,
+    MAX_STATES, MAX_SURFACES,
 };
 use serde::{Deserialize, Serialize};
 
@@ -168,10 +167,7 @@ pub struct StateLoopNode {
 impl StateLoopNode {
     /// A node running every `period_s` seconds, or every problem of `config`.
     pub fn new(config: &StateLoopNodeConfig, period_s: f64) -> Result<Self, InvalidConfig> {
-        let errors = config.validate(period_s);
-        if !errors.is_empty() {
-            return Err(InvalidConfig { errors });
-        }
+        into_result(config.validate(period_s))?;
         Ok(StateLoopNode {
             core: StateLoopController::new(&config.loop_config(), period_s)?,
             config: config.clone(),
@@ -186,27 +182,11 @@ impl StepCore for StateLoopNode {
     }
 
     fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
-        let Some(est) = inputs.estimate.as_ref() else {
-            return;
-        };
-        let values = est.values();
         let n = self.config.state_indices.len();
         let mut x = [0.0; MAX_STATES];
-        for (slot, &i) in x.iter_mut().zip(&self.config.state_indices) {
-            match values.get(i) {
-                Some(v) => *slot = *v,
-                None => {
-                    outputs.events.push(node_event(
-                        NodeRole::Controller,
-                        severity::WARNING,
-                        event_code::INPUT_REJECTED,
-                        values.len() as f64,
-                        "estimate too short",
-                    ));
-                    return;
-                }
-            }
-        }
+        let Some(est) = estimate_states(inputs, &self.config.state_indices, &mut x, outputs) else {
+            return;
+        };
         for e in &self.config.epsilon_estimates {
             // A missing or non-positive ε̂ keeps the last ε (`set_epsilon` refuses it).
             if let Some(&eps) = est.parameters().get(e.param) {
@@ -237,11 +217,13 @@ impl StepCore for StateLoopNode {
         tel.x_m[..ne].copy_from_slice(&x_m[..ne]);
         tel.e[..ne].copy_from_slice(&e[..ne]);
         let nr = p.min(MAX_SURFACES);
-        tel.r_len = nr as u32;
-        tel.r[..nr].copy_from_slice(&r[..nr]);
-        tel.theta_norm = weight_norm;
-        tel.u_ad_norm = self.core.u_ad().iter().map(|v| v * v).sum::<f64>().sqrt();
-        tel.adaptation_on = u32::from(self.was_active);
-        outputs.telemetry = Some(tel);
+        publish_telemetry(
+            outputs,
+            tel,
+            &r[..nr],
+            weight_norm,
+            norm(self.core.u_ad()),
+            self.was_active,
+        );
     }
 }

@@ -1,7 +1,16 @@
-use super::*;
-use crate::controller::{AdaptiveLaw, CommandForm, LawGain};
+//! The scalar nodes and the estimator node against their cores and the time convention.
+use super::{ActuatorNode, ControllerNode, EstimatorNode, PlantNode};
+use crate::actuator::{FirstOrderActuator, FirstOrderActuatorConfig};
+use crate::controller::{
+    AdaptiveLaw, CommandForm, LawGain, ScalarController, ScalarControllerConfig,
+};
+use crate::estimator::PassThroughEstimatorConfig;
+use crate::plant::{ScalarPlant, ScalarPlantConfig};
 use crate::reference::ReferenceConfig;
-use aeroloop_schemas::{Sensors, Topic, Validate};
+use aeroloop_schemas::{
+    event_code, ActuatorCommand, Estimate, FrameTime, Inputs, NodeRole, Outputs, Sample, Sensors,
+    StepCore, SurfacePositions, Topic, Validate,
+};
 
 fn plant_config() -> ScalarPlantConfig {
     ScalarPlantConfig {

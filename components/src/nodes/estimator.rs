@@ -1,84 +1,16 @@
-//! The cores as [`StepCore`]s: the adapters the runtime drives.
-//!
-//! Why separate adapters rather than cores implementing [`StepCore`] directly: the cores' maths
-//! is tested with plain numbers (closed forms, hand-computed updates), and the mapping between
-//! samples and core calls — which surface is read, what happens before a first sample, which
-//! interval a frame integrates over — is one concern of its own, written once here.
-//!
-//! Time convention shared by the nodes: a node's step at frame time `t` with period `dt`
-//! covers `[t − dt, t]`. The plant and actuator integrate that interval with their input held
-//! from before; the controller advances its weights and reference model over it (with the error of
-//! its previous step) before computing the command at `t`. Each node's first step integrates
-//! nothing and outputs its initial state. The shell stamps the headers; the nodes fill payloads.
-use crate::actuator::{FirstOrderActuator, FirstOrderActuatorConfig};
-use crate::config::{ConfigError, InvalidConfig};
-use crate::controller::{EpsilonSource, ScalarController, ScalarControllerConfig};
+//! The estimator as a node: the pass-through state estimate, with study 001's online ε estimator
+//! or study 004's identification channels riding on the same sample.
+use super::common::node_event;
+use crate::config::{into_result, ConfigError, InvalidConfig};
 use crate::estimator::{
-    ident_events, IdentChannel, IdentInput, PassThroughEstimator, PassThroughEstimatorConfig,
+    ident_events, ident_flags, IdentChannel, IdentInput, PassThroughEstimator,
+    PassThroughEstimatorConfig,
 };
 use crate::ident::{BuildError, EpsilonEstimator, EpsilonStatus};
-use crate::plant::{ScalarPlant, ScalarPlantConfig};
-use crate::sensors::{SensorSet, SensorSetConfig};
 use aeroloop_schemas::{
-    estimate_flags, event_code, severity, ActuatorCommand, ControllerTelemetry, Estimate, Event,
-    FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore, SurfacePositions, Topic, MAX_PARAMS,
+    estimate_flags, event_code, severity, Estimate, FrameTime, Inputs, NodeRole, Outputs, Sample,
+    StepCore, Topic, MAX_PARAMS,
 };
-
-/// The scalar plant as a node: surface 0's position in, `y = [x]` out.
-///
-/// Contract: the first step outputs `x0` without integrating; every later step integrates
-/// `[time.t − time.dt, time.t]` with the surface position held (the latest released
-/// `inputs.surfaces`, i.e. the actuator's previous frame; 0.0 before a first one) and outputs
-/// `x(time.t)`.
-#[derive(Debug, Clone)]
-pub struct PlantNode {
-    core: ScalarPlant,
-    u: f64,
-    started: bool,
-    sensors: Option<SensorSet>,
-}
-
-impl PlantNode {
-    /// A plant node, or every problem of `config`.
-    pub fn new(config: &ScalarPlantConfig) -> Result<Self, InvalidConfig> {
-        Ok(PlantNode {
-            core: ScalarPlant::new(config)?,
-            u: 0.0,
-            started: false,
-            sensors: None,
-        })
-    }
-
-    /// Measures `x` (output name `"x"`) through `config`'s sensors instead of publishing it
-    /// exactly; every problem of `config` otherwise.
-    pub fn with_sensors(mut self, config: &SensorSetConfig) -> Result<Self, InvalidConfig> {
-        self.sensors = Some(SensorSet::new(config, &["x"])?);
-        Ok(self)
-    }
-}
-
-impl StepCore for PlantNode {
-    fn role(&self) -> NodeRole {
-        NodeRole::Plant
-    }
-
-    fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
-        if let Some(&u) = inputs
-            .surfaces
-            .as_ref()
-            .and_then(|s| s.effective_values().first())
-        {
-            self.u = u;
-        }
-        let x = if self.started {
-            self.core.step(self.u, time.t - time.dt, time.dt)
-        } else {
-            self.started = true;
-            self.core.state()
-        };
-        multi::publish_measured(&mut self.sensors, time.t, &[x], outputs);
-    }
-}
 
 /// The estimator as a node: `inputs.sensors` → `outputs.estimate`, same values; with an ε
 /// estimator configured, also ε̂ in `params[0]` (its gain R in `param_variance[0]`, `ψ²` in
@@ -108,10 +40,7 @@ pub struct EstimatorNode {
 impl EstimatorNode {
     /// An estimator node, or every problem of `config`.
     pub fn new(config: &PassThroughEstimatorConfig) -> Result<Self, InvalidConfig> {
-        let errors = config.validate();
-        if !errors.is_empty() {
-            return Err(InvalidConfig { errors });
-        }
+        into_result(config.validate())?;
         let epsilon = match &config.epsilon {
             Some(c) => Some(EpsilonEstimator::new(c).map_err(|e| {
                 match e {
@@ -155,7 +84,6 @@ impl EstimatorNode {
         est: &mut Estimate,
         outputs: &mut Outputs,
     ) {
-        use crate::estimator::ident_flags;
         let sensors = inputs.sensors.as_ref();
         let (mut theta, mut variance) = ([0.0; MAX_PARAMS], [0.0; MAX_PARAMS]);
         let (mut n, mut flags, mut excitation) = (0usize, 0u32, f64::INFINITY);
@@ -239,19 +167,6 @@ impl EstimatorNode {
     }
 }
 
-/// An event with its header's source set (the shell stamps the rest).
-pub(crate) fn node_event(
-    role: NodeRole,
-    severity: u16,
-    code: u32,
-    value: f64,
-    text: &str,
-) -> Event {
-    let mut e = Event::new(severity, code, value, text);
-    e.header = Event::blank(role).header;
-    e
-}
-
 impl StepCore for EstimatorNode {
     fn role(&self) -> NodeRole {
         NodeRole::Estimator
@@ -308,148 +223,3 @@ impl StepCore for EstimatorNode {
         outputs.estimate = Some(est);
     }
 }
-
-/// The scalar adaptive controller as a node: `inputs.estimate` (state 0) → `outputs.command`
-/// (surface 0) and `outputs.telemetry`.
-///
-/// Contract: no estimate released yet (or an empty one): no output, no adaptation. At every later
-/// step the weights and reference model first advance over `time.dt` (with the error of the
-/// previous step), then the command at `time.t` is computed. A non-finite command is not output:
-/// an [`event_code::OUTPUT_NON_FINITE`] event is raised instead (the actuator holds the last
-/// valid command), and neither is the telemetry.
-#[derive(Debug, Clone)]
-pub struct ControllerNode {
-    core: ScalarController,
-    started: bool,
-    /// Take ε from the estimate's `params[0]` when present (`epsilon_source = "estimator"`).
-    epsilon_from_estimate: bool,
-}
-
-impl ControllerNode {
-    /// A controller node, or every problem of `config`.
-    pub fn new(config: &ScalarControllerConfig) -> Result<Self, InvalidConfig> {
-        Ok(ControllerNode {
-            core: ScalarController::new(config)?,
-            started: false,
-            epsilon_from_estimate: config.epsilon_source == EpsilonSource::Estimator,
-        })
-    }
-}
-
-impl StepCore for ControllerNode {
-    fn role(&self) -> NodeRole {
-        NodeRole::Controller
-    }
-
-    fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
-        let Some(estimate) = inputs.estimate.as_ref() else {
-            return;
-        };
-        let Some(&x) = estimate.values().first() else {
-            return;
-        };
-        if self.started {
-            self.core.advance(time.dt);
-        }
-        if self.epsilon_from_estimate {
-            // ε̂ of study 001's actuator estimator; a missing or non-positive one keeps the last ε.
-            if let Some(&eps) = estimate.parameters().first() {
-                let _ = self.core.set_epsilon(eps);
-            }
-        }
-        self.started = true;
-        let out = self.core.command(x, time.t);
-        if !out.u_c.is_finite() {
-            let mut ev = Event::new(
-                severity::ERROR,
-                event_code::OUTPUT_NON_FINITE,
-                0.0,
-                "controller u_c non-finite",
-            );
-            ev.header = Event::blank(NodeRole::Controller).header;
-            outputs.events.push(ev);
-            return;
-        }
-        let mut cmd = ActuatorCommand::blank(NodeRole::Controller);
-        if cmd.set(&[out.u_c]).is_ok() {
-            outputs.command = Some(cmd);
-        }
-        let mut tel = ControllerTelemetry::blank(NodeRole::Controller);
-        tel.len = 1;
-        tel.r_len = 1;
-        tel.x_m[0] = out.x_m;
-        tel.e[0] = out.e;
-        tel.r[0] = out.r;
-        tel.theta_norm = out.theta_norm;
-        tel.u_ad_norm = out.u_ad_norm;
-        tel.adaptation_on = 1;
-        outputs.telemetry = Some(tel);
-    }
-}
-
-/// The first-order actuator as a node: `inputs.command` (surface 0) → `outputs.surfaces`.
-///
-/// Contract: the first step outputs `u0` (rate 0). Every later step advances over
-/// `[time.t − time.dt, time.t]` with the command held from before (starting at `u0`), outputs
-/// position and rate, and only then latches the command released this frame for the next
-/// interval. `saturated` is always 0 (no limits in this model).
-#[derive(Debug, Clone)]
-pub struct ActuatorNode {
-    core: FirstOrderActuator,
-    u_c: f64,
-    started: bool,
-}
-
-impl ActuatorNode {
-    /// An actuator node, or every problem of `config`.
-    pub fn new(config: &FirstOrderActuatorConfig) -> Result<Self, InvalidConfig> {
-        let core = FirstOrderActuator::new(config)?;
-        Ok(ActuatorNode {
-            u_c: core.initial_position(),
-            core,
-            started: false,
-        })
-    }
-}
-
-impl StepCore for ActuatorNode {
-    fn role(&self) -> NodeRole {
-        NodeRole::Actuator
-    }
-
-    fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
-        let (position, rate) = if self.started {
-            let s = self.core.step(self.u_c, time.dt);
-            (s.position, s.rate)
-        } else {
-            self.started = true;
-            (self.core.position(), 0.0)
-        };
-        if let Some(&u_c) = inputs.command.as_ref().and_then(|c| c.values().first()) {
-            self.u_c = u_c;
-        }
-        let mut s = SurfacePositions::blank(NodeRole::Actuator);
-        if s.set(&[position], &[rate]).is_ok() {
-            outputs.surfaces = Some(s);
-        }
-    }
-}
-
-mod anti_windup;
-mod f16;
-mod l1;
-mod miac;
-mod multi;
-mod state_loop;
-pub use anti_windup::{AntiWindupNode, AntiWindupNodeConfig};
-pub use f16::{F16PlantConfig, F16PlantNode};
-pub use l1::{L1Node, L1NodeConfig};
-pub use miac::{MiacNode, MiacNodeConfig};
-pub use multi::{
-    AirDataIndices, InnerLoopNode, InnerLoopNodeConfig, LinearPlantNode, PilotInput, PilotShape,
-    SurfaceSetNode,
-};
-pub use state_loop::{StateLoopNode, StateLoopNodeConfig};
-
-#[cfg(test)]
-mod tests;

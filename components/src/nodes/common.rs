@@ -1,0 +1,251 @@
+//! What every node adapter shares: the event constructor, the pilot schedule, the publishing of a
+//! plant's measurements and of a controller's command, and the controller prologue (states picked
+//! from the estimate by index) and its events.
+//!
+//! Why one file: each of these was written out once per node kind before; a node kind's own file
+//! now holds only what is particular to it, and imports from here — never from another node's
+//! file — so a new node kind is one new file that reads this one.
+use crate::adaptive::AdaptiveStatus;
+use crate::config::Checks;
+use crate::sensors::SensorSet;
+use aeroloop_schemas::{
+    event_code, severity, ActuatorCommand, ControllerTelemetry, Estimate, Event, Inputs, NodeRole,
+    Outputs, Sample, Sensors, MAX_STATES,
+};
+use serde::{Deserialize, Serialize};
+
+/// An event with its header's source set (the shell stamps the rest).
+pub(crate) fn node_event(
+    role: NodeRole,
+    severity: u16,
+    code: u32,
+    value: f64,
+    text: &str,
+) -> Event {
+    let mut e = Event::new(severity, code, value, text);
+    e.header = Event::blank(role).header;
+    e
+}
+
+/// A pilot input on one axis: a step or a doublet (`+amplitude` then `−amplitude`, each for
+/// `duration_s`), starting at `start_s`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PilotInput {
+    /// The axis (index into the reference model's axes).
+    pub axis: usize,
+    /// `step` or `doublet`.
+    pub kind: PilotShape,
+    /// Amplitude, in the reference model's input units.
+    pub amplitude: f64,
+    /// Start time, s.
+    pub start_s: f64,
+    /// Duration of a step (0: held to the end) or of each half of a doublet, s.
+    #[serde(default)]
+    pub duration_s: f64,
+}
+
+/// The shape of a [`PilotInput`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PilotShape {
+    /// A step (held for `duration_s`, or to the end when 0).
+    Step,
+    /// A doublet.
+    Doublet,
+}
+
+impl PilotInput {
+    /// Checks the schedule `key = [...]`: each entry's axis below `axes` (otherwise the reason
+    /// `axis_reason(axis)`), a finite amplitude, a non-negative start and duration.
+    pub(crate) fn check_schedule(
+        c: &mut Checks,
+        key: &str,
+        schedule: &[PilotInput],
+        axes: usize,
+        axis_reason: impl Fn(usize) -> String,
+    ) {
+        for (i, p) in schedule.iter().enumerate() {
+            if p.axis >= axes {
+                c.fail(&format!("{key}[{i}].axis"), &axis_reason(p.axis));
+            }
+            c.finite(&format!("{key}[{i}].amplitude"), p.amplitude);
+            c.non_negative(&format!("{key}[{i}].start_s"), p.start_s);
+            c.non_negative(&format!("{key}[{i}].duration_s"), p.duration_s);
+        }
+    }
+
+    /// Adds each entry's value at `t` to its axis of `r` (an axis beyond `r` is ignored;
+    /// [`PilotInput::check_schedule`] refuses one at validation).
+    pub(crate) fn sum_into(schedule: &[PilotInput], t: f64, r: &mut [f64]) {
+        for p in schedule {
+            if let Some(slot) = r.get_mut(p.axis) {
+                *slot += p.at(t);
+            }
+        }
+    }
+
+    /// The input's value at `t`.
+    #[must_use]
+    pub fn at(&self, t: f64) -> f64 {
+        let s = t - self.start_s;
+        if s < 0.0 {
+            return 0.0;
+        }
+        match self.kind {
+            PilotShape::Step if self.duration_s == 0.0 || s < self.duration_s => self.amplitude,
+            PilotShape::Step => 0.0,
+            PilotShape::Doublet if s < self.duration_s => self.amplitude,
+            PilotShape::Doublet if s < 2.0 * self.duration_s => -self.amplitude,
+            PilotShape::Doublet => 0.0,
+        }
+    }
+}
+
+/// Publishes `y`, through the sensor set when there is one, as the plant's sensors sample.
+pub(crate) fn publish_measured(
+    sensors: &mut Option<SensorSet>,
+    t: f64,
+    y: &[f64],
+    outputs: &mut Outputs,
+) {
+    let mut s = Sensors::blank(NodeRole::Plant);
+    let ok = match sensors {
+        Some(set) => {
+            let mut m = [0.0; MAX_STATES];
+            let n = set.len().min(MAX_STATES);
+            set.step(t, y, &mut m[..n]).is_ok() && s.set(&m[..n]).is_ok()
+        }
+        None => s.set(y).is_ok(),
+    };
+    if ok {
+        outputs.sensors = Some(s);
+    }
+}
+
+/// The controller prologue: the released estimate, with its entries `indices` copied into `out`
+/// ([`pick_states`]). `None` — nothing to do this frame — before a first estimate, and (after the
+/// "estimate too short" event) when an index lies beyond it.
+pub(crate) fn estimate_states<'a>(
+    inputs: &'a Inputs,
+    indices: &[usize],
+    out: &mut [f64],
+    outputs: &mut Outputs,
+) -> Option<&'a Estimate> {
+    let est = inputs.estimate.as_ref()?;
+    pick_states(est.values(), indices, out, outputs).then_some(est)
+}
+
+/// The rest of the controller prologue: the estimate entries `indices` of `values` into `out`, in order.
+/// When an index lies beyond the estimate, `false` after an [`event_code::INPUT_REJECTED`]
+/// event ("estimate too short", the estimate's length as its value): the node outputs nothing
+/// this frame.
+pub(crate) fn pick_states(
+    values: &[f64],
+    indices: &[usize],
+    out: &mut [f64],
+    outputs: &mut Outputs,
+) -> bool {
+    for (slot, &i) in out.iter_mut().zip(indices) {
+        match values.get(i) {
+            Some(v) => *slot = *v,
+            None => {
+                outputs.events.push(node_event(
+                    NodeRole::Controller,
+                    severity::WARNING,
+                    event_code::INPUT_REJECTED,
+                    values.len() as f64,
+                    "estimate too short",
+                ));
+                return false;
+            }
+        }
+    }
+    true
+}
+
+/// The event of adaptation switching itself off on divergence ([`event_code::ADAPTATION_OFF`],
+/// the weight or gain norm as its value), raised on the step the trip fires.
+pub(crate) fn adaptation_off(outputs: &mut Outputs, weight_norm: f64) {
+    outputs.events.push(node_event(
+        NodeRole::Controller,
+        severity::WARNING,
+        event_code::ADAPTATION_OFF,
+        weight_norm,
+        "adaptation off: divergence",
+    ));
+}
+
+/// The event of a withheld non-finite command ([`event_code::OUTPUT_NON_FINITE`], `text` naming
+/// the controller); the actuator holds the last valid command.
+pub(crate) fn command_non_finite(outputs: &mut Outputs, text: &str) {
+    outputs.events.push(node_event(
+        NodeRole::Controller,
+        severity::ERROR,
+        event_code::OUTPUT_NON_FINITE,
+        0.0,
+        text,
+    ));
+}
+
+/// Publishes `u` as the controller's command; `false` (nothing published) when it does not fit
+/// a command sample.
+pub(crate) fn send_command(outputs: &mut Outputs, u: &[f64]) -> bool {
+    let mut cmd = ActuatorCommand::blank(NodeRole::Controller);
+    if cmd.set(u).is_err() {
+        return false;
+    }
+    outputs.command = Some(cmd);
+    true
+}
+
+/// The end of a step every augmented controller node shares: a non-finite command is withheld
+/// with an [`event_code::OUTPUT_NON_FINITE`] event (`non_finite_text`); adaptation tripping off
+/// raises [`event_code::ADAPTATION_OFF`]; `was_active` follows the law; the command is
+/// published. Returns the weight norm for the telemetry (0 without augmentation), or `None` when
+/// no command was published.
+pub(crate) fn publish_command(
+    outputs: &mut Outputs,
+    command: &[f64],
+    finite: bool,
+    adaptation: Option<AdaptiveStatus>,
+    was_active: &mut bool,
+    non_finite_text: &str,
+) -> Option<f64> {
+    if !finite {
+        command_non_finite(outputs, non_finite_text);
+        return None;
+    }
+    let mut weight_norm = 0.0;
+    if let Some(a) = adaptation {
+        weight_norm = a.weight_norm;
+        if a.diverged {
+            adaptation_off(outputs, a.weight_norm);
+        }
+        *was_active = a.active;
+    }
+    send_command(outputs, command).then_some(weight_norm)
+}
+
+/// Completes a controller's telemetry — `tel` with `len`, `x_m` and `e` filled by the node — with
+/// the references `r`, the weight norm, `‖u_ad‖` and whether adaptation is on, and publishes it.
+pub(crate) fn publish_telemetry(
+    outputs: &mut Outputs,
+    mut tel: ControllerTelemetry,
+    r: &[f64],
+    theta_norm: f64,
+    u_ad_norm: f64,
+    adaptation_on: bool,
+) {
+    tel.r_len = r.len() as u32;
+    tel.r[..r.len()].copy_from_slice(r);
+    tel.theta_norm = theta_norm;
+    tel.u_ad_norm = u_ad_norm;
+    tel.adaptation_on = u32::from(adaptation_on);
+    outputs.telemetry = Some(tel);
+}
+
+/// `‖v‖₂`, as the telemetry's `u_ad_norm` reports it.
+pub(crate) fn norm(v: &[f64]) -> f64 {
+    v.iter().map(|v| v * v).sum::<f64>().sqrt()
+}

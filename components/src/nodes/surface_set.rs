@@ -1,0 +1,101 @@
+//! A surface set of actuator models ([`crate::actuators::SurfaceSet`]) as the actuator node.
+use super::common::node_event;
+use crate::actuators::{SurfaceSet, SurfaceSetConfig};
+use crate::config::InvalidConfig;
+use aeroloop_schemas::{
+    event_code, severity, FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore, SurfacePositions,
+    MAX_SURFACES,
+};
+
+/// A surface set as the actuator node: virtual commands in, real surface deflections and rates
+/// out, with position/rate saturation flags (bit i: surface i limited this frame).
+///
+/// Each surface publishes its position and rate (what an actuator position sensor measures) and,
+/// apart, the deflection the plant sees, `effectiveness · position`: a loss of effectiveness (a
+/// damaged surface that moves but produces less force) reaches every plant this way, whatever
+/// its model; with effectiveness 1 the two are equal.
+///
+/// Contract: built for one frame period; the first step outputs the initial positions; every later
+/// step advances `[t − dt, t]` with the command held from before (zero at first), outputs, then
+/// latches the command released this frame. A command of the wrong length is not used (event).
+#[derive(Debug, Clone)]
+pub struct SurfaceSetNode {
+    core: SurfaceSet,
+    v: [f64; MAX_SURFACES],
+    n_virtual: usize,
+    started: bool,
+}
+
+impl SurfaceSetNode {
+    /// A surface-set node stepping every `period_s`, or every problem of `config`.
+    pub fn new(config: &SurfaceSetConfig, period_s: f64) -> Result<Self, InvalidConfig> {
+        let core = SurfaceSet::new(config, period_s)?;
+        Ok(SurfaceSetNode {
+            core,
+            v: [0.0; MAX_SURFACES],
+            n_virtual: config.virtual_controls.len(),
+            started: false,
+        })
+    }
+}
+
+impl StepCore for SurfaceSetNode {
+    fn role(&self) -> NodeRole {
+        NodeRole::Actuator
+    }
+
+    fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
+        let n = self.core.len();
+        let mut u = [0.0; MAX_SURFACES];
+        let mut rate = [0.0; MAX_SURFACES];
+        let mut effective = [0.0; MAX_SURFACES];
+        let mut saturated = 0u32;
+        if self.started {
+            match self
+                .core
+                .step(&self.v[..self.n_virtual], time.t - time.dt, time.dt)
+            {
+                Ok(out) => {
+                    for (i, s) in out.surfaces().iter().enumerate() {
+                        u[i] = s.position;
+                        rate[i] = s.rate;
+                        // What the plant sees: a loss of effectiveness scales the deflection.
+                        effective[i] = s.effective;
+                        if s.position_saturated || s.rate_saturated {
+                            saturated |= 1 << i;
+                        }
+                    }
+                }
+                Err(_) => return,
+            }
+        } else {
+            self.started = true;
+            for i in 0..n {
+                if let Some(s) = self.core.surface(i) {
+                    u[i] = s.position();
+                    effective[i] = s.effectiveness_at(time.t) * s.position();
+                }
+            }
+        }
+        if let Some(c) = inputs.command.as_ref() {
+            if c.values().len() == self.n_virtual {
+                self.v[..self.n_virtual].copy_from_slice(c.values());
+            } else {
+                outputs.events.push(node_event(
+                    NodeRole::Actuator,
+                    severity::WARNING,
+                    event_code::INPUT_REJECTED,
+                    c.values().len() as f64,
+                    "command: wrong length",
+                ));
+            }
+        }
+        let mut s = SurfacePositions::blank(NodeRole::Actuator);
+        if s.set_with_effective(&u[..n], &rate[..n], &effective[..n])
+            .is_ok()
+        {
+            s.saturated = saturated;
+            outputs.surfaces = Some(s);
+        }
+    }
+}
