@@ -1,7 +1,7 @@
 //! The scenario file: runtime sections and component configs, loaded and validated once.
 use aeroloop_components::actuators::SurfaceSetConfig;
 use aeroloop_components::adaptive::StateBaselineConfig;
-use aeroloop_components::estimator::IdentInput;
+use aeroloop_components::ident::IdentInput;
 use aeroloop_components::linear::{LinearPlant, LinearPlantConfig};
 use aeroloop_components::sensors::SensorSetConfig;
 use aeroloop_components::{

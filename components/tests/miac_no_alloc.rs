@@ -2,7 +2,7 @@
 //! allocate nothing per step — redesigns, refusals, refused samples and an estimate without the
 //! controlled output (its event) included — measured by a
 //! counting global allocator (per thread). Construction may allocate; only steps are counted.
-use aeroloop_components::estimator::ident_flags;
+use aeroloop_components::ident::ident_flags;
 use aeroloop_components::{EstimatorNode, MiacNode, MiacNodeConfig, PassThroughEstimatorConfig};
 use aeroloop_schemas::{
     ActuatorCommand, Estimate, FrameTime, Inputs, NodeRole, Outputs, Sample, Sensors, StepCore,

@@ -5,7 +5,7 @@
 //! the continuous model by a series matrix exponential (independent of the crate's `zoh` and of
 //! the RK4 plant that generates the data); the MIAC checks use closed forms of pole placement
 //! (`y = q⁻ᵈB/B(1) · y*` for an exact model, unit static gain with the integrator).
-use aeroloop_components::estimator::{ident_events, ident_flags};
+use aeroloop_components::ident::{ident_events, ident_flags};
 use aeroloop_components::linear::{LinearPlant, LinearPlantConfig};
 use aeroloop_components::{EstimatorNode, MiacNode, MiacNodeConfig, PassThroughEstimatorConfig};
 use aeroloop_schemas::{

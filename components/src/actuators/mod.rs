@@ -11,6 +11,7 @@
 //! - [`config`](mod@config): [`ActuatorModelConfig`] (first-order `u̇ = λ(u_c − u)`, second-order
 //!   `(ω_n, ζ)`, the fourth-order-with-delay of study 000), [`SurfaceConfig`], [`FailureConfig`],
 //!   [`SurfaceSetConfig`] — serde with `deny_unknown_fields`, `validate()` naming every bad key.
+//! - [`FirstOrderActuator`]: study 001's `u̇ = ελ(u − u_c)`, exact under ZOH, no limits.
 //! - [`Surface`]: one surface (model → limiter → failures), [`SurfaceOutput`] with the flags.
 //! - [`SurfaceSet`]: allocation `u_c = M_a v`, surfaces, effective map `δ_eff = M_e diag(k) u`.
 //! - [`f16_split_elevator`]: the F-16 with its elevator split into left and right halves.
@@ -66,6 +67,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 pub mod config;
+mod first_order;
 mod model;
 mod set;
 mod surface;
@@ -74,6 +76,7 @@ pub use config::{
     max_delay_s, ActuatorModelConfig, FailureConfig, FailureMode, HardOverDirection,
     SecondOrderSection, SurfaceConfig, SurfaceSetConfig,
 };
+pub use first_order::{ActuatorState, FirstOrderActuator, FirstOrderActuatorConfig};
 pub use set::{SurfaceSet, SurfaceSetOutput};
 pub use surface::{ActiveFailure, Surface, SurfaceOutput};
 

@@ -9,9 +9,10 @@
 //! "baseline + law X" on the same plant and compare.
 //!
 //! What it holds:
-//! - [`reference`]: the per-axis second-order handling-qualities model of study 000
-//!   (Eqs. (20)–(23), [`SecondOrderReferenceModel`]) and a general `ẋ_m = A_m x_m + B_m r`
-//!   ([`LinearReferenceModel`]), both discretised exactly (zero-order hold) at the controller rate;
+//! - [`reference`](mod@reference): the per-axis second-order handling-qualities model of study
+//!   000 (Eqs. (20)–(23), [`SecondOrderReferenceModel`]) and a general `ẋ_m = A_m x_m + B_m r`
+//!   ([`LinearReferenceModel`]), both discretised exactly (zero-order hold) at the controller rate,
+//!   and study 001's sine reference ([`ReferenceConfig`](reference::ReferenceConfig));
 //! - [`baseline`]: PI + dynamic inversion with pseudo-inverse allocation (study 000 Eq. (24),
 //!   [`PiDynamicInversion`]), LQR with integral action ([`LqrIntegral`]), fixed state feedback
 //!   ([`StateFeedback`]);
@@ -22,7 +23,15 @@
 //!   carries: projection or a norm clip on the weights, disable-on-divergence, and an on/off
 //!   window in scenario time ([`AdaptiveLaw`]);
 //! - [`inner_loop`]: study 000's architecture assembled (second-order reference + PI/DI +
-//!   optional augmentation) as one core ([`InnerLoopController`]).
+//!   optional augmentation) as one core ([`InnerLoopController`]);
+//! - [`state_loop`]: the full-state loop whose reference model is its baseline's nominal closed
+//!   loop, including study 001's slow-actuator matching in vector form ([`StateLoopController`]);
+//! - [`scalar`]: study 001's scalar controller — slow-actuator or unmodified command, MRAC or
+//!   OCM — in closed form for one state ([`scalar::ScalarController`]);
+//! - [`l1`]: study 002's L1 adaptive controller with its L1-gain condition
+//!   ([`l1::L1Controller`]);
+//! - [`anti_windup`]: study 003's anti-windup MRAC of Karason & Annaswamy
+//!   ([`anti_windup::AntiWindupMrac`]).
 //!
 //! Conventions (all cores): the tracking error is `e = x_m − x`; the adaptive term is
 //! **subtracted** from what the baseline demands (`v − u_ad` for dynamic inversion,
@@ -82,6 +91,7 @@ pub mod inner_loop;
 pub mod l1;
 pub mod law;
 pub mod reference;
+pub mod scalar;
 pub mod state_loop;
 
 pub use baseline::{

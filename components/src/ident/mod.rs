@@ -14,7 +14,10 @@
 //!   in the printed law);
 //! - model structures: [`ArxRegressor`], [`ArmaxRegressor`] (extended least squares or extended
 //!   output error, the a-posteriori residual as the `C` regressor), [`OffTrim`] (deviations from a
-//!   fixed or slowly updated trim estimate) and the [`Prbs`] dither.
+//!   fixed or slowly updated trim estimate) and the [`Prbs`] dither;
+//! - [`IdentChannel`]: study 004's SISO ARX channel as the estimator node runs it (off-trim,
+//!   regressor and RLS composed, with the estimate flags of [`ident_flags`] and the events of
+//!   [`ident_events`]).
 //!
 //! Robustness, the same for every algorithm: a sample with a non-finite regressor or output, or an
 //! update that would overflow, is refused and leaves the state exactly as it was
@@ -47,20 +50,24 @@
 //! # Ok::<(), aeroloop_components::ident::BuildError>(())
 //! ```
 
+mod channel;
 mod epsilon;
 mod gradient;
+mod off_trim;
 mod prbs;
 mod regressor;
 mod rls;
-mod trim;
 mod ud;
 
+pub use channel::{
+    ident_events, ident_flags, ChannelStep, IdentChannel, IdentChannelConfig, IdentInput,
+};
 pub use epsilon::{EpsilonEstimator, EpsilonEstimatorConfig, EpsilonStatus, EpsilonStep};
 pub use gradient::{ExcitationMonitor, NormalisedGradient, NormalisedGradientConfig};
+pub use off_trim::{OffTrim, OffTrimConfig};
 pub use prbs::{Prbs, PrbsConfig, PRBS_POLYNOMIALS};
 pub use regressor::{ArmaxConfig, ArmaxForm, ArmaxRegressor, ArxConfig, ArxRegressor};
 pub use rls::{Forgetting, Rls, RlsConfig};
-pub use trim::{OffTrim, OffTrimConfig};
 
 use crate::config::InvalidConfig;
 

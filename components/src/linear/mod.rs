@@ -1,4 +1,5 @@
-//! Linear state-space plants with uncertainty and scheduled changes (issue 5, part 1).
+//! Linear state-space plants with uncertainty and scheduled changes (issue 5, part 1), and study
+//! 001's scalar plant ([`ScalarPlant`], the first-order case with a sine disturbance).
 //!
 //! Why: the adaptive laws of studies 000–002 are designed and first judged on linear models —
 //! `ẋ = A x + B (u + Θ*ᵀ Φ(x))` is the plant their proofs assume — and study 000's two failure
@@ -50,6 +51,8 @@
 
 pub mod config;
 pub mod plant;
+mod scalar;
 
 pub use config::{LinearPlantConfig, PlantChangeConfig, Rows, UnmatchedConfig, BIAS, MAX_BASIS};
 pub use plant::LinearPlant;
+pub use scalar::{ScalarPlant, ScalarPlantConfig};

@@ -2,11 +2,11 @@
 //! or study 004's identification channels riding on the same sample.
 use super::common::node_event;
 use crate::config::{into_result, ConfigError, InvalidConfig};
-use crate::estimator::{
-    ident_events, ident_flags, IdentChannel, IdentInput, PassThroughEstimator,
-    PassThroughEstimatorConfig,
+use crate::estimator::{PassThroughEstimator, PassThroughEstimatorConfig};
+use crate::ident::{
+    ident_events, ident_flags, BuildError, EpsilonEstimator, EpsilonStatus, IdentChannel,
+    IdentInput,
 };
-use crate::ident::{BuildError, EpsilonEstimator, EpsilonStatus};
 use aeroloop_schemas::{
     estimate_flags, event_code, severity, Estimate, FrameTime, Inputs, NodeRole, Outputs, Sample,
     StepCore, Topic, MAX_PARAMS,
@@ -18,14 +18,14 @@ use aeroloop_schemas::{
 /// covariance diagonals in `param_variance`, the smallest excitation `φᵀFφ` of the frame in
 /// `excitation`, and in `estimate_flags` the OR of the channels' flags plus each channel's own
 /// ill-conditioned and unstable bits keyed by its parameter offset (layout:
-/// [`crate::estimator::ident_flags`]).
+/// [`crate::ident::ident_flags`]).
 ///
 /// Contract: no sensors released yet: no output. The ε estimator learns from surface 0's
 /// position `u` and rate `u̇` (the actuator's output of the previous frame) and the command `u_c`
 /// it followed (the controller's last command released by then), over `time.dt`; until both are
 /// released it publishes its initial ε̂ and flags the estimate unexcited. An identification
 /// channel takes `y(t+1)` from this frame's sensors and `u(t)` from the command or surfaces its
-/// lag-1 links released (see [`crate::estimator`] for the alignment); its sample time is this
+/// lag-1 links released (see [`crate::ident::IdentChannel`] for the alignment); its sample time is this
 /// node's period. A refused (non-finite or missing) sample raises
 /// [`event_code::INPUT_REJECTED`], a channel turning ill-conditioned or unstable
 /// [`ident_events::ILL_CONDITIONED`] or [`ident_events::UNSTABLE_MODEL`] — each when the

@@ -3,7 +3,7 @@
 //!
 //! Why a node of its own: in indirect adaptive control the identifier and the design are apart —
 //! the estimator node identifies `θ̂ = [a1 … a_na, b1 … b_nb]` of
-//! `A(q⁻¹) y = q⁻ᵈ B(q⁻¹) u` (study 004 eq. 2, [`crate::estimator`]) and publishes it in the
+//! `A(q⁻¹) y = q⁻ᵈ B(q⁻¹) u` (study 004 eq. 2, [`crate::ident::IdentChannel`]) and publishes it in the
 //! estimate's `params`; this node reads its channel's slice, and a [`RedesignSupervisor`] decides
 //! when the controller is recomputed from it: every `every_frames` frames or when `θ̂` moved by
 //! more than `relative_change`, refusing (and keeping the last good design) when the estimate is
@@ -53,8 +53,7 @@
 //! (rejected: `Box<dyn Redesign>`, which would also need a second trait for `step`).
 use super::common::{command_non_finite, node_event, publish_telemetry, send_command, PilotInput};
 use crate::config::{into_result, Checks, ConfigError, InvalidConfig};
-use crate::estimator::{ident_events, ident_flags};
-use crate::ident::{Prbs, PrbsConfig};
+use crate::ident::{ident_events, ident_flags, Prbs, PrbsConfig};
 use crate::redesign::{
     ArxModel, DesignError, GpcConfig, GpcController, PoleSpec, PolyError, Redesign, RedesignStatus,
     RedesignSupervisor, Refusal, RstConfig, RstController, SupervisorConfig, POLY_CAPACITY,

@@ -4,13 +4,13 @@
 //!
 //! Why together: the three are the benchmark of study 001 and are only ever flown with each
 //! other (one state `x`, one command `u_c`, one surface `u`); each is a thin adapter of a core in
-//! its family ([`crate::plant::ScalarPlant`], [`crate::controller::ScalarController`],
-//! [`crate::actuator::FirstOrderActuator`]).
+//! its family ([`crate::linear::ScalarPlant`], [`crate::adaptive::scalar::ScalarController`],
+//! [`crate::actuators::FirstOrderActuator`]).
 use super::common::{command_non_finite, publish_measured, publish_telemetry, send_command};
-use crate::actuator::{FirstOrderActuator, FirstOrderActuatorConfig};
+use crate::actuators::{FirstOrderActuator, FirstOrderActuatorConfig};
+use crate::adaptive::scalar::{EpsilonSource, ScalarController, ScalarControllerConfig};
 use crate::config::InvalidConfig;
-use crate::controller::{EpsilonSource, ScalarController, ScalarControllerConfig};
-use crate::plant::{ScalarPlant, ScalarPlantConfig};
+use crate::linear::{ScalarPlant, ScalarPlantConfig};
 use crate::sensors::{SensorSet, SensorSetConfig};
 use aeroloop_schemas::{
     ControllerTelemetry, FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore, SurfacePositions,

@@ -1,12 +1,12 @@
 //! The scalar nodes and the estimator node against their cores and the time convention.
 use super::{ActuatorNode, ControllerNode, EstimatorNode, PlantNode};
-use crate::actuator::{FirstOrderActuator, FirstOrderActuatorConfig};
-use crate::controller::{
-    AdaptiveLaw, CommandForm, LawGain, ScalarController, ScalarControllerConfig,
+use crate::actuators::{FirstOrderActuator, FirstOrderActuatorConfig};
+use crate::adaptive::reference::ReferenceConfig;
+use crate::adaptive::scalar::{
+    AdaptiveLaw, CommandForm, EpsilonSource, LawGain, ScalarController, ScalarControllerConfig,
 };
 use crate::estimator::PassThroughEstimatorConfig;
-use crate::plant::{ScalarPlant, ScalarPlantConfig};
-use crate::reference::ReferenceConfig;
+use crate::linear::{ScalarPlant, ScalarPlantConfig};
 use aeroloop_schemas::{
     event_code, ActuatorCommand, Estimate, FrameTime, Inputs, NodeRole, Outputs, Sample, Sensors,
     StepCore, SurfacePositions, Topic, Validate,
@@ -46,7 +46,7 @@ fn controller_config() -> ScalarControllerConfig {
         gamma: 1000.0,
         nu: Some(0.5),
         law_input_gain: LawGain::B1,
-        epsilon_source: crate::controller::EpsilonSource::Config,
+        epsilon_source: EpsilonSource::Config,
     }
 }
 

@@ -1,7 +1,7 @@
 //! The L1 controller's configuration, its validation and the design derived from it (`A_m`,
 //! `B_m`, `P`, the realisation of `D(s)`), with the forward-Euler stability check of the laws.
 //! See the parent module for the equations and the discretisation.
-use super::super::{checked_matrix, DivergenceConfig, Rows};
+use crate::adaptive::{checked_matrix, DivergenceConfig, Rows};
 use crate::config::{Checks, ConfigError};
 use crate::math::{eigenvalues, lqr, solve_lyapunov_p, spectral_abscissa, zoh};
 use nalgebra::DMatrix;

@@ -1,5 +1,10 @@
 //! The study-001 scalar plant, integrated with fixed-step RK4.
 //!
+//! Why in `linear`: it is the first-order member of the family, `ẋ = (a + θ*) x + b u + v(t)` —
+//! linear in the state with a matched uncertainty, like [`super::LinearPlant`] — kept as its
+//! own small core because study 001's benchmark is written for exactly this scalar form (and its
+//! disturbance `v(t)` is a known sine).
+//!
 //! Why RK4 rather than an exact discretisation: the plant is linear today, but plants are where
 //! nonlinear models arrive next (aircraft dynamics), and the disturbance `v(t)` is time-varying
 //! within a frame. A fixed-step RK4 with the input held over the frame handles both, costs four

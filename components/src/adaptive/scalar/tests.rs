@@ -1,5 +1,6 @@
 use super::*;
-use crate::plant::{ScalarPlant, ScalarPlantConfig};
+use crate::adaptive::reference::ReferenceConfig;
+use crate::linear::{ScalarPlant, ScalarPlantConfig};
 
 /// Study 001's controller: slow-actuator command, OCM, `g = b₁`.
 fn study() -> ScalarControllerConfig {
@@ -17,7 +18,7 @@ fn study() -> ScalarControllerConfig {
         gamma: 1000.0,
         nu: Some(0.5),
         law_input_gain: LawGain::B1,
-        epsilon_source: crate::controller::EpsilonSource::Config,
+        epsilon_source: EpsilonSource::Config,
     }
 }
 
@@ -60,7 +61,7 @@ fn mrac_and_ocm_updates_are_forward_euler_of_the_laws() {
         // MRAC: Θ₁ = −dt Γ Φ e p g with e = x_m0 − x = −x.
         let mut k = ScalarController::new(&ScalarControllerConfig {
             law_input_gain: gain,
-            epsilon_source: crate::controller::EpsilonSource::Config,
+            epsilon_source: EpsilonSource::Config,
             ..mrac(study())
         })
         .unwrap();
@@ -73,7 +74,7 @@ fn mrac_and_ocm_updates_are_forward_euler_of_the_laws() {
         // OCM, second step (Θ ≠ 0): Θ₂ = Θ₁ − dt Γ Φ (e p g − ν ΦᵀΘ₁ p g²/a_m).
         let mut k = ScalarController::new(&ScalarControllerConfig {
             law_input_gain: gain,
-            epsilon_source: crate::controller::EpsilonSource::Config,
+            epsilon_source: EpsilonSource::Config,
             ..study()
         })
         .unwrap();
@@ -143,7 +144,7 @@ fn mrac_with_an_ideal_actuator_learns_theta_star() {
         command: CommandForm::Unmodified,
         gamma: 50.0,
         law_input_gain: LawGain::B,
-        epsilon_source: crate::controller::EpsilonSource::Config,
+        epsilon_source: EpsilonSource::Config,
         ..mrac(study())
     };
     let mut p = ScalarPlant::new(&plant).unwrap();
@@ -180,7 +181,7 @@ fn validation_names_every_bad_key() {
         gamma: 0.0,
         nu: Some(-0.5),
         law_input_gain: LawGain::B1,
-        epsilon_source: crate::controller::EpsilonSource::Config,
+        epsilon_source: EpsilonSource::Config,
     };
     let keys: Vec<_> = bad.validate().into_iter().map(|e| e.key).collect();
     let want = [
@@ -221,13 +222,13 @@ fn validation_names_every_bad_key() {
         a: 0.0,
         command: CommandForm::Unmodified,
         law_input_gain: LawGain::B,
-        epsilon_source: crate::controller::EpsilonSource::Config,
+        epsilon_source: EpsilonSource::Config,
         ..study()
     };
     assert!(a0.validate().is_empty());
     let a0_b1 = ScalarControllerConfig {
         law_input_gain: LawGain::B1,
-        epsilon_source: crate::controller::EpsilonSource::Config,
+        epsilon_source: EpsilonSource::Config,
         ..a0
     };
     assert_eq!(a0_b1.validate()[0].key, "a");

@@ -1,4 +1,4 @@
-//! The sine reference and the first-order reference model, propagated exactly.
+//! Study 001's sine reference and the first-order reference model, propagated exactly.
 //!
 //! Why exact: with `r = A sin(ωt)` the reference model `ẋ_m = a_m x_m + b_m r` has a closed-form
 //! solution, so `x_m` can be propagated over any interval without truncation error. The tracking
@@ -59,7 +59,7 @@ impl ReferenceConfig {
 ///
 /// Requires `a_m < 0` (checked by the controller's config), so that `ω² + a_m² > 0`.
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct ReferenceModel {
+pub(crate) struct SineReferenceModel {
     a_m: f64,
     omega: f64,
     c_sin: f64,
@@ -67,11 +67,11 @@ pub(crate) struct ReferenceModel {
     x_m: f64,
 }
 
-impl ReferenceModel {
+impl SineReferenceModel {
     pub(crate) fn new(a_m: f64, b_m: f64, reference: &ReferenceConfig, x_m0: f64) -> Self {
         let (amp, w) = (reference.amplitude, reference.frequency_rad_s);
         let den = w * w + a_m * a_m;
-        ReferenceModel {
+        SineReferenceModel {
             a_m,
             omega: w,
             c_sin: -b_m * amp * a_m / den,
@@ -113,7 +113,7 @@ mod tests {
             frequency_rad_s: 3.0,
         };
         let (a_m, b_m, x0) = (-5.0, 1.5, 0.7);
-        let mut m = ReferenceModel::new(a_m, b_m, &r, x0);
+        let mut m = SineReferenceModel::new(a_m, b_m, &r, x0);
         let f = |x: f64, t: f64| a_m * x + b_m * r.at(t);
         let (mut x, h) = (x0, 1e-4);
         for k in 0..50_000 {
@@ -131,7 +131,7 @@ mod tests {
     #[test]
     fn one_long_step_equals_many_short_ones() {
         let r = ReferenceConfig::default();
-        let mut a = ReferenceModel::new(-5.0, 1.0, &r, 0.0);
+        let mut a = SineReferenceModel::new(-5.0, 1.0, &r, 0.0);
         let mut b = a.clone();
         a.advance(0.0, 1.0);
         for k in 0..100 {

@@ -1,5 +1,9 @@
 //! The first-order actuator of study 001, integrated exactly under a zero-order hold.
 //!
+//! Why beside the surface models: it is an actuator model like those of [`super::Surface`] —
+//! `u̇ = ελ(u − u_c)` is their first-order model written in study 001's slow-actuator form (time
+//! scale ε, eigenvalue λ) — without limits or failures, since study 001's benchmark has none.
+//!
 //! Why exact: `u̇ = ελ(u − u_c)` is linear with a command held over the frame, so the exact
 //! update `u ← u_c + (u − u_c) e^{ελ dt}` costs one `exp` and has no step-size limit. A slow
 //! actuator (small ε) is the point of the study; an approximate integrator would add its own lag.
