@@ -21,7 +21,7 @@
 //! `step(...)` writes the command for `t_k` and advances the integrator (if any); `reset()` zeroes
 //! the integrator. `step` does not allocate; it fails only on slices of the wrong length
 //! (nothing changes then).
-use super::{check_period, checked_matrix, checked_square, positive_entries, Rows};
+use super::common::{check_period, checked_matrix, checked_square, positive_entries, Rows};
 use crate::config::{Checks, ConfigError, InvalidConfig};
 use crate::math::{check_len, lqr, LengthMismatch, PseudoInverseAllocation, RiccatiError};
 use nalgebra::{DMatrix, DVector, DVectorView};

@@ -10,9 +10,9 @@
 //! ([`super::LqrIntegral`], [`super::StateFeedback`]) compose with [`AdaptiveLaw`] the same way.
 use super::baseline::{PiDynamicInversion, PiDynamicInversionConfig};
 use super::basis::{Basis, BasisConfig, BasisInputs, PlantDimensions};
+use super::common::AdaptiveStatus;
 use super::law::{
-    AdaptiveLaw, AdaptiveLawConfig, AdaptiveLawError, AdaptiveStatus, ErrorDynamics,
-    ErrorPropagation,
+    AdaptiveLaw, AdaptiveLawConfig, AdaptiveLawError, ErrorDynamics, ErrorPropagation,
 };
 use super::reference::{SecondOrderReferenceConfig, SecondOrderReferenceModel};
 use crate::config::{into_result, Checks, ConfigError, InvalidConfig};

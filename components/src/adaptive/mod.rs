@@ -33,6 +33,10 @@
 //! - [`anti_windup`]: study 003's anti-windup MRAC of Karason & Annaswamy
 //!   ([`anti_windup::AntiWindupMrac`]).
 //!
+//! What they share — matrices as configs write them, the repeated config checks, the
+//! forward-Euler map, and the safeguards (the gain `Γ`, the weight bound, the divergence trip, the
+//! window) — is written once in `common`.
+//!
 //! Conventions (all cores): the tracking error is `e = x_m − x`; the adaptive term is
 //! **subtracted** from what the baseline demands (`v − u_ad` for dynamic inversion,
 //! `u_bl − u_ad` for the others), so the error dynamics are `ė = A_m e + B (Θ − Θ*)ᵀ Φ` for a
@@ -87,6 +91,7 @@
 pub mod anti_windup;
 pub mod baseline;
 pub mod basis;
+mod common;
 pub mod inner_loop;
 pub mod l1;
 pub mod law;
@@ -99,12 +104,12 @@ pub use baseline::{
     StateFeedbackConfig,
 };
 pub use basis::{Basis, BasisConfig, BasisInputs, BasisTerm, PlantDimensions, MAX_BASIS_LEN};
+pub use common::{AdaptiveStatus, DivergenceConfig, GainConfig, Rows, WeightBoundConfig};
 pub use inner_loop::{
     AugmentationConfig, InnerLoopConfig, InnerLoopController, InnerLoopInputs, InnerLoopOutput,
 };
 pub use law::{
-    AdaptiveLaw, AdaptiveLawConfig, AdaptiveLawError, AdaptiveStatus, DivergenceConfig,
-    ErrorDynamics, ErrorPropagation, GainConfig, LawConfig, WeightBoundConfig,
+    AdaptiveLaw, AdaptiveLawConfig, AdaptiveLawError, ErrorDynamics, ErrorPropagation, LawConfig,
     EULER_CHECK_REGRESSOR_NORM,
 };
 pub use reference::{
@@ -115,100 +120,3 @@ pub use state_loop::{
     SlowActuatorConfig, SlowActuatorLawInput, StateBaselineConfig, StateFeedbackDesignConfig,
     StateLoopConfig, StateLoopController, StateLoopOutput,
 };
-
-use crate::config::Checks;
-use nalgebra::DMatrix;
-
-/// A matrix as it is written in a config: a list of rows (`[[1.0, 0.0], [0.0, 1.0]]` in TOML).
-pub type Rows = Vec<Vec<f64>>;
-
-/// The matrix of `rows`, or why it is not one: empty, ragged, or with a non-finite entry.
-pub(crate) fn to_matrix(rows: &[Vec<f64>]) -> Result<DMatrix<f64>, String> {
-    let n = rows.len();
-    let m = rows.first().map_or(0, Vec::len);
-    if n == 0 || m == 0 {
-        return Err("must be a non-empty list of non-empty rows".into());
-    }
-    for (i, row) in rows.iter().enumerate() {
-        if row.len() != m {
-            return Err(format!(
-                "row {i} has {} entries but row 0 has {m} (rows must be equally long)",
-                row.len()
-            ));
-        }
-        if let Some(j) = row.iter().position(|v| !v.is_finite()) {
-            return Err(format!("entry [{i}][{j}] must be finite, got {}", row[j]));
-        }
-    }
-    Ok(DMatrix::from_fn(n, m, |i, j| rows[i][j]))
-}
-
-/// The square matrix at `key`, recording a problem (and returning `None`) when it is not a
-/// finite matrix or not square.
-pub(crate) fn checked_square(c: &mut Checks, key: &str, rows: &[Vec<f64>]) -> Option<DMatrix<f64>> {
-    checked_matrix(c, key, rows, (None, None), "square").filter(|a| {
-        if !a.is_square() {
-            c.fail(
-                key,
-                &format!("must be square, got {}×{}", a.nrows(), a.ncols()),
-            );
-        }
-        a.is_square()
-    })
-}
-
-/// The matrix at `key`, recording a problem (and returning `None`) when it is not a finite
-/// rectangular matrix or not of the `rows × cols` shape given (`None` = any).
-pub(crate) fn checked_matrix(
-    c: &mut Checks,
-    key: &str,
-    rows: &[Vec<f64>],
-    shape: (Option<usize>, Option<usize>),
-    what: &str,
-) -> Option<DMatrix<f64>> {
-    let m = match to_matrix(rows) {
-        Ok(m) => m,
-        Err(reason) => {
-            c.fail(key, &reason);
-            return None;
-        }
-    };
-    let (r, cl) = m.shape();
-    let bad_rows = shape.0.is_some_and(|e| e != r);
-    let bad_cols = shape.1.is_some_and(|e| e != cl);
-    if bad_rows || bad_cols {
-        let show = |d: Option<usize>, got: usize| d.unwrap_or(got).to_string();
-        c.fail(
-            key,
-            &format!(
-                "must be {}×{} ({what}), got {r}×{cl}",
-                show(shape.0, r),
-                show(shape.1, cl)
-            ),
-        );
-        return None;
-    }
-    Some(m)
-}
-
-/// Records a problem for each entry of `v` that is not finite and > 0 (`key[i]`), and one for a
-/// length other than `len`.
-pub(crate) fn positive_entries(c: &mut Checks, key: &str, v: &[f64], len: Option<usize>) {
-    if let Some(len) = len {
-        if v.len() != len {
-            c.fail(key, &format!("must have {len} entries, got {}", v.len()));
-            return;
-        }
-    }
-    if v.is_empty() {
-        c.fail(key, "must not be empty");
-    }
-    for (i, &x) in v.iter().enumerate() {
-        c.positive(&format!("{key}[{i}]"), x);
-    }
-}
-
-/// The controller period must be finite and > 0.
-pub(crate) fn check_period(c: &mut Checks, key: &str, period_s: f64) {
-    c.positive(key, period_s);
-}

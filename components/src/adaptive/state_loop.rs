@@ -22,10 +22,10 @@
 //! baseline command with `u_ad` subtracted; the baseline's integrator advances.
 use super::baseline::{LqrIntegral, LqrIntegralConfig, StateFeedback, StateFeedbackConfig};
 use super::basis::{Basis, BasisInputs, BasisTerm, PlantDimensions};
+use super::common::{checked_matrix, checked_square, positive_entries, AdaptiveStatus, Rows};
 use super::inner_loop::AugmentationConfig;
-use super::law::{AdaptiveLaw, AdaptiveLawError, AdaptiveStatus, ErrorDynamics, ErrorPropagation};
+use super::law::{AdaptiveLaw, AdaptiveLawError, ErrorDynamics, ErrorPropagation};
 use super::reference::{LinearReferenceConfig, LinearReferenceModel};
-use super::{checked_matrix, checked_square, positive_entries, Rows};
 use crate::config::{into_result, Checks, ConfigError, InvalidConfig};
 use crate::math::{check_len, spectral_abscissa, LengthMismatch};
 use nalgebra::{DMatrix, DVector, DVectorView};

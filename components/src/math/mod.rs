@@ -403,3 +403,9 @@ pub(crate) fn spectral_abscissa(a: &DMatrix<f64>) -> f64 {
         ev.iter().map(|l| l.re).fold(f64::NEG_INFINITY, f64::max)
     })
 }
+
+/// The largest modulus of the eigenvalues of `a` (the spectral radius), `None` when the
+/// eigenvalues cannot be computed. A sampled map `x ← a x` is stable only when it is below 1.
+pub(crate) fn spectral_radius(a: &DMatrix<f64>) -> Option<f64> {
+    eigenvalues(a).map(|ev| ev.iter().map(|l| l.norm()).fold(0.0, f64::max))
+}

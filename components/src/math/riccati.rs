@@ -31,8 +31,8 @@
 //! Hamiltonian (Schur / sign-function) method was rejected: it needs an ordered real Schur form,
 //! which nalgebra lacks.
 use super::{
-    all_finite, asymmetry, eigenvalues, is_symmetric, solve_lyapunov, solve_lyapunov_p,
-    spectral_abscissa, symmetrise, RiccatiError, LYAPUNOV_MAX_DIM,
+    all_finite, asymmetry, is_symmetric, solve_lyapunov, solve_lyapunov_p, spectral_abscissa,
+    spectral_radius, symmetrise, RiccatiError, LYAPUNOV_MAX_DIM,
 };
 use nalgebra::{Cholesky, DMatrix, SymmetricEigen};
 
@@ -260,10 +260,7 @@ fn finish(
 /// `β = 1 + ρ(A)` (Armstrong 1975; see the module docs).
 fn bass_gain(a: &DMatrix<f64>, b: &DMatrix<f64>) -> Result<DMatrix<f64>, RiccatiError> {
     let n = a.nrows();
-    let rho = eigenvalues(a).map_or_else(
-        || a.norm(),
-        |ev| ev.iter().map(|l| l.norm()).fold(0.0, f64::max),
-    );
+    let rho = spectral_radius(a).unwrap_or_else(|| a.norm());
     let beta = 1.0 + rho;
     let shifted = a + DMatrix::<f64>::identity(n, n) * beta;
     let bbt = b * b.transpose();

@@ -1,9 +1,11 @@
 //! The L1 controller's configuration, its validation and the design derived from it (`A_m`,
 //! `B_m`, `P`, the realisation of `D(s)`), with the forward-Euler stability check of the laws.
 //! See the parent module for the equations and the discretisation.
-use crate::adaptive::{checked_matrix, DivergenceConfig, Rows};
+use crate::adaptive::common::{
+    check_window, checked_matrix, symmetric_positive_definite, DivergenceConfig, Rows,
+};
 use crate::config::{Checks, ConfigError};
-use crate::math::{eigenvalues, lqr, solve_lyapunov_p, spectral_abscissa, zoh};
+use crate::math::{lqr, solve_lyapunov_p, spectral_abscissa, spectral_radius, zoh};
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
@@ -403,12 +405,76 @@ pub(super) fn omega_grid(lo: f64, hi: f64) -> impl Iterator<Item = f64> {
     (0..OMEGA_GRID).map(move |i| lo + (hi - lo) * i as f64 / (OMEGA_GRID - 1) as f64)
 }
 
+/// The plant matrices of a config, as far as they are valid (step [`L1Config::plant`]).
+struct Plant {
+    a: Option<DMatrix<f64>>,
+    b1: Option<DMatrix<f64>>,
+    b2: Option<DMatrix<f64>>,
+    /// States `n` (rows of `a`).
+    n: Option<usize>,
+    /// Inputs `m` (columns of `b1`).
+    m: Option<usize>,
+    /// Commands `q` (columns of `b2`).
+    q: Option<usize>,
+    /// Measured states `n_p`.
+    np: Option<usize>,
+}
+
+/// The reference model of a valid config and its Lyapunov matrix (step
+/// [`L1Config::reference`]).
+struct Reference {
+    a_m: DMatrix<f64>,
+    b_m: DMatrix<f64>,
+    p: DMatrix<f64>,
+}
+
 impl L1Config {
     /// The design, or every problem found (keys relative to this config). Does not depend on the
     /// controller period (see [`L1Config::validate`]).
+    ///
+    /// The steps, in order (each records its problems; the later ones check only what the
+    /// earlier ones left valid): `plant` (`A`, `B1`, `B2`, the measured states),
+    /// `baseline` (`K_x`, `K_z`), `laws` (`Q`, Γ, the `ω` range,
+    /// `k`, the projection sets, sub-steps, divergence, window), `filter`
+    /// (`D(s)` and the stability of `C(s)` over the `ω` range), then
+    /// `reference` (`A_m`, `B_m`, `P`) once all of them passed.
     pub fn design(&self) -> Result<L1Design, Vec<ConfigError>> {
         let mut c = Checks::default();
-        let a = checked_matrix(&mut c, "a", &self.a, (None, None), "states × states");
+        let plant = self.plant(&mut c);
+        let (k_x, k_z) = self.baseline(&mut c, &plant);
+        let (lq, omega_ok) = self.laws(&mut c, plant.n, plant.m);
+        let filter = self.filter(&mut c, omega_ok);
+        let errors = c.finish();
+        if !errors.is_empty() {
+            return Err(errors);
+        }
+        let Plant { a, b1, b2, np, .. } = plant;
+        let (Some(a), Some(b1), Some(b2), Some(k_x), Some(k_z), Some(q), Some(filter), Some(np)) =
+            (a, b1, b2, k_x, k_z, lq, filter, np)
+        else {
+            return Err(vec![ConfigError::new("a", "incomplete design")]);
+        };
+        let Reference { a_m, b_m, p } = Self::reference(&a, &b1, &b2, &k_x, &k_z, &q)?;
+        Ok(L1Design {
+            a,
+            b1,
+            b2,
+            k_x,
+            k_z,
+            a_m,
+            b_m,
+            p,
+            filter,
+            k: self.k.clone(),
+            omega_bounds: (self.omega_lower, self.omega_upper),
+            measured_states: np,
+        })
+    }
+
+    /// Step 1: `A` (square, at most [`crate::math::LYAPUNOV_MAX_DIM`] states), `B1`, `B2`, and
+    /// the measured states (the rows of `B1` below them zero).
+    fn plant(&self, c: &mut Checks) -> Plant {
+        let a = checked_matrix(c, "a", &self.a, (None, None), "states × states");
         let n = a.as_ref().map(DMatrix::nrows);
         if let Some(a) = &a {
             if !a.is_square() {
@@ -423,9 +489,9 @@ impl L1Config {
                 );
             }
         }
-        let b1 = checked_matrix(&mut c, "b1", &self.b1, (n, None), "states × inputs");
+        let b1 = checked_matrix(c, "b1", &self.b1, (n, None), "states × inputs");
         let m = b1.as_ref().map(DMatrix::ncols);
-        let b2 = checked_matrix(&mut c, "b2", &self.b2, (n, None), "states × commands");
+        let b2 = checked_matrix(c, "b2", &self.b2, (n, None), "states × commands");
         let q_dim = b2.as_ref().map(DMatrix::ncols);
         let np = self.measured_states.or(n);
         if let (Some(np), Some(n)) = (np, n) {
@@ -443,27 +509,48 @@ impl L1Config {
                 }
             }
         }
+        Plant {
+            a,
+            b1,
+            b2,
+            n,
+            m,
+            q: q_dim,
+            np,
+        }
+    }
+
+    /// Step 2: the baseline `u_L = K_x x + K_z z_c` — given gains, or `K_x = −K_lqr` of
+    /// `(A, B1, Q, R)`; an empty `k_z` is zero.
+    fn baseline(
+        &self,
+        c: &mut Checks,
+        plant: &Plant,
+    ) -> (Option<DMatrix<f64>>, Option<DMatrix<f64>>) {
+        let Plant {
+            a,
+            b1,
+            n,
+            m,
+            q: q_dim,
+            ..
+        } = plant;
+        let (n, m, q_dim) = (*n, *m, *q_dim);
         let kz_rows = match &self.baseline {
             L1BaselineConfig::Gains { k_z, .. } | L1BaselineConfig::Lqr { k_z, .. } => k_z,
         };
         let k_z = if kz_rows.is_empty() {
             m.zip(q_dim).map(|(m, q)| DMatrix::zeros(m, q))
         } else {
-            checked_matrix(
-                &mut c,
-                "baseline.k_z",
-                kz_rows,
-                (m, q_dim),
-                "inputs × commands",
-            )
+            checked_matrix(c, "baseline.k_z", kz_rows, (m, q_dim), "inputs × commands")
         };
         let k_x = match &self.baseline {
             L1BaselineConfig::Gains { k_x, .. } => {
-                checked_matrix(&mut c, "baseline.k_x", k_x, (m, n), "inputs × states")
+                checked_matrix(c, "baseline.k_x", k_x, (m, n), "inputs × states")
             }
             L1BaselineConfig::Lqr { q, r, .. } => {
-                let qm = checked_matrix(&mut c, "baseline.q", q, (n, n), "states × states");
-                let rm = checked_matrix(&mut c, "baseline.r", r, (m, m), "inputs × inputs");
+                let qm = checked_matrix(c, "baseline.q", q, (n, n), "states × states");
+                let rm = checked_matrix(c, "baseline.r", r, (m, m), "inputs × inputs");
                 match (&a, &b1, qm, rm) {
                     (Some(a), Some(b1), Some(qm), Some(rm)) if a.is_square() => {
                         match lqr(a, b1, &qm, &rm) {
@@ -478,18 +565,21 @@ impl L1Config {
                 }
             }
         };
-        let lq = checked_matrix(
-            &mut c,
-            "lyapunov_q",
-            &self.lyapunov_q,
-            (n, n),
-            "states × states",
-        );
-        if let Some(q) = &lq {
-            let sym = (q - q.transpose()).amax() <= 1e-10 * q.amax().max(f64::MIN_POSITIVE);
-            if !sym || q.clone().cholesky().is_none() {
-                c.fail("lyapunov_q", "must be symmetric positive definite");
-            }
+        (k_x, k_z)
+    }
+
+    /// Step 3: what the adaptive laws need — `Q` of the Lyapunov equation (returned when
+    /// valid), Γ, the range `[ω_l, ω_u]` (whether it is valid is returned too), `ω̂(0)`, `k`, the
+    /// projection sets, the sub-steps, the regressor bound, the divergence trip and the window.
+    fn laws(
+        &self,
+        c: &mut Checks,
+        n: Option<usize>,
+        m: Option<usize>,
+    ) -> (Option<DMatrix<f64>>, bool) {
+        let lq = checked_matrix(c, "lyapunov_q", &self.lyapunov_q, (n, n), "states × states");
+        if lq.as_ref().is_some_and(|q| !symmetric_positive_definite(q)) {
+            c.fail("lyapunov_q", "must be symmetric positive definite");
         }
         c.positive("gamma", self.gamma);
         let lo_ok = c.finite("omega_lower", self.omega_lower);
@@ -558,20 +648,14 @@ impl L1Config {
             c.fail("substeps", "must be ≥ 1");
         }
         c.positive("regressor_bound", self.regressor_bound);
-        c.positive(
-            "divergence.max_weight_norm",
-            self.divergence.max_weight_norm,
-        );
-        c.positive("divergence.max_u_ad", self.divergence.max_u_ad);
-        c.finite("enable_at_s", self.enable_at_s);
-        if let Some(off) = self.disable_at_s {
-            c.finite_and(
-                "disable_at_s",
-                off,
-                off > self.enable_at_s,
-                "must be later than enable_at_s",
-            );
-        }
+        self.divergence.check(c);
+        check_window(c, self.enable_at_s, self.disable_at_s);
+        (lq, omega_ok)
+    }
+
+    /// Step 4: the realisation of `D(s)`, and the stability of every `C_i(s)` over
+    /// `[ω_l k_i, ω_u k_i]` (checked only when the `ω` range is valid).
+    fn filter(&self, c: &mut Checks, omega_ok: bool) -> Option<FilterRealisation> {
         let filter = match &self.filter {
             L1FilterConfig::FirstOrder => realise_filter(&[1.0], &[1.0, 0.0]).ok(),
             L1FilterConfig::TransferFunction { num, den } => match realise_filter(num, den) {
@@ -628,17 +712,21 @@ impl L1Config {
                 }
             }
         }
-        let errors = c.finish();
-        if !errors.is_empty() {
-            return Err(errors);
-        }
+        filter
+    }
+
+    /// Step 5, on a valid config: the reference model `(A_m, B_m)` with `A_m = A + B1 K_x`
+    /// (Hurwitz) and `B_m = B2 + B1 K_z`, and `P` of `P A_m + A_mᵀ P = −Q`.
+    fn reference(
+        a: &DMatrix<f64>,
+        b1: &DMatrix<f64>,
+        b2: &DMatrix<f64>,
+        k_x: &DMatrix<f64>,
+        k_z: &DMatrix<f64>,
+        q: &DMatrix<f64>,
+    ) -> Result<Reference, Vec<ConfigError>> {
         let mut c = Checks::default();
-        let (Some(a), Some(b1), Some(b2), Some(k_x), Some(k_z), Some(q), Some(filter), Some(np)) =
-            (a, b1, b2, k_x, k_z, lq, filter, np)
-        else {
-            return Err(vec![ConfigError::new("a", "incomplete design")]);
-        };
-        let a_m = &a + &b1 * &k_x;
+        let a_m = a + b1 * k_x;
         let abscissa = spectral_abscissa(&a_m);
         if abscissa >= 0.0 {
             c.fail(
@@ -649,28 +737,15 @@ impl L1Config {
             );
             return Err(c.finish());
         }
-        let p = match solve_lyapunov_p(&a_m, &q) {
+        let p = match solve_lyapunov_p(&a_m, q) {
             Ok(p) => p,
             Err(e) => {
                 c.fail("lyapunov_q", &format!("P A_m + A_mᵀ P = −Q: {e}"));
                 return Err(c.finish());
             }
         };
-        let b_m = &b2 + &b1 * &k_z;
-        Ok(L1Design {
-            a,
-            b1,
-            b2,
-            k_x,
-            k_z,
-            a_m,
-            b_m,
-            p,
-            filter,
-            k: self.k.clone(),
-            omega_bounds: (self.omega_lower, self.omega_upper),
-            measured_states: np,
-        })
+        let b_m = b2 + b1 * k_z;
+        Ok(Reference { a_m, b_m, p })
     }
 
     /// Every problem of this config for a controller running every `period_s` seconds (empty
@@ -772,5 +847,5 @@ pub fn euler_spectral_radius(design: &L1Design, gain: f64, h: f64) -> Option<f64
     for i in 0..m {
         mm[(n + i, n + i)] = 1.0;
     }
-    eigenvalues(&mm).map(|ev| ev.iter().map(|l| l.norm()).fold(0.0, f64::max))
+    spectral_radius(&mm)
 }

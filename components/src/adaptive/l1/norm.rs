@@ -2,7 +2,7 @@
 //! condition `‖G‖_L1 (L_g + L_x) < 1` of study 002 (Eq. (26) in the limit of Remark 2, `L_x` of
 //! Eq. (23)) with `G(s) = H(s)(I − C(s))`, `H = (sI − A_m)⁻¹ B1`, evaluated on a grid of `ω`.
 use super::config::{omega_grid, L1Design};
-use crate::math::{eigenvalues, solve_lyapunov_p, spectral_abscissa};
+use crate::math::{solve_lyapunov_p, spectral_abscissa, spectral_radius};
 use nalgebra::DMatrix;
 
 /// Why [`l1_norm`] failed.
@@ -99,10 +99,7 @@ pub fn l1_norm(
         return Err(L1NormError::Solver("P is not positive definite".into()));
     }
     let c_norms: Vec<f64> = (0..c.nrows()).map(|r| c.row(r).norm()).collect();
-    let spectral_radius = eigenvalues(a)
-        .map(|ev| ev.iter().map(|l| l.norm()).fold(0.0, f64::max))
-        .unwrap_or(1.0)
-        .max(1e-12);
+    let spectral_radius = spectral_radius(a).unwrap_or(1.0).max(1e-12);
     let (p_out, m) = (c.nrows(), b.ncols());
     let mut h = 0.05 / spectral_radius;
     let mut last_estimate = f64::INFINITY;

@@ -1,5 +1,5 @@
 //! The general linear reference model `ẋ_m = A_m x_m + B_m r` (study 000 Eq. (3)).
-use crate::adaptive::{check_period, checked_matrix, checked_square, Rows};
+use crate::adaptive::common::{check_period, checked_matrix, checked_square, Rows};
 use crate::config::{Checks, ConfigError, InvalidConfig};
 use crate::math::{check_len, spectral_abscissa, zoh, LengthMismatch};
 use nalgebra::{DMatrix, DVector, DVectorView};

@@ -1,5 +1,5 @@
 //! Study 000's per-axis second-order handling-qualities model, Eqs. (20)–(23).
-use crate::adaptive::check_period;
+use crate::adaptive::common::check_period;
 use crate::config::{into_result, Checks, ConfigError, InvalidConfig};
 use crate::math::{check_len, zoh, LengthMismatch};
 use nalgebra::{DMatrix, Matrix2, Vector2};
