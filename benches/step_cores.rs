@@ -93,7 +93,7 @@ fn main() {
     let f16 = measure(20_000, |i| {
         // A small elevator doublet keeps the state moving, so nothing is optimised away.
         u[1] = t.control[1] + if (i / 500) % 2 == 0 { 0.1 } else { -0.1 };
-        x = model.rk4_step(black_box(&x), &u, 1e-3);
+        x = model.rk4_step(1e-3, black_box(&x), &u);
     });
     black_box(x);
     let share = f16.0 / 1e6 * 100.0;
@@ -141,10 +141,10 @@ fn main() {
     let with_actuators = measure(20_000, |i| {
         let mut v = virtual_trim;
         v[0] += if (i / 500) % 2 == 0 { 0.1 } else { -0.1 };
-        let out = set.step(&v, i as f64 * 1e-3, 1e-3).expect("actuators");
+        let out = set.step(i as f64 * 1e-3, 1e-3, &v).expect("actuators");
         let eff = out.effective();
         u[1..4].copy_from_slice(&eff[..3]);
-        x = model.rk4_step(black_box(&x), &u, 1e-3);
+        x = model.rk4_step(1e-3, black_box(&x), &u);
     });
     black_box(x);
     let share = with_actuators.0 / 1e6 * 100.0;

@@ -23,7 +23,7 @@
 //! No core reads a clock, does I/O, touches IPC or allocates in its step; time arrives as values,
 //! first in every `step` (`step(t, dt, inputs…)`).
 //!
-//! Design decision: each block is a numeric core with `f64` arguments (`step(u, t, dt)`) plus a
+//! Design decision: each block is a numeric core with `f64` arguments (`step(t, dt, u)`) plus a
 //! thin node adapter that maps samples to core calls. The alternative, cores implementing
 //! `StepCore` directly on samples, was rejected: every maths test would have to build samples,
 //! and the conventions of the loop (first frame, held inputs, which interval a frame covers)
@@ -34,7 +34,7 @@
 //! let config = FirstOrderActuatorConfig { epsilon: 0.1, lambda: -1.0, u0: 0.0 };
 //! assert!(config.validate().is_empty());
 //! let mut act = FirstOrderActuator::new(&config)?;
-//! let s = act.step(1.0, 10.0); // hold u_c = 1 for 10 s: u = 1 − e^{−1}
+//! let s = act.step(10.0, 1.0); // hold u_c = 1 for 10 s: u = 1 − e^{−1}
 //! assert!((s.position - (1.0 - (-1.0f64).exp())).abs() < 1e-12);
 //! # Ok::<(), aeroloop_components::InvalidConfig>(())
 //! ```

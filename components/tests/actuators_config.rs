@@ -228,25 +228,25 @@ fn bad_frames_are_refused_and_change_nothing() {
     let mut set = SurfaceSet::new(&f16(), 0.01).expect("valid");
     let before = set.clone();
     assert_eq!(
-        set.step(&[1.0, 0.0, 0.0], 0.0, 0.02),
+        set.step(0.0, 0.02, &[1.0, 0.0, 0.0]),
         Err(ActuatorStepError::PeriodMismatch {
             expected: 0.01,
             got: 0.02
         })
     );
     assert_eq!(
-        set.step(&[1.0, 0.0], 0.0, 0.01),
+        set.step(0.0, 0.01, &[1.0, 0.0]),
         Err(ActuatorStepError::LengthMismatch {
             expected: 3,
             got: 2
         })
     );
     assert!(matches!(
-        set.step_surfaces(&[0.0, f64::NAN, 0.0, 0.0], 0.0, 0.01),
+        set.step_surfaces(0.0, 0.01, &[0.0, f64::NAN, 0.0, 0.0]),
         Err(ActuatorStepError::NonFiniteCommand { surface: 1, .. })
     ));
     assert!(matches!(
-        set.step(&[0.0, 0.0, 0.0], f64::INFINITY, 0.01),
+        set.step(f64::INFINITY, 0.01, &[0.0, 0.0, 0.0]),
         Err(ActuatorStepError::NonFiniteTime { .. })
     ));
     assert_eq!(set, before);

@@ -47,8 +47,8 @@ fn check(
     let mut out = Vec::new();
     for k in 0..n {
         let t = k as f64 * DT;
-        let f = failed.step(command(t), t, DT).expect("step");
-        let h = healthy.step(command(t), t, DT).expect("step");
+        let f = failed.step(t, DT, command(t)).expect("step");
+        let h = healthy.step(t, DT, command(t)).expect("step");
         if t < ONSET - 1e-9 {
             assert_eq!(f, h, "differs before the onset at t = {t}");
         } else {
@@ -128,7 +128,7 @@ fn loss_of_effectiveness_scales_what_the_plant_sees_only() {
     let mut healthy = Surface::new(&config(first_order(20.0)), &[], DT).expect("valid");
     for (k, (_, o)) in run.iter().enumerate() {
         let tk = k as f64 * DT;
-        let h = healthy.step(sine(tk), tk, DT).expect("step");
+        let h = healthy.step(tk, DT, sine(tk)).expect("step");
         assert_eq!(h.position, o.position, "k = {k}");
     }
     println!(
@@ -171,7 +171,7 @@ fn slow_down_multiplies_the_bandwidth_by_epsilon() {
     let nominal: Vec<_> = (0..3000)
         .map(|k| {
             let t = k as f64 * DT;
-            (t + DT, healthy.step(step_at_onset(t), t, DT).expect("step"))
+            (t + DT, healthy.step(t, DT, step_at_onset(t)).expect("step"))
         })
         .collect();
     let tau0 = time_constant(&nominal);
@@ -276,7 +276,7 @@ fn later_failures_replace_earlier_motion_failures() {
     let mut held = None;
     for k in 0..2000 {
         let t = k as f64 * DT;
-        let o = s.step(sine(t), t, DT).expect("step");
+        let o = s.step(t, DT, sine(t)).expect("step");
         let expected = match t {
             t if t < 0.5 - 1e-9 => None,
             t if t < 1.0 - 1e-9 => Some(ActiveFailure::SlowDown),

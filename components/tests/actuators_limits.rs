@@ -33,7 +33,7 @@ fn check(s: &mut Surface, limit: f64, rate: f64) -> (usize, usize) {
     let mut prev = 0.0;
     for k in 0..300 {
         let t = k as f64 * DT;
-        let out = s.step(command(t), t, DT).expect("step");
+        let out = s.step(t, DT, command(t)).expect("step");
         assert!(out.position.abs() <= limit, "t = {t}: {}", out.position);
         let du = (out.position - prev).abs();
         assert!(du <= rate * DT * (1.0 + 1e-12), "t = {t}: |Δu| = {du}");
@@ -66,7 +66,7 @@ fn first_order_limits_and_flags_match_an_independent_limiter() {
     for k in 0..300 {
         let t = k as f64 * DT;
         let u_c = command(t);
-        let out = s.step(u_c, t, DT).expect("step");
+        let out = s.step(t, DT, u_c).expect("step");
         // The limiter, written independently: clamp the command, exact lag from the previous
         // (limited) position, clamp to the position and per-frame rate bounds.
         let c = u_c.clamp(-limit, limit);
@@ -112,7 +112,7 @@ fn second_order_overshoot_is_stopped_at_the_limit() {
     let mut peak: f64 = 0.0;
     for k in 0..200 {
         let t = k as f64 * DT;
-        let out = s.step(20.0, t, DT).expect("step");
+        let out = s.step(t, DT, 20.0).expect("step");
         assert!(out.position <= 22.0);
         peak = peak.max(out.position);
         if out.position_saturated {

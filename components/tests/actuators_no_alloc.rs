@@ -73,12 +73,12 @@ fn a_set_step_with_fourth_order_actuators_and_failures_does_not_allocate() {
     let dt = 0.001;
     let mut set = SurfaceSet::new(&config, dt).expect("valid");
     let v = |t: f64| [5.0 * (4.0 * t).sin(), 3.0 * (7.0 * t).cos(), 2.0];
-    let _ = set.step(&v(0.0), 0.0, dt).expect("warm-up");
+    let _ = set.step(0.0, dt, &v(0.0)).expect("warm-up");
     let mut sum = 0.0;
     let n = allocations_in(|| {
         for k in 1..=1000 {
             let t = k as f64 * dt;
-            let out = set.step(&v(t), t, dt).expect("step");
+            let out = set.step(t, dt, &v(t)).expect("step");
             sum += std::hint::black_box(out).effective()[1];
         }
     });

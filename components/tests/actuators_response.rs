@@ -24,7 +24,7 @@ fn check(s: &mut Surface, n: usize, tol: f64, exact: impl Fn(f64) -> f64) -> f64
     let mut worst: f64 = 0.0;
     for k in 0..n {
         let t = k as f64 * DT;
-        let out = s.step(1.0, t, DT).expect("step");
+        let out = s.step(t, DT, 1.0).expect("step");
         let e = (out.position - exact(t + DT)).abs();
         assert!(
             e <= tol,
@@ -129,7 +129,7 @@ fn fourth_order_case(delay: f64) {
     let mut first_motion = None;
     for k in 0..400 {
         let t_end = (k + 1) as f64 * DT;
-        let out = s.step(1.0, k as f64 * DT, DT).expect("step");
+        let out = s.step(k as f64 * DT, DT, 1.0).expect("step");
         if t_end <= delay + 1e-12 {
             assert_eq!(out.position, 0.0, "moved before the delay at t = {t_end}");
         } else {
@@ -166,12 +166,12 @@ fn reset_returns_to_rest() {
         delay_s: 0.005,
     });
     let first: Vec<f64> = (0..50)
-        .map(|k| s.step(1.0, k as f64 * DT, DT).expect("step").position)
+        .map(|k| s.step(k as f64 * DT, DT, 1.0).expect("step").position)
         .collect();
     s.reset();
     assert_eq!(s.position(), 0.0);
     let again: Vec<f64> = (0..50)
-        .map(|k| s.step(1.0, k as f64 * DT, DT).expect("step").position)
+        .map(|k| s.step(k as f64 * DT, DT, 1.0).expect("step").position)
         .collect();
     assert_eq!(first, again);
 }

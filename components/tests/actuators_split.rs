@@ -21,7 +21,7 @@ fn check(
     let mut out = Vec::with_capacity(n);
     for k in 0..n {
         let t = k as f64 * DT;
-        let o = set.step(&[elevator(t), 0.0, 0.0], t, DT).expect("step");
+        let o = set.step(t, DT, &[elevator(t), 0.0, 0.0]).expect("step");
         let s = o.surfaces();
         let (left, right, aileron, rudder) =
             (s[0].position, s[1].position, s[2].position, s[3].position);

@@ -318,7 +318,7 @@ fn the_slow_actuator_loop_reduces_to_study_001s_scalar_controller() {
                 assert!(vector.set_epsilon(0, 0.12));
                 scalar.set_epsilon(0.12);
             }
-            let expected = scalar.step(x, t, T).u_c;
+            let expected = scalar.step(t, T, x).u_c;
             vector.step(t, &[x], &[0.0]).expect("lengths");
             let got = vector.command()[0];
             assert!(

@@ -100,7 +100,7 @@ fn the_linear_model_predicts_the_nonlinear_response_to_a_small_elevator_input() 
         };
         let mut u = t.control;
         u[ELEVATOR] += de;
-        x = m.rk4_step(&x, &u, dt);
+        x = m.rk4_step(dt, &x, &u);
         let mut du = nalgebra::DVector::<f64>::zeros(4);
         du[ELEVATOR] = de;
         let f = |d: &nalgebra::DVector<f64>| &l.a * d + &l.b * &du;

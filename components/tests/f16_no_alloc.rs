@@ -30,7 +30,7 @@ fn derivatives_and_rk4_steps_do_not_allocate() {
             let mut u = t.control;
             u[1] += if k % 200 < 100 { 1.0 } else { -1.0 }; // exercise all table cells a little
             u[2] = 2.0;
-            x = m.rk4_step(&x, &u, 0.001);
+            x = m.rk4_step(0.001, &x, &u);
             std::hint::black_box(m.derivatives(&x, &u));
             std::hint::black_box(m.outputs(&x, &u));
         }

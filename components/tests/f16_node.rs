@@ -127,7 +127,7 @@ fn a_cg_change_changes_the_derivatives_from_its_onset() {
     // Up to the onset the node follows the nominal model (an equilibrium: it stays at trim).
     let mut x = x0;
     for k in 1..=onset {
-        x = nominal.rk4_step(&x, &u0, DT);
+        x = nominal.rk4_step(DT, &x, &u0);
         assert_eq!(published(&step(&mut n, k, None)), x.to_vec(), "frame {k}");
     }
     assert!(
@@ -137,7 +137,7 @@ fn a_cg_change_changes_the_derivatives_from_its_onset() {
     );
     // The interval starting at the onset is integrated with the aft-CG model.
     let after = published(&step(&mut n, onset + 1, None));
-    assert_eq!(after, aft.rk4_step(&x, &u0, DT).to_vec());
+    assert_eq!(after, aft.rk4_step(DT, &x, &u0).to_vec());
     assert_eq!(n.model().xcg(), 0.40);
     // Closed form: at a wings-level trim (q = 0, β = 0) moving the CG only adds CZ·(x_ref − x_cg)
     // to Cm, and the trim's Z balance gives CZ = −W cos θ / (q̄ S), so
@@ -182,7 +182,7 @@ fn bad_surface_samples_are_held_with_an_event() {
         // ... and the plant integrates with them.
         assert_eq!(
             published(&out),
-            model(0.35).rk4_step(&x, &held, DT).to_vec()
+            model(0.35).rk4_step(DT, &x, &held).to_vec()
         );
     }
     // No sample released at all: the controls are held silently.

@@ -51,8 +51,8 @@ fn run(est: &mut EpsilonEstimator, seconds: f64, epsilon_of: impl Fn(f64) -> f64
             .unwrap();
         }
         let u_c = command(t);
-        let s = act.step(u_c, DT);
-        let e = est.step(s.position, u_c, s.rate, DT);
+        let s = act.step(DT, u_c);
+        let e = est.step(DT, s.position, u_c, s.rate);
         assert_eq!(e.status, EpsilonStatus::Updated);
         out.push(e.epsilon);
     }
@@ -120,7 +120,7 @@ fn the_printed_law_diverges_for_a_stable_actuator() {
     let (mut eps_hat, mut info) = (0.2, 0.1);
     for k in 0..2000 {
         let u_c = command(k as f64 * DT);
-        let s = act.step(u_c, DT);
+        let s = act.step(DT, u_c);
         let du = s.position - u_c;
         // The printed law: gain direction Δu, residual u̇ − Δu λ ε̂.
         info += du * du * DT;

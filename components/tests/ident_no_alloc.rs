@@ -53,7 +53,7 @@ fn directional_forgetting_rls_for_8_parameters_does_not_allocate_per_sample() {
     let n = allocations_in(|| {
         for k in 0..2000 {
             let u = prbs.next_sample();
-            let dy = trim_y.step(y, 0.01);
+            let dy = trim_y.step(0.01, y);
             reg.push(dy, u);
             let phi = reg.regressor();
             y = 5.0 + 0.8 * dy + 0.5 * u;
@@ -107,7 +107,7 @@ fn the_other_identification_cores_do_not_allocate_per_sample() {
             let phi: SVector<f64, 6> = armax.regressor();
             let a = ng.step(&phi, u);
             residual = exp.step(&phi, u).posterior_error;
-            let e = eps.step(0.1 * u, u, 0.05, 0.01);
+            let e = eps.step(0.01, 0.1 * u, u, 0.05);
             std::hint::black_box((&a, &e));
         }
     });

@@ -45,7 +45,7 @@ fn exact(
 fn run(plant: &mut LinearPlant, u: &[f64], t0: f64, t_end: f64, dt: f64) -> DVector<f64> {
     let n = ((t_end - t0) / dt).round() as usize;
     for k in 0..n {
-        plant.step(u, t0 + k as f64 * dt, dt).expect("sizes fit");
+        plant.step(t0 + k as f64 * dt, dt, u).expect("sizes fit");
     }
     DVector::from_column_slice(plant.state())
 }
@@ -189,8 +189,8 @@ fn check_change(
     let mut t = 0.0;
     let mut k = 0;
     while t + dt <= t_c {
-        let xn = nominal.step(&u, t, dt).expect("sizes fit").to_vec();
-        let xc = changed.step(&u, t, dt).expect("sizes fit").to_vec();
+        let xn = nominal.step(t, dt, &u).expect("sizes fit").to_vec();
+        let xc = changed.step(t, dt, &u).expect("sizes fit").to_vec();
         assert_eq!(xn, xc, "before the change, at t = {t}");
         k += 1;
         t = k as f64 * dt;
@@ -279,7 +279,7 @@ fn changes_are_cumulative_in_time_order() {
 #[test]
 fn step_refuses_inputs_of_the_wrong_length() {
     let mut plant = LinearPlant::new(&config()).expect("valid");
-    let err = plant.step(&[1.0], 0.0, 0.01).expect_err("one input short");
+    let err = plant.step(0.0, 0.01, &[1.0]).expect_err("one input short");
     assert_eq!((err.what, err.expected, err.found), ("u", 2, 1));
     assert_eq!(plant.state(), [1.0, -0.5]);
     plant.set_state(&[0.0, 0.0]).expect("sizes fit");

@@ -141,7 +141,7 @@ impl OpenLoop {
             // ~1e-12 (one 20 ms RK4 step would be off by ~(hA)⁵/120, ~1e-4 of b).
             for i in 0..10 {
                 let t0 = (self.k - 1) as f64 * T + f64::from(i) * T / 10.0;
-                self.plant.step(&[up], t0, T / 10.0).unwrap();
+                self.plant.step(t0, T / 10.0, &[up]).unwrap();
             }
         }
         let mut y = [0.0];

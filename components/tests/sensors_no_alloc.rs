@@ -39,7 +39,7 @@ fn linear_plant_step_does_not_allocate() {
     let n = allocations_in(|| {
         for k in 0..1000 {
             let t = k as f64 * DT;
-            let x = plant.step(&u, t, DT).expect("sizes fit");
+            let x = plant.step(t, DT, &u).expect("sizes fit");
             std::hint::black_box(x);
             plant.output(&u, &mut y).expect("sizes fit");
             std::hint::black_box(&y);

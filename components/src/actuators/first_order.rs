@@ -53,7 +53,7 @@ pub struct ActuatorState {
 ///
 /// Call contract:
 /// - [`FirstOrderActuator::new`] validates the config and starts at `u = u0`.
-/// - [`FirstOrderActuator::step`]`(u_c, dt)` holds `u_c` over `dt ≥ 0`, applies the exact update
+/// - [`FirstOrderActuator::step`]`(dt, u_c)` holds `u_c` over `dt ≥ 0`, applies the exact update
 ///   `u ← u_c + (u − u_c) e^{ελ dt}` and returns the new position and the rate `ελ(u − u_c)` at
 ///   the end of the interval. No allocation, no clock.
 /// - [`FirstOrderActuator::reset`] returns to `u0`.
@@ -94,7 +94,7 @@ impl FirstOrderActuator {
 
     /// Holds `u_c` over `dt` and returns the new position and rate.
     #[must_use]
-    pub fn step(&mut self, u_c: f64, dt: f64) -> ActuatorState {
+    pub fn step(&mut self, dt: f64, u_c: f64) -> ActuatorState {
         self.u = u_c + (self.u - u_c) * (self.pole * dt).exp();
         ActuatorState {
             position: self.u,
@@ -121,14 +121,14 @@ mod tests {
         let (u_c, dt) = (2.0, 1e-3);
         for k in 1..=20_000 {
             let t = k as f64 * dt;
-            let s = act.step(u_c, dt);
+            let s = act.step(dt, u_c);
             let exact = u_c + (0.25 - u_c) * (-0.1 * t).exp();
             assert!((s.position - exact).abs() < 1e-12, "t = {t}");
             assert!((s.rate - (-0.1) * (exact - u_c)).abs() < 1e-12);
         }
         // One big step is exact too (no step-size limit).
         act.reset();
-        let s = act.step(u_c, 20.0);
+        let s = act.step(20.0, u_c);
         assert!((s.position - (u_c + (0.25 - u_c) * (-2.0f64).exp())).abs() < 1e-12);
     }
 

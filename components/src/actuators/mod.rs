@@ -59,9 +59,9 @@
 //! assert!(config.validate().is_empty());
 //! let mut set = SurfaceSet::new(&config, 0.01)?;
 //! // Virtual [elevator, aileron, rudder] = [2, 0, 0]: both halves go to 2°, no roll.
-//! let mut out = set.step(&[2.0, 0.0, 0.0], 0.0, 0.01)?;
+//! let mut out = set.step(0.0, 0.01, &[2.0, 0.0, 0.0])?;
 //! for k in 1..300 {
-//!     out = set.step(&[2.0, 0.0, 0.0], k as f64 * 0.01, 0.01)?;
+//!     out = set.step(k as f64 * 0.01, 0.01, &[2.0, 0.0, 0.0])?;
 //! }
 //! assert!((out.effective()[0] - 2.0).abs() < 1e-9 && out.effective()[1].abs() < 1e-12);
 //! # Ok::<(), Box<dyn std::error::Error>>(())

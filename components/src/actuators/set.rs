@@ -47,7 +47,7 @@ impl SurfaceSetOutput {
 /// Call contract:
 /// - [`SurfaceSet::new`]`(config, dt)` runs [`SurfaceSetConfig::validate_for_period`] and builds
 ///   every [`Surface`] for the frame period `dt` (the only allocation).
-/// - [`SurfaceSet::step`]`(v, t, dt)` reads one value per virtual control, commands
+/// - [`SurfaceSet::step`]`(t, dt, v)` reads one value per virtual control, commands
 ///   `u_c = allocation · v`, steps every surface over `[t, t + dt]` (see [`Surface`]'s contract)
 ///   and returns the surfaces and `δ_eff = effect · diag(k) · u` at `t + dt`.
 ///   [`SurfaceSet::step_surfaces`] takes the surface commands directly (no allocation matrix).
@@ -148,9 +148,9 @@ impl SurfaceSet {
     /// and the errors of [`SurfaceSet::step_surfaces`].
     pub fn step(
         &mut self,
-        v: &[f64],
         t: f64,
         dt: f64,
+        v: &[f64],
     ) -> Result<SurfaceSetOutput, ActuatorStepError> {
         if v.len() != self.n_virtual {
             return Err(ActuatorStepError::LengthMismatch {
@@ -162,7 +162,7 @@ impl SurfaceSet {
         for (u, row) in u_c.iter_mut().zip(&self.allocation).take(self.n_surfaces) {
             *u = row.iter().zip(v).map(|(a, x)| a * x).sum();
         }
-        self.step_surfaces(&u_c[..self.n_surfaces], t, dt)
+        self.step_surfaces(t, dt, &u_c[..self.n_surfaces])
     }
 
     /// Steps every surface over `[t, t + dt]` with the surface commands `u_c` (deg).
@@ -172,9 +172,9 @@ impl SurfaceSet {
     /// first one's index), non-finite `t`, or `dt` not the construction period.
     pub fn step_surfaces(
         &mut self,
-        u_c: &[f64],
         t: f64,
         dt: f64,
+        u_c: &[f64],
     ) -> Result<SurfaceSetOutput, ActuatorStepError> {
         if u_c.len() != self.n_surfaces {
             return Err(ActuatorStepError::LengthMismatch {
@@ -211,7 +211,7 @@ impl SurfaceSet {
             .zip(self.surfaces.iter_mut().flatten())
             .zip(u_c)
         {
-            *slot = s.advance(u, t);
+            *slot = s.advance(t, u);
         }
         for (e, row) in out
             .effective

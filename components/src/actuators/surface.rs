@@ -60,7 +60,7 @@ struct Scheduled {
 ///   [`super::SurfaceSetConfig::validate`]) and precomputes the discrete matrices for the frame
 ///   period `dt` (nominal and one set per slow-down failure); the surface starts at rest at
 ///   `initial_deg`. This is the only allocation.
-/// - [`Surface::step`]`(u_c, t, dt)` holds the command `u_c` (deg) over the frame `[t, t + dt]`
+/// - [`Surface::step`]`(t, dt, u_c)` holds the command `u_c` (deg) over the frame `[t, t + dt]`
 ///   and returns the state at `t + dt`. `dt` must equal the construction period (relative
 ///   tolerance 1e-9). A failure with onset `at_s` is in effect for every frame with
 ///   `t ≥ at_s − 1e-9`, so onsets act at frame resolution. Order per frame: failures in effect →
@@ -237,7 +237,7 @@ impl Surface {
     /// # Errors
     /// [`ActuatorStepError`]: non-finite `u_c` or `t`, or `dt` not the construction period; the
     /// state is then unchanged.
-    pub fn step(&mut self, u_c: f64, t: f64, dt: f64) -> Result<SurfaceOutput, ActuatorStepError> {
+    pub fn step(&mut self, t: f64, dt: f64, u_c: f64) -> Result<SurfaceOutput, ActuatorStepError> {
         self.check_frame(t, dt)?;
         if !u_c.is_finite() {
             return Err(ActuatorStepError::NonFiniteCommand {
@@ -245,11 +245,11 @@ impl Surface {
                 value: u_c,
             });
         }
-        Ok(self.advance(u_c, t))
+        Ok(self.advance(t, u_c))
     }
 
     /// One frame with checked arguments.
-    pub(crate) fn advance(&mut self, u_c: f64, t: f64) -> SurfaceOutput {
+    pub(crate) fn advance(&mut self, t: f64, u_c: f64) -> SurfaceOutput {
         let dt = self.period;
         let mut motion = None;
         let mut effectiveness = 1.0;

@@ -24,7 +24,7 @@
 //! let model = F16::new(&F16Config { xcg: 0.35 })?;
 //! let t = trim(&model, &TrimRequest::wings_level(502.0, 0.0), &TrimSolverConfig::default())?;
 //! assert!((t.control[0] - 0.1385).abs() < 5e-4); // Stevens & Lewis Table 3.6-3 throttle
-//! let x1 = model.rk4_step(&t.state, &t.control, 0.01);
+//! let x1 = model.rk4_step(0.01, &t.state, &t.control);
 //! assert!((x1[0] - 502.0).abs() < 1e-9); // an equilibrium stays put
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```

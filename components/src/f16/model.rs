@@ -167,7 +167,7 @@ impl F16 {
 
     /// One classical fourth-order Runge–Kutta step of length `dt` (s) with `u` held. No allocation.
     #[must_use]
-    pub fn rk4_step(&self, x: &[f64; N_STATES], u: &[f64; N_CONTROLS], dt: f64) -> [f64; N_STATES] {
+    pub fn rk4_step(&self, dt: f64, x: &[f64; N_STATES], u: &[f64; N_CONTROLS]) -> [f64; N_STATES] {
         let add = |a: &[f64; N_STATES], k: &[f64; N_STATES], h: f64| {
             let mut out = *a;
             for (o, k) in out.iter_mut().zip(k) {

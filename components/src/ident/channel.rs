@@ -357,7 +357,7 @@ pub struct ChannelStep {
 /// A SISO ARX identification channel: off-trim, regressor and RLS (module docs).
 ///
 /// Call contract: [`IdentChannel::new`] validates the config and starts at `θ̂(0)`,
-/// `F = p0 I`. Each frame [`IdentChannel::step`]`(y(t+1), u(t), dt)` — `u` `None` while the input
+/// `F = p0 I`. Each frame [`IdentChannel::step`]`(dt, y(t+1), u(t))` — `u` `None` while the input
 /// link has released nothing — pushes the previous frame's output deviation with `u(t)` and
 /// updates `θ̂` with `y(t+1)` once the regressor history is full; a non-finite `y` or `u` is
 /// refused without touching `θ̂` or `F`. [`IdentChannel::theta`] and
@@ -448,7 +448,7 @@ impl IdentChannel {
     }
 
     /// One frame: `y` is `y(t+1)`, `u` is `u(t)` (module docs), `dt` the frame period.
-    pub fn step(&mut self, y: f64, u: Option<f64>, dt: f64) -> ChannelStep {
+    pub fn step(&mut self, dt: f64, y: f64, u: Option<f64>) -> ChannelStep {
         let mut out = ChannelStep {
             flags: 0,
             excitation: 0.0,
@@ -470,11 +470,11 @@ impl IdentChannel {
         }
         self.was_rejected = false;
         let dy = match self.y_trim.as_mut() {
-            Some(t) => t.step(y, dt),
+            Some(t) => t.step(dt, y),
             None => y,
         };
         let du = u.map(|u| match self.u_trim.as_mut() {
-            Some(t) => t.step(u, dt),
+            Some(t) => t.step(dt, u),
             None => u,
         });
         let mut updated = false;

@@ -127,7 +127,7 @@ pub struct EpsilonStep {
 ///
 /// Call contract:
 /// - [`EpsilonEstimator::new`] validates the config; `ε̂ = initial_epsilon`, `R = initial_gain`.
-/// - [`EpsilonEstimator::step`]`(u, u_c, u̇, dt)` takes one sample of position, command and rate
+/// - [`EpsilonEstimator::step`]`(dt, u, u_c, u̇)` takes one sample of position, command and rate
 ///   at the same instant, holds it over `dt ≥ 0` and integrates the law exactly (module docs).
 ///   A non-finite sample leaves the state unchanged. No allocation, no clock.
 /// - [`EpsilonEstimator::reset`] returns to the initial estimate and gain.
@@ -169,7 +169,7 @@ impl EpsilonEstimator {
 
     /// Integrates the law over `dt` with the sample `(u, u_c, u̇)` held.
     #[must_use]
-    pub fn step(&mut self, u: f64, u_c: f64, u_dot: f64, dt: f64) -> EpsilonStep {
+    pub fn step(&mut self, dt: f64, u: f64, u_c: f64, u_dot: f64) -> EpsilonStep {
         let psi = self.config.lambda * (u - u_c);
         if !(psi.is_finite() && u_dot.is_finite() && dt.is_finite() && dt >= 0.0) {
             return EpsilonStep {
@@ -273,7 +273,7 @@ mod tests {
             let (u, u_c, u_dot, dt) = (0.3, 1.1, 0.05, 0.5);
             let psi = cfg.lambda * (u - u_c);
             let mut est = EpsilonEstimator::new(&cfg).unwrap();
-            let s = est.step(u, u_c, u_dot, dt);
+            let s = est.step(dt, u, u_c, u_dot);
             let f = |e: f64, r: f64| (r * psi * (u_dot - psi * e), beta * r - r * r * psi * psi);
             let (mut e, mut r) = (1.0, 10.0);
             let n = 20_000;
@@ -306,12 +306,12 @@ mod tests {
             (0.0, 1.0, 0.1, -0.01),
             (0.0, 1.0, 0.1, f64::NAN),
         ] {
-            let s = est.step(u, u_c, u_dot, dt);
+            let s = est.step(dt, u, u_c, u_dot);
             assert_eq!(s.status, EpsilonStatus::RejectedNonFinite);
         }
         assert_eq!(est, before);
         // Zero Δu: no information, flagged, estimate unchanged.
-        let s = est.step(1.0, 1.0, 0.0, 0.01);
+        let s = est.step(0.01, 1.0, 1.0, 0.0);
         assert!(s.unexcited && s.epsilon == 1.0);
     }
 }

@@ -39,7 +39,7 @@ impl OffTrimConfig {
 
 /// The deviation of a signal from its trim estimate.
 ///
-/// Call contract: [`OffTrim::new`] validates the config; [`OffTrim::step`]`(x, dt)` returns
+/// Call contract: [`OffTrim::new`] validates the config; [`OffTrim::step`]`(dt, x)` returns
 /// `x − trim` and then, with a time constant, moves the trim towards `x` over `dt ≥ 0`. A
 /// non-finite `x` or `dt` returns NaN and leaves the trim unchanged. [`OffTrim::reset`] returns to
 /// the configured trim. No allocation, no clock.
@@ -80,7 +80,7 @@ impl OffTrim {
 
     /// `x − trim` with the trim before this sample; then the trim update over `dt`.
     #[must_use]
-    pub fn step(&mut self, x: f64, dt: f64) -> f64 {
+    pub fn step(&mut self, dt: f64, x: f64) -> f64 {
         if !x.is_finite() || !dt.is_finite() || dt < 0.0 {
             return f64::NAN;
         }
@@ -103,9 +103,9 @@ mod tests {
             time_constant_s: None,
         })
         .unwrap();
-        assert_eq!(fixed.step(2.5, 0.01), 0.5);
+        assert_eq!(fixed.step(0.01, 2.5), 0.5);
         assert_eq!(fixed.trim(), 2.0);
-        assert!(fixed.step(f64::NAN, 0.01).is_nan());
+        assert!(fixed.step(0.01, f64::NAN).is_nan());
 
         // A step of the operating point from 0 to 1, τ = 1 s: after 1 s the trim is 1 − e⁻¹,
         // while a ±0.1 dither at 50 Hz (period 0.02 s ≪ τ) stays in the deviation.
@@ -118,7 +118,7 @@ mod tests {
         let mut max_dev_late: f64 = 0.0;
         for k in 0..10_000 {
             let dither = if (k / 10) % 2 == 0 { 0.1 } else { -0.1 };
-            let d = slow.step(1.0 + dither, dt);
+            let d = slow.step(dt, 1.0 + dither);
             if k == 999 {
                 assert!((slow.trim() - (1.0 - (-1.0f64).exp())).abs() < 0.01);
             }

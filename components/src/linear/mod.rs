@@ -43,7 +43,7 @@
 //! "#)?;
 //! assert!(config.validate().is_empty());
 //! let mut plant = LinearPlant::new(&config)?;
-//! let x = plant.step(&[1.0], 0.0, 0.01)?[0]; // ẋ = −q + (1 + 0.5 q)
+//! let x = plant.step(0.0, 0.01, &[1.0])?[0]; // ẋ = −q + (1 + 0.5 q)
 //! assert!((x - 0.01).abs() < 1e-3);
 //! assert_eq!(plant.b_at(1.0)[(0, 0)], 0.5);
 //! # Ok::<(), Box<dyn std::error::Error>>(())

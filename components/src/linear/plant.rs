@@ -27,7 +27,7 @@ struct Phase {
 /// - [`LinearPlant::new`] validates the config (every problem, keyed) and starts at `x0`.
 ///   All storage is fixed-capacity (`MAX_STATES`/`MAX_SURFACES`, zero-padded) and the schedule
 ///   of matrices is built here, so no later call allocates.
-/// - [`LinearPlant::step`]`(u, t, dt)` integrates over `[t, t + dt]` with `u` held (zero-order
+/// - [`LinearPlant::step`]`(t, dt, u)` integrates over `[t, t + dt]` with `u` held (zero-order
 ///   hold) by classical RK4 and returns `x(t + dt)`. A scheduled change at `t_c` is in force for
 ///   every time `≥ t_c`: a step that straddles `t_c` is split there (RK4 on `[t, t_c]` with the old
 ///   matrices, then on `[t_c, t + dt]` with the new), so a change acts at its time, not at the next
@@ -229,7 +229,7 @@ impl LinearPlant {
     }
 
     /// Integrates over `[t, t + dt]` with `u` held and returns `x(t + dt)`.
-    pub fn step(&mut self, u: &[f64], t: f64, dt: f64) -> Result<&[f64], LengthMismatch> {
+    pub fn step(&mut self, t: f64, dt: f64, u: &[f64]) -> Result<&[f64], LengthMismatch> {
         check_len("u", self.m, u.len())?;
         let u: InputVec = pad(u);
         let t_end = t + dt;

@@ -55,7 +55,7 @@ impl ScalarPlantConfig {
 ///
 /// Call contract:
 /// - [`ScalarPlant::new`] validates the config and starts at `x = x0`.
-/// - [`ScalarPlant::step`]`(u, t, dt)` integrates over `[t, t + dt]` with `u` held (zero-order
+/// - [`ScalarPlant::step`]`(t, dt, u)` integrates over `[t, t + dt]` with `u` held (zero-order
 ///   hold), `v` evaluated at the RK4 stage times `t, t + dt/2, t + dt`, and returns `x(t + dt)`.
 ///   Any `dt ≥ 0` is accepted (`dt = 0` returns the state unchanged); the caller keeps `t`
 ///   consistent from call to call. Pure arithmetic: no allocation, no clock.
@@ -101,7 +101,7 @@ impl ScalarPlant {
 
     /// Integrates over `[t, t + dt]` with `u` held and returns `x(t + dt)`.
     #[must_use]
-    pub fn step(&mut self, u: f64, t: f64, dt: f64) -> f64 {
+    pub fn step(&mut self, t: f64, dt: f64, u: f64) -> f64 {
         let x = self.x;
         let h = 0.5 * dt;
         let k1 = self.derivative(x, u, t);
@@ -147,7 +147,7 @@ mod tests {
         (0..n)
             .map(|k| {
                 let t = k as f64 * dt;
-                (p.step(u, t, dt) - exact(c, u, t + dt)).abs()
+                (p.step(t, dt, u) - exact(c, u, t + dt)).abs()
             })
             .fold(0.0, f64::max)
     }
@@ -182,8 +182,8 @@ mod tests {
     #[test]
     fn zero_dt_and_reset_keep_the_state() {
         let mut p = ScalarPlant::new(&config()).unwrap();
-        assert_eq!(p.step(3.0, 1.0, 0.0), 0.5);
-        let _ = p.step(3.0, 1.0, 0.1);
+        assert_eq!(p.step(1.0, 0.0, 3.0), 0.5);
+        let _ = p.step(1.0, 0.1, 3.0);
         assert_ne!(p.state(), 0.5);
         p.reset();
         assert_eq!(p.state(), 0.5);

@@ -107,7 +107,7 @@ impl EstimatorNode {
                 IdentInput::Surface => Topic::SurfacePositions,
             };
             let y_bad = !y.is_finite();
-            let s = ch.step(y, u, time.dt);
+            let s = ch.step(time.dt, y, u);
             let p = ch.theta().len();
             theta[n..n + p].copy_from_slice(ch.theta());
             variance[n..n + p].copy_from_slice(ch.variance());
@@ -191,7 +191,7 @@ impl StepCore for EstimatorNode {
                 .and_then(|c| c.values().first().copied());
             let (value, gain, excitation, flags) = match (surface, command) {
                 (Some((u, u_dot)), Some(u_c)) => {
-                    let step = eps.step(u, u_c, u_dot, time.dt);
+                    let step = eps.step(time.dt, u, u_c, u_dot);
                     let mut flags = 0;
                     if step.unexcited {
                         flags |= estimate_flags::UNEXCITED;

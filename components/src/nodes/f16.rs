@@ -347,7 +347,7 @@ impl StepCore for F16PlantNode {
             {
                 self.active += 1;
             }
-            let next = self.models[self.active].rk4_step(&self.x, &self.u, time.dt);
+            let next = self.models[self.active].rk4_step(time.dt, &self.x, &self.u);
             if next.iter().all(|v| v.is_finite()) {
                 self.x = next;
             } else {

@@ -81,7 +81,7 @@ impl StepCore for LinearPlantNode {
         if self.started {
             if self
                 .core
-                .step(&self.u[..m], time.t - time.dt, time.dt)
+                .step(time.t - time.dt, time.dt, &self.u[..m])
                 .is_err()
             {
                 return;

@@ -63,7 +63,7 @@ impl StepCore for PlantNode {
             self.u = u;
         }
         let x = if self.started {
-            self.core.step(self.u, time.t - time.dt, time.dt)
+            self.core.step(time.t - time.dt, time.dt, self.u)
         } else {
             self.started = true;
             self.core.state()
@@ -121,7 +121,7 @@ impl StepCore for ControllerNode {
             }
         }
         self.started = true;
-        let out = self.core.command(x, time.t);
+        let out = self.core.command(time.t, x);
         if !out.u_c.is_finite() {
             command_non_finite(outputs, "controller u_c non-finite");
             return;
@@ -168,7 +168,7 @@ impl StepCore for ActuatorNode {
 
     fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
         let (position, rate) = if self.started {
-            let s = self.core.step(self.u_c, time.dt);
+            let s = self.core.step(time.dt, self.u_c);
             (s.position, s.rate)
         } else {
             self.started = true;

@@ -53,7 +53,7 @@ impl StepCore for SurfaceSetNode {
         if self.started {
             match self
                 .core
-                .step(&self.v[..self.n_virtual], time.t - time.dt, time.dt)
+                .step(time.t - time.dt, time.dt, &self.v[..self.n_virtual])
             {
                 Ok(out) => {
                     for (i, s) in out.surfaces().iter().enumerate() {

@@ -90,12 +90,12 @@ fn plant_outputs_x0_then_integrates_the_previous_interval() {
     assert_eq!(s0.header.source, NodeRole::Plant as u16);
     // Before any surface sample the input is 0.0.
     let s1 = run(&mut node, 1, &Inputs::default()).sensors.unwrap();
-    assert_eq!(s1.values(), &[core.step(0.0, 0.0, 1e-3)]);
+    assert_eq!(s1.values(), &[core.step(0.0, 1e-3, 0.0)]);
     let s2 = run(&mut node, 2, &surfaces(3.0)).sensors.unwrap();
-    assert_eq!(s2.values(), &[core.step(3.0, 1e-3, 1e-3)]);
+    assert_eq!(s2.values(), &[core.step(1e-3, 1e-3, 3.0)]);
     // The position is held when no sample is released.
     let s3 = run(&mut node, 3, &Inputs::default()).sensors.unwrap();
-    assert_eq!(s3.values(), &[core.step(3.0, 2e-3, 1e-3)]);
+    assert_eq!(s3.values(), &[core.step(2e-3, 1e-3, 3.0)]);
 }
 
 #[test]
@@ -122,7 +122,7 @@ fn controller_matches_its_core_and_waits_for_an_estimate() {
     for k in 1..50u64 {
         let x = 0.1 * (k as f64).sin();
         let out = run(&mut node, k, &estimate(x));
-        let want = core.step(x, k as f64 * 1e-3, 1e-3);
+        let want = core.step(k as f64 * 1e-3, 1e-3, x);
         let cmd = out.command.unwrap();
         assert_eq!(cmd.values(), &[want.u_c]);
         assert!(cmd.validate().is_ok());
@@ -166,7 +166,7 @@ fn actuator_advances_with_the_held_command_then_latches() {
     assert_eq!(s0.header.source, NodeRole::Actuator as u16);
     // Frame 1 integrates [0, 1 ms] with the command latched at frame 0.
     let mut core = FirstOrderActuator::new(&actuator_config()).unwrap();
-    let want = core.step(1.0, 1e-3);
+    let want = core.step(1e-3, 1.0);
     let s1 = run(&mut node, 1, &Inputs::default()).surfaces.unwrap();
     assert_eq!((s1.u[0], s1.rate[0]), (want.position, want.rate));
     assert!(s1.u[0] > 0.2);

@@ -29,11 +29,11 @@ const MAX_BASIS: usize = 2;
 /// Call contract:
 /// - [`ScalarController::new`] validates the config; `Θ = 0`, `x_m = x_m0` at the time of the
 ///   first call.
-/// - [`ScalarController::step`]`(x, t, dt)` computes `e = x_m(t) − x`, `r(t)` and the command
+/// - [`ScalarController::step`]`(t, dt, x)` computes `e = x_m(t) − x`, `r(t)` and the command
 ///   from the current `Θ`, then advances `Θ` (forward Euler) and `x_m` (exact) over `[t, t + dt]`.
 ///   Successive calls must be contiguous: the next call's `t` is this call's `t + dt`.
 /// - The same step split in two, for callers that learn `dt` only when the next frame arrives:
-///   [`ScalarController::command`]`(x, t)` (compute, remember `e`, `Φ`, `t`) and
+///   [`ScalarController::command`]`(t, x)` (compute, remember `e`, `Φ`, `t`) and
 ///   [`ScalarController::advance`]`(dt)` (advance from the remembered `t`). `step` is exactly
 ///   `command` followed by `advance`.
 /// - [`ScalarController::reset`] returns to `Θ = 0`, `x_m = x_m0`.
@@ -146,8 +146,8 @@ impl ScalarController {
 
     /// Computes the command at `t` for the measured state `x`, then advances over `[t, t + dt]`.
     #[must_use]
-    pub fn step(&mut self, x: f64, t: f64, dt: f64) -> ControllerOutput {
-        let out = self.command(x, t);
+    pub fn step(&mut self, t: f64, dt: f64, x: f64) -> ControllerOutput {
+        let out = self.command(t, x);
         self.advance(dt);
         out
     }
@@ -155,7 +155,7 @@ impl ScalarController {
     /// Computes the command at `t` for the measured state `x` from the current `Θ`, `x_m`, and
     /// remembers `e`, `Φ`, `t` for the next [`ScalarController::advance`].
     #[must_use]
-    pub fn command(&mut self, x: f64, t: f64) -> ControllerOutput {
+    pub fn command(&mut self, t: f64, x: f64) -> ControllerOutput {
         let r = self.reference.at(t);
         let x_m = self.model.state();
         let e = x_m - x;

@@ -30,10 +30,10 @@ fn mrac(c: ScalarControllerConfig) -> ScalarControllerConfig {
     }
 }
 
-/// Builds a controller and checks one command: `(x, t)` → expected `u_c`.
+/// Builds a controller and checks one command: `(x, t)` → expected `u_c` (`command(t, x)`).
 fn check(c: &ScalarControllerConfig, x: f64, t: f64, u_c: f64) {
     let mut k = ScalarController::new(c).unwrap();
-    let out = k.command(x, t);
+    let out = k.command(t, x);
     assert!((out.u_c - u_c).abs() < 1e-12, "u_c {} vs {u_c}", out.u_c);
 }
 
@@ -65,7 +65,7 @@ fn mrac_and_ocm_updates_are_forward_euler_of_the_laws() {
             ..mrac(study())
         })
         .unwrap();
-        let out = k.step(x, t, dt);
+        let out = k.step(t, dt, x);
         let phi = [x, out.r];
         for (w, f) in k.weights().iter().zip(phi) {
             let want = -dt * 1000.0 * f * (-x) * p * g;
@@ -78,9 +78,9 @@ fn mrac_and_ocm_updates_are_forward_euler_of_the_laws() {
             ..study()
         })
         .unwrap();
-        let _ = k.step(x, t, dt);
+        let _ = k.step(t, dt, x);
         let th1 = [k.weights()[0], k.weights()[1]];
-        let out = k.step(x, t + dt, dt);
+        let out = k.step(t + dt, dt, x);
         let phi = [x, out.r];
         let ptt = phi[0] * th1[0] + phi[1] * th1[1];
         assert!((out.u_ad_norm - ptt.abs()).abs() < 1e-15);
@@ -105,7 +105,7 @@ fn reference_model_follows_its_closed_form_for_100_s() {
     for i in 0..100_000 {
         let t = i as f64 * dt;
         let exact = (5.0 * t.sin() - t.cos()) / 26.0 + (0.3 + 1.0 / 26.0) * (-5.0 * t).exp();
-        let out = k.step(0.0, t, dt);
+        let out = k.step(t, dt, 0.0);
         assert!((out.x_m - exact).abs() < 1e-12, "t = {t}");
         assert!((out.r - t.sin()).abs() < 1e-15);
     }
@@ -117,8 +117,8 @@ fn step_is_command_then_advance_and_reset_restarts() {
     let mut b = a.clone();
     for i in 0..100 {
         let (t, x) = (i as f64 * 0.01, (i as f64 * 0.1).cos());
-        let oa = a.step(x, t, 0.01);
-        let ob = b.command(x, t);
+        let oa = a.step(t, 0.01, x);
+        let ob = b.command(t, x);
         b.advance(0.01);
         assert_eq!(oa, ob);
     }
@@ -152,11 +152,11 @@ fn mrac_with_an_ideal_actuator_learns_theta_star() {
     let (dt, mut x, mut e_late) = (1e-3, 0.0, 0.0f64);
     for i in 0..100_000 {
         let t = i as f64 * dt;
-        let out = k.step(x, t, dt);
+        let out = k.step(t, dt, x);
         if t > 90.0 {
             e_late = e_late.max(out.e.abs());
         }
-        x = p.step(out.u_c, t, dt);
+        x = p.step(t, dt, out.u_c);
     }
     assert!((k.weights()[0] - 0.3).abs() < 1e-3, "Θ = {:?}", k.weights());
     assert!(e_late < 1e-3, "late |e| {e_late}");
