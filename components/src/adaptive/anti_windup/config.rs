@@ -1,8 +1,8 @@
 //! The anti-windup law's config and its checks, including the forward-Euler checks of `A_m` and
 //! of the frozen-regressor adaptive loop (the parent module states them).
 use crate::adaptive::common::{
-    check_positive_definite, check_window, checked_matrix, forward_euler_map, to_matrix,
-    GainConfig, Rows, WeightBoundConfig,
+    check_positive_definite, check_window, checked_matrix, forward_euler_map, positive_entries,
+    to_matrix, GainConfig, Rows, WeightBoundConfig,
 };
 use crate::adaptive::reference::LinearReferenceConfig;
 use crate::config::{Checks, ConfigError};
@@ -120,19 +120,10 @@ fn check_gain(c: &mut Checks, key: &str, g: &GainConfig, len: Option<usize>) -> 
             (v.is_finite() && *v > 0.0).then_some(*v)
         }
         GainConfig::Diagonal(d) => {
-            if let Some(len) = len.filter(|l| *l != d.len()) {
-                c.fail(key, &format!("must have {len} entries, got {}", d.len()));
-                return None;
-            }
-            if d.is_empty() {
-                c.fail(key, "must not be empty");
-                return None;
-            }
-            let mut ok = true;
-            for (i, &v) in d.iter().enumerate() {
-                ok &= v.is_finite() && v > 0.0;
-                c.positive(&format!("{key}[{i}]"), v);
-            }
+            positive_entries(c, key, d, len);
+            let ok = len.is_none_or(|l| l == d.len())
+                && !d.is_empty()
+                && d.iter().all(|v| v.is_finite() && *v > 0.0);
             ok.then(|| d.iter().copied().fold(0.0, f64::max))
         }
         GainConfig::Matrix(rows) => {

@@ -2,8 +2,8 @@
 //! divergence trip, the time window, and the forward-Euler stability check of `Γ·T` on the error
 //! dynamics the law is designed on ([`ErrorDynamics`]).
 use crate::adaptive::common::{
-    check_positive_definite, check_window, checked_matrix, forward_euler_map, to_matrix,
-    DivergenceConfig, GainConfig, Rows, WeightBoundConfig,
+    check_positive_definite, check_window, checked_matrix, forward_euler_map, positive_entries,
+    to_matrix, DivergenceConfig, GainConfig, Rows, WeightBoundConfig,
 };
 use crate::config::{Checks, ConfigError};
 use crate::math::{solve_lyapunov_p, spectral_radius};
@@ -141,14 +141,7 @@ impl AdaptiveLawConfig {
         }
         match &self.gamma {
             GainConfig::Scalar(g) => c.positive("gamma", *g),
-            GainConfig::Diagonal(d) => {
-                if d.is_empty() {
-                    c.fail("gamma", "must not be empty");
-                }
-                for (i, &g) in d.iter().enumerate() {
-                    c.positive(&format!("gamma[{i}]"), g);
-                }
-            }
+            GainConfig::Diagonal(d) => positive_entries(c, "gamma", d, None),
             GainConfig::Matrix(rows) => {
                 if let Some(g) = checked_matrix(c, "gamma", rows, (None, None), "square") {
                     check_positive_definite(c, "gamma", &g);
