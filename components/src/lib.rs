@@ -39,6 +39,7 @@
 //! # Ok::<(), aeroloop_components::InvalidConfig>(())
 //! ```
 #![warn(missing_docs)]
+#![warn(unreachable_pub)]
 
 pub mod actuators;
 pub mod adaptive;

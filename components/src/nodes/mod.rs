@@ -46,13 +46,13 @@ mod surface_set;
 pub use anti_windup::{AntiWindupNode, AntiWindupNodeConfig};
 pub use common::{PilotInput, PilotShape};
 pub use estimator::EstimatorNode;
-pub use f16::{F16PlantConfig, F16PlantNode};
+pub use f16::{F16Change, F16PlantConfig, F16PlantNode, EFFECTIVE_CONTROLS, MAX_CHANGES};
 pub use inner_loop::{AirDataIndices, InnerLoopNode, InnerLoopNodeConfig};
 pub use l1::{L1Node, L1NodeConfig};
 pub use linear_plant::LinearPlantNode;
-pub use miac::{MiacNode, MiacNodeConfig};
+pub use miac::{InitialModelConfig, MiacDesignConfig, MiacNode, MiacNodeConfig, RstDesignConfig};
 pub use scalar::{ActuatorNode, ControllerNode, PlantNode};
-pub use state_loop::{StateLoopNode, StateLoopNodeConfig};
+pub use state_loop::{EpsilonEstimate, StateLoopNode, StateLoopNodeConfig};
 pub use surface_set::SurfaceSetNode;
 
 #[cfg(test)]
