@@ -5,7 +5,7 @@
 //! the continuous model by a series matrix exponential (independent of the crate's `zoh` and of
 //! the RK4 plant that generates the data); the MIAC checks use closed forms of pole placement
 //! (`y = q⁻ᵈB/B(1) · y*` for an exact model, unit static gain with the integrator).
-use aeroloop_components::estimator::{ident_events, ident_flags};
+use aeroloop_components::ident::{ident_events, ident_flags};
 use aeroloop_components::linear::{LinearPlant, LinearPlantConfig};
 use aeroloop_components::{EstimatorNode, MiacNode, MiacNodeConfig, PassThroughEstimatorConfig};
 use aeroloop_schemas::{
@@ -141,7 +141,7 @@ impl OpenLoop {
             // ~1e-12 (one 20 ms RK4 step would be off by ~(hA)⁵/120, ~1e-4 of b).
             for i in 0..10 {
                 let t0 = (self.k - 1) as f64 * T + f64::from(i) * T / 10.0;
-                self.plant.step(&[up], t0, T / 10.0).unwrap();
+                self.plant.step(t0, T / 10.0, &[up]).unwrap();
             }
         }
         let mut y = [0.0];

@@ -9,9 +9,10 @@
 //! "baseline + law X" on the same plant and compare.
 //!
 //! What it holds:
-//! - [`reference`]: the per-axis second-order handling-qualities model of study 000
-//!   (Eqs. (20)–(23), [`SecondOrderReferenceModel`]) and a general `ẋ_m = A_m x_m + B_m r`
-//!   ([`LinearReferenceModel`]), both discretised exactly (zero-order hold) at the controller rate;
+//! - [`reference`](mod@reference): the per-axis second-order handling-qualities model of study
+//!   000 (Eqs. (20)–(23), [`SecondOrderReferenceModel`]) and a general `ẋ_m = A_m x_m + B_m r`
+//!   ([`LinearReferenceModel`]), both discretised exactly (zero-order hold) at the controller rate,
+//!   and study 001's sine reference ([`ReferenceConfig`](reference::ReferenceConfig));
 //! - [`baseline`]: PI + dynamic inversion with pseudo-inverse allocation (study 000 Eq. (24),
 //!   [`PiDynamicInversion`]), LQR with integral action ([`LqrIntegral`]), fixed state feedback
 //!   ([`StateFeedback`]);
@@ -22,7 +23,19 @@
 //!   carries: projection or a norm clip on the weights, disable-on-divergence, and an on/off
 //!   window in scenario time ([`AdaptiveLaw`]);
 //! - [`inner_loop`]: study 000's architecture assembled (second-order reference + PI/DI +
-//!   optional augmentation) as one core ([`InnerLoopController`]).
+//!   optional augmentation) as one core ([`InnerLoopController`]);
+//! - [`state_loop`]: the full-state loop whose reference model is its baseline's nominal closed
+//!   loop, including study 001's slow-actuator matching in vector form ([`StateLoopController`]);
+//! - [`scalar`]: study 001's scalar controller — slow-actuator or unmodified command, MRAC or
+//!   OCM — in closed form for one state ([`scalar::ScalarController`]);
+//! - [`l1`]: study 002's L1 adaptive controller with its L1-gain condition
+//!   ([`l1::L1Controller`]);
+//! - [`anti_windup`]: study 003's anti-windup MRAC of Karason & Annaswamy
+//!   ([`anti_windup::AntiWindupMrac`]).
+//!
+//! What they share — matrices as configs write them, the repeated config checks, the
+//! forward-Euler map, and the safeguards (the gain `Γ`, the weight bound, the divergence trip, the
+//! window) — is written once in `common`.
 //!
 //! Conventions (all cores): the tracking error is `e = x_m − x`; the adaptive term is
 //! **subtracted** from what the baseline demands (`v − u_ad` for dynamic inversion,
@@ -78,10 +91,12 @@
 pub mod anti_windup;
 pub mod baseline;
 pub mod basis;
+mod common;
 pub mod inner_loop;
 pub mod l1;
 pub mod law;
 pub mod reference;
+pub mod scalar;
 pub mod state_loop;
 
 pub use baseline::{
@@ -89,12 +104,12 @@ pub use baseline::{
     StateFeedbackConfig,
 };
 pub use basis::{Basis, BasisConfig, BasisInputs, BasisTerm, PlantDimensions, MAX_BASIS_LEN};
+pub use common::{AdaptiveStatus, DivergenceConfig, GainConfig, Rows, WeightBoundConfig};
 pub use inner_loop::{
     AugmentationConfig, InnerLoopConfig, InnerLoopController, InnerLoopInputs, InnerLoopOutput,
 };
 pub use law::{
-    AdaptiveLaw, AdaptiveLawConfig, AdaptiveLawError, AdaptiveStatus, DivergenceConfig,
-    ErrorDynamics, ErrorPropagation, GainConfig, LawConfig, WeightBoundConfig,
+    AdaptiveLaw, AdaptiveLawConfig, AdaptiveLawError, ErrorDynamics, ErrorPropagation, LawConfig,
     EULER_CHECK_REGRESSOR_NORM,
 };
 pub use reference::{
@@ -105,100 +120,3 @@ pub use state_loop::{
     SlowActuatorConfig, SlowActuatorLawInput, StateBaselineConfig, StateFeedbackDesignConfig,
     StateLoopConfig, StateLoopController, StateLoopOutput,
 };
-
-use crate::config::Checks;
-use nalgebra::DMatrix;
-
-/// A matrix as it is written in a config: a list of rows (`[[1.0, 0.0], [0.0, 1.0]]` in TOML).
-pub type Rows = Vec<Vec<f64>>;
-
-/// The matrix of `rows`, or why it is not one: empty, ragged, or with a non-finite entry.
-pub(crate) fn to_matrix(rows: &[Vec<f64>]) -> Result<DMatrix<f64>, String> {
-    let n = rows.len();
-    let m = rows.first().map_or(0, Vec::len);
-    if n == 0 || m == 0 {
-        return Err("must be a non-empty list of non-empty rows".into());
-    }
-    for (i, row) in rows.iter().enumerate() {
-        if row.len() != m {
-            return Err(format!(
-                "row {i} has {} entries but row 0 has {m} (rows must be equally long)",
-                row.len()
-            ));
-        }
-        if let Some(j) = row.iter().position(|v| !v.is_finite()) {
-            return Err(format!("entry [{i}][{j}] must be finite, got {}", row[j]));
-        }
-    }
-    Ok(DMatrix::from_fn(n, m, |i, j| rows[i][j]))
-}
-
-/// The square matrix at `key`, recording a problem (and returning `None`) when it is not a
-/// finite matrix or not square.
-pub(crate) fn checked_square(c: &mut Checks, key: &str, rows: &[Vec<f64>]) -> Option<DMatrix<f64>> {
-    checked_matrix(c, key, rows, (None, None), "square").filter(|a| {
-        if !a.is_square() {
-            c.fail(
-                key,
-                &format!("must be square, got {}×{}", a.nrows(), a.ncols()),
-            );
-        }
-        a.is_square()
-    })
-}
-
-/// The matrix at `key`, recording a problem (and returning `None`) when it is not a finite
-/// rectangular matrix or not of the `rows × cols` shape given (`None` = any).
-pub(crate) fn checked_matrix(
-    c: &mut Checks,
-    key: &str,
-    rows: &[Vec<f64>],
-    shape: (Option<usize>, Option<usize>),
-    what: &str,
-) -> Option<DMatrix<f64>> {
-    let m = match to_matrix(rows) {
-        Ok(m) => m,
-        Err(reason) => {
-            c.fail(key, &reason);
-            return None;
-        }
-    };
-    let (r, cl) = m.shape();
-    let bad_rows = shape.0.is_some_and(|e| e != r);
-    let bad_cols = shape.1.is_some_and(|e| e != cl);
-    if bad_rows || bad_cols {
-        let show = |d: Option<usize>, got: usize| d.unwrap_or(got).to_string();
-        c.fail(
-            key,
-            &format!(
-                "must be {}×{} ({what}), got {r}×{cl}",
-                show(shape.0, r),
-                show(shape.1, cl)
-            ),
-        );
-        return None;
-    }
-    Some(m)
-}
-
-/// Records a problem for each entry of `v` that is not finite and > 0 (`key[i]`), and one for a
-/// length other than `len`.
-pub(crate) fn positive_entries(c: &mut Checks, key: &str, v: &[f64], len: Option<usize>) {
-    if let Some(len) = len {
-        if v.len() != len {
-            c.fail(key, &format!("must have {len} entries, got {}", v.len()));
-            return;
-        }
-    }
-    if v.is_empty() {
-        c.fail(key, "must not be empty");
-    }
-    for (i, &x) in v.iter().enumerate() {
-        c.positive(&format!("{key}[{i}]"), x);
-    }
-}
-
-/// The controller period must be finite and > 0.
-pub(crate) fn check_period(c: &mut Checks, key: &str, period_s: f64) {
-    c.positive(key, period_s);
-}

@@ -1,5 +1,9 @@
 //! The first-order actuator of study 001, integrated exactly under a zero-order hold.
 //!
+//! Why beside the surface models: it is an actuator model like those of [`super::Surface`] —
+//! `u̇ = ελ(u − u_c)` is their first-order model written in study 001's slow-actuator form (time
+//! scale ε, eigenvalue λ) — without limits or failures, since study 001's benchmark has none.
+//!
 //! Why exact: `u̇ = ελ(u − u_c)` is linear with a command held over the frame, so the exact
 //! update `u ← u_c + (u − u_c) e^{ελ dt}` costs one `exp` and has no step-size limit. A slow
 //! actuator (small ε) is the point of the study; an approximate integrator would add its own lag.
@@ -49,7 +53,7 @@ pub struct ActuatorState {
 ///
 /// Call contract:
 /// - [`FirstOrderActuator::new`] validates the config and starts at `u = u0`.
-/// - [`FirstOrderActuator::step`]`(u_c, dt)` holds `u_c` over `dt ≥ 0`, applies the exact update
+/// - [`FirstOrderActuator::step`]`(dt, u_c)` holds `u_c` over `dt ≥ 0`, applies the exact update
 ///   `u ← u_c + (u − u_c) e^{ελ dt}` and returns the new position and the rate `ελ(u − u_c)` at
 ///   the end of the interval. No allocation, no clock.
 /// - [`FirstOrderActuator::reset`] returns to `u0`.
@@ -90,7 +94,7 @@ impl FirstOrderActuator {
 
     /// Holds `u_c` over `dt` and returns the new position and rate.
     #[must_use]
-    pub fn step(&mut self, u_c: f64, dt: f64) -> ActuatorState {
+    pub fn step(&mut self, dt: f64, u_c: f64) -> ActuatorState {
         self.u = u_c + (self.u - u_c) * (self.pole * dt).exp();
         ActuatorState {
             position: self.u,
@@ -117,14 +121,14 @@ mod tests {
         let (u_c, dt) = (2.0, 1e-3);
         for k in 1..=20_000 {
             let t = k as f64 * dt;
-            let s = act.step(u_c, dt);
+            let s = act.step(dt, u_c);
             let exact = u_c + (0.25 - u_c) * (-0.1 * t).exp();
             assert!((s.position - exact).abs() < 1e-12, "t = {t}");
             assert!((s.rate - (-0.1) * (exact - u_c)).abs() < 1e-12);
         }
         // One big step is exact too (no step-size limit).
         act.reset();
-        let s = act.step(u_c, 20.0);
+        let s = act.step(20.0, u_c);
         assert!((s.position - (u_c + (0.25 - u_c) * (-2.0f64).exp())).abs() < 1e-12);
     }
 
