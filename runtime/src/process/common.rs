@@ -11,8 +11,8 @@ use crate::log::LogError;
 use crate::scenario::{FaultKind, FaultSection};
 use crate::time::Topology;
 use crate::transport::{
-    quiet_iceoryx2, Alarm, Doorbell, IoError, Publisher, QueueDepth, RunId, Subscriber, Transport,
-    TransportBuilder, TransportError,
+    quiet_iceoryx2, Alarm, Doorbell, IoError, Publisher, QueueDepth, Rings, RunId, Subscriber,
+    Transport, TransportBuilder, TransportError,
 };
 use aeroloop_schemas::{Heartbeat, NodeRole, SampleError, Tick, Validate, NODE_ROLES};
 use std::time::{Duration, Instant};
@@ -203,15 +203,16 @@ pub fn receive_tick(
     Ok(())
 }
 
-/// Waits on the doorbell once; errors on a termination request or an expired watchdog.
+/// Waits on the doorbell once and returns what rang; errors on a termination request or an
+/// expired watchdog.
 pub fn wait(
     doorbell: &Doorbell,
     role: NodeRole,
     since: Instant,
     watchdog: Duration,
     what: &dyn Fn() -> String,
-) -> Result<(), NodeError> {
-    doorbell.wait()?;
+) -> Result<Rings, NodeError> {
+    let rings = doorbell.wait()?;
     if signals::termination_requested() {
         return Err(NodeError::Terminated(role));
     }
@@ -223,7 +224,7 @@ pub fn wait(
             waiting_for: what(),
         });
     }
-    Ok(())
+    Ok(rings)
 }
 
 /// How long a node waits without progress: the watchdog once ticking, and while joining at least

@@ -103,6 +103,8 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
     let mut pending: Option<Tick> = None;
     let mut since = Instant::now();
     let mut started = false;
+    // Turns given and not yet taken (one per frame this node is scheduled in).
+    let mut turns: u64 = 0;
     let result = (|| loop {
         let had_tick = pending.map(|t| t.header.frame);
         receive_tick(&ticks, role, &mut pending)?;
@@ -120,7 +122,12 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                 pending = None;
                 continue;
             }
-            if runner.ready(topo, &tick, &inbox) {
+            // A node steps a frame only on its turn — rung by the node before it in the frame's
+            // chain, or by the scheduler — never on seeing the tick early (an alarm ring): a node
+            // that stepped before its predecessor would ring on before it, and the chain behind
+            // would never be rung.
+            if turns > 0 && runner.ready(topo, &tick, &inbox) {
+                turns -= 1;
                 inject_faults(ctx, role, tick.header.sample_time_ns as f64 * 1e-9, false)?;
                 if let Some(p) = runner.step(topo, &tick, &inbox) {
                     ports.publish(topo, p, &tick)?;
@@ -140,7 +147,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
             Some(t) => format!("the inputs released in frame {}", t.header.frame),
             None => "the next tick".to_string(),
         };
-        wait(&doorbell, role, since, patience(ctx, started), &what)?;
+        turns += wait(&doorbell, role, since, patience(ctx, started), &what)?.turns;
     })();
     if let Err(e) = &result {
         // Tell the scheduler at once rather than by its watchdog (best effort: we are failing).

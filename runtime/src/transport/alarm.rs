@@ -3,6 +3,7 @@
 //! semaphore event polls; see [`super::Doorbell::wait`]).
 use super::attach::TransportBuilder;
 use super::error::TransportError;
+use super::ports::Ring;
 use super::run::RunId;
 use aeroloop_schemas::NodeRole;
 use std::time::Duration;
@@ -41,7 +42,7 @@ impl Alarm {
                 };
                 while !stop_flag.load(Ordering::Relaxed) {
                     std::thread::sleep(period);
-                    let _ = ringer.ring();
+                    let _ = ringer.ring_as(Ring::Alarm);
                 }
             })
             .map_err(|source| TransportError::AlarmThread {

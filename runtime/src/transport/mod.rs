@@ -25,7 +25,7 @@ mod sets;
 pub use alarm::Alarm;
 pub use attach::{quiet_iceoryx2, Transport, TransportBuilder};
 pub use error::{IoError, TransportError};
-pub use ports::{Doorbell, Publisher, Ringer, Subscriber};
+pub use ports::{Doorbell, Publisher, Ring, Ringer, Rings, Subscriber};
 pub use run::{cleanup_run, leftovers, run_config, CleanupReport, RunId, RunIdError};
 pub use service::{FastIpc, QueueDepth, Svc};
 pub use sets::{

@@ -10,6 +10,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher as IoxPublisher;
 use iceoryx2::port::subscriber::Subscriber as IoxSubscriber;
+use iceoryx2::prelude::EventId;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
 /// A typed publisher of one topic (one per topic and source node).
@@ -69,21 +70,58 @@ pub struct Doorbell {
 
 impl Doorbell {
     /// Blocks (in the kernel, on the semaphore's futex) until rung or interrupted by a signal;
-    /// drains every pending ring. Returns the rings seen (0 when a signal interrupted the wait).
+    /// drains every pending ring. Returns the rings seen, by kind (none when a signal interrupted
+    /// the wait, or when the semaphore's count outlived the ring it stood for).
     ///
     /// There is deliberately no timed wait: iceoryx2 0.10 implements the semaphore's timed wait
     /// on the monotonic clock as a yield-and-sleep poll, which is neither blocking nor fast. Bounded
     /// waiting comes from an [`Alarm`] ringing the doorbell instead.
-    pub fn wait(&self) -> Result<u64, IoError> {
-        match self.port.blocking_wait(|_| {}) {
-            Ok(n) => Ok(n),
-            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(0),
+    pub fn wait(&self) -> Result<Rings, IoError> {
+        let mut rings = Rings::default();
+        let seen = self.port.blocking_wait(|e| {
+            if e.id == Ring::Alarm.event_id() {
+                rings.alarms += e.count;
+            } else {
+                rings.turns += e.count;
+            }
+        });
+        match seen {
+            Ok(_) => Ok(rings),
+            Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(rings),
             Err(source) => Err(IoError::Wait {
                 node: self.node.name(),
                 source,
             }),
         }
     }
+}
+
+/// Why a doorbell rings: the two event ids of a doorbell service.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ring {
+    /// It is the node's turn: the node before it in the frame's chain is done, or the scheduler
+    /// has work for it.
+    Turn,
+    /// The node's own alarm: look at signals and the watchdog; nothing is owed.
+    Alarm,
+}
+
+impl Ring {
+    fn event_id(self) -> EventId {
+        EventId::new(match self {
+            Ring::Turn => 0,
+            Ring::Alarm => 1,
+        })
+    }
+}
+
+/// What woke a doorbell wait, counted by kind (both 0 after a signal or a spurious wake).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Rings {
+    /// Turns given since the last wait.
+    pub turns: u64,
+    /// Alarm rings since the last wait.
+    pub alarms: u64,
 }
 
 /// The ringing end of another node's doorbell.
@@ -93,10 +131,16 @@ pub struct Ringer {
 }
 
 impl Ringer {
-    /// Rings the doorbell.
+    /// Rings the doorbell: it is the target's turn (the previous node of the frame's chain is
+    /// done, or the scheduler has work for it).
     pub fn ring(&self) -> Result<(), IoError> {
+        self.ring_as(Ring::Turn)
+    }
+
+    /// Rings the doorbell as `kind`.
+    pub fn ring_as(&self, kind: Ring) -> Result<(), IoError> {
         self.port
-            .notify()
+            .notify_with_custom_event_id(kind.event_id())
             .map(|_| ())
             .map_err(|source| IoError::Ring {
                 node: self.node.name(),
