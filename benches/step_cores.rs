@@ -5,7 +5,8 @@
 //! - one step of a 3-axis PI + dynamic-inversion loop with OCM over 31 basis functions (issue 3:
 //!   target under 5 µs);
 //! - one sample of RLS with directional forgetting for 8 parameters, one GPC redesign with
-//!   n_y = 20, n_u = 10 and one GPC step (issue 4);
+//!   n_y = 20, n_u = 10, one GPC step and one R-S-T redesign (issue 4);
+//! - one step of the F-16 plant node of `deploy/f16-ocm-aft-cg.toml` through `StepCore`;
 //! - the controller cores of studies 002–004 at the settings of their shipped scenarios: the L1
 //!   controller of `deploy/linear-l1.toml`, the anti-windup MRAC of
 //!   `deploy/scalar-anti-windup.toml`, the LQR-with-integral state loop with OCM of
@@ -34,12 +35,14 @@ use aeroloop_components::adaptive::{
 use aeroloop_components::f16::{trim, F16Config, TrimRequest, TrimSolverConfig, F16};
 use aeroloop_components::ident::{Forgetting, Rls, RlsConfig};
 use aeroloop_components::nodes::PilotInput;
-use aeroloop_components::redesign::{ArxModel, GpcConfig, GpcController, Redesign};
+use aeroloop_components::redesign::{
+    ArxModel, GpcConfig, GpcController, PoleSpec, Redesign, RstConfig, RstController,
+};
 use aeroloop_components::{EstimatorNode, MiacNode};
 use aeroloop_runtime::log::LogWriter;
 use aeroloop_runtime::process::inprocess::run_in_process;
 use aeroloop_runtime::transport::RunId;
-use aeroloop_schemas::{FrameTime, Inputs, NodeRole, Outputs, StepCore};
+use aeroloop_schemas::{FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore, SurfacePositions};
 use nalgebra::SVector;
 use std::hint::black_box;
 use std::path::Path;
@@ -237,6 +240,28 @@ fn main() {
         gpc_step,
         "per sample",
     );
+
+    let rst_cfg = RstConfig {
+        sample_period_s: 0.02,
+        closed_loop_poles: vec![PoleSpec::Continuous {
+            omega_rad_s: 5.0,
+            zeta: 0.7,
+        }],
+        tracking_poles: vec![],
+        integrator: true,
+    };
+    let mut rst = RstController::new(&rst_cfg, &models[0]).expect("R-S-T");
+    let rst_redesign = measure(5_000, |i| {
+        rst.redesign(black_box(&models[i % models.len()]))
+            .expect("redesign");
+    });
+    row(
+        "R-S-T redesign (pole placement, Sylvester 7×7)",
+        rst_redesign,
+        "per redesign",
+    );
+
+    f16_node_row();
 
     l1_row();
     anti_windup_row();
@@ -442,6 +467,40 @@ fn share(cost: (f64, f64, f64), period_ns: f64) -> String {
 /// Study 002's L1 controller as `deploy/linear-l1.toml` flies it: 6 extended states, 3 inputs,
 /// `D(s) = 1/s` with k = 20, Γ = 10⁵, 4 predictor/law sub-steps per 1 ms frame, through the
 /// elevator/rudder effectiveness loss at 5 s.
+/// The F-16 plant node of `deploy/f16-ocm-aft-cg.toml` through `StepCore`: RK4, the effect map of
+/// the split elevator, sensors — what the plant process does each 1 ms frame.
+fn f16_node_row() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/f16-ocm-aft-cg.toml");
+    let loaded = scenario::load(&path).expect("scenario");
+    let mut node = aeroloop::wiring::core_for(NodeRole::Plant, &loaded.value).expect("plant");
+    let mut surfaces = SurfacePositions::blank(NodeRole::Actuator);
+    let mut out = Outputs::default();
+    let cost = measure(20_000, |i| {
+        // An elevator doublet of 0.5° keeps the state moving.
+        let d = if (i / 500) % 2 == 0 { 0.5 } else { -0.5 };
+        surfaces
+            .set(&[d, d, 0.0, 0.0], &[0.0; 4])
+            .expect("four surfaces");
+        let inputs = Inputs {
+            surfaces: Some(surfaces),
+            ..Inputs::default()
+        };
+        let time = FrameTime {
+            frame: i as u64 + 1,
+            t: (i + 1) as f64 * 1e-3,
+            dt: 1e-3,
+        };
+        out.clear();
+        node.step(&time, black_box(&inputs), &mut out);
+    });
+    assert!(out.sensors.is_some(), "the plant node published");
+    row(
+        "F-16 plant node step (f16-ocm-aft-cg, via StepCore)",
+        cost,
+        &format!("{:.3} % of a 1 ms frame", cost.0 / 1e6 * 100.0),
+    );
+}
+
 fn l1_row() {
     let flight = fly("linear-l1.toml");
     let ControllerConfig::L1(cfg) = &flight.scenario.controller else {

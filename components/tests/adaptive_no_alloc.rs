@@ -1,14 +1,13 @@
 //! One step of a 3-axis inner loop (PI + dynamic inversion + OCM, 31 basis functions) allocates
 //! nothing: a counting global allocator (per thread) proves it, for a scalar and a full `Γ`.
-//! Construction may allocate; only steps are measured. The time per step is printed (not
-//! asserted; run with `--release -- --nocapture` for a meaningful number).
+//! Construction may allocate; only steps are counted. The time per step is measured by
+//! `cargo bench --bench step_cores`.
 use aeroloop_components::adaptive::{
     AdaptiveLawConfig, AugmentationConfig, BasisConfig, BasisTerm, DivergenceConfig, GainConfig,
     InnerLoopConfig, InnerLoopController, InnerLoopInputs, LawConfig, PiDynamicInversionConfig,
     SecondOrderAxisConfig, SecondOrderReferenceConfig, WeightBoundConfig,
 };
 use std::hint::black_box;
-use std::time::Instant;
 
 mod alloc_counter;
 use alloc_counter::allocations_in;
@@ -157,19 +156,5 @@ fn an_inner_loop_step_with_31_basis_functions_does_not_allocate() {
         assert_eq!(n, 0, "{name}: {n} allocations in 1000 steps");
         let weights = ctl.law().expect("augmented").weights().norm();
         assert!(weights > 0.0 && weights.is_finite());
-        // Time per step (informative only; not asserted).
-        let steps = if cfg!(debug_assertions) {
-            2_000
-        } else {
-            100_000
-        };
-        let start = Instant::now();
-        let _ = black_box(run(&mut ctl, 1010, steps));
-        let per_step = start.elapsed().as_secs_f64() / steps as f64;
-        println!(
-            "{name}: {:.3} µs per step (3 axes, 6 z, 3 surfaces, 31 basis functions, OCM; {} build)",
-            per_step * 1e6,
-            if cfg!(debug_assertions) { "debug" } else { "release" }
-        );
     }
 }

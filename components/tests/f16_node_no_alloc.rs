@@ -1,6 +1,6 @@
 //! The F-16 plant node's `step` allocates nothing — through a CG change, sensors, a rejected
 //! surface sample with its event — counted by a per-thread counting global allocator. The time
-//! per step is printed, not asserted.
+//! per step is measured by `cargo bench --bench step_cores`.
 use aeroloop_components::sensors::SensorSetConfig;
 use aeroloop_components::{F16PlantConfig, F16PlantNode};
 use aeroloop_schemas::{FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore, SurfacePositions};
@@ -74,29 +74,5 @@ fn the_f16_plant_node_steps_without_allocating() {
         node.model().xcg(),
         0.40,
         "the CG change happened inside the loop"
-    );
-
-    // The time per step, printed, not asserted (run with `--release -- --nocapture`).
-    let inputs = Inputs {
-        surfaces: Some(good),
-        ..Inputs::default()
-    };
-    let mut out = Outputs::default();
-    let steps = 20_000u64;
-    let start = std::time::Instant::now();
-    for k in 1000..1000 + steps {
-        let time = FrameTime {
-            frame: k,
-            t: k as f64 * 1e-3,
-            dt: 1e-3,
-        };
-        out.clear();
-        node.step(&time, std::hint::black_box(&inputs), &mut out);
-    }
-    let per_step = start.elapsed().as_secs_f64() / steps as f64;
-    println!(
-        "F-16 plant node step (RK4, effect map, 2 sensors): {:.2} us, {:.3} % of a 1 ms frame",
-        per_step * 1e6,
-        per_step / 1e-3 * 100.0
     );
 }

@@ -1,7 +1,6 @@
 //! The per-sample control laws of the redesign module (R-S-T and GPC) allocate nothing, nor does
 //! a redesign through the supervisor, measured by a counting global allocator (per thread, so
-//! the harness does not disturb it). Also prints the time of one GPC redesign (n_y = 20,
-//! n_u = 10) for the lead's benchmark; run with `--release` for the figure.
+//! the harness does not disturb it). Their cost is measured by `cargo bench --bench step_cores`.
 use aeroloop_components::redesign::{
     ArxModel, GpcConfig, GpcController, PoleSpec, Redesign, RedesignSupervisor, RstConfig,
     RstController, SupervisorConfig,
@@ -70,41 +69,4 @@ fn gpc_step_and_redesign_do_not_allocate() {
         }
     });
     assert_eq!(n, 0);
-}
-
-#[test]
-fn print_gpc_redesign_time() {
-    let mut gpc = GpcController::new(&GpcConfig::default(), &model(-1.5)).unwrap();
-    let runs = 2000u32;
-    let start = std::time::Instant::now();
-    for i in 0..runs {
-        let m = model(-1.5 + 1e-6 * f64::from(i));
-        gpc.redesign(std::hint::black_box(&m)).unwrap();
-    }
-    let per = start.elapsed() / runs;
-    let start = std::time::Instant::now();
-    for _ in 0..runs {
-        let _ = std::hint::black_box(gpc.step(1.0, 0.5));
-    }
-    let step = start.elapsed() / runs;
-    let cfg = RstConfig {
-        sample_period_s: 0.02,
-        closed_loop_poles: vec![PoleSpec::Continuous {
-            omega_rad_s: 5.0,
-            zeta: 0.7,
-        }],
-        tracking_poles: vec![],
-        integrator: true,
-    };
-    let mut rst = RstController::new(&cfg, &model(-1.5)).unwrap();
-    let start = std::time::Instant::now();
-    for i in 0..runs {
-        let m = model(-1.5 + 1e-6 * f64::from(i));
-        rst.redesign(std::hint::black_box(&m)).unwrap();
-    }
-    println!(
-        "R-S-T (Sylvester 7×7 in a 32×32 LU): redesign {:?}",
-        start.elapsed() / runs
-    );
-    println!("GPC (n_y = 20, n_u = 10, deg A = 3, deg q⁻ᵈB = 3): redesign {per:?}, step {step:?}");
 }
