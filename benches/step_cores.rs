@@ -24,7 +24,7 @@
 //! `BATCHES` batches of `n` iterations after a warm-up; the table gives the median, minimum and
 //! maximum time per iteration over the batches. Run: `cargo bench --bench step_cores`.
 use aeroloop::run::log_header;
-use aeroloop::scenario::{self, ControllerConfig, Scenario};
+use aeroloop::scenario::{self, ControllerConfig, PlantConfig, Scenario};
 use aeroloop::wiring::all_cores;
 use aeroloop_components::actuators::{f16_split_elevator, study_000_fourth_order, SurfaceSet};
 use aeroloop_components::adaptive::anti_windup::AntiWindupMrac;
@@ -38,7 +38,7 @@ use aeroloop_components::nodes::PilotInput;
 use aeroloop_components::redesign::{
     ArxModel, GpcConfig, GpcController, PoleSpec, Redesign, RstConfig, RstController,
 };
-use aeroloop_components::{EstimatorNode, MiacNode};
+use aeroloop_components::{EstimatorNode, F16PlantNode, MiacNode};
 use aeroloop_runtime::log::LogWriter;
 use aeroloop_runtime::process::inprocess::run_in_process;
 use aeroloop_runtime::transport::RunId;
@@ -467,33 +467,53 @@ fn share(cost: (f64, f64, f64), period_ns: f64) -> String {
 /// Study 002's L1 controller as `deploy/linear-l1.toml` flies it: 6 extended states, 3 inputs,
 /// `D(s) = 1/s` with k = 20, Γ = 10⁵, 4 predictor/law sub-steps per 1 ms frame, through the
 /// elevator/rudder effectiveness loss at 5 s.
-/// The F-16 plant node of `deploy/f16-ocm-aft-cg.toml` through `StepCore`: RK4, the effect map of
-/// the split elevator, sensors — what the plant process does each 1 ms frame.
+/// The F-16 plant node of `deploy/f16-ocm-aft-cg.toml` through `StepCore`: RK4, the effect map,
+/// the sensors — what the plant process does each 1 ms frame. The flight restarts from the trim
+/// every 5 s of simulated time (before the scenario's CG shift at 13 s, after which the airframe
+/// departs without its controller), so every step is a step of a flight near trim.
 fn f16_node_row() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/f16-ocm-aft-cg.toml");
     let loaded = scenario::load(&path).expect("scenario");
-    let mut node = aeroloop::wiring::core_for(NodeRole::Plant, &loaded.value).expect("plant");
+    let PlantConfig::F16(config) = &loaded.value.plant else {
+        panic!("f16-ocm-aft-cg flies the F-16");
+    };
+    let mut trimmed = F16PlantNode::new(config).expect("F-16 plant");
+    if let Some(sensors) = &loaded.value.sensors {
+        trimmed = trimmed.with_sensors(sensors).expect("sensors");
+    }
+    let mut node = trimmed.clone();
     let mut surfaces = SurfacePositions::blank(NodeRole::Actuator);
     let mut out = Outputs::default();
+    let mut published = 0u64;
     let cost = measure(20_000, |i| {
-        // An elevator doublet of 0.5° keeps the state moving.
-        let d = if (i / 500) % 2 == 0 { 0.5 } else { -0.5 };
+        let k = (i % 5000) as u64;
+        if k == 0 {
+            node = trimmed.clone();
+        }
+        // A 0.5° elevator doublet about trim (the scenario's surfaces: elevator, aileron, rudder,
+        // as deviations from trim).
+        let d = if (k / 500) % 2 == 0 { 0.5 } else { -0.5 };
         surfaces
-            .set(&[d, d, 0.0, 0.0], &[0.0; 4])
-            .expect("four surfaces");
+            .set(&[d, 0.0, 0.0], &[0.0; 3])
+            .expect("elevator, aileron, rudder");
         let inputs = Inputs {
             surfaces: Some(surfaces),
             ..Inputs::default()
         };
         let time = FrameTime {
-            frame: i as u64 + 1,
-            t: (i + 1) as f64 * 1e-3,
+            frame: k,
+            t: k as f64 * 1e-3,
             dt: 1e-3,
         };
         out.clear();
         node.step(&time, black_box(&inputs), &mut out);
+        published += u64::from(out.sensors.is_some());
     });
-    assert!(out.sensors.is_some(), "the plant node published");
+    assert_eq!(
+        published,
+        20_000 * (BATCHES as u64 + 1),
+        "the plant node published every step"
+    );
     row(
         "F-16 plant node step (f16-ocm-aft-cg, via StepCore)",
         cost,
