@@ -83,10 +83,10 @@ fn measure(scenario: &Path, dir: &Path, mode: &Mode, round: usize) -> Sample {
             if w.topic == aeroloop_schemas::Topic::Tick as u16 {
                 // The logger receives ticks in batches of its window: the publish stamp is when
                 // the scheduler released the tick.
-                stamps.push(if w.publish_wall_ns != 0 {
-                    w.publish_wall_ns
+                stamps.push(if w.publish_ns != 0 {
+                    w.publish_ns
                 } else {
-                    w.receive_wall_ns
+                    w.receive_ns
                 });
             }
         }

@@ -64,6 +64,9 @@ struct RunArgs {
     /// Print the summary as JSON instead of tables.
     #[arg(long)]
     json: bool,
+    /// Fly on wall-clock frames at the base rate (as `[run] mode = "realtime"`).
+    #[arg(long, conflicts_with = "in_process")]
+    realtime: bool,
 }
 
 // The arguments of `aeroloop check` (a plain comment: a doc comment here would replace the subcommand's).
@@ -90,6 +93,9 @@ struct NodeArgs {
     /// Pin to this CPU.
     #[arg(long)]
     cpu: Option<usize>,
+    /// Real time whatever the scenario's `[run] mode` says.
+    #[arg(long)]
+    realtime: bool,
 }
 
 // The arguments of `aeroloop trim` (a plain comment: a doc comment here would replace the subcommand's).
@@ -252,6 +258,7 @@ fn run_scenario(args: RunArgs) -> ExitCode {
         run_id: Some(run_id),
         pin_all: args.pin_all,
         progress: !args.json,
+        realtime: args.realtime,
     };
     match run::run(&loaded, &opts) {
         Ok(result) => {
@@ -313,6 +320,7 @@ fn node(args: NodeArgs) -> ExitCode {
         run_id,
         log: args.log,
         cpu: args.cpu,
+        realtime: args.realtime,
     };
     match run::node(&loaded, &opts) {
         Ok(()) => ExitCode::SUCCESS,

@@ -27,6 +27,8 @@ pub struct RunOptions {
     pub pin_all: Option<usize>,
     /// Show a progress bar (when stderr is a terminal).
     pub progress: bool,
+    /// Fly on wall-clock frames whatever `[run] mode` says.
+    pub realtime: bool,
 }
 
 /// What a run came to.
@@ -155,6 +157,9 @@ pub fn run(loaded: &Loaded<Scenario>, opts: &RunOptions) -> anyhow::Result<RunRe
             if let Some(cpu) = opts.pin_all {
                 cmd.arg("--cpu").arg(cpu.to_string());
             }
+            if opts.realtime {
+                cmd.arg("--realtime");
+            }
             cmd.stdin(Stdio::null())
                 .stdout(Stdio::null())
                 .stderr(Stdio::inherit());
@@ -183,18 +188,21 @@ pub struct NodeOptions {
     pub log: Option<PathBuf>,
     /// Pin to this CPU.
     pub cpu: Option<usize>,
+    /// Real time whatever `[run] mode` says.
+    pub realtime: bool,
 }
 
 /// Runs one node process of a group.
 pub fn node(loaded: &Loaded<Scenario>, opts: &NodeOptions) -> anyhow::Result<()> {
     let s = &loaded.value;
-    let ctx = s.node_context(&opts.run_id, opts.role, opts.cpu)?;
+    let ctx = s.node_context(&opts.run_id, opts.role, opts.cpu, s.mode(opts.realtime))?;
     match opts.role {
         NodeRole::Scheduler => scheduler::run_scheduler(&ctx)?,
         NodeRole::Logger => {
             let default = default_log_path(s, &opts.run_id);
             let path: &Path = opts.log.as_deref().unwrap_or(&default);
-            logger::run_logger(&ctx, path, &log_header(loaded, &opts.run_id, "lockstep"))?;
+            let mode = s.mode(opts.realtime).name();
+            logger::run_logger(&ctx, path, &log_header(loaded, &opts.run_id, mode))?;
         }
         role => shell::run_core_node(&ctx, wiring::core_for(role, s)?)?,
     }

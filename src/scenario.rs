@@ -9,9 +9,10 @@ use aeroloop_components::{
     InnerLoopNodeConfig, L1NodeConfig, MiacNodeConfig, PassThroughEstimatorConfig,
     ScalarControllerConfig, ScalarPlantConfig, StateLoopNodeConfig,
 };
+use aeroloop_runtime::process::common::{FrameTiming, Profile};
 use aeroloop_runtime::process::NodeContext;
 use aeroloop_runtime::scenario::{
-    self as loader, FaultSection, Loaded, NodesSection, RunSection, ScenarioLoadError,
+    self as loader, FaultSection, Loaded, NodesSection, RunMode, RunSection, ScenarioLoadError,
     SchedulerSection, ValueError,
 };
 use aeroloop_runtime::time::{standard_links, Topology};
@@ -112,6 +113,10 @@ impl Scenario {
         out.extend(self.run.validate("run"));
         out.extend(self.scheduler.validate("scheduler"));
         out.extend(self.nodes.validate("nodes"));
+        out.extend(
+            self.nodes
+                .validate_timing("nodes", self.scheduler.base_rate_hz),
+        );
         out.extend(FaultSection::validate_all(&self.fault, "fault"));
         let plant = match &self.plant {
             PlantConfig::Scalar(p) => p.validate(),
@@ -484,21 +489,62 @@ impl Scenario {
         )
     }
 
-    /// What a node process of run `run` needs; `cpu` overrides the scenario's pinning.
+    /// What a node process of run `run` needs; `cpu` overrides the scenario's pinning and
+    /// `mode` its `[run] mode` (`aeroloop run --realtime`).
     pub fn node_context(
         &self,
         run: &RunId,
         role: NodeRole,
         cpu: Option<usize>,
+        mode: RunMode,
     ) -> anyhow::Result<NodeContext> {
+        let topology = self.topology()?;
+        let node = self.nodes.get(role);
         Ok(NodeContext {
             run: run.clone(),
-            topology: self.topology()?,
             watchdog: Duration::from_millis(self.scheduler.watchdog_ms),
             faults: self.fault.clone(),
-            cpu: cpu.or(self.nodes.get(role).cpu),
+            cpu: cpu.or(node.cpu),
             log_window: self.scheduler.log_window,
+            mode,
+            frames: self.frame_timing(topology.base_dt_ns()),
+            profile: Profile {
+                priority: node.priority,
+                mlockall: node.mlockall,
+                wait: node.wait,
+                required: self.run.require_realtime,
+            },
+            topology,
         })
+    }
+
+    /// Every node's release and deadline within the base frame of `base_dt_ns`.
+    #[must_use]
+    pub fn frame_timing(&self, base_dt_ns: u64) -> FrameTiming {
+        let mut t = FrameTiming::whole_frame(base_dt_ns);
+        t.spin_ns = self.scheduler.spin_us.saturating_mul(1000);
+        t.catch_up = self.scheduler.catch_up;
+        for role in aeroloop_schemas::NODE_ROLES {
+            let n = self.nodes.get(role);
+            let i = role as usize;
+            t.phase_ns[i] = n.phase_us.saturating_mul(1000);
+            t.deadline_ns[i] = match n.budget_us {
+                Some(b) => t.phase_ns[i] + b.saturating_mul(1000),
+                None => base_dt_ns,
+            };
+            t.overrun[i] = n.overrun;
+        }
+        t
+    }
+
+    /// The run's mode: real time when `realtime` (the command line) says so, else `[run] mode`.
+    #[must_use]
+    pub fn mode(&self, realtime: bool) -> RunMode {
+        if realtime {
+            RunMode::Realtime
+        } else {
+            self.run.mode
+        }
     }
 }
 

@@ -15,13 +15,16 @@ pub mod flags {
     /// non-finite command): the sample carries no content and is never valid; consumers hold their
     /// last valid input.
     pub const NO_OUTPUT: u16 = 1 << 3;
+    /// Real time: the producer could not step this frame before its deadline and published its
+    /// last output again, stamped for this frame (`[nodes.<role>] overrun = "republish"`).
+    pub const REPUBLISHED: u16 = 1 << 4;
 }
 
 /// The header that starts every sample.
 ///
 /// `sample_time_ns` is simulated (or, in real time, frame) time and is deterministic;
-/// `publish_wall_ns` is the wall clock at publication and is the only non-deterministic field:
-/// the log keeps it apart from the sample's content.
+/// `publish_ns` is the machine's clock (CLOCK_MONOTONIC) at publication and is not: the log keeps
+/// it apart from the sample's content.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "zero-copy", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
@@ -40,8 +43,9 @@ pub struct Header {
     pub seq: u64,
     /// Simulated time of the frame in nanoseconds.
     pub sample_time_ns: i64,
-    /// Wall-clock time of publication, nanoseconds since the Unix epoch (0 when not stamped).
-    pub publish_wall_ns: u64,
+    /// CLOCK_MONOTONIC at publication, ns (0 when not stamped): the same clock in every process
+    /// of the machine, so a consumer's receive time minus it is the hop's latency.
+    pub publish_ns: u64,
 }
 
 impl Header {

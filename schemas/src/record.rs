@@ -7,9 +7,9 @@
 //! record*:  payload_len: u32 | crc32: u32 | kind: u16 | payload (postcard)
 //! ```
 //! The record CRC covers the kind and the payload. A record of kind `1..=8` is a sample of that
-//! [`Topic`] whose header has `publish_wall_ns` zeroed: it depends only on the scenario and seed.
-//! The wall-clock publish and receive times of that sample follow it in a record of kind
-//! [`WALL_CLOCK_KIND`]. A reader that skips wall-clock records (and the header's provenance) sees
+//! [`Topic`] whose header has `publish_ns` (and a heartbeat's `exec_ns`) zeroed: it depends only on
+//! the scenario and seed. The measured times of that sample — publish, receive, execution, on
+//! CLOCK_MONOTONIC — follow it in a "wall-clock" record of kind [`WALL_CLOCK_KIND`]. A reader that skips wall-clock records (and the header's provenance) sees
 //! the same bytes for two lockstep runs of one scenario and seed.
 //!
 //! Framing is written by hand: it is twelve bytes of fixed layout, and a torn tail must be detected
@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 /// The first bytes of every aeroloop log.
 pub const MAGIC: [u8; 8] = *b"AEROLOG\0";
 /// Version of this file format.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 /// Record kind of a [`WallClockStamp`].
 pub const WALL_CLOCK_KIND: u16 = 0x100;
 /// Bytes of a record's frame before the payload.
@@ -76,7 +76,8 @@ pub struct LogHeader {
     pub provenance: Provenance,
 }
 
-/// The wall-clock times of one sample, kept apart from its content.
+/// The measured times of one sample, kept apart from its content: every stamp is
+/// CLOCK_MONOTONIC, ns ("wall-clock" as opposed to simulated time).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct WallClockStamp {
     /// Topic of the sample.
@@ -87,10 +88,12 @@ pub struct WallClockStamp {
     pub frame: u64,
     /// Sequence number of the sample.
     pub seq: u64,
-    /// Wall clock at publication, ns since the Unix epoch.
-    pub publish_wall_ns: u64,
-    /// Wall clock at which the logger received it.
-    pub receive_wall_ns: u64,
+    /// When it was published.
+    pub publish_ns: u64,
+    /// When the logger received it.
+    pub receive_ns: u64,
+    /// How long the step that made it took (heartbeats; 0 for other samples).
+    pub exec_ns: u64,
 }
 
 /// A decoded record.
@@ -210,11 +213,12 @@ impl RecordEncoder {
         }
     }
 
-    /// Appends a sample record (with `publish_wall_ns` zeroed) followed by its wall-clock record.
-    pub fn push_sample<S: Sample>(&mut self, sample: &S, receive_wall_ns: u64) {
+    /// Appends a sample record (with `publish_ns` zeroed) followed by its wall-clock record.
+    pub fn push_sample<S: Sample>(&mut self, sample: &S, receive_ns: u64) {
         let mut det = *sample;
-        let publish_wall_ns = det.header().publish_wall_ns;
-        det.header_mut().publish_wall_ns = 0;
+        let publish_ns = det.header().publish_ns;
+        det.header_mut().publish_ns = 0;
+        let exec_ns = det.take_exec_ns();
         self.push_payload(S::TOPIC as u16, &det);
         let h = det.header();
         let stamp = WallClockStamp {
@@ -222,8 +226,9 @@ impl RecordEncoder {
             source: h.source,
             frame: h.frame,
             seq: h.seq,
-            publish_wall_ns,
-            receive_wall_ns,
+            publish_ns,
+            receive_ns,
+            exec_ns,
         };
         self.push_payload(WALL_CLOCK_KIND, &stamp);
     }
@@ -411,11 +416,10 @@ pub fn schema_descriptions() -> Vec<SchemaDescription> {
             fields: format!("{}: {fields}", core::any::type_name::<S>()),
         }
     }
-    let h =
-        "header{schema_id,schema_version,source,flags,frame,seq,sample_time_ns,publish_wall_ns}";
+    let h = "header{schema_id,schema_version,source,flags,frame,seq,sample_time_ns,publish_ns}";
     vec![
         d::<Tick>(&format!(
-            "{h}, dt_ns, run_mask, tick_flags, link_count, links[{{topic,consumer,frame}}]"
+            "{h}, dt_ns, run_mask, tick_flags, link_count, due_ns, links[{{topic,consumer,frame}}]"
         )),
         d::<Sensors>(&format!("{h}, len, y[16]")),
         d::<Estimate>(&format!(
@@ -427,7 +431,7 @@ pub fn schema_descriptions() -> Vec<SchemaDescription> {
             "{h}, len, r_len, x_m[16], e[16], r[8], theta_norm, u_ad_norm, adaptation_on"
         )),
         d::<Heartbeat>(&format!(
-            "{h}, state, frame_done, steps, rejected_inputs, held_inputs"
+            "{h}, state, frame_done, steps, rejected_inputs, held_inputs, overruns, frames_skipped, late_inputs, exec_ns (kept apart)"
         )),
         d::<Event>(&format!("{h}, severity, code, value, text[32]")),
     ]
@@ -443,7 +447,7 @@ mod tests {
         s.header.schema_version = 1;
         s.header.source = 1;
         s.header.frame = frame;
-        s.header.publish_wall_ns = 123_456 + frame;
+        s.header.publish_ns = 123_456 + frame;
         s.set(&[0.25, -1.5]).unwrap();
         s
     }
@@ -458,7 +462,7 @@ mod tests {
             panic!("not sensors")
         };
         assert_eq!(
-            s.header.publish_wall_ns, 0,
+            s.header.publish_ns, 0,
             "wall clock must not be in the content"
         );
         assert_eq!(s.values(), &[0.25, -1.5]);
@@ -467,10 +471,7 @@ mod tests {
         let Record::WallClock(w) = decode_record(&raw2).unwrap() else {
             panic!("not wall clock")
         };
-        assert_eq!(
-            (w.publish_wall_ns, w.receive_wall_ns, w.frame),
-            (123_459, 999, 3)
-        );
+        assert_eq!((w.publish_ns, w.receive_ns, w.frame), (123_459, 999, 3));
         assert_eq!(raw.framed_len + raw2.framed_len, bytes.len());
     }
 
@@ -480,7 +481,7 @@ mod tests {
         let mut b = RecordEncoder::default();
         let mut s = sensors(1);
         a.push_sample(&s, 1);
-        s.header.publish_wall_ns = 777;
+        s.header.publish_ns = 777;
         b.push_sample(&s, 2);
         let (ra, rb) = (
             split_record(a.bytes()).unwrap(),
@@ -555,7 +556,7 @@ mod tests {
             frame: u64::MAX,
             seq: u64::MAX,
             sample_time_ns: i64::MIN,
-            publish_wall_ns: u64::MAX,
+            publish_ns: u64::MAX,
         };
         let mut tel = ControllerTelemetry {
             header: tick.header,

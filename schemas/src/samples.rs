@@ -17,6 +17,10 @@ pub trait Sample:
     fn header(&self) -> &Header;
     /// The header, for the shell that stamps it.
     fn header_mut(&mut self) -> &mut Header;
+    /// Takes the execution time the sample carries (a heartbeat's last step), leaving 0: it is
+    /// measured, not simulated, so the log keeps it apart from the content, like `publish_ns`.
+    /// 0 for samples that carry none.
+    fn take_exec_ns(&mut self) -> u64;
 
     /// An all-zero sample whose header names this type's schema and the given source.
     #[must_use]
@@ -32,6 +36,9 @@ pub trait Sample:
 
 macro_rules! sample {
     ($ty:ty, $topic:expr, $version:expr) => {
+        sample!($ty, $topic, $version, |_s| 0);
+    };
+    ($ty:ty, $topic:expr, $version:expr, |$s:ident| $exec:expr) => {
         impl Sample for $ty {
             const TOPIC: Topic = $topic;
             const VERSION: u16 = $version;
@@ -40,6 +47,10 @@ macro_rules! sample {
             }
             fn header_mut(&mut self) -> &mut Header {
                 &mut self.header
+            }
+            fn take_exec_ns(&mut self) -> u64 {
+                let $s = self;
+                $exec
             }
         }
     };
@@ -108,11 +119,14 @@ pub struct Tick {
     pub link_count: u32,
     /// Padding, always 0.
     pub _pad: u32,
+    /// Real time: CLOCK_MONOTONIC when the tick was due (`t0 + frame·dt`), ns; 0 in lockstep,
+    /// where there are no deadlines.
+    pub due_ns: u64,
     /// The link table.
     #[serde(with = "crate::trimmed")]
     pub links: [LinkRelease; MAX_LINKS],
 }
-sample!(Tick, Topic::Tick, 1);
+sample!(Tick, Topic::Tick, 2);
 
 impl Tick {
     /// Whether `role` runs this tick.
@@ -421,8 +435,21 @@ pub struct Heartbeat {
     pub rejected_inputs: u64,
     /// Frames in which an input was held (no valid released sample) so far.
     pub held_inputs: u64,
+    /// Real time: frames whose step ended after its deadline, or that started after it, so far.
+    pub overruns: u64,
+    /// Real time: frames this node was scheduled in and never stepped (it went on to a newer
+    /// tick), so far.
+    pub frames_skipped: u64,
+    /// Real time: frames stepped at the deadline without an input that had not arrived (held),
+    /// so far.
+    pub late_inputs: u64,
+    /// How long the node's last step took, ns (CLOCK_MONOTONIC; 0 when not measured). Kept apart
+    /// from the content in the log ([`Sample::take_exec_ns`]).
+    pub exec_ns: u64,
 }
-sample!(Heartbeat, Topic::Heartbeat, 1);
+sample!(Heartbeat, Topic::Heartbeat, 2, |hb| core::mem::take(
+    &mut hb.exec_ns
+));
 
 /// Event severities.
 pub mod severity {
@@ -457,6 +484,13 @@ pub mod event_code {
     /// (evicted from the consumer's history, or dropped by a full queue); the last valid one was
     /// held; `value` is the topic id.
     pub const INPUT_LOST: u32 = 9;
+    /// Real time: a step ended after its deadline, or a frame started after it; `value` is how
+    /// late, seconds. Raised for a node's first overruns only; the heartbeat counts them all.
+    pub const OVERRUN: u32 = 10;
+    /// The logger could not write samples of a topic: they arrived for a frame already written or
+    /// beyond its window (real time, a logger that fell behind); `value` is how many, the text
+    /// names the topic. Samples its queues dropped show as gaps in the topic's sequence numbers.
+    pub const LOG_SAMPLES_LOST: u32 = 11;
 }
 
 /// Capacity of an event's text.

@@ -3,7 +3,8 @@
 //! Layout: `<out_dir>/<topic>.csv` (e.g. `sensors.csv`, `controller_telemetry.csv`), one row per
 //! sample, written only for topics that have samples. Every file starts with the columns
 //! `topic,source,frame,seq,sample_time_s,flags`, then — only with [`ExportOptions::wall_clock`] —
-//! `publish_wall_ns,receive_wall_ns` (from the wall-clock record that follows the sample; empty if
+//! `publish_ns,receive_ns,exec_ns` (CLOCK_MONOTONIC, from the wall-clock record that follows the
+//! sample; empty if
 //! it is missing), then the topic's value columns (`y0..`, `x0..`, `u_c0..`, `saturated,u0..,rate0..`,
 //! `theta_norm,u_ad_norm,adaptation_on,x_m0..,e0..,r0..`, ...). Array columns run up to the
 //! largest length seen in the log for that topic; entries beyond a sample's own length are empty.
@@ -28,7 +29,7 @@ use std::path::{Path, PathBuf};
 /// What to export.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct ExportOptions {
-    /// Add the `publish_wall_ns,receive_wall_ns` columns (non-deterministic).
+    /// Add the `publish_ns,receive_ns,exec_ns` columns (measured, non-deterministic).
     pub wall_clock: bool,
 }
 
@@ -112,7 +113,7 @@ fn topic_index(t: Topic) -> usize {
 fn columns(topic: Topic, w: Widths, wall_clock: bool) -> String {
     let mut c = String::from("topic,source,frame,seq,sample_time_s,flags");
     if wall_clock {
-        c.push_str(",publish_wall_ns,receive_wall_ns");
+        c.push_str(",publish_ns,receive_ns,exec_ns");
     }
     let arr = |c: &mut String, name: &str, n: usize| {
         for i in 0..n {
@@ -120,7 +121,7 @@ fn columns(topic: Topic, w: Widths, wall_clock: bool) -> String {
         }
     };
     match topic {
-        Topic::Tick => c.push_str(",dt_ns,run_mask,tick_flags,link_count,links"),
+        Topic::Tick => c.push_str(",dt_ns,run_mask,tick_flags,link_count,due_ns,links"),
         Topic::Sensors => arr(&mut c, "y", w.len),
         Topic::Estimate => {
             c.push_str(",excitation,estimate_flags");
@@ -141,7 +142,9 @@ fn columns(topic: Topic, w: Widths, wall_clock: bool) -> String {
             arr(&mut c, "e", w.len);
             arr(&mut c, "r", w.r_len);
         }
-        Topic::Heartbeat => c.push_str(",state,frame_done,steps,rejected_inputs,held_inputs"),
+        Topic::Heartbeat => c.push_str(
+            ",state,frame_done,steps,rejected_inputs,held_inputs,overruns,frames_skipped,late_inputs",
+        ),
         Topic::Event => c.push_str(",severity,code,value,text"),
     }
     c.push('\n');
@@ -198,17 +201,17 @@ fn row(out: &mut String, record: &Record, w: Widths, wall: Option<Option<&WallCl
     if let Some(stamp) = wall {
         match stamp {
             Some(s) => {
-                let _ = write!(out, ",{},{}", s.publish_wall_ns, s.receive_wall_ns);
+                let _ = write!(out, ",{},{},{}", s.publish_ns, s.receive_ns, s.exec_ns);
             }
-            None => out.push_str(",,"),
+            None => out.push_str(",,,"),
         }
     }
     match record {
         Record::Tick(t) => {
             let _ = write!(
                 out,
-                ",{},{},{},{},",
-                t.dt_ns, t.run_mask, t.tick_flags, t.link_count
+                ",{},{},{},{},{},",
+                t.dt_ns, t.run_mask, t.tick_flags, t.link_count, t.due_ns
             );
             // Links as `topic>consumer=frame` separated by spaces (`-`: nothing released).
             for (i, l) in t.links().iter().enumerate() {
@@ -255,8 +258,15 @@ fn row(out: &mut String, record: &Record, w: Widths, wall: Option<Option<&WallCl
         Record::Heartbeat(b) => {
             let _ = write!(
                 out,
-                ",{},{},{},{},{}",
-                b.state, b.frame_done, b.steps, b.rejected_inputs, b.held_inputs
+                ",{},{},{},{},{},{},{},{}",
+                b.state,
+                b.frame_done,
+                b.steps,
+                b.rejected_inputs,
+                b.held_inputs,
+                b.overruns,
+                b.frames_skipped,
+                b.late_inputs
             );
         }
         Record::Event(e) => {

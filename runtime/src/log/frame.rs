@@ -6,7 +6,7 @@
 //! and any two lockstep runs, write the same bytes. Pure: receive times are handed in, never read.
 use aeroloop_schemas::record::RecordEncoder;
 use aeroloop_schemas::{
-    DataSample, Event, Heartbeat, PerTopic, Sample, SampleSink, Slot, Tick, VisitMut,
+    DataSample, Event, Heartbeat, PerTopic, Sample, SampleSink, Slot, Tick, Topic, VisitMut,
 };
 use core::convert::Infallible;
 
@@ -83,21 +83,21 @@ impl FrameLog {
         log
     }
 
-    /// Adds a sample of a data topic received (or made) at wall time `receive_wall_ns`.
-    pub fn push<T: DataSample>(&mut self, sample: T, receive_wall_ns: u64) {
-        self.data.get_mut::<T>().push((sample, receive_wall_ns));
+    /// Adds a sample of a data topic received (or made) at wall time `receive_ns`.
+    pub fn push<T: DataSample>(&mut self, sample: T, receive_ns: u64) {
+        self.data.get_mut::<T>().push((sample, receive_ns));
     }
 
-    /// Adds a tick, heartbeat or event received (or made) at wall time `receive_wall_ns`.
-    pub fn push_own<T: Logged>(&mut self, sample: T, receive_wall_ns: u64) {
-        T::collected(self).push((sample, receive_wall_ns));
+    /// Adds a tick, heartbeat or event received (or made) at wall time `receive_ns`.
+    pub fn push_own<T: Logged>(&mut self, sample: T, receive_ns: u64) {
+        T::collected(self).push((sample, receive_ns));
     }
 
-    /// A sink that adds samples to this log as received at wall time `receive_wall_ns`.
-    pub fn received_at(&mut self, receive_wall_ns: u64) -> ReceivedAt<'_> {
+    /// A sink that adds samples to this log as received at wall time `receive_ns`.
+    pub fn received_at(&mut self, receive_ns: u64) -> ReceivedAt<'_> {
         ReceivedAt {
             log: self,
-            receive_wall_ns,
+            receive_ns,
         }
     }
 
@@ -111,6 +111,36 @@ impl FrameLog {
     #[must_use]
     pub fn tick(&self) -> Option<&Tick> {
         self.tick.last().map(|(t, _)| t)
+    }
+
+    /// Empties the log without writing it; returns how many samples of each topic it dropped.
+    pub fn discard(&mut self) -> Vec<(Topic, u64)> {
+        struct Count<'a>(&'a mut Vec<(Topic, u64)>);
+        impl VisitMut<Collecting> for Count<'_> {
+            type Error = Infallible;
+            fn visit<T: DataSample>(&mut self, slot: &mut Collected<T>) -> Result<(), Infallible> {
+                if !slot.is_empty() {
+                    self.0.push((T::TOPIC, slot.len() as u64));
+                    slot.clear();
+                }
+                Ok(())
+            }
+        }
+        let mut out = Vec::new();
+        for (topic, n) in [
+            (Topic::Tick, self.tick.len()),
+            (Topic::Heartbeat, self.heartbeats.len()),
+            (Topic::Event, self.events.len()),
+        ] {
+            if n > 0 {
+                out.push((topic, n as u64));
+            }
+        }
+        self.tick.clear();
+        self.heartbeats.clear();
+        self.events.clear();
+        let Ok(()) = self.data.visit_mut(&mut Count(&mut out));
+        out
     }
 
     /// Encodes every collected sample in canonical order (tick, the data topics in table order,
@@ -127,12 +157,12 @@ impl FrameLog {
 #[derive(Debug)]
 pub struct ReceivedAt<'a> {
     log: &'a mut FrameLog,
-    receive_wall_ns: u64,
+    receive_ns: u64,
 }
 
 impl SampleSink for ReceivedAt<'_> {
     fn put<T: DataSample>(&mut self, sample: T) {
-        self.log.push(sample, self.receive_wall_ns);
+        self.log.push(sample, self.receive_ns);
     }
 }
 

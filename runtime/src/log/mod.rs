@@ -9,7 +9,7 @@
 //! - **Append-only and framed**: a crash (SIGKILL, power loss) can only damage the end of the
 //!   file. Every record carries its own length and checksum, so the reader finds the last intact
 //!   record, reports the **torn tail** ([`TailState::Torn`]) and keeps everything before it.
-//! - **Wall clock kept apart**: a sample is stored with `publish_wall_ns` zeroed and its wall-clock
+//! - **Wall clock kept apart**: a sample is stored with `publish_ns` zeroed and its wall-clock
 //!   times follow in a separate record. Two lockstep runs of one scenario and seed therefore give
 //!   the same bytes once wall-clock records are skipped ([`LogReader::deterministic_bytes`]), and
 //!   the same CSV unless wall-clock columns are asked for ([`ExportOptions::wall_clock`]).

@@ -160,6 +160,8 @@ fn event_name(code: u32) -> String {
         event_code::MODEL_UNSTABLE => "model_unstable".into(),
         event_code::REDESIGN_REFUSED => "redesign_refused".into(),
         event_code::INPUT_LOST => "input_lost".into(),
+        event_code::OVERRUN => "overrun".into(),
+        event_code::LOG_SAMPLES_LOST => "log_samples_lost".into(),
         other => format!("code {other}"),
     }
 }

@@ -33,7 +33,7 @@ fn stamp<S: Sample>(mut s: S, frame: u64, seq: u64, dt_ns: i64, wall: u64) -> S 
     h.seq = seq;
     h.sample_time_ns = frame as i64 * dt_ns;
     h.flags = aeroloop_schemas::flags::VALID;
-    h.publish_wall_ns = wall;
+    h.publish_ns = wall;
     s
 }
 
@@ -117,17 +117,11 @@ fn written_records_read_back_in_order() {
         panic!("expected sensors, got {:?}", entries[2].record)
     };
     assert_eq!(s.values(), &[0.0, -0.25]);
-    assert_eq!(
-        s.header.publish_wall_ns, 0,
-        "wall clock kept out of content"
-    );
+    assert_eq!(s.header.publish_ns, 0, "wall clock kept out of content");
     let Record::WallClock(w) = entries[3].record else {
         panic!("expected the wall-clock record")
     };
-    assert_eq!(
-        (w.publish_wall_ns, w.receive_wall_ns),
-        (1_000_002, 1_000_003)
-    );
+    assert_eq!((w.publish_ns, w.receive_ns), (1_000_002, 1_000_003));
     assert!(entries.windows(2).all(|p| p[0].offset < p[1].offset));
     // No temporary file is left next to the log.
     let names: Vec<_> = std::fs::read_dir(path.parent().unwrap())
@@ -426,7 +420,7 @@ fn csv_export_per_topic() {
     assert!(tick.starts_with("topic,source,frame,seq,sample_time_s,flags,dt_ns,run_mask"));
     assert_eq!(
         tick.lines().nth(1),
-        Some("tick,scheduler,0,0,0.0,1,10000000,63,0,0,")
+        Some("tick,scheduler,0,0,0.0,1,10000000,63,0,0,0,")
     );
 
     let wall = dir.path().join("csv-wall");
@@ -435,15 +429,15 @@ fn csv_export_per_topic() {
     let mut lines = sensors.lines();
     assert_eq!(
         lines.next(),
-        Some("topic,source,frame,seq,sample_time_s,flags,publish_wall_ns,receive_wall_ns,y0,y1")
+        Some("topic,source,frame,seq,sample_time_s,flags,publish_ns,receive_ns,exec_ns,y0,y1")
     );
     assert_eq!(
         lines.next(),
-        Some("sensors,plant,0,0,0.0,1,1002,1003,0.0,-0.25")
+        Some("sensors,plant,0,0,0.0,1,1002,1003,0,0.0,-0.25")
     );
     assert_eq!(
         lines.next(),
-        Some("sensors,plant,1,1,0.01,1,2002,2003,0.5,-0.25")
+        Some("sensors,plant,1,1,0.01,1,2002,2003,0,0.5,-0.25")
     );
 }
 

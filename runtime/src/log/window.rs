@@ -47,16 +47,16 @@ impl FrameWindow {
     }
 
     /// Files a data sample under its frame (or counts it lost).
-    pub fn push<T: DataSample>(&mut self, sample: T, receive_wall_ns: u64) {
+    pub fn push<T: DataSample>(&mut self, sample: T, receive_ns: u64) {
         if let Some(log) = self.slot(sample.header().frame, T::TOPIC) {
-            log.push(sample, receive_wall_ns);
+            log.push(sample, receive_ns);
         }
     }
 
     /// Files a tick, heartbeat or event under its frame (or counts it lost).
-    pub fn push_own<T: Logged>(&mut self, sample: T, receive_wall_ns: u64) {
+    pub fn push_own<T: Logged>(&mut self, sample: T, receive_ns: u64) {
         if let Some(log) = self.slot(sample.header().frame, T::TOPIC) {
-            log.push_own(sample, receive_wall_ns);
+            log.push_own(sample, receive_ns);
         }
     }
 
@@ -75,6 +75,31 @@ impl FrameWindow {
         self.next += 1;
     }
 
+    /// How many frames the window holds.
+    #[must_use]
+    pub fn width(&self) -> u64 {
+        self.frames.len() as u64
+    }
+
+    /// Moves the window on to `frame` without writing the frames before it (frames that were
+    /// never ticked: the scheduler skipped them). Anything filed for them is counted lost.
+    pub fn skip_to(&mut self, frame: u64) {
+        while self.next < frame {
+            let width = self.frames.len() as u64;
+            let slot = &mut self.frames[(self.next % width) as usize];
+            for (topic, n) in slot.discard() {
+                self.lost[topic as usize] += n;
+            }
+            self.next += 1;
+        }
+    }
+
+    /// Samples of `topic` counted lost.
+    #[must_use]
+    pub fn lost_of(&self, topic: Topic) -> u64 {
+        self.lost[topic as usize]
+    }
+
     /// Samples counted lost, per topic (topics with none left out).
     pub fn lost(&self) -> impl Iterator<Item = (Topic, u64)> + '_ {
         Topic::ALL
@@ -83,11 +108,11 @@ impl FrameWindow {
             .filter(|(_, n)| *n > 0)
     }
 
-    /// A sink that files data samples as received at wall time `receive_wall_ns`.
-    pub fn received_at(&mut self, receive_wall_ns: u64) -> WindowAt<'_> {
+    /// A sink that files data samples as received at wall time `receive_ns`.
+    pub fn received_at(&mut self, receive_ns: u64) -> WindowAt<'_> {
         WindowAt {
             window: self,
-            receive_wall_ns,
+            receive_ns,
         }
     }
 }
@@ -96,12 +121,12 @@ impl FrameWindow {
 #[derive(Debug)]
 pub struct WindowAt<'a> {
     window: &'a mut FrameWindow,
-    receive_wall_ns: u64,
+    receive_ns: u64,
 }
 
 impl SampleSink for WindowAt<'_> {
     fn put<T: DataSample>(&mut self, sample: T) {
-        self.window.push(sample, self.receive_wall_ns);
+        self.window.push(sample, self.receive_ns);
     }
 }
 
@@ -162,6 +187,19 @@ mod tests {
         );
         assert_eq!(w.next(), 3);
         assert_eq!(w.lost().count(), 0);
+    }
+
+    #[test]
+    fn skipping_frames_writes_nothing_for_them_and_counts_what_was_filed() {
+        let mut w = FrameWindow::new(4);
+        w.push(sensors(1), 0);
+        w.skip_to(2);
+        assert_eq!(w.next(), 2);
+        w.push_own(tick(2), 0);
+        let mut enc = RecordEncoder::default();
+        w.encode_next(&mut enc);
+        assert_eq!(frames(&enc), vec![('t', 2)]);
+        assert_eq!(w.lost().collect::<Vec<_>>(), vec![(Topic::Sensors, 1)]);
     }
 
     #[test]

@@ -9,4 +9,4 @@ mod inbox;
 mod runner;
 
 pub use inbox::{Histories, History, Inbox, Latch, HISTORY};
-pub use runner::{HeartbeatSource, NodeRunner, Produced};
+pub use runner::{Counters, HeartbeatSource, NodeRunner, Produced, OVERRUN_EVENTS};

@@ -35,6 +35,26 @@ impl Sequences {
     }
 }
 
+/// What a node counts over a run; every heartbeat carries the counts so far.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Steps taken.
+    pub steps: u64,
+    /// Released inputs rejected by validation.
+    pub rejected: u64,
+    /// Frames in which an input was held.
+    pub held: u64,
+    /// Real time: frames that ended after their deadline or started after it.
+    pub overruns: u64,
+    /// Real time: scheduled frames never stepped.
+    pub frames_skipped: u64,
+    /// Real time: frames stepped at the deadline with an input missing.
+    pub late_inputs: u64,
+}
+
+/// How many overruns raise an event; later ones are only counted (the heartbeat carries them).
+pub const OVERRUN_EVENTS: u64 = 3;
+
 /// Drives one [`StepCore`] through the frames of a run.
 pub struct NodeRunner {
     role: NodeRole,
@@ -43,16 +63,16 @@ pub struct NodeRunner {
     produced: Produced,
     seq: Sequences,
     last_step: Option<u64>,
-    steps: u64,
-    held: u64,
-    rejected: u64,
+    counts: Counters,
+    /// An overrun to report with the next step's events (how late, seconds).
+    overrun_event: Option<f64>,
 }
 
 impl core::fmt::Debug for NodeRunner {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.debug_struct("NodeRunner")
             .field("role", &self.role)
-            .field("steps", &self.steps)
+            .field("counts", &self.counts)
             .finish()
     }
 }
@@ -78,7 +98,7 @@ fn stamp<T: Sample>(
     } else {
         flags::VALID | extra_flags
     };
-    h.publish_wall_ns = 0;
+    h.publish_ns = 0;
 }
 
 impl NodeRunner {
@@ -92,10 +112,29 @@ impl NodeRunner {
             produced: Produced::default(),
             seq: Sequences::default(),
             last_step: None,
-            steps: 0,
-            held: 0,
-            rejected: 0,
+            counts: Counters::default(),
+            overrun_event: None,
         }
+    }
+
+    /// What the node has counted so far.
+    #[must_use]
+    pub fn counts(&self) -> Counters {
+        self.counts
+    }
+
+    /// Counts an overrun of `late_s` seconds past a deadline; the first [`OVERRUN_EVENTS`] are
+    /// reported with the next step's events.
+    pub fn note_overrun(&mut self, late_s: f64) {
+        self.counts.overruns += 1;
+        if self.counts.overruns <= OVERRUN_EVENTS {
+            self.overrun_event = Some(late_s);
+        }
+    }
+
+    /// Counts `n` scheduled frames the node never stepped.
+    pub fn note_skipped(&mut self, n: u64) {
+        self.counts.frames_skipped += n;
     }
 
     /// The core's role.
@@ -113,16 +152,7 @@ impl NodeRunner {
     /// A heartbeat in `state` reporting `frame_done`.
     #[must_use]
     pub fn heartbeat(&mut self, state: u16, frame_done: u64) -> Heartbeat {
-        heartbeat_of(
-            self.role,
-            &mut self.seq,
-            state,
-            frame_done,
-            self.steps,
-            self.rejected,
-            self.held,
-            0,
-        )
+        heartbeat_of(self.role, &mut self.seq, state, frame_done, &self.counts, 0)
     }
 
     /// Whether every input released to this node in `tick` has arrived (validated or rejected).
@@ -139,6 +169,28 @@ impl NodeRunner {
     /// Steps the core for `tick` if it is scheduled in it (the caller has checked [`Self::ready`]);
     /// returns the stamped outputs and heartbeat. A node not scheduled produces nothing.
     pub fn step(&mut self, topology: &Topology, tick: &Tick, inbox: &Inbox) -> Option<&Produced> {
+        self.step_inner(topology, tick, inbox, false)
+    }
+
+    /// Steps the core for `tick` at its deadline, whatever has arrived: a released input that
+    /// has not arrived is held like a rejected one — flagged, counted as a late input, and evented
+    /// ([`event_code::INPUT_HELD`]).
+    pub fn step_at_deadline(
+        &mut self,
+        topology: &Topology,
+        tick: &Tick,
+        inbox: &Inbox,
+    ) -> Option<&Produced> {
+        self.step_inner(topology, tick, inbox, true)
+    }
+
+    fn step_inner(
+        &mut self,
+        topology: &Topology,
+        tick: &Tick,
+        inbox: &Inbox,
+        at_deadline: bool,
+    ) -> Option<&Produced> {
         if !tick.runs(self.role) {
             return None;
         }
@@ -146,15 +198,19 @@ impl NodeRunner {
         let mut held_now = false;
         let mut rejected_topic = None;
         let mut lost_topic = None;
+        let mut late_topic = None;
         for link in topology.inputs_of(self.role) {
             let released = tick.release(link.topic, self.role);
+            if at_deadline && released.is_some_and(|f| !inbox.arrived(link.topic, f)) {
+                late_topic = Some(link.topic);
+            }
             let latched = inbox.latch(link.topic, released, &mut self.latched);
             held_now |= latched != Latch::Fresh;
             match latched {
                 // Counted here, by released frame, so the count and the event land in the same
                 // frame whatever the arrival order.
                 Latch::Rejected => {
-                    self.rejected += 1;
+                    self.counts.rejected += 1;
                     rejected_topic = Some(link.topic);
                 }
                 Latch::Lost => lost_topic = Some(link.topic),
@@ -162,14 +218,17 @@ impl NodeRunner {
             }
         }
         if held_now {
-            self.held += 1;
+            self.counts.held += 1;
+        }
+        if late_topic.is_some() {
+            self.counts.late_inputs += 1;
         }
         let time = topology.frame_time(self.role, k, self.last_step);
         let out = &mut self.produced.outputs;
         out.clear();
         self.core.step(&time, &self.latched, out);
         self.last_step = Some(k);
-        self.steps += 1;
+        self.counts.steps += 1;
         if let Some(topic) = rejected_topic {
             out.events.push(Event::new(
                 severity::WARNING,
@@ -184,6 +243,22 @@ impl NodeRunner {
                 event_code::INPUT_LOST,
                 f64::from(topic as u16),
                 "input lost",
+            ));
+        }
+        if let Some(topic) = late_topic {
+            out.events.push(Event::new(
+                severity::WARNING,
+                event_code::INPUT_HELD,
+                f64::from(topic as u16),
+                "input late: held",
+            ));
+        }
+        if let Some(late_s) = self.overrun_event.take() {
+            out.events.push(Event::new(
+                severity::WARNING,
+                event_code::OVERRUN,
+                late_s,
+                "overrun",
             ));
         }
         mark_missing_outputs(topology, self.role, out);
@@ -205,16 +280,35 @@ impl NodeRunner {
         } else {
             health::RUNNING
         };
-        self.produced.heartbeat = heartbeat_of(
+        self.produced.heartbeat = heartbeat_of(role, seq, state, k, &self.counts, t_ns);
+        Some(&self.produced)
+    }
+
+    /// Real time: instead of stepping `tick` (its deadline has passed), publishes the outputs of
+    /// the last step again, stamped for this frame and flagged [`flags::REPUBLISHED`] (events are
+    /// not repeated). Nothing before the first step.
+    pub fn republish(&mut self, topology: &Topology, tick: &Tick) -> Option<&Produced> {
+        if !tick.runs(self.role) || self.last_step.is_none() {
+            return None;
+        }
+        let k = tick.header.frame;
+        let t_ns = topology.time_ns(k);
+        let (role, seq) = (self.role, &mut self.seq);
+        let out = &mut self.produced.outputs;
+        out.events.clear();
+        let Ok(()) = out.visit_mut(&mut Stamper {
             role,
             seq,
-            state,
-            k,
-            self.steps,
-            self.rejected,
-            self.held,
-            t_ns,
-        );
+            frame: k,
+            time_ns: t_ns,
+            extra_flags: flags::REPUBLISHED,
+        });
+        let state = if tick.is_end() {
+            health::FINISHED
+        } else {
+            health::RUNNING
+        };
+        self.produced.heartbeat = heartbeat_of(role, seq, state, k, &self.counts, t_ns);
         Some(&self.produced)
     }
 }
@@ -277,15 +371,12 @@ impl VisitMut<Latest> for Placeholders<'_> {
 }
 
 /// Builds a stamped heartbeat.
-#[allow(clippy::too_many_arguments)] // one call site per mode; a struct would only rename the fields
 fn heartbeat_of(
     role: NodeRole,
     seq: &mut Sequences,
     state: u16,
     frame_done: u64,
-    steps: u64,
-    rejected: u64,
-    held: u64,
+    counts: &Counters,
     time_ns: i64,
 ) -> Heartbeat {
     let mut hb = Heartbeat::blank(role);
@@ -297,9 +388,12 @@ fn heartbeat_of(
     stamp(&mut hb, role, seq.take(Topic::Heartbeat), frame, time_ns, 0);
     hb.state = state;
     hb.frame_done = frame_done;
-    hb.steps = steps;
-    hb.rejected_inputs = rejected;
-    hb.held_inputs = held;
+    hb.steps = counts.steps;
+    hb.rejected_inputs = counts.rejected;
+    hb.held_inputs = counts.held;
+    hb.overruns = counts.overruns;
+    hb.frames_skipped = counts.frames_skipped;
+    hb.late_inputs = counts.late_inputs;
     hb
 }
 
@@ -307,25 +401,29 @@ fn heartbeat_of(
 #[derive(Debug, Default)]
 pub struct HeartbeatSource {
     seq: Sequences,
-    steps: u64,
+    counts: Counters,
 }
 
 impl HeartbeatSource {
     /// A heartbeat of `role` in `state` for `frame_done` (u64::MAX before the first frame).
     pub fn beat(&mut self, role: NodeRole, state: u16, frame_done: u64, time_ns: i64) -> Heartbeat {
         if frame_done != u64::MAX {
-            self.steps += 1;
+            self.counts.steps += 1;
         }
         heartbeat_of(
             role,
             &mut self.seq,
             state,
             frame_done,
-            self.steps,
-            0,
-            0,
+            &self.counts,
             time_ns,
         )
+    }
+
+    /// An event of `role`, stamped for `frame` with this source's event sequence.
+    pub fn event(&mut self, role: NodeRole, mut e: Event, frame: u64, time_ns: i64) -> Event {
+        stamp(&mut e, role, self.seq.take(Topic::Event), frame, time_ns, 0);
+        e
     }
 }
 

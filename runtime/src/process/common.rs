@@ -8,7 +8,7 @@
 //! place, no process module imports another.
 use super::signals;
 use crate::log::LogError;
-use crate::scenario::{FaultKind, FaultSection};
+use crate::scenario::{CatchUp, FaultKind, FaultSection, OverrunPolicy, RunMode, WaitStrategy};
 use crate::time::Topology;
 use crate::transport::{
     quiet_iceoryx2, Alarm, Doorbell, IoError, Publisher, QueueDepth, Rings, RunId, Subscriber,
@@ -38,6 +38,55 @@ pub struct NodeContext {
     pub cpu: Option<usize>,
     /// How many frames the logger may lag behind the loop (`[scheduler] log_window`).
     pub log_window: u32,
+    /// Lockstep or real time.
+    pub mode: RunMode,
+    /// The frame timing of real time: every node's release and deadline within the frame.
+    pub frames: FrameTiming,
+    /// This process's flight-computer profile.
+    pub profile: Profile,
+}
+
+/// When each node is released and due within a base frame, and what the real-time scheduler does
+/// when it is late (`[scheduler]`, `[nodes.<role>] phase_us, budget_us, overrun`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FrameTiming {
+    /// Sleep until this long before a deadline, then spin, ns.
+    pub spin_ns: u64,
+    /// What to do after waking a whole frame late.
+    pub catch_up: CatchUp,
+    /// Per role (by role id): released `phase_ns` after the tick is due.
+    pub phase_ns: [u64; NODE_ROLES.len()],
+    /// Per role: due `deadline_ns` after the tick is due (phase + budget).
+    pub deadline_ns: [u64; NODE_ROLES.len()],
+    /// Per role: what to do with a frame that starts after its deadline.
+    pub overrun: [OverrunPolicy; NODE_ROLES.len()],
+}
+
+impl FrameTiming {
+    /// Every node released when its tick is due and due at the next tick (`base_period_ns`).
+    #[must_use]
+    pub fn whole_frame(base_period_ns: u64) -> Self {
+        FrameTiming {
+            spin_ns: 0,
+            catch_up: CatchUp::default(),
+            phase_ns: [0; NODE_ROLES.len()],
+            deadline_ns: [base_period_ns; NODE_ROLES.len()],
+            overrun: [OverrunPolicy::default(); NODE_ROLES.len()],
+        }
+    }
+}
+
+/// A process's flight-computer profile (`[nodes.<role>] priority, mlockall, wait`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Profile {
+    /// SCHED_FIFO priority of the process's main thread.
+    pub priority: Option<u8>,
+    /// Lock the process's memory.
+    pub mlockall: bool,
+    /// How the process waits for its turn.
+    pub wait: WaitStrategy,
+    /// Refuse to start when the profile cannot be granted (`[run] require_realtime`).
+    pub required: bool,
 }
 
 impl NodeContext {
@@ -116,6 +165,16 @@ pub enum NodeError {
     /// The log could not be written (logger only).
     #[error("log")]
     Log(#[from] LogError),
+    /// Real time: a frame started after its deadline and the node's overrun policy is `fault`.
+    #[error("overrun in frame {frame}: started {late_s:.6} s after its deadline")]
+    Overrun {
+        /// The node.
+        node: NodeRole,
+        /// The frame.
+        frame: u64,
+        /// How late, seconds.
+        late_s: f64,
+    },
 }
 
 /// The nodes other than the scheduler, in data-flow order.
@@ -185,7 +244,7 @@ pub fn inject_faults(
 
 /// Sends a heartbeat now (outside a step: starting, finished, failed).
 pub fn send_heartbeat(p: &Publisher<Heartbeat>, mut hb: Heartbeat) -> Result<(), IoError> {
-    hb.header.publish_wall_ns = wall_now_ns();
+    hb.header.publish_ns = super::clock::monotonic_ns();
     p.send(&hb).map(|_| ())
 }
 
@@ -227,6 +286,42 @@ pub fn wait(
     Ok(rings)
 }
 
+/// Waits as `strategy` says: blocking on the doorbell, or spinning on it with a pause hint
+/// (looking at signals and the watchdog every [`POLL`] of spinning).
+pub fn wait_as(
+    strategy: WaitStrategy,
+    doorbell: &Doorbell,
+    role: NodeRole,
+    since: Instant,
+    watchdog: Duration,
+    what: &dyn Fn() -> String,
+) -> Result<Rings, NodeError> {
+    match strategy {
+        WaitStrategy::Block => wait(doorbell, role, since, watchdog, what),
+        WaitStrategy::Spin => {
+            let spun = Instant::now();
+            loop {
+                let rings = doorbell.try_wait()?;
+                if rings.any() || spun.elapsed() >= POLL {
+                    if signals::termination_requested() {
+                        return Err(NodeError::Terminated(role));
+                    }
+                    let waited = since.elapsed();
+                    if waited > watchdog {
+                        return Err(NodeError::Watchdog {
+                            node: role,
+                            waited,
+                            waiting_for: what(),
+                        });
+                    }
+                    return Ok(rings);
+                }
+                std::hint::spin_loop();
+            }
+        }
+    }
+}
+
 /// How long a node waits without progress: the watchdog once ticking, and while joining at least
 /// as long as the scheduler waits for the group to join.
 pub fn patience(ctx: &NodeContext, ticking: bool) -> Duration {
@@ -237,7 +332,8 @@ pub fn patience(ctx: &NodeContext, ticking: bool) -> Duration {
     }
 }
 
-/// Wall clock now, ns since the Unix epoch (a process's one clock read per cycle).
+/// Wall clock now, ns since the Unix epoch: for the log's provenance only (every stamp of a
+/// sample is on [`super::clock::monotonic_ns`]).
 #[must_use]
 pub fn wall_now_ns() -> u64 {
     std::time::SystemTime::now()

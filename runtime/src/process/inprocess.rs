@@ -1,7 +1,7 @@
 //! In-process mode: the same cores, ticks, links and log records as a multi-process run, in one
 //! thread and without IPC. It is the reference for the blocks' numerics and the lower bound the
 //! multi-process overhead is measured against.
-use super::common::wall_now_ns;
+use super::clock::monotonic_ns;
 use crate::log::{FrameLog, LogError, LogWriter};
 use crate::node::{HeartbeatSource, Inbox, NodeRunner};
 use crate::time::Topology;
@@ -54,16 +54,16 @@ pub fn run_in_process(
     let mut logger_beats = HeartbeatSource::default();
 
     for r in &mut runners {
-        frame_log.push_own(r.starting_heartbeat(), wall_now_ns());
+        frame_log.push_own(r.starting_heartbeat(), monotonic_ns());
     }
     frame_log.push_own(
         logger_beats.beat(NodeRole::Logger, health::STARTING, u64::MAX, 0),
-        wall_now_ns(),
+        monotonic_ns(),
     );
 
     for k in 0..=topology.last_frame() {
         let tick = topology.tick(k);
-        frame_log.push_own(tick, wall_now_ns());
+        frame_log.push_own(tick, monotonic_ns());
         for i in 0..runners.len() {
             let role = runners[i].role();
             if !tick.runs(role) {
@@ -79,7 +79,7 @@ pub fn run_in_process(
                 continue;
             };
             let p = *p;
-            let now = wall_now_ns();
+            let now = monotonic_ns();
             p.outputs.emit(&mut Deliver {
                 topology,
                 roles: &expected,
@@ -99,7 +99,7 @@ pub fn run_in_process(
         };
         frame_log.push_own(
             logger_beats.beat(NodeRole::Logger, state, k, tick.header.sample_time_ns),
-            wall_now_ns(),
+            monotonic_ns(),
         );
         frame_log.encode(&mut enc);
         writer.append(enc.bytes()).map_err(LogError::from)?;

@@ -9,15 +9,19 @@
 //! and rings the scheduler — so a frame acknowledged to the scheduler survives a SIGKILL of the
 //! logger. Whenever it stops — at the end, on SIGTERM from the launcher, on an error — it writes
 //! every complete frame it holds and flushes, so a failed run leaves a readable log of them.
+use super::clock::monotonic_ns;
 use super::common::{
-    alarm, inject_faults, members, patience, send_heartbeat, start, wait, wall_now_ns, NodeContext,
-    NodeError,
+    alarm, inject_faults, members, patience, send_heartbeat, start, wait, NodeContext, NodeError,
 };
 use crate::log::{FrameLog, FrameWindow, LogError, LogWriter, Logged};
 use crate::node::HeartbeatSource;
+use crate::scenario::RunMode;
 use crate::transport::{drain, subscribers, IoError, Publisher, Ringer, Subscriber, Subscribing};
 use aeroloop_schemas::record::{LogHeader, RecordEncoder};
-use aeroloop_schemas::{health, Event, Heartbeat, NodeRole, PerTopic, Tick, Validate};
+use aeroloop_schemas::{
+    event_code, health, severity, Event, Heartbeat, NodeRole, PerTopic, Tick, Topic, Validate,
+    NODE_ROLES,
+};
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use std::collections::VecDeque;
 use std::path::Path;
@@ -42,13 +46,16 @@ fn drain_own<T: Logged + ZeroCopySend>(
 }
 
 /// Whether the frame `log` holds is complete: every producer scheduled in `tick` has reported it
-/// done.
-fn complete(log: &FrameLog, tick: &Tick) -> bool {
+/// done, or (real time) has reported a later frame done — it skipped this one and will never
+/// report it.
+fn complete(log: &FrameLog, tick: &Tick, latest_done: &[Option<u64>; NODE_ROLES.len()]) -> bool {
     let k = tick.header.frame;
     producers().filter(|r| tick.runs(*r)).all(|r| {
-        log.heartbeats()
-            .iter()
-            .any(|(hb, _)| hb.header.source == r as u16 && hb.frame_done == k)
+        latest_done[r as usize].is_some_and(|d| d > k)
+            || log
+                .heartbeats()
+                .iter()
+                .any(|(hb, _)| hb.header.source == r as u16 && hb.frame_done == k)
     })
 }
 
@@ -73,6 +80,10 @@ struct Logger<'a> {
     enc: RecordEncoder,
     /// The newest heartbeat written but not yet reported to the scheduler.
     unreported: Option<Heartbeat>,
+    /// The newest frame each producer has reported done.
+    latest_done: [Option<u64>; NODE_ROLES.len()],
+    /// Samples the window could not file, per topic, already written to the log as events.
+    lost_logged: [u64; Topic::ALL.len() + 1],
 }
 
 /// What one pass over the queues came to.
@@ -88,19 +99,37 @@ enum Pass {
 
 impl Logger<'_> {
     /// Reads every queue, files what arrived, and writes every frame that is complete.
+    ///
+    /// In real time nothing waits for the logger: a tick beyond the window makes it write its
+    /// oldest frames as they are (samples that come later for them are counted lost), and ticks
+    /// the scheduler skipped move the window on.
     fn pass(&mut self, p: &Ports) -> Result<Pass, NodeError> {
         let role = NodeRole::Logger;
-        let now = wall_now_ns();
+        let realtime = self.ctx.mode == RunMode::Realtime;
+        let now = monotonic_ns();
         let mut progress = false;
         while let Some(t) = p.ticks.receive()? {
             t.validate()
                 .map_err(|error| NodeError::BadTick { node: role, error })?;
+            progress = true;
+            if realtime {
+                while t.header.frame >= self.window.next() + self.window.width() {
+                    if self.write_front(now)? {
+                        return Ok(Pass::Finished);
+                    }
+                }
+            }
             self.window.push_own(t, now);
             self.ticks.push_back(t);
-            progress = true;
         }
         for sub in &p.heartbeats {
-            drain_own(sub, &mut self.window, now)?;
+            while let Some(hb) = sub.receive()? {
+                let i = usize::from(hb.header.source).min(NODE_ROLES.len() - 1);
+                if hb.frame_done != u64::MAX {
+                    self.latest_done[i] = Some(hb.frame_done);
+                }
+                self.window.push_own(hb, now);
+            }
         }
         // Every node publishes its data and events before its heartbeat: the frames the
         // heartbeats drained above complete have all their samples in the queues now. Drained in
@@ -111,35 +140,67 @@ impl Logger<'_> {
         }
         while let Some(tick) = self.ticks.front().copied() {
             let k = tick.header.frame;
-            if k != self.window.next() || !complete(self.window.next_frame(), &tick) {
+            if realtime && k > self.window.next() {
+                self.window.skip_to(k);
+            }
+            if k != self.window.next()
+                || !complete(self.window.next_frame(), &tick, &self.latest_done)
+            {
                 break;
             }
-            inject_faults(
-                self.ctx,
-                role,
-                tick.header.sample_time_ns as f64 * 1e-9,
-                false,
-            )?;
-            let state = if tick.is_end() {
-                health::FINISHED
-            } else {
-                health::RUNNING
-            };
-            let hb = self.beats.beat(role, state, k, tick.header.sample_time_ns);
-            self.window.push_own(hb, now);
-            self.window.encode_next(&mut self.enc);
-            self.writer
-                .append(self.enc.bytes())
-                .map_err(LogError::from)?;
-            self.enc.clear();
-            self.ticks.pop_front();
-            self.unreported = Some(hb);
             progress = true;
-            if tick.is_end() {
+            if self.write_front(now)? {
                 return Ok(Pass::Finished);
             }
         }
         Ok(if progress { Pass::Progress } else { Pass::Idle })
+    }
+
+    /// Writes the frame of the oldest tick held, as it is; true when that was the end frame.
+    fn write_front(&mut self, now: u64) -> Result<bool, NodeError> {
+        let role = NodeRole::Logger;
+        let Some(tick) = self.ticks.pop_front() else {
+            return Ok(false);
+        };
+        let k = tick.header.frame;
+        if k > self.window.next() {
+            self.window.skip_to(k);
+        }
+        inject_faults(
+            self.ctx,
+            role,
+            tick.header.sample_time_ns as f64 * 1e-9,
+            false,
+        )?;
+        // What could not be filed so far goes into the log as events, with this frame.
+        for topic in Topic::ALL {
+            let (i, n) = (topic as usize, self.window.lost_of(topic));
+            if n > self.lost_logged[i] {
+                let e = Event::new(
+                    severity::WARNING,
+                    event_code::LOG_SAMPLES_LOST,
+                    (n - self.lost_logged[i]) as f64,
+                    topic.name(),
+                );
+                let e = self.beats.event(role, e, k, tick.header.sample_time_ns);
+                self.lost_logged[i] = n;
+                self.window.push_own(e, now);
+            }
+        }
+        let state = if tick.is_end() {
+            health::FINISHED
+        } else {
+            health::RUNNING
+        };
+        let hb = self.beats.beat(role, state, k, tick.header.sample_time_ns);
+        self.window.push_own(hb, now);
+        self.window.encode_next(&mut self.enc);
+        self.writer
+            .append(self.enc.bytes())
+            .map_err(LogError::from)?;
+        self.enc.clear();
+        self.unreported = Some(hb);
+        Ok(tick.is_end())
     }
 
     /// Hands every written frame to the OS, then reports the newest done and rings the scheduler.
@@ -182,6 +243,8 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
         beats: HeartbeatSource::default(),
         enc: RecordEncoder::with_capacity(64 * 1024),
         unreported: None,
+        latest_done: [None; NODE_ROLES.len()],
+        lost_logged: [0; Topic::ALL.len() + 1],
     };
     let result = (|| {
         let doorbell = transport.doorbell(role)?;
@@ -199,7 +262,7 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
             scheduler: transport.ringer(NodeRole::Scheduler)?,
         };
         let starting = logger.beats.beat(role, health::STARTING, u64::MAX, 0);
-        logger.window.push_own(starting, wall_now_ns());
+        logger.window.push_own(starting, monotonic_ns());
         send_heartbeat(&ports.heartbeat, starting)?;
         ports.scheduler.ring()?;
         let mut since = Instant::now();

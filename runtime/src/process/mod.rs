@@ -5,6 +5,7 @@
 //! What every process shares (context, errors, start-up, waits, heartbeats, fault injection, the
 //! wall clock) lives in [`common`], so no process module imports another; [`signals`] turns
 //! termination requests into a flag the processes poll.
+pub mod clock;
 pub mod common;
 pub mod inprocess;
 pub mod launcher;

@@ -8,11 +8,13 @@
 //! logger is outside the chain: it collects frames in a window and is rung by the scheduler only
 //! when the window is full, and at the end, then writes every complete frame in one go and rings
 //! back once. Its done report for frame k means frame k has been handed to the OS (flushed).
-use super::common::{
-    alarm, members, start, wait, wall_now_ns, NodeContext, NodeError, JOIN_TIMEOUT,
-};
+use super::clock::monotonic_ns;
+use super::clock::sleep_until;
+use super::common::{alarm, members, start, wait, NodeContext, NodeError, JOIN_TIMEOUT};
+use super::signals;
+use crate::scenario::{CatchUp, RunMode};
 use crate::time::Topology;
-use crate::transport::{Publisher, Ringer, Subscriber};
+use crate::transport::{Doorbell, Publisher, Ring, Ringer, Subscriber};
 use aeroloop_schemas::{health, Heartbeat, NodeRole, Tick, NODE_ROLES};
 use std::time::{Duration, Instant};
 
@@ -67,53 +69,57 @@ fn names(roles: &[NodeRole]) -> String {
         .join(", ")
 }
 
-/// Runs the scheduler until the end tick has completed.
-pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
-    let role = NodeRole::Scheduler;
-    let transport = start(ctx, role)?;
-    let topo = &ctx.topology;
-    let doorbell = transport.doorbell(role)?;
-    let _alarm = alarm(ctx, role)?;
-    let ticks: Publisher<Tick> = transport.publisher(role)?;
-    let heartbeats: Vec<Subscriber<Heartbeat>> = members()
-        .map(|r| transport.subscriber(r))
-        .collect::<Result<_, _>>()?;
-    let ringers: Vec<Ringer> = members()
-        .map(|r| transport.ringer(r))
-        .collect::<Result<_, _>>()?;
-    let ring = |role: NodeRole| -> Result<(), NodeError> {
-        match ringers.iter().find(|r| r.target() == role) {
-            Some(r) => Ok(r.ring()?),
+/// How long after the group has joined the first real-time tick is due: time for every node to
+/// be back in its wait.
+const REALTIME_START_LEAD: Duration = Duration::from_millis(20);
+
+/// The scheduler's ports and what it knows of the group.
+struct Scheduler<'a> {
+    ctx: &'a NodeContext,
+    doorbell: Doorbell,
+    ticks: Publisher<Tick>,
+    heartbeats: Vec<Subscriber<Heartbeat>>,
+    ringers: Vec<Ringer>,
+    reports: Reports,
+}
+
+impl Scheduler<'_> {
+    fn ring(&self, role: NodeRole, kind: Ring) -> Result<(), NodeError> {
+        match self.ringers.iter().find(|r| r.target() == role) {
+            Some(r) => Ok(r.ring_as(kind)?),
             None => Ok(()),
         }
-    };
-    let mut reports = Reports {
-        done: [None; 6],
-        state: [health::STARTING; 6],
-        joined: [false; 6],
-    };
-    let drain = |reports: &mut Reports| -> Result<(), NodeError> {
-        for sub in &heartbeats {
+    }
+
+    fn drain(&mut self) -> Result<(), NodeError> {
+        for sub in &self.heartbeats {
             while let Some(hb) = sub.receive()? {
-                reports.take(&hb);
+                self.reports.take(&hb);
             }
         }
         Ok(())
-    };
+    }
 
-    // Waits until `missing` names no node, failing fast when a node reports failure.
-    let settle = |reports: &mut Reports,
-                  frame: Option<u64>,
-                  timeout: Duration,
-                  missing: &dyn Fn(&Reports) -> Vec<NodeRole>|
-     -> Result<(), NodeError> {
+    /// Fails fast when a node has reported failure.
+    fn check_failed(&self, frame: Option<u64>) -> Result<(), NodeError> {
+        match self.reports.failed() {
+            Some(peer) => Err(NodeError::PeerFailed { peer, frame }),
+            None => Ok(()),
+        }
+    }
+
+    /// Waits until `missing` names no node, failing fast when a node reports failure.
+    fn settle(
+        &mut self,
+        frame: Option<u64>,
+        timeout: Duration,
+        missing: &dyn Fn(&Reports) -> Vec<NodeRole>,
+    ) -> Result<(), NodeError> {
         let since = Instant::now();
         loop {
-            drain(reports)?;
-            if let Some(peer) = reports.failed() {
-                return Err(NodeError::PeerFailed { peer, frame });
-            }
-            let waiting = missing(reports);
+            self.drain()?;
+            self.check_failed(frame)?;
+            let waiting = missing(&self.reports);
             if waiting.is_empty() {
                 return Ok(());
             }
@@ -121,55 +127,152 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
                 Some(k) => format!("frame {k} done from {}", names(&waiting)),
                 None => format!("nodes to join: {}", names(&waiting)),
             };
-            wait(&doorbell, role, since, timeout, &what)?;
+            wait(&self.doorbell, NodeRole::Scheduler, since, timeout, &what)?;
         }
-    };
+    }
 
-    settle(&mut reports, None, JOIN_TIMEOUT.max(ctx.watchdog), &|r| {
-        members().filter(|m| !r.joined[*m as usize]).collect()
-    })?;
-    ticks.update_connections()?;
+    /// Publishes the tick of frame `k`, due at `due_ns` (0 in lockstep).
+    fn release(&self, k: u64, due_ns: u64) -> Result<(), NodeError> {
+        let mut tick = self.ctx.topology.tick(k);
+        tick.due_ns = due_ns;
+        tick.header.publish_ns = monotonic_ns();
+        self.ticks.send(&tick)?;
+        Ok(())
+    }
 
-    let window = ctx.log_window;
-    let logged = |k: u64| {
-        move |r: &Reports| -> Vec<NodeRole> {
-            if window_open(k, r.next_unlogged(), window) {
+    /// Waits, after the last frame, for the logger to have written it.
+    fn finish(&mut self) -> Result<(), NodeError> {
+        let last = self.ctx.topology.last_frame();
+        self.ring(NodeRole::Logger, Ring::Turn)?;
+        self.settle(Some(last), self.ctx.watchdog, &|r| {
+            if r.next_unlogged() > last {
                 Vec::new()
             } else {
                 vec![NodeRole::Logger]
             }
-        }
-    };
-    for k in 0..=topo.last_frame() {
-        if !window_open(k, reports.next_unlogged(), window) {
-            // The window is full: the logger writes what it holds, then rings back.
-            ring(NodeRole::Logger)?;
-            settle(
-                &mut reports,
-                Some(k.saturating_sub(u64::from(window))),
-                ctx.watchdog,
-                &logged(k),
-            )?;
-        }
-        let mut tick = topo.tick(k);
-        tick.header.publish_wall_ns = wall_now_ns();
-        ticks.send(&tick)?;
-        if let Some(first) = topo.chain(k).next() {
-            ring(first)?;
-        }
-        settle(&mut reports, Some(k), ctx.watchdog, &|r| r.missing(topo, k))?;
+        })
     }
-    // Every frame is stepped: the run ends when the logger has written the last one.
-    let last = topo.last_frame();
-    ring(NodeRole::Logger)?;
-    settle(&mut reports, Some(last), ctx.watchdog, &|r| {
-        if r.next_unlogged() > last {
-            Vec::new()
-        } else {
-            vec![NodeRole::Logger]
+
+    /// Lockstep: tick k goes out when frame k − 1 is done and the logger's window has room.
+    fn lockstep(&mut self) -> Result<(), NodeError> {
+        let topo = &self.ctx.topology;
+        let window = self.ctx.log_window;
+        let logged = |k: u64| {
+            move |r: &Reports| -> Vec<NodeRole> {
+                if window_open(k, r.next_unlogged(), window) {
+                    Vec::new()
+                } else {
+                    vec![NodeRole::Logger]
+                }
+            }
+        };
+        for k in 0..=topo.last_frame() {
+            if !window_open(k, self.reports.next_unlogged(), window) {
+                // The window is full: the logger writes what it holds, then rings back.
+                self.ring(NodeRole::Logger, Ring::Turn)?;
+                self.settle(
+                    Some(k.saturating_sub(u64::from(window))),
+                    self.ctx.watchdog,
+                    &logged(k),
+                )?;
+            }
+            self.release(k, 0)?;
+            if let Some(first) = topo.chain(k).next() {
+                self.ring(first, Ring::Turn)?;
+            }
+            self.settle(Some(k), self.ctx.watchdog, &|r| r.missing(topo, k))?;
         }
+        self.finish()
+    }
+
+    /// Real time: tick k goes out at `t0 + k·dt` on CLOCK_MONOTONIC whoever is late. Each node
+    /// scheduled in the frame is rung at its phase, and rung again at its deadline if it has not
+    /// reported the frame done by then (it then steps with what has arrived). The logger is rung
+    /// a few times per window and never waited for until the end.
+    fn realtime(&mut self) -> Result<(), NodeError> {
+        let topo = &self.ctx.topology;
+        let timing = &self.ctx.frames;
+        let dt = topo.base_dt_ns();
+        let last = topo.last_frame();
+        let log_every = u64::from((self.ctx.log_window / 4).max(1));
+        let t0 = monotonic_ns() + REALTIME_START_LEAD.as_nanos() as u64;
+        let mut k = 0u64;
+        // (offset in the frame, what to do, whom), sorted by offset; reused frame after frame.
+        let mut plan: Vec<(u64, Ring, NodeRole)> = Vec::with_capacity(2 * NODE_ROLES.len());
+        while k <= last {
+            let mut due = t0 + k * dt;
+            sleep_until(due, timing.spin_ns);
+            if signals::termination_requested() {
+                return Err(NodeError::Terminated(NodeRole::Scheduler));
+            }
+            let now = monotonic_ns();
+            if timing.catch_up == CatchUp::SkipToLatest && now >= due + dt {
+                // A whole frame late: release only the latest due tick (never past the end).
+                k = ((now - t0) / dt).min(last);
+                due = t0 + k * dt;
+            }
+            self.drain()?;
+            self.check_failed(Some(k))?;
+            self.release(k, due)?;
+            plan.clear();
+            for role in topo.chain(k) {
+                let i = role as usize;
+                plan.push((timing.phase_ns[i], Ring::Turn, role));
+                plan.push((timing.deadline_ns[i], Ring::Deadline, role));
+            }
+            plan.sort_by_key(|(off, kind, _)| (*off, *kind == Ring::Deadline));
+            for &(off, kind, role) in &plan {
+                if off > 0 {
+                    sleep_until(due + off, timing.spin_ns);
+                }
+                if kind == Ring::Deadline {
+                    self.drain()?;
+                    if self.reports.done[role as usize].is_some_and(|d| d >= k) {
+                        continue;
+                    }
+                }
+                self.ring(role, kind)?;
+            }
+            if k.is_multiple_of(log_every) {
+                self.ring(NodeRole::Logger, Ring::Turn)?;
+            }
+            k += 1;
+        }
+        // The end frame: every node steps it (at its deadline at the latest) before the run ends.
+        self.settle(Some(last), self.ctx.watchdog, &|r| r.missing(topo, last))?;
+        self.finish()
+    }
+}
+
+/// Runs the scheduler until the end tick has completed (and been written).
+pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
+    let role = NodeRole::Scheduler;
+    let transport = start(ctx, role)?;
+    let mut s = Scheduler {
+        ctx,
+        doorbell: transport.doorbell(role)?,
+        ticks: transport.publisher(role)?,
+        heartbeats: members()
+            .map(|r| transport.subscriber(r))
+            .collect::<Result<_, _>>()?,
+        ringers: members()
+            .map(|r| transport.ringer(r))
+            .collect::<Result<_, _>>()?,
+        reports: Reports {
+            done: [None; 6],
+            state: [health::STARTING; 6],
+            joined: [false; 6],
+        },
+    };
+    let _alarm = alarm(ctx, role)?;
+    s.settle(None, JOIN_TIMEOUT.max(ctx.watchdog), &|r| {
+        members().filter(|m| !r.joined[*m as usize]).collect()
     })?;
-    Ok(())
+    s.ticks.update_connections()?;
+    match ctx.mode {
+        RunMode::Lockstep => s.lockstep(),
+        RunMode::Realtime => s.realtime(),
+    }
 }
 
 #[cfg(test)]

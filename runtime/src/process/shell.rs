@@ -1,16 +1,26 @@
 //! The node shell: the only code that moves a step core's samples through iceoryx2.
 //!
-//! A shell waits on its node's doorbell (never spinning), drains its subscribers into the
-//! [`Inbox`], and when the tick it holds releases inputs that have all arrived, it steps the core
+//! A shell waits on its node's doorbell, drains its subscribers into the [`Inbox`], steps the core
 //! through the [`NodeRunner`], publishes the outputs and a heartbeat (which doubles as its "done
-//! with frame k" report), and rings the next node of the frame's chain — the next scheduled node
-//! in data-flow order, or the scheduler after the last ([`Topology::next_in_chain`]).
-//! The clock is read once per cycle, for the wall-clock publish stamp only.
+//! with frame k" report), and rings who comes next:
+//! - **lockstep** — the next node of the frame's chain (the next scheduled node in data-flow
+//!   order, or the scheduler after the last: [`Topology::next_in_chain`]); a node steps a frame
+//!   only on its turn;
+//! - **real time** — its same-tick consumers that run in the frame. A node steps a frame as soon
+//!   as its released inputs are in, and at its deadline whatever has arrived (the missing ones
+//!   held, flagged, counted); a frame that it reaches only after the deadline (it was still busy)
+//!   is an overrun, handled by its overrun policy; it always goes on with the newest tick, so the
+//!   ticks it never reached are counted as skipped.
+//!
+//! The clock (CLOCK_MONOTONIC) is read around each step, for the publish stamp and the execution
+//! time, and in real time for the deadline.
+use super::clock::monotonic_ns;
 use super::common::{
-    alarm, inject_faults, patience, receive_tick, send_heartbeat, start, wait, wall_now_ns,
-    NodeContext, NodeError,
+    alarm, inject_faults, patience, receive_tick, send_heartbeat, start, wait_as, NodeContext,
+    NodeError,
 };
 use crate::node::{Inbox, NodeRunner, Produced};
+use crate::scenario::{OverrunPolicy, RunMode};
 use crate::time::{Topology, STEP_ROLES};
 use crate::transport::{
     drain, publish, publishers, subscribers, update_connections, IoError, Publisher, Publishing,
@@ -23,18 +33,24 @@ use std::time::Instant;
 /// produces, and the doorbells to ring after publishing.
 struct Ports {
     role: NodeRole,
+    mode: RunMode,
     inputs: PerTopic<Subscribing>,
     outputs: PerTopic<Publishing>,
     heartbeat: Publisher<Heartbeat>,
     event: Publisher<Event>,
-    /// The nodes after this one in the data-flow order (one of them is rung after a step), and
-    /// the scheduler (rung after the last node of a frame).
+    /// The nodes after this one in the data-flow order: the next of the chain (lockstep) or the
+    /// same-tick consumers (real time) among them are rung after a step.
     next: Vec<Ringer>,
     scheduler: Ringer,
 }
 
 impl Ports {
-    fn new(t: &Transport, topo: &Topology, role: NodeRole) -> Result<Self, TransportError> {
+    fn new(
+        t: &Transport,
+        topo: &Topology,
+        role: NodeRole,
+        mode: RunMode,
+    ) -> Result<Self, TransportError> {
         let next = STEP_ROLES
             .into_iter()
             .filter(|r| *r > role)
@@ -42,6 +58,7 @@ impl Ports {
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Ports {
             role,
+            mode,
             inputs: subscribers(t, |topic| topo.inputs_of(role).any(|l| l.topic == topic))?,
             outputs: publishers(t, role, |_| true)?,
             heartbeat: t.publisher(role)?,
@@ -57,29 +74,85 @@ impl Ports {
         self.event.update_connections()
     }
 
-    fn publish(&self, topo: &Topology, p: &Produced, tick: &Tick) -> Result<(), IoError> {
-        let now = wall_now_ns();
+    fn ring_next(&self, role: NodeRole) -> Result<(), IoError> {
+        match self.next.iter().find(|r| r.target() == role) {
+            Some(r) => r.ring(),
+            None => Ok(()),
+        }
+    }
+
+    /// Publishes a step's outputs, events and heartbeat (the step took `exec_ns`), then rings
+    /// who comes next.
+    fn publish(
+        &self,
+        topo: &Topology,
+        p: &Produced,
+        tick: &Tick,
+        exec_ns: u64,
+    ) -> Result<(), IoError> {
+        let now = monotonic_ns();
         publish(&self.outputs, &p.outputs, now)?;
         for e in p.outputs.events.as_slice() {
             let mut e = *e;
-            e.header.publish_wall_ns = now;
+            e.header.publish_ns = now;
             self.event.send(&e)?;
         }
         // The heartbeat goes last: whoever sees it may rely on everything above having been sent.
         let mut hb = p.heartbeat;
-        hb.header.publish_wall_ns = now;
+        hb.header.publish_ns = now;
+        hb.exec_ns = exec_ns;
         self.heartbeat.send(&hb)?;
-        // The next node of the frame's chain, or the scheduler after the last.
         let k = tick.header.frame;
-        match topo.next_in_chain(self.role, k) {
-            NodeRole::Scheduler => self.scheduler.ring()?,
-            next => {
-                if let Some(r) = self.next.iter().find(|r| r.target() == next) {
-                    r.ring()?;
+        match self.mode {
+            RunMode::Lockstep => match topo.next_in_chain(self.role, k) {
+                NodeRole::Scheduler => self.scheduler.ring(),
+                next => self.ring_next(next),
+            },
+            RunMode::Realtime => {
+                // Consumers that wait for this frame's output: lag-0 links, running now.
+                for link in topo.links().iter().filter(|l| {
+                    l.lag == 0 && l.topic.producer() == Some(self.role) && tick.runs(l.consumer)
+                }) {
+                    self.ring_next(link.consumer)?;
                 }
+                Ok(())
             }
         }
-        Ok(())
+    }
+}
+
+/// A scheduled frame the node has not stepped yet, and when the node first saw its tick.
+#[derive(Debug, Clone, Copy)]
+struct Pending {
+    tick: Tick,
+    seen_ns: u64,
+}
+
+/// What the real-time shell does with its pending frame now.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Action {
+    /// Step it: its inputs are in.
+    Step,
+    /// Step it with what has arrived: its deadline has passed while it waited for inputs.
+    StepAtDeadline,
+    /// Its deadline passed before the node got to it (it was busy): the overrun policy applies.
+    Overrun,
+    /// Wait for inputs or the deadline.
+    Wait,
+}
+
+/// The real-time decision for a frame due at `due_ns` with its deadline `deadline_off_ns` later,
+/// first seen at `seen_ns`, at `now_ns`, with its inputs `ready` or not.
+fn decide(ready: bool, due_ns: u64, deadline_off_ns: u64, seen_ns: u64, now_ns: u64) -> Action {
+    let deadline = due_ns.saturating_add(deadline_off_ns);
+    if seen_ns >= deadline {
+        Action::Overrun
+    } else if ready {
+        Action::Step
+    } else if now_ns >= deadline {
+        Action::StepAtDeadline
+    } else {
+        Action::Wait
     }
 }
 
@@ -92,48 +165,103 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
     let doorbell = transport.doorbell(role)?;
     let _alarm = alarm(ctx, role)?;
     let ticks = transport.subscriber::<Tick>(NodeRole::Scheduler)?;
-    let ports = Ports::new(&transport, topo, role)?;
+    let ports = Ports::new(&transport, topo, role, ctx.mode)?;
     let mut runner = NodeRunner::new(core);
     let mut inbox = Inbox::default();
+    let deadline_off = ctx.frames.deadline_ns[role as usize];
+    let overrun_policy = ctx.frames.overrun[role as usize];
 
     // Join: announce readiness until the first tick arrives (the scheduler may subscribe late, and
     // iceoryx2 connects a late subscriber only when the publisher updates its connections).
     send_heartbeat(&ports.heartbeat, runner.starting_heartbeat())?;
     ports.scheduler.ring()?;
-    let mut pending: Option<Tick> = None;
+    let mut newest: Option<Tick> = None;
+    let mut pending: Option<Pending> = None;
+    let mut last_scheduled: Option<u64> = None;
     let mut since = Instant::now();
     let mut started = false;
-    // Turns given and not yet taken (one per frame this node is scheduled in).
+    // Lockstep: turns given and not yet taken (one per frame this node is scheduled in).
     let mut turns: u64 = 0;
     let result = (|| loop {
-        let had_tick = pending.map(|t| t.header.frame);
-        receive_tick(&ticks, role, &mut pending)?;
-        if pending.map(|t| t.header.frame) != had_tick && pending.is_some() {
+        let had_tick = newest.map(|t| t.header.frame);
+        receive_tick(&ticks, role, &mut newest)?;
+        let seen_ns = monotonic_ns();
+        if newest.map(|t| t.header.frame) != had_tick {
             // Ticks are flowing: the watchdog measures from the newest one, scheduled here or not.
             since = Instant::now();
+            if let Some(t) = newest.filter(|t| t.runs(role)) {
+                if last_scheduled.is_none_or(|f| t.header.frame > f) {
+                    if pending.replace(Pending { tick: t, seen_ns }).is_some() {
+                        // A newer frame is due before this one was stepped: it is never stepped.
+                        runner.note_skipped(1);
+                    }
+                    last_scheduled = Some(t.header.frame);
+                }
+            }
         }
-        if !started && pending.is_some() {
+        if !started && newest.is_some() {
             ports.update_connections()?;
             started = true;
         }
         drain(&ports.inputs, &mut inbox)?;
-        if let Some(tick) = pending {
-            if !tick.runs(role) {
-                pending = None;
-                continue;
-            }
-            // A node steps a frame only on its turn — rung by the node before it in the frame's
-            // chain, or by the scheduler — never on seeing the tick early (an alarm ring): a node
-            // that stepped before its predecessor would ring on before it, and the chain behind
-            // would never be rung.
-            if turns > 0 && runner.ready(topo, &tick, &inbox) {
-                turns -= 1;
-                inject_faults(ctx, role, tick.header.sample_time_ns as f64 * 1e-9, false)?;
-                if let Some(p) = runner.step(topo, &tick, &inbox) {
-                    ports.publish(topo, p, &tick)?;
+        if let Some(p) = pending {
+            let tick = p.tick;
+            let ready = runner.ready(topo, &tick, &inbox);
+            let action = match ctx.mode {
+                // A node steps a frame only on its turn — rung by the node before it in the
+                // frame's chain, or by the scheduler — never on seeing the tick early (an alarm
+                // ring): a node that stepped before its predecessor would ring on before it, and
+                // the chain behind would never be rung.
+                RunMode::Lockstep if turns > 0 && ready => Action::Step,
+                RunMode::Lockstep => Action::Wait,
+                RunMode::Realtime => {
+                    decide(ready, tick.due_ns, deadline_off, p.seen_ns, monotonic_ns())
                 }
+            };
+            if action != Action::Wait {
+                inject_faults(ctx, role, tick.header.sample_time_ns as f64 * 1e-9, false)?;
                 pending = None;
                 since = Instant::now();
+                turns = turns.saturating_sub(1);
+                let begun = monotonic_ns();
+                let produced = match action {
+                    Action::Step => runner.step(topo, &tick, &inbox),
+                    Action::StepAtDeadline => runner.step_at_deadline(topo, &tick, &inbox),
+                    _ => {
+                        let late_s =
+                            (begun.saturating_sub(tick.due_ns + deadline_off)) as f64 * 1e-9;
+                        runner.note_overrun(late_s);
+                        match overrun_policy {
+                            OverrunPolicy::Skip => {
+                                runner.note_skipped(1);
+                                None
+                            }
+                            OverrunPolicy::Republish => runner.republish(topo, &tick),
+                            OverrunPolicy::Fault => {
+                                return Err(NodeError::Overrun {
+                                    node: role,
+                                    frame: tick.header.frame,
+                                    late_s,
+                                })
+                            }
+                        }
+                    }
+                };
+                let ended = monotonic_ns();
+                if let Some(p) = produced {
+                    ports.publish(topo, p, &tick, ended.saturating_sub(begun))?;
+                } else if ctx.mode == RunMode::Realtime {
+                    // Nothing published for the frame: say so to the scheduler all the same.
+                    let hb = runner.heartbeat(health::RUNNING, tick.header.frame);
+                    send_heartbeat(&ports.heartbeat, hb)?;
+                }
+                // A step that ended after its deadline is an overrun, counted in the next
+                // heartbeat (this one is out already).
+                let stepped = matches!(action, Action::Step | Action::StepAtDeadline);
+                let deadline = tick.due_ns + deadline_off;
+                if ctx.mode == RunMode::Realtime && stepped && ended > deadline {
+                    runner.note_overrun((ended - deadline) as f64 * 1e-9);
+                }
                 if tick.is_end() {
                     return Ok(());
                 }
@@ -144,10 +272,18 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
             ports.heartbeat.update_connections()?;
         }
         let what = || match pending {
-            Some(t) => format!("the inputs released in frame {}", t.header.frame),
+            Some(p) => format!("the inputs released in frame {}", p.tick.header.frame),
             None => "the next tick".to_string(),
         };
-        turns += wait(&doorbell, role, since, patience(ctx, started), &what)?.turns;
+        let rings = wait_as(
+            ctx.profile.wait,
+            &doorbell,
+            role,
+            since,
+            patience(ctx, started),
+            &what,
+        )?;
+        turns += rings.turns;
     })();
     if let Err(e) = &result {
         // Tell the scheduler at once rather than by its watchdog (best effort: we are failing).
@@ -157,4 +293,23 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
         }
     }
     result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_frame_steps_when_ready_at_its_deadline_otherwise_and_overruns_when_seen_late() {
+        // Due at 1000, deadline 500 later (1500).
+        assert_eq!(decide(true, 1000, 500, 1000, 1100), Action::Step);
+        assert_eq!(decide(false, 1000, 500, 1000, 1100), Action::Wait);
+        assert_eq!(decide(false, 1000, 500, 1000, 1500), Action::StepAtDeadline);
+        // Its inputs came in after the deadline, while the node still waited: held rule wins only
+        // when not ready; ready means step (late, counted as an overrun of the step).
+        assert_eq!(decide(true, 1000, 500, 1200, 1600), Action::Step);
+        // First seen after its deadline: the node was busy — an overrun.
+        assert_eq!(decide(true, 1000, 500, 1500, 1500), Action::Overrun);
+        assert_eq!(decide(false, 1000, 500, 1700, 1700), Action::Overrun);
+    }
 }

@@ -15,7 +15,29 @@ pub(crate) fn join(prefix: &str, field: &str) -> String {
     }
 }
 
-/// `[run]`: what the run is called, how long it lasts, its seed.
+/// How a run keeps time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunMode {
+    /// Simulation time: a tick goes out when the previous one is done; deterministic.
+    #[default]
+    Lockstep,
+    /// Wall-clock frames: tick k goes out at `t0 + k·dt` on CLOCK_MONOTONIC, whoever is late.
+    Realtime,
+}
+
+impl RunMode {
+    /// The mode's name, as in configs, the log header and the summary.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            RunMode::Lockstep => "lockstep",
+            RunMode::Realtime => "realtime",
+        }
+    }
+}
+
+/// `[run]`: what the run is called, how long it lasts, its seed, how it keeps time.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunSection {
@@ -26,6 +48,13 @@ pub struct RunSection {
     /// Seed of every random choice of the run (link delays, noise); default 0.
     #[serde(default)]
     pub seed: u64,
+    /// Lockstep (default) or real time (`aeroloop run --realtime` overrides).
+    #[serde(default)]
+    pub mode: RunMode,
+    /// Refuse to start (exit 2) when a node's real-time profile (`priority`, `mlockall`) cannot
+    /// be granted, instead of warning and running without it; default false.
+    #[serde(default)]
+    pub require_realtime: bool,
 }
 
 impl RunSection {
@@ -53,6 +82,18 @@ fn default_watchdog_ms() -> u64 {
     5000
 }
 
+/// What the real-time scheduler does when it wakes a whole frame or more after a tick was due.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CatchUp {
+    /// Release only the latest due tick; the ticks in between are never released and are counted
+    /// as skipped (a rate group's cycle slip).
+    #[default]
+    SkipToLatest,
+    /// Release every missed tick at once, in order, then go on at the period.
+    ReleaseAll,
+}
+
 /// The logger's window when a scenario sets none.
 pub const DEFAULT_LOG_WINDOW: u32 = 64;
 /// The largest logger window: every subscriber's queue holds a window of samples.
@@ -76,6 +117,13 @@ pub struct SchedulerSection {
     /// k only once the logger has written frame k − `log_window`; default 64, 1..=4096.
     #[serde(default = "default_log_window")]
     pub log_window: u32,
+    /// Real time: sleep until this long before a tick is due, then spin to the deadline (µs);
+    /// default 0 (sleep to the deadline), less than the base period.
+    #[serde(default)]
+    pub spin_us: u64,
+    /// Real time: what to do after waking a whole frame late; default `skip_to_latest`.
+    #[serde(default)]
+    pub catch_up: CatchUp,
 }
 
 impl SchedulerSection {
@@ -93,6 +141,16 @@ impl SchedulerSection {
         if self.watchdog_ms == 0 {
             out.push(ValueError::new(join(prefix, "watchdog_ms"), "must be > 0"));
         }
+        if r.is_finite() && r > 0.0 && self.spin_us as f64 >= 1e6 / r {
+            out.push(ValueError::new(
+                join(prefix, "spin_us"),
+                format!(
+                    "must be less than the base period ({} µs), got {}",
+                    1e6 / r,
+                    self.spin_us
+                ),
+            ));
+        }
         if !(1..=MAX_LOG_WINDOW).contains(&self.log_window) {
             out.push(ValueError::new(
                 join(prefix, "log_window"),
@@ -106,7 +164,36 @@ impl SchedulerSection {
     }
 }
 
-/// One node's process settings.
+/// What a node does in real time when it starts a frame whose deadline has already passed (it
+/// was still busy with an earlier one).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OverrunPolicy {
+    /// Do not step the late frame; consumers hold their last valid input.
+    #[default]
+    Skip,
+    /// Do not step the late frame; publish the last outputs again, stamped for it.
+    Republish,
+    /// Hand the node to the fault response: it reports failure and the group stops.
+    Fault,
+}
+
+/// How a node waits for its turn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WaitStrategy {
+    /// Block on the doorbell (the kernel wakes the node): no CPU while idle.
+    #[default]
+    Block,
+    /// Spin on the doorbell with a pause hint: the lowest wake-up latency, one core burnt; for a
+    /// node pinned to a core of its own.
+    Spin,
+}
+
+/// The largest SCHED_FIFO priority.
+pub const MAX_PRIORITY: u8 = 99;
+
+/// One node's process settings: its rate group, and its flight-computer profile.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NodeSection {
@@ -114,6 +201,19 @@ pub struct NodeSection {
     pub rate_divider: u32,
     /// Pin the process to this CPU core (checked against the machine by the launcher, not here).
     pub cpu: Option<usize>,
+    /// Real time: the node is released this long after its tick is due (µs); default 0.
+    pub phase_us: u64,
+    /// Real time: how long a step may take (µs); its deadline is `phase_us + budget_us` after
+    /// the tick was due. Default: the rest of the base period.
+    pub budget_us: Option<u64>,
+    /// Real time: what to do with a frame that starts after its deadline; default `skip`.
+    pub overrun: OverrunPolicy,
+    /// SCHED_FIFO priority, 1..=99; default none (the normal scheduler).
+    pub priority: Option<u8>,
+    /// Lock the process's memory (`mlockall`); default false.
+    pub mlockall: bool,
+    /// How the node waits for its turn; default `block`.
+    pub wait: WaitStrategy,
 }
 
 impl Default for NodeSection {
@@ -121,6 +221,12 @@ impl Default for NodeSection {
         NodeSection {
             rate_divider: 1,
             cpu: None,
+            phase_us: 0,
+            budget_us: None,
+            overrun: OverrunPolicy::default(),
+            priority: None,
+            mlockall: false,
+            wait: WaitStrategy::default(),
         }
     }
 }
@@ -129,14 +235,52 @@ impl NodeSection {
     /// Semantic checks; keys are reported under `prefix` (e.g. `"nodes.plant"`).
     #[must_use]
     pub fn validate(&self, prefix: &str) -> Vec<ValueError> {
+        let mut out = Vec::new();
         if self.rate_divider == 0 {
-            vec![ValueError::new(
+            out.push(ValueError::new(
                 join(prefix, "rate_divider"),
                 "must be >= 1, got 0",
-            )]
-        } else {
-            Vec::new()
+            ));
         }
+        if let Some(p) = self.priority {
+            if !(1..=MAX_PRIORITY).contains(&p) {
+                out.push(ValueError::new(
+                    join(prefix, "priority"),
+                    format!("must be a SCHED_FIFO priority 1..={MAX_PRIORITY}, got {p}"),
+                ));
+            }
+        }
+        if self.budget_us == Some(0) {
+            out.push(ValueError::new(join(prefix, "budget_us"), "must be > 0"));
+        }
+        out
+    }
+
+    /// Checks the node's phase and budget against the base period `period_us`: both inside the
+    /// base frame.
+    #[must_use]
+    pub fn validate_timing(&self, prefix: &str, period_us: f64) -> Vec<ValueError> {
+        let mut out = Vec::new();
+        if self.phase_us as f64 >= period_us {
+            out.push(ValueError::new(
+                join(prefix, "phase_us"),
+                format!(
+                    "must be less than the base period ({period_us} µs), got {}",
+                    self.phase_us
+                ),
+            ));
+        } else if let Some(b) = self.budget_us {
+            if (self.phase_us + b) as f64 > period_us {
+                out.push(ValueError::new(
+                    join(prefix, "budget_us"),
+                    format!(
+                        "phase_us + budget_us must fit in the base period ({period_us} µs), got {} + {b}",
+                        self.phase_us
+                    ),
+                ));
+            }
+        }
+        out
     }
 }
 
@@ -170,6 +314,22 @@ impl NodesSection {
             NodeRole::Actuator => &self.actuator,
             NodeRole::Logger => &self.logger,
         }
+    }
+
+    /// The phases and budgets of every node against the base period of `base_rate_hz`.
+    #[must_use]
+    pub fn validate_timing(&self, prefix: &str, base_rate_hz: f64) -> Vec<ValueError> {
+        if !(base_rate_hz.is_finite() && base_rate_hz > 0.0) {
+            return Vec::new(); // reported by [scheduler]
+        }
+        let period_us = 1e6 / base_rate_hz;
+        aeroloop_schemas::NODE_ROLES
+            .iter()
+            .flat_map(|r| {
+                self.get(*r)
+                    .validate_timing(&join(prefix, r.name()), period_us)
+            })
+            .collect()
     }
 
     /// Semantic checks; keys are reported under `prefix` (e.g. `"nodes"`).

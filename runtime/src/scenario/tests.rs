@@ -167,13 +167,10 @@ fn syntax_error_names_its_line() {
 
 #[test]
 fn unknown_key_names_its_line_and_full_path() {
-    let text = VALID.replace("cpu = 2", "cpu = 2\npriority = 3");
+    let text = VALID.replace("cpu = 2", "cpu = 2\nprio = 3");
     let (line, key, message) = structure(&text);
-    assert_eq!(
-        (line, key.as_deref()),
-        (13, Some("nodes.controller.priority"))
-    );
-    assert!(message.contains("unknown field `priority`"), "{message}");
+    assert_eq!((line, key.as_deref()), (13, Some("nodes.controller.prio")));
+    assert!(message.contains("unknown field `prio`"), "{message}");
     // In a component table and in an array of tables too.
     let text = VALID.replace("epsilon = 0.1", "epsilon = 0.1\nsigma = 1");
     assert_eq!(structure(&text).0, 17);
@@ -312,6 +309,8 @@ fn section_validation() {
         name: " ".into(),
         duration_s: f64::INFINITY,
         seed: 0,
+        mode: RunMode::Lockstep,
+        require_realtime: false,
     };
     let keys: Vec<String> = run.validate("run").into_iter().map(|e| e.key).collect();
     assert_eq!(keys, ["run.name", "run.duration_s"]);
@@ -319,6 +318,8 @@ fn section_validation() {
         base_rate_hz: 0.0,
         watchdog_ms: 0,
         log_window: 0,
+        spin_us: 0,
+        catch_up: CatchUp::SkipToLatest,
     };
     let keys: Vec<String> = sched.validate("").into_iter().map(|e| e.key).collect();
     assert_eq!(keys, ["base_rate_hz", "watchdog_ms", "log_window"]);
@@ -326,11 +327,18 @@ fn section_validation() {
         base_rate_hz: 1000.0,
         watchdog_ms: 1,
         log_window: MAX_LOG_WINDOW + 1,
+        spin_us: 1000,
+        catch_up: CatchUp::SkipToLatest,
     };
     let errors = too_wide.validate("scheduler");
-    assert_eq!(errors.len(), 1);
-    assert_eq!(errors[0].key, "scheduler.log_window");
-    assert!(errors[0].reason.contains("<= 4096"), "{}", errors[0].reason);
+    let keys: Vec<&str> = errors.iter().map(|e| e.key.as_str()).collect();
+    assert_eq!(keys, ["scheduler.spin_us", "scheduler.log_window"]);
+    assert!(
+        errors[0].reason.contains("base period (1000 µs)"),
+        "{}",
+        errors[0].reason
+    );
+    assert!(errors[1].reason.contains("<= 4096"), "{}", errors[1].reason);
     let mut nodes = NodesSection::default();
     assert!(nodes.validate("nodes").is_empty());
     nodes.scheduler.rate_divider = 4;

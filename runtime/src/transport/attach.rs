@@ -181,7 +181,7 @@ impl Transport {
             .node
             .service_builder(&name)
             .event()
-            .event_id_max_value(1)
+            .event_id_max_value(2)
             .max_notifiers(12)
             .max_listeners(2)
             .max_nodes(16)

@@ -69,6 +69,18 @@ pub struct Doorbell {
 }
 
 impl Doorbell {
+    /// Takes every pending ring without blocking (for a node that spins on its doorbell).
+    pub fn try_wait(&self) -> Result<Rings, IoError> {
+        let mut rings = Rings::default();
+        self.port
+            .try_wait(|e| rings.add(e.id, e.count))
+            .map(|_| rings)
+            .map_err(|source| IoError::Wait {
+                node: self.node.name(),
+                source,
+            })
+    }
+
     /// Blocks (in the kernel, on the semaphore's futex) until rung or interrupted by a signal;
     /// drains every pending ring. Returns the rings seen, by kind (none when a signal interrupted
     /// the wait, or when the semaphore's count outlived the ring it stood for).
@@ -78,13 +90,7 @@ impl Doorbell {
     /// waiting comes from an [`Alarm`] ringing the doorbell instead.
     pub fn wait(&self) -> Result<Rings, IoError> {
         let mut rings = Rings::default();
-        let seen = self.port.blocking_wait(|e| {
-            if e.id == Ring::Alarm.event_id() {
-                rings.alarms += e.count;
-            } else {
-                rings.turns += e.count;
-            }
-        });
+        let seen = self.port.blocking_wait(|e| rings.add(e.id, e.count));
         match seen {
             Ok(_) => Ok(rings),
             Err(iceoryx2::port::listener::ListenerWaitError::InterruptSignal) => Ok(rings),
@@ -96,7 +102,7 @@ impl Doorbell {
     }
 }
 
-/// Why a doorbell rings: the two event ids of a doorbell service.
+/// Why a doorbell rings: the event ids of a doorbell service.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Ring {
     /// It is the node's turn: the node before it in the frame's chain is done, or the scheduler
@@ -104,6 +110,8 @@ pub enum Ring {
     Turn,
     /// The node's own alarm: look at signals and the watchdog; nothing is owed.
     Alarm,
+    /// Real time: the node's deadline in the current frame has passed (from the scheduler).
+    Deadline,
 }
 
 impl Ring {
@@ -111,6 +119,7 @@ impl Ring {
         EventId::new(match self {
             Ring::Turn => 0,
             Ring::Alarm => 1,
+            Ring::Deadline => 2,
         })
     }
 }
@@ -122,6 +131,26 @@ pub struct Rings {
     pub turns: u64,
     /// Alarm rings since the last wait.
     pub alarms: u64,
+    /// Deadline rings since the last wait.
+    pub deadlines: u64,
+}
+
+impl Rings {
+    fn add(&mut self, id: EventId, count: u64) {
+        if id == Ring::Alarm.event_id() {
+            self.alarms += count;
+        } else if id == Ring::Deadline.event_id() {
+            self.deadlines += count;
+        } else {
+            self.turns += count;
+        }
+    }
+
+    /// Whether anything rang.
+    #[must_use]
+    pub fn any(&self) -> bool {
+        self.turns + self.alarms + self.deadlines > 0
+    }
 }
 
 /// The ringing end of another node's doorbell.

@@ -86,11 +86,11 @@ pub fn drain<K: SampleSink>(subs: &PerTopic<Subscribing>, sink: &mut K) -> Resul
     subs.visit(&mut Drain(sink))
 }
 
-/// Publishes every output of `outputs` that has a publisher, stamped with `publish_wall_ns`.
+/// Publishes every output of `outputs` that has a publisher, stamped with `publish_ns`.
 pub fn publish(
     pubs: &PerTopic<Publishing>,
     outputs: &Outputs,
-    publish_wall_ns: u64,
+    publish_ns: u64,
 ) -> Result<(), IoError> {
     struct Send<'a> {
         pubs: &'a PerTopic<Publishing>,
@@ -101,7 +101,7 @@ pub fn publish(
         fn visit<T: DataSample>(&mut self, slot: &Option<T>) -> Result<(), IoError> {
             if let (Some(p), Some(s)) = (self.pubs.get::<T>(), slot) {
                 let mut s = *s;
-                s.header_mut().publish_wall_ns = self.now;
+                s.header_mut().publish_ns = self.now;
                 p.send(&s)?;
             }
             Ok(())
@@ -109,7 +109,7 @@ pub fn publish(
     }
     outputs.visit(&mut Send {
         pubs,
-        now: publish_wall_ns,
+        now: publish_ns,
     })
 }
 
