@@ -6,6 +6,7 @@
 use super::reader::{Damage, LogReadError, LogReader, TailState};
 use aeroloop_schemas::record::{LogHeader, Record};
 use aeroloop_schemas::{event_code, NodeRole, Topic};
+use hdrhistogram::Histogram;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -88,6 +89,64 @@ pub struct Tracking {
     pub control_tv: f64,
 }
 
+/// Percentiles of a measured time, from every sample (nothing filtered out), µs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Percentiles {
+    /// Samples.
+    pub count: u64,
+    /// Median.
+    pub p50_us: f64,
+    /// 90th percentile.
+    pub p90_us: f64,
+    /// 99th percentile.
+    pub p99_us: f64,
+    /// 99.9th percentile.
+    pub p999_us: f64,
+    /// Largest.
+    pub max_us: f64,
+}
+
+impl Percentiles {
+    fn of(h: &Histogram<u64>) -> Option<Self> {
+        let us = |ns: u64| ns as f64 / 1000.0;
+        (!h.is_empty()).then(|| Percentiles {
+            count: h.len(),
+            p50_us: us(h.value_at_quantile(0.5)),
+            p90_us: us(h.value_at_quantile(0.9)),
+            p99_us: us(h.value_at_quantile(0.99)),
+            p999_us: us(h.value_at_quantile(0.999)),
+            max_us: us(h.max()),
+        })
+    }
+}
+
+/// How one node kept its frames: its execution times, and in real time its overruns, skipped
+/// frames and late inputs (the counts of its last heartbeat).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NodeTiming {
+    /// The node.
+    pub source: String,
+    /// Execution time per step (from the heartbeats' wall-clock records).
+    pub exec: Option<Percentiles>,
+    /// Frames that ended after their deadline, or started after it.
+    pub overruns: u64,
+    /// Scheduled frames never stepped.
+    pub frames_skipped: u64,
+    /// Frames stepped at the deadline with an input missing.
+    pub late_inputs: u64,
+}
+
+/// How the run kept its frames.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrameKeeping {
+    /// Real time: how late each tick went out after it was due (publish − due), from every tick.
+    pub release_jitter: Option<Percentiles>,
+    /// Ticks never released (gaps in the tick stream: the scheduler skipped them to catch up).
+    pub ticks_skipped: u64,
+    /// Per node, in role order.
+    pub nodes: Vec<NodeTiming>,
+}
+
 /// Events of one code.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct EventCount {
@@ -109,7 +168,7 @@ pub struct Summary {
     pub seed: u64,
     /// The run id.
     pub run_id: String,
-    /// "lockstep" or "in-process".
+    /// "lockstep", "realtime" or "in-process".
     pub mode: String,
     /// Host the run was made on.
     pub host: String,
@@ -135,6 +194,8 @@ pub struct Summary {
     pub tracking: Tracking,
     /// Events per code.
     pub events: Vec<EventCount>,
+    /// How the frames were kept (execution times; in real time jitter and overruns).
+    pub frames: FrameKeeping,
     /// How the log ends.
     pub tail: TailState,
     /// Records skipped in the middle of the log.
@@ -199,6 +260,18 @@ pub struct SummaryBuilder {
     max_u_c: Option<f64>,
     tv: f64,
     last_u_c: Vec<f64>,
+    /// The due time of the tick whose wall-clock record comes next.
+    tick_due: Option<u64>,
+    jitter: Histogram<u64>,
+    exec: BTreeMap<u16, Histogram<u64>>,
+    node_counts: BTreeMap<u16, (u64, u64, u64)>,
+}
+
+/// A histogram of ns from 1 ns to an hour, 3 significant digits.
+fn histogram() -> Histogram<u64> {
+    // The bounds are constants that hdrhistogram accepts; a failure is a programming error.
+    Histogram::new_with_bounds(1, 3_600_000_000_000, 3)
+        .unwrap_or_else(|_| unreachable!("constant histogram bounds"))
 }
 
 fn max_opt(cur: Option<f64>, v: f64) -> Option<f64> {
@@ -230,6 +303,10 @@ impl SummaryBuilder {
             max_u_c: None,
             tv: 0.0,
             last_u_c: Vec::new(),
+            tick_due: None,
+            jitter: histogram(),
+            exec: BTreeMap::new(),
+            node_counts: BTreeMap::new(),
         }
     }
 
@@ -237,6 +314,19 @@ impl SummaryBuilder {
     pub fn push(&mut self, record: &Record) {
         let (Some(topic), Some(h)) = (record.topic(), record.header()) else {
             self.wall_clock_records += 1;
+            if let Record::WallClock(w) = record {
+                if w.topic == Topic::Tick as u16 {
+                    if let Some(due) = self.tick_due.take() {
+                        let _ = self.jitter.record(w.publish_ns.saturating_sub(due).max(1));
+                    }
+                } else if w.topic == Topic::Heartbeat as u16 && w.exec_ns > 0 {
+                    let _ = self
+                        .exec
+                        .entry(w.source)
+                        .or_insert_with(histogram)
+                        .record(w.exec_ns);
+                }
+            }
             return;
         };
         self.sample_records += 1;
@@ -259,11 +349,16 @@ impl SummaryBuilder {
         s.samples += 1;
         s.last = h.seq;
         match record {
-            Record::Tick(_) => {
+            Record::Tick(t) => {
                 self.ticks += 1;
                 self.last_tick_ns = h.sample_time_ns;
+                self.tick_due = (t.due_ns > 0).then_some(t.due_ns);
             }
-            Record::Heartbeat(_) => *self.heartbeats.entry(h.source).or_default() += 1,
+            Record::Heartbeat(b) => {
+                *self.heartbeats.entry(h.source).or_default() += 1;
+                self.node_counts
+                    .insert(h.source, (b.overruns, b.frames_skipped, b.late_inputs));
+            }
             Record::Event(ev) => {
                 *self.events_by_source.entry(h.source).or_default() += 1;
                 *self.events.entry(ev.code).or_default() += 1;
@@ -358,6 +453,24 @@ impl SummaryBuilder {
                 command_samples: self.commands,
                 max_abs_u_c: self.max_u_c,
                 control_tv: self.tv,
+            },
+            frames: FrameKeeping {
+                release_jitter: Percentiles::of(&self.jitter),
+                ticks_skipped: self
+                    .streams
+                    .get(&(Topic::Tick as u16, NodeRole::Scheduler as u16))
+                    .map_or(0, |s| s.missing),
+                nodes: self
+                    .node_counts
+                    .iter()
+                    .map(|(src, (overruns, skipped, late))| NodeTiming {
+                        source: source_name(*src),
+                        exec: self.exec.get(src).and_then(Percentiles::of),
+                        overruns: *overruns,
+                        frames_skipped: *skipped,
+                        late_inputs: *late,
+                    })
+                    .collect(),
             },
             events: self
                 .events
@@ -492,6 +605,46 @@ impl Summary {
             human(t.control_tv),
             t.command_samples
         );
+        let f = &self.frames;
+        let pct = |p: &Option<Percentiles>| match p {
+            Some(p) => format!(
+                "p50 {:.1} µs, p99 {:.1} µs, p99.9 {:.1} µs, max {:.1} µs ({} samples)",
+                p.p50_us, p.p99_us, p.p999_us, p.max_us, p.count
+            ),
+            None => "-".to_string(),
+        };
+        if f.release_jitter.is_some() || f.ticks_skipped > 0 {
+            let _ = writeln!(
+                o,
+                "frames      release jitter {}; {} ticks skipped",
+                pct(&f.release_jitter),
+                f.ticks_skipped
+            );
+        }
+        if !f.nodes.is_empty() {
+            let _ = writeln!(
+                o,
+                "{:<12} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8}",
+                "node", "exec p50", "p99", "max µs", "overruns", "skipped", "late in"
+            );
+            for n in &f.nodes {
+                let (p50, p99, max) = n.exec.as_ref().map_or(
+                    ("-".to_string(), "-".to_string(), "-".to_string()),
+                    |e| {
+                        (
+                            format!("{:.1}", e.p50_us),
+                            format!("{:.1}", e.p99_us),
+                            format!("{:.1}", e.max_us),
+                        )
+                    },
+                );
+                let _ = writeln!(
+                    o,
+                    "{:<12} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8}",
+                    n.source, p50, p99, max, n.overruns, n.frames_skipped, n.late_inputs
+                );
+            }
+        }
         if self.events.is_empty() {
             let _ = writeln!(o, "events      none");
         } else {

@@ -188,6 +188,14 @@ pub fn start(ctx: &NodeContext, role: NodeRole) -> Result<Transport, NodeError> 
     if let Some(cpu) = ctx.cpu {
         pin(role, cpu)?;
     }
+    if ctx.mode == RunMode::Realtime {
+        // The kernel lets a normal thread's timed sleep end up to 50 µs late (its timer slack)
+        // to batch wake-ups; a frame deadline cannot use that slack.
+        // SAFETY: prctl(PR_SET_TIMERSLACK) only sets this thread's slack; 1 ns is the minimum.
+        unsafe {
+            libc::prctl(libc::PR_SET_TIMERSLACK, 1 as libc::c_ulong);
+        }
+    }
     quiet_iceoryx2();
     Ok(TransportBuilder::new(ctx.run.clone(), role.name())
         .queue_depth(ctx.queue_depth())
