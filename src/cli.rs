@@ -4,7 +4,7 @@ use crate::run::{self, NodeOptions, RunOptions};
 use crate::scenario;
 use aeroloop_runtime::log::{export_csv, ExportOptions, Summary};
 use aeroloop_runtime::process::launcher::{GroupOutcome, SECONDARY_FAILURE_EXIT};
-use aeroloop_runtime::process::NodeError;
+use aeroloop_runtime::process::{profile, NodeError};
 use aeroloop_runtime::transport::RunId;
 use aeroloop_schemas::NodeRole;
 use clap::{Args, Parser, Subcommand};
@@ -176,13 +176,29 @@ fn failed(msg: impl std::fmt::Display) -> ExitCode {
 }
 
 /// Loads and validates a scenario, then builds its step cores once, so that a config a core
-/// refuses (beyond what validation checks) is bad input found before any process starts.
+/// refuses (beyond what validation checks) is bad input found before any process starts; and
+/// tries the nodes' real-time profiles: what cannot be granted is refused when the scenario
+/// requires real time, and warned about (one line) otherwise.
 fn load_and_build(
     path: &std::path::Path,
 ) -> anyhow::Result<aeroloop_runtime::scenario::Loaded<scenario::Scenario>> {
     let loaded = scenario::load(path)?;
     crate::wiring::all_cores(&loaded.value)
         .map_err(|e| anyhow::anyhow!("{}: the blocks cannot be built: {e:#}", path.display()))?;
+    let denied = profile::probe(&loaded.value.profiles());
+    if !denied.is_empty() {
+        if loaded.value.run.require_realtime {
+            anyhow::bail!(
+                "{}: run.require_realtime: the real-time profile cannot be granted: {}",
+                path.display(),
+                denied.join("; ")
+            );
+        }
+        eprintln!(
+            "warning: real-time profile not granted, running without it: {}",
+            denied.join("; ")
+        );
+    }
     Ok(loaded)
 }
 

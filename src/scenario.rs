@@ -537,6 +537,27 @@ impl Scenario {
         t
     }
 
+    /// The flight-computer profile of every node that has one (`priority` or `mlockall`).
+    #[must_use]
+    pub fn profiles(&self) -> Vec<(NodeRole, Profile)> {
+        NODE_ROLES
+            .iter()
+            .map(|r| {
+                let n = self.nodes.get(*r);
+                (
+                    *r,
+                    Profile {
+                        priority: n.priority,
+                        mlockall: n.mlockall,
+                        wait: n.wait,
+                        required: self.run.require_realtime,
+                    },
+                )
+            })
+            .filter(|(_, p)| p.priority.is_some() || p.mlockall)
+            .collect()
+    }
+
     /// The run's mode: real time when `realtime` (the command line) says so, else `[run] mode`.
     #[must_use]
     pub fn mode(&self, realtime: bool) -> RunMode {

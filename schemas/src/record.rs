@@ -419,7 +419,7 @@ pub fn schema_descriptions() -> Vec<SchemaDescription> {
     let h = "header{schema_id,schema_version,source,flags,frame,seq,sample_time_ns,publish_ns}";
     vec![
         d::<Tick>(&format!(
-            "{h}, dt_ns, run_mask, tick_flags, link_count, due_ns, links[{{topic,consumer,frame}}]"
+            "{h}, dt_ns, run_mask, tick_flags, link_count, due_ns, skipped, links[{{topic,consumer,frame}}]"
         )),
         d::<Sensors>(&format!("{h}, len, y[16]")),
         d::<Estimate>(&format!(

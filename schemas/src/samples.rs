@@ -122,6 +122,9 @@ pub struct Tick {
     /// Real time: CLOCK_MONOTONIC when the tick was due (`t0 + frame·dt`), ns; 0 in lockstep,
     /// where there are no deadlines.
     pub due_ns: u64,
+    /// Real time: ticks the scheduler has never released so far, to catch up after waking a
+    /// whole frame late (`catch_up = "skip_to_latest"`); 0 in lockstep.
+    pub skipped: u64,
     /// The link table.
     #[serde(with = "crate::trimmed")]
     pub links: [LinkRelease; MAX_LINKS],

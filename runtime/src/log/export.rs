@@ -121,7 +121,7 @@ fn columns(topic: Topic, w: Widths, wall_clock: bool) -> String {
         }
     };
     match topic {
-        Topic::Tick => c.push_str(",dt_ns,run_mask,tick_flags,link_count,due_ns,links"),
+        Topic::Tick => c.push_str(",dt_ns,run_mask,tick_flags,link_count,due_ns,skipped,links"),
         Topic::Sensors => arr(&mut c, "y", w.len),
         Topic::Estimate => {
             c.push_str(",excitation,estimate_flags");
@@ -210,8 +210,8 @@ fn row(out: &mut String, record: &Record, w: Widths, wall: Option<Option<&WallCl
         Record::Tick(t) => {
             let _ = write!(
                 out,
-                ",{},{},{},{},{},",
-                t.dt_ns, t.run_mask, t.tick_flags, t.link_count, t.due_ns
+                ",{},{},{},{},{},{},",
+                t.dt_ns, t.run_mask, t.tick_flags, t.link_count, t.due_ns, t.skipped
             );
             // Links as `topic>consumer=frame` separated by spaces (`-`: nothing released).
             for (i, l) in t.links().iter().enumerate() {

@@ -38,8 +38,9 @@ pub struct SourceCount {
 /// One break in a stream's sequence numbers: `next` followed `after` instead of `after + 1`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct Gap {
-    /// The sequence number before the break.
-    pub after: u64,
+    /// The sequence number before the break (`None`: the stream's first sample written is not
+    /// its first, 0).
+    pub after: Option<u64>,
     /// The sequence number after it.
     pub next: u64,
 }
@@ -141,8 +142,11 @@ pub struct NodeTiming {
 pub struct FrameKeeping {
     /// Real time: how late each tick went out after it was due (publish − due), from every tick.
     pub release_jitter: Option<Percentiles>,
-    /// Ticks never released (gaps in the tick stream: the scheduler skipped them to catch up).
+    /// Real time: ticks the scheduler never released (it skipped them to catch up).
     pub ticks_skipped: u64,
+    /// Ticks released but missing from the log (the logger fell behind): the tick stream's
+    /// missing sequence numbers less the skipped ticks.
+    pub ticks_not_logged: u64,
     /// Per node, in role order.
     pub nodes: Vec<NodeTiming>,
 }
@@ -262,6 +266,8 @@ pub struct SummaryBuilder {
     last_u_c: Vec<f64>,
     /// The due time of the tick whose wall-clock record comes next.
     tick_due: Option<u64>,
+    /// Ticks the scheduler never released, as the newest tick says.
+    ticks_skipped: u64,
     jitter: Histogram<u64>,
     exec: BTreeMap<u16, Histogram<u64>>,
     node_counts: BTreeMap<u16, (u64, u64, u64)>,
@@ -304,6 +310,7 @@ impl SummaryBuilder {
             tv: 0.0,
             last_u_c: Vec::new(),
             tick_due: None,
+            ticks_skipped: 0,
             jitter: histogram(),
             exec: BTreeMap::new(),
             node_counts: BTreeMap::new(),
@@ -334,6 +341,16 @@ impl SummaryBuilder {
         let s = self.streams.entry((topic as u16, h.source)).or_default();
         if s.samples == 0 {
             s.first = h.seq;
+            // Every stream starts at sequence number 0: what came before the first sample
+            // written is missing too (a logger that fell behind from the start).
+            if h.seq > 0 {
+                s.gaps += 1;
+                s.missing += h.seq;
+                s.first_gaps.push(Gap {
+                    after: None,
+                    next: h.seq,
+                });
+            }
         } else if h.seq != s.last.wrapping_add(1) {
             s.gaps += 1;
             if h.seq > s.last {
@@ -341,7 +358,7 @@ impl SummaryBuilder {
             }
             if s.first_gaps.len() < FIRST_GAPS {
                 s.first_gaps.push(Gap {
-                    after: s.last,
+                    after: Some(s.last),
                     next: h.seq,
                 });
             }
@@ -353,6 +370,7 @@ impl SummaryBuilder {
                 self.ticks += 1;
                 self.last_tick_ns = h.sample_time_ns;
                 self.tick_due = (t.due_ns > 0).then_some(t.due_ns);
+                self.ticks_skipped = t.skipped;
             }
             Record::Heartbeat(b) => {
                 *self.heartbeats.entry(h.source).or_default() += 1;
@@ -456,10 +474,11 @@ impl SummaryBuilder {
             },
             frames: FrameKeeping {
                 release_jitter: Percentiles::of(&self.jitter),
-                ticks_skipped: self
+                ticks_skipped: self.ticks_skipped,
+                ticks_not_logged: self
                     .streams
                     .get(&(Topic::Tick as u16, NodeRole::Scheduler as u16))
-                    .map_or(0, |s| s.missing),
+                    .map_or(0, |s| s.missing.saturating_sub(self.ticks_skipped)),
                 nodes: self
                     .node_counts
                     .iter()
@@ -574,7 +593,10 @@ impl Summary {
                 let list: Vec<String> = s
                     .first_gaps
                     .iter()
-                    .map(|g| format!("{}->{}", g.after, g.next))
+                    .map(|g| match g.after {
+                        Some(a) => format!("{a}->{}", g.next),
+                        None => format!("start->{}", g.next),
+                    })
                     .collect();
                 let _ = writeln!(o, "    first gaps: {}", list.join(", "));
             }
@@ -613,12 +635,13 @@ impl Summary {
             ),
             None => "-".to_string(),
         };
-        if f.release_jitter.is_some() || f.ticks_skipped > 0 {
+        if f.release_jitter.is_some() || f.ticks_skipped > 0 || f.ticks_not_logged > 0 {
             let _ = writeln!(
                 o,
-                "frames      release jitter {}; {} ticks skipped",
+                "frames      release jitter {}; {} ticks skipped, {} released but not logged",
                 pct(&f.release_jitter),
-                f.ticks_skipped
+                f.ticks_skipped,
+                f.ticks_not_logged
             );
         }
         if !f.nodes.is_empty() {

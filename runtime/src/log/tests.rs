@@ -275,7 +275,13 @@ fn summary_numbers() {
         (hb.gaps, hb.missing, hb.first_seq, hb.last_seq),
         (1, 1, 0, 4)
     );
-    assert_eq!(hb.first_gaps, vec![Gap { after: 1, next: 3 }]);
+    assert_eq!(
+        hb.first_gaps,
+        vec![Gap {
+            after: Some(1),
+            next: 3
+        }]
+    );
     assert!(s
         .streams
         .iter()
@@ -420,7 +426,7 @@ fn csv_export_per_topic() {
     assert!(tick.starts_with("topic,source,frame,seq,sample_time_s,flags,dt_ns,run_mask"));
     assert_eq!(
         tick.lines().nth(1),
-        Some("tick,scheduler,0,0,0.0,1,10000000,63,0,0,0,")
+        Some("tick,scheduler,0,0,0.0,1,10000000,63,0,0,0,0,")
     );
 
     let wall = dir.path().join("csv-wall");

@@ -165,6 +165,14 @@ pub enum NodeError {
     /// The log could not be written (logger only).
     #[error("log")]
     Log(#[from] LogError),
+    /// The real-time profile could not be granted and the scenario requires it.
+    #[error("real-time profile not granted: {what}")]
+    NotGranted {
+        /// The node.
+        node: NodeRole,
+        /// What was not granted.
+        what: String,
+    },
     /// Real time: a frame started after its deadline and the node's overrun policy is `fault`.
     #[error("overrun in frame {frame}: started {late_s:.6} s after its deadline")]
     Overrun {
@@ -200,6 +208,21 @@ pub fn start(ctx: &NodeContext, role: NodeRole) -> Result<Transport, NodeError> 
     Ok(TransportBuilder::new(ctx.run.clone(), role.name())
         .queue_depth(ctx.queue_depth())
         .create()?)
+}
+
+/// Applies the process's flight-computer profile (priority, memory lock). Called after the alarm
+/// has started, so that the alarm thread never inherits the priority.
+pub fn raise_profile(ctx: &NodeContext, role: NodeRole) -> Result<(), NodeError> {
+    if let Err(denied) = super::profile::apply(role, &ctx.profile) {
+        // The launcher has warned already; a scenario that requires the profile fails here.
+        if ctx.profile.required {
+            return Err(NodeError::NotGranted {
+                node: role,
+                what: denied.join("; "),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Starts the alarm that bounds every doorbell wait of `role` to [`POLL`].
@@ -243,6 +266,13 @@ pub fn inject_faults(
             FaultKind::Abort if !at_start && t >= f.at_s => {
                 eprintln!("aeroloop {role}: injected fault: aborting at t = {t} s");
                 std::process::abort();
+            }
+            FaultKind::Slow if !at_start && t >= f.at_s => {
+                let until =
+                    super::clock::monotonic_ns() + f.compute_us.unwrap_or(0).saturating_mul(1000);
+                while super::clock::monotonic_ns() < until {
+                    std::hint::spin_loop();
+                }
             }
             _ => {}
         }

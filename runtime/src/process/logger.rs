@@ -11,7 +11,8 @@
 //! every complete frame it holds and flushes, so a failed run leaves a readable log of them.
 use super::clock::monotonic_ns;
 use super::common::{
-    alarm, inject_faults, members, patience, send_heartbeat, start, wait, NodeContext, NodeError,
+    alarm, inject_faults, members, patience, raise_profile, send_heartbeat, start, wait,
+    NodeContext, NodeError,
 };
 use crate::log::{FrameLog, FrameWindow, LogError, LogWriter, Logged};
 use crate::node::HeartbeatSource;
@@ -114,6 +115,13 @@ impl Logger<'_> {
             progress = true;
             if realtime {
                 while t.header.frame >= self.window.next() + self.window.width() {
+                    if self.ticks.is_empty() {
+                        // Not even their ticks reached the logger (its queue overflowed while it
+                        // was stalled): move the window on; what was filed there is lost.
+                        self.window
+                            .skip_to(t.header.frame + 1 - self.window.width());
+                        break;
+                    }
                     if self.write_front(now)? {
                         return Ok(Pass::Finished);
                     }
@@ -249,6 +257,8 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
     let result = (|| {
         let doorbell = transport.doorbell(role)?;
         let _alarm = alarm(ctx, role)?;
+        // Memory lock only: validation refuses a priority for the logger.
+        raise_profile(ctx, role)?;
         let ports = Ports {
             ticks: transport.subscriber::<Tick>(NodeRole::Scheduler)?,
             data: subscribers(&transport, |_| true)?,

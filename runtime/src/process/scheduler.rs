@@ -10,10 +10,12 @@
 //! back once. Its done report for frame k means frame k has been handed to the OS (flushed).
 use super::clock::monotonic_ns;
 use super::clock::sleep_until;
-use super::common::{alarm, members, start, wait, NodeContext, NodeError, JOIN_TIMEOUT};
+use super::common::{
+    alarm, members, raise_profile, start, wait, NodeContext, NodeError, JOIN_TIMEOUT,
+};
 use super::signals;
 use crate::scenario::{CatchUp, RunMode};
-use crate::time::Topology;
+use crate::time::{Topology, STEP_ROLES};
 use crate::transport::{Doorbell, Publisher, Ring, Ringer, Subscriber};
 use aeroloop_schemas::{health, Heartbeat, NodeRole, Tick, NODE_ROLES};
 use std::time::{Duration, Instant};
@@ -131,16 +133,20 @@ impl Scheduler<'_> {
         }
     }
 
-    /// Publishes the tick of frame `k`, due at `due_ns` (0 in lockstep).
-    fn release(&self, k: u64, due_ns: u64) -> Result<(), NodeError> {
+    /// Publishes the tick of frame `k`, due at `due_ns`, with `skipped` ticks never released
+    /// before it (both 0 in lockstep).
+    fn release(&self, k: u64, due_ns: u64, skipped: u64) -> Result<(), NodeError> {
         let mut tick = self.ctx.topology.tick(k);
         tick.due_ns = due_ns;
+        tick.skipped = skipped;
         tick.header.publish_ns = monotonic_ns();
         self.ticks.send(&tick)?;
         Ok(())
     }
 
-    /// Waits, after the last frame, for the logger to have written it.
+    /// Waits, after the last frame, for the logger to have written it, then lets the step-core
+    /// nodes go: they stay until then, so that no process tears down while others still read its
+    /// samples or need the CPU for the last frame.
     fn finish(&mut self) -> Result<(), NodeError> {
         let last = self.ctx.topology.last_frame();
         self.ring(NodeRole::Logger, Ring::Turn)?;
@@ -150,7 +156,11 @@ impl Scheduler<'_> {
             } else {
                 vec![NodeRole::Logger]
             }
-        })
+        })?;
+        for role in STEP_ROLES {
+            self.ring(role, Ring::Turn)?;
+        }
+        Ok(())
     }
 
     /// Lockstep: tick k goes out when frame k − 1 is done and the logger's window has room.
@@ -176,7 +186,7 @@ impl Scheduler<'_> {
                     &logged(k),
                 )?;
             }
-            self.release(k, 0)?;
+            self.release(k, 0, 0)?;
             if let Some(first) = topo.chain(k).next() {
                 self.ring(first, Ring::Turn)?;
             }
@@ -197,6 +207,7 @@ impl Scheduler<'_> {
         let log_every = u64::from((self.ctx.log_window / 4).max(1));
         let t0 = monotonic_ns() + REALTIME_START_LEAD.as_nanos() as u64;
         let mut k = 0u64;
+        let mut skipped = 0u64;
         // (offset in the frame, what to do, whom), sorted by offset; reused frame after frame.
         let mut plan: Vec<(u64, Ring, NodeRole)> = Vec::with_capacity(2 * NODE_ROLES.len());
         while k <= last {
@@ -208,12 +219,14 @@ impl Scheduler<'_> {
             let now = monotonic_ns();
             if timing.catch_up == CatchUp::SkipToLatest && now >= due + dt {
                 // A whole frame late: release only the latest due tick (never past the end).
-                k = ((now - t0) / dt).min(last);
+                let latest = ((now - t0) / dt).min(last);
+                skipped += latest - k;
+                k = latest;
                 due = t0 + k * dt;
             }
             self.drain()?;
             self.check_failed(Some(k))?;
-            self.release(k, due)?;
+            self.release(k, due, skipped)?;
             plan.clear();
             for role in topo.chain(k) {
                 let i = role as usize;
@@ -265,6 +278,7 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
         },
     };
     let _alarm = alarm(ctx, role)?;
+    raise_profile(ctx, role)?;
     s.settle(None, JOIN_TIMEOUT.max(ctx.watchdog), &|r| {
         members().filter(|m| !r.joined[*m as usize]).collect()
     })?;

@@ -16,8 +16,8 @@
 //! time, and in real time for the deadline.
 use super::clock::monotonic_ns;
 use super::common::{
-    alarm, inject_faults, patience, receive_tick, send_heartbeat, start, wait_as, NodeContext,
-    NodeError,
+    alarm, inject_faults, patience, raise_profile, receive_tick, send_heartbeat, start, wait,
+    wait_as, NodeContext, NodeError,
 };
 use crate::node::{Inbox, NodeRunner, Produced};
 use crate::scenario::{OverrunPolicy, RunMode};
@@ -164,6 +164,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
     let topo = &ctx.topology;
     let doorbell = transport.doorbell(role)?;
     let _alarm = alarm(ctx, role)?;
+    raise_profile(ctx, role)?;
     let ticks = transport.subscriber::<Tick>(NodeRole::Scheduler)?;
     let ports = Ports::new(&transport, topo, role, ctx.mode)?;
     let mut runner = NodeRunner::new(core);
@@ -219,11 +220,12 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                 }
             };
             if action != Action::Wait {
+                // The step's time includes an injected slow fault: it is the node's compute.
+                let begun = monotonic_ns();
                 inject_faults(ctx, role, tick.header.sample_time_ns as f64 * 1e-9, false)?;
                 pending = None;
                 since = Instant::now();
                 turns = turns.saturating_sub(1);
-                let begun = monotonic_ns();
                 let produced = match action {
                     Action::Step => runner.step(topo, &tick, &inbox),
                     Action::StepAtDeadline => runner.step_at_deadline(topo, &tick, &inbox),
@@ -263,6 +265,14 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                     runner.note_overrun((ended - deadline) as f64 * 1e-9);
                 }
                 if tick.is_end() {
+                    // Stay until the scheduler lets the group go (the logger has written the
+                    // last frame): one more turn.
+                    turns = 0;
+                    let ended = Instant::now();
+                    let what = || "the end of the run".to_string();
+                    while turns == 0 {
+                        turns += wait(&doorbell, role, ended, ctx.watchdog, &what)?.turns;
+                    }
                     return Ok(());
                 }
                 continue;

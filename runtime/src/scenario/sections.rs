@@ -344,6 +344,12 @@ impl NodesSection {
             let key = join(prefix, role.name());
             let node = self.get(role);
             out.extend(node.validate(&key));
+            if role == NodeRole::Logger && node.priority.is_some() {
+                out.push(ValueError::new(
+                    join(&key, "priority"),
+                    "the logger writes to disk and never runs at real-time priority",
+                ));
+            }
             let every_tick = matches!(role, NodeRole::Scheduler | NodeRole::Logger);
             if every_tick && node.rate_divider > 1 {
                 out.push(ValueError::new(
@@ -369,6 +375,9 @@ pub enum FaultKind {
     Exit,
     /// The node aborts (SIGABRT) at `at_s`.
     Abort,
+    /// From `at_s` on, every step of the node takes `compute_us` longer (busy, on the CPU): a
+    /// node slower than its frame.
+    Slow,
 }
 
 /// `[[fault]]`: a fault injected into one node (for integration tests of supervision).
@@ -382,20 +391,34 @@ pub struct FaultSection {
     /// Simulated time of the fault, seconds; default 0, finite and ≥ 0.
     #[serde(default)]
     pub at_s: f64,
+    /// `slow`: the extra compute time per step, µs (required, > 0; only for `slow`).
+    #[serde(default)]
+    pub compute_us: Option<u64>,
 }
 
 impl FaultSection {
     /// Semantic checks; keys are reported under `prefix` (e.g. `"fault[0]"`).
     #[must_use]
     pub fn validate(&self, prefix: &str) -> Vec<ValueError> {
-        if self.at_s.is_finite() && self.at_s >= 0.0 {
-            Vec::new()
-        } else {
-            vec![ValueError::new(
+        let mut out = Vec::new();
+        if !(self.at_s.is_finite() && self.at_s >= 0.0) {
+            out.push(ValueError::new(
                 join(prefix, "at_s"),
                 format!("must be finite and >= 0, got {}", self.at_s),
-            )]
+            ));
         }
+        match (self.kind, self.compute_us) {
+            (FaultKind::Slow, None | Some(0)) => out.push(ValueError::new(
+                join(prefix, "compute_us"),
+                "a slow fault needs compute_us > 0 (the extra time per step)",
+            )),
+            (FaultKind::Slow, Some(_)) | (_, None) => {}
+            (_, Some(_)) => out.push(ValueError::new(
+                join(prefix, "compute_us"),
+                "only a slow fault takes compute_us",
+            )),
+        }
+        out
     }
 
     /// Checks every fault of a `[[fault]]` array whose key is `prefix` (e.g. `"fault"`), naming

@@ -122,12 +122,14 @@ fn a_valid_file_loads_with_defaults() {
             FaultSection {
                 node: NodeRole::Estimator,
                 kind: FaultKind::Exit,
-                at_s: 3.5
+                at_s: 3.5,
+                compute_us: None,
             },
             FaultSection {
                 node: NodeRole::Plant,
                 kind: FaultKind::FailAtStart,
-                at_s: 0.0
+                at_s: 0.0,
+                compute_us: None,
             },
         ]
     );
@@ -352,11 +354,45 @@ fn section_validation() {
         node: NodeRole::Plant,
         kind: FaultKind::Abort,
         at_s: -1.0,
+        compute_us: None,
     };
+    let slow = |compute_us| FaultSection {
+        node: NodeRole::Controller,
+        kind: FaultKind::Slow,
+        at_s: 1.0,
+        compute_us,
+    };
+    let keys: Vec<String> = FaultSection::validate_all(
+        &[
+            fault.clone(),
+            slow(None),
+            slow(Some(0)),
+            slow(Some(1500)),
+            FaultSection {
+                compute_us: Some(5),
+                ..fault
+            },
+        ],
+        "fault",
+    )
+    .into_iter()
+    .map(|e| e.key)
+    .collect();
     assert_eq!(
-        FaultSection::validate_all(&[fault], "fault")[0].key,
-        "fault[0].at_s"
+        keys,
+        [
+            "fault[0].at_s",
+            "fault[1].compute_us",
+            "fault[2].compute_us",
+            "fault[4].at_s",
+            "fault[4].compute_us"
+        ]
     );
+    let mut nodes = NodesSection::default();
+    nodes.logger.priority = Some(10);
+    nodes.plant.priority = Some(100);
+    let keys: Vec<String> = nodes.validate("nodes").into_iter().map(|e| e.key).collect();
+    assert_eq!(keys, ["nodes.plant.priority", "nodes.logger.priority"]);
 }
 
 #[test]
