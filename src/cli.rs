@@ -34,6 +34,33 @@ enum Cmd {
         #[command(subcommand)]
         command: LogCmd,
     },
+    /// Deploy a scenario on a flight computer.
+    Deploy {
+        #[command(subcommand)]
+        command: DeployCmd,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum DeployCmd {
+    /// Write the systemd unit that starts the scenario's process group at boot.
+    Systemd(SystemdArgs),
+}
+
+// The arguments of `aeroloop deploy systemd` (a plain comment: a doc comment here would replace the subcommand's).
+#[derive(Debug, Args)]
+struct SystemdArgs {
+    /// The scenario file.
+    scenario: PathBuf,
+    /// Where to write the unit (default: the current directory).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Fly on wall-clock frames whatever the scenario's `[run] mode` says.
+    #[arg(long)]
+    realtime: bool,
+    /// The aeroloop binary the unit starts (default: this one).
+    #[arg(long)]
+    binary: Option<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -227,6 +254,47 @@ pub fn main() -> ExitCode {
         Cmd::Log {
             command: LogCmd::Export(args),
         } => log_export(&args),
+        Cmd::Deploy {
+            command: DeployCmd::Systemd(args),
+        } => deploy_systemd(&args),
+    }
+}
+
+/// `aeroloop deploy systemd`: writes the scenario's unit.
+fn deploy_systemd(args: &SystemdArgs) -> ExitCode {
+    let loaded = match load_and_build(&args.scenario) {
+        Ok(l) => l,
+        Err(e) => return bad_input(e),
+    };
+    let absolute = |p: &std::path::Path, what: &str| {
+        std::fs::canonicalize(p).map_err(|e| format!("{what} {}: {e}", p.display()))
+    };
+    let scenario = match absolute(&args.scenario, "the scenario") {
+        Ok(p) => p,
+        Err(e) => return bad_input(e),
+    };
+    let binary = match args.binary.clone().map_or_else(
+        || std::env::current_exe().map_err(|e| format!("locating the aeroloop binary: {e}")),
+        |b| absolute(&b, "--binary"),
+    ) {
+        Ok(p) => p,
+        Err(e) => return bad_input(e),
+    };
+    let opts = crate::deploy::UnitOptions {
+        binary,
+        scenario,
+        realtime: args.realtime,
+    };
+    let dir = args.out.clone().unwrap_or_else(|| PathBuf::from("."));
+    let path = dir.join(crate::deploy::unit_name(&loaded.value.run.name));
+    match std::fs::create_dir_all(&dir)
+        .and_then(|()| std::fs::write(&path, crate::deploy::unit(&loaded, &opts)))
+    {
+        Ok(()) => {
+            println!("{}", path.display());
+            ExitCode::SUCCESS
+        }
+        Err(e) => bad_input(format!("--out: writing {}: {e}", path.display())),
     }
 }
 

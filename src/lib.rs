@@ -7,6 +7,7 @@
 #![warn(unreachable_pub)]
 
 pub mod cli;
+pub mod deploy;
 pub mod run;
 pub mod scenario;
 pub mod trim;
