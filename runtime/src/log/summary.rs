@@ -147,6 +147,11 @@ pub struct FrameKeeping {
     /// Ticks released but missing from the log (the logger fell behind): the tick stream's
     /// missing sequence numbers less the skipped ticks.
     pub ticks_not_logged: u64,
+    /// End to end, the plant's sensor sample of a frame to the controller's command of the same
+    /// frame (publish to publish; frames where both ran).
+    pub sensors_to_command: Option<Percentiles>,
+    /// The plant's sensor sample of a frame to the actuator's surface positions of the same frame.
+    pub sensors_to_surfaces: Option<Percentiles>,
     /// Per node, in role order.
     pub nodes: Vec<NodeTiming>,
 }
@@ -269,6 +274,10 @@ pub struct SummaryBuilder {
     /// Ticks the scheduler never released, as the newest tick says.
     ticks_skipped: u64,
     jitter: Histogram<u64>,
+    /// The frame and publish time of the newest sensor sample.
+    sensors_published: Option<(u64, u64)>,
+    to_command: Histogram<u64>,
+    to_surfaces: Histogram<u64>,
     exec: BTreeMap<u16, Histogram<u64>>,
     node_counts: BTreeMap<u16, (u64, u64, u64)>,
 }
@@ -312,6 +321,9 @@ impl SummaryBuilder {
             tick_due: None,
             ticks_skipped: 0,
             jitter: histogram(),
+            sensors_published: None,
+            to_command: histogram(),
+            to_surfaces: histogram(),
             exec: BTreeMap::new(),
             node_counts: BTreeMap::new(),
         }
@@ -325,6 +337,21 @@ impl SummaryBuilder {
                 if w.topic == Topic::Tick as u16 {
                     if let Some(due) = self.tick_due.take() {
                         let _ = self.jitter.record(w.publish_ns.saturating_sub(due).max(1));
+                    }
+                } else if w.topic == Topic::Sensors as u16 {
+                    self.sensors_published = Some((w.frame, w.publish_ns));
+                } else if let (Some((frame, sent)), true) = (
+                    self.sensors_published,
+                    w.topic == Topic::ActuatorCommand as u16
+                        || w.topic == Topic::SurfacePositions as u16,
+                ) {
+                    if frame == w.frame && w.publish_ns >= sent && sent > 0 {
+                        let h = if w.topic == Topic::ActuatorCommand as u16 {
+                            &mut self.to_command
+                        } else {
+                            &mut self.to_surfaces
+                        };
+                        let _ = h.record((w.publish_ns - sent).max(1));
                     }
                 } else if w.topic == Topic::Heartbeat as u16 && w.exec_ns > 0 {
                     let _ = self
@@ -474,6 +501,8 @@ impl SummaryBuilder {
             },
             frames: FrameKeeping {
                 release_jitter: Percentiles::of(&self.jitter),
+                sensors_to_command: Percentiles::of(&self.to_command),
+                sensors_to_surfaces: Percentiles::of(&self.to_surfaces),
                 ticks_skipped: self.ticks_skipped,
                 ticks_not_logged: self
                     .streams
@@ -642,6 +671,18 @@ impl Summary {
                 pct(&f.release_jitter),
                 f.ticks_skipped,
                 f.ticks_not_logged
+            );
+        }
+        if f.sensors_to_command.is_some() || f.sensors_to_surfaces.is_some() {
+            let _ = writeln!(
+                o,
+                "latency     sensors → command {}",
+                pct(&f.sensors_to_command)
+            );
+            let _ = writeln!(
+                o,
+                "            sensors → surfaces {}",
+                pct(&f.sensors_to_surfaces)
             );
         }
         if !f.nodes.is_empty() {

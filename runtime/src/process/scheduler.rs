@@ -196,8 +196,9 @@ impl Scheduler<'_> {
     }
 
     /// Real time: tick k goes out at `t0 + k·dt` on CLOCK_MONOTONIC whoever is late. Each node
-    /// scheduled in the frame is rung at its phase, and rung again at its deadline if it has not
-    /// reported the frame done by then (it then steps with what has arrived). The logger is rung
+    /// scheduled in the frame that no producer of the frame feeds is rung at its phase (the others
+    /// are woken by their inputs' data), and every one is rung again at its deadline if it has
+    /// not reported the frame done by then (it then steps with what has arrived). The logger is rung
     /// a few times per window and never waited for until the end.
     fn realtime(&mut self) -> Result<(), NodeError> {
         let topo = &self.ctx.topology;
@@ -230,7 +231,11 @@ impl Scheduler<'_> {
             plan.clear();
             for role in topo.chain(k) {
                 let i = role as usize;
-                plan.push((timing.phase_ns[i], Ring::Turn, role));
+                // A node fed by a producer of this frame is woken by its data; the scheduler
+                // releases the others, and any node with a phase of its own, at their phase.
+                if timing.phase_ns[i] > 0 || !topo.fed_in_frame(role, k) {
+                    plan.push((timing.phase_ns[i], Ring::Turn, role));
+                }
                 plan.push((timing.deadline_ns[i], Ring::Deadline, role));
             }
             plan.sort_by_key(|(off, kind, _)| (*off, *kind == Ring::Deadline));

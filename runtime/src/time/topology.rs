@@ -215,6 +215,14 @@ impl Topology {
             .unwrap_or(NodeRole::Scheduler)
     }
 
+    /// Whether `role`, scheduled in frame `k`, has a same-tick input from a producer that runs in
+    /// `k` (real time: it is woken by that producer's data, not by the scheduler).
+    #[must_use]
+    pub fn fed_in_frame(&self, role: NodeRole, k: u64) -> bool {
+        self.inputs_of(role)
+            .any(|l| l.lag == 0 && l.topic.producer().is_some_and(|p| self.runs(p, k)))
+    }
+
     /// The newest frame ≤ `k` in which `role` ran, if any.
     fn last_run(&self, role: NodeRole, k: u64) -> u64 {
         let d = u64::from(self.dividers[role as usize]);
@@ -359,6 +367,11 @@ mod tests {
         assert_eq!(t.next_in_chain(NodeRole::Plant, 11), NodeRole::Actuator);
         assert_eq!(t.next_in_chain(NodeRole::Plant, 10), NodeRole::Estimator);
         assert_eq!(t.next_in_chain(NodeRole::Actuator, 11), NodeRole::Scheduler);
+        // Real time: the estimator, controller and actuator of frame 10 are fed by their
+        // producers; in frame 11 the actuator's command is older, so nothing feeds it.
+        assert!(!t.fed_in_frame(NodeRole::Plant, 10));
+        assert!(t.fed_in_frame(NodeRole::Actuator, 10));
+        assert!(!t.fed_in_frame(NodeRole::Actuator, 11));
         // A frame where no step core runs has an empty chain.
         let sparse = scalar([1, 2, 2, 2, 2, 1]);
         assert_eq!(sparse.chain(3).count(), 0);
