@@ -506,6 +506,7 @@ impl Scenario {
             faults: self.fault.clone(),
             cpu: cpu.or(node.cpu),
             log_window: self.scheduler.log_window,
+            log_durability: self.scheduler.log_durability,
             mode,
             frames: self.frame_timing(topology.base_dt_ns()),
             profile: Profile {

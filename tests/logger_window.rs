@@ -37,6 +37,17 @@ fn every_window_writes_the_in_process_records() {
             "log_window = {window}: the records differ from the in-process run"
         );
     }
+    // A logger that syncs every batch to the disk before reporting it done writes the same.
+    let synced = with_window(3.0, 16).replace(
+        "log_window = 16\n",
+        "log_window = 16\nlog_durability = \"synced\"\n",
+    );
+    assert!(synced.contains("synced"));
+    let log = run_ok(&dir, "synced", &synced, &[]);
+    assert!(
+        record_bytes(&log) == reference,
+        "log_durability = synced: the records differ"
+    );
 }
 
 #[test]

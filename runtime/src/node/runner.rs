@@ -541,6 +541,51 @@ mod tests {
     }
 
     #[test]
+    fn a_republished_frame_carries_the_last_outputs_restamped_and_flagged() {
+        let topo = Topology::new(1000.0, [1, 1, 1, 1, 1, 1], standard_links(), 1.0).unwrap();
+        let mut runner = NodeRunner::new(Box::new(Echo));
+        assert!(
+            runner.republish(&topo, &topo.tick(0)).is_none(),
+            "nothing to publish again before the first step"
+        );
+        let mut inbox = Inbox::default();
+        inbox.put(command(0, 0.5));
+        let first = *runner.step(&topo, &topo.tick(0), &inbox).unwrap();
+        runner.note_overrun(0.002);
+        let again = *runner.republish(&topo, &topo.tick(1)).unwrap();
+        let (a, b) = (
+            first.outputs.surfaces.unwrap(),
+            again.outputs.surfaces.unwrap(),
+        );
+        assert_eq!(b.u[0], a.u[0], "the same content");
+        assert_eq!(
+            (b.header.frame, b.header.seq),
+            (1, 1),
+            "stamped for frame 1"
+        );
+        assert_ne!(b.header.flags & flags::REPUBLISHED, 0);
+        assert!(b.header.is_valid());
+        assert!(
+            again.outputs.events.as_slice().is_empty(),
+            "events are not repeated"
+        );
+        assert_eq!(again.heartbeat.frame_done, 1);
+        assert_eq!(again.heartbeat.overruns, 1);
+        assert_eq!(again.heartbeat.steps, 1, "republishing is not a step");
+        // The overrun's event comes with the next real step, once.
+        inbox.put(command(2, 0.7));
+        let next = *runner.step(&topo, &topo.tick(2), &inbox).unwrap();
+        let codes: Vec<u32> = next
+            .outputs
+            .events
+            .as_slice()
+            .iter()
+            .map(|e| e.code)
+            .collect();
+        assert_eq!(codes, vec![event_code::OVERRUN]);
+    }
+
+    #[test]
     fn waits_for_released_input_then_latches_and_holds() {
         let topo = Topology::new(1000.0, [1, 1, 1, 1, 1, 1], standard_links(), 1.0).unwrap();
         let mut runner = NodeRunner::new(Box::new(Echo));

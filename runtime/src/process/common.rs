@@ -8,7 +8,9 @@
 //! place, no process module imports another.
 use super::signals;
 use crate::log::LogError;
-use crate::scenario::{CatchUp, FaultKind, FaultSection, OverrunPolicy, RunMode, WaitStrategy};
+use crate::scenario::{
+    CatchUp, FaultKind, FaultSection, LogDurability, OverrunPolicy, RunMode, WaitStrategy,
+};
 use crate::time::Topology;
 use crate::transport::{
     quiet_iceoryx2, Alarm, Doorbell, IoError, Publisher, QueueDepth, Rings, RunId, Subscriber,
@@ -38,6 +40,8 @@ pub struct NodeContext {
     pub cpu: Option<usize>,
     /// How many frames the logger may lag behind the loop (`[scheduler] log_window`).
     pub log_window: u32,
+    /// When a logged frame counts as done (`[scheduler] log_durability`).
+    pub log_durability: LogDurability,
     /// Lockstep or real time.
     pub mode: RunMode,
     /// The frame timing of real time: every node's release and deadline within the frame.

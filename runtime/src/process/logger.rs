@@ -16,7 +16,7 @@ use super::common::{
 };
 use crate::log::{FrameLog, FrameWindow, LogError, LogWriter, Logged};
 use crate::node::HeartbeatSource;
-use crate::scenario::RunMode;
+use crate::scenario::{LogDurability, RunMode};
 use crate::transport::{drain, subscribers, IoError, Publisher, Ringer, Subscriber, Subscribing};
 use aeroloop_schemas::record::{LogHeader, RecordEncoder};
 use aeroloop_schemas::{
@@ -211,10 +211,15 @@ impl Logger<'_> {
         Ok(tick.is_end())
     }
 
-    /// Hands every written frame to the OS, then reports the newest done and rings the scheduler.
+    /// Makes every written frame durable (handed to the OS, or synced to the disk with
+    /// `log_durability = "synced"`), then reports the newest done and rings the scheduler.
     fn report(&mut self, p: &Ports) -> Result<(), NodeError> {
         if let Some(hb) = self.unreported.take() {
-            self.writer.flush().map_err(LogError::from)?;
+            match self.ctx.log_durability {
+                LogDurability::Flushed => self.writer.flush(),
+                LogDurability::Synced => self.writer.sync(),
+            }
+            .map_err(LogError::from)?;
             send_heartbeat(&p.heartbeat, hb)?;
             p.scheduler.ring()?;
         }

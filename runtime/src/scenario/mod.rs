@@ -37,7 +37,7 @@ mod tests;
 
 pub use load::{load, load_str, Loaded, LocatedValueError, ScenarioLoadError, ValueError};
 pub use sections::{
-    CatchUp, FaultKind, FaultSection, NodeSection, NodesSection, OverrunPolicy, RunMode,
-    RunSection, SchedulerSection, WaitStrategy, DEFAULT_LOG_WINDOW, MAX_BASE_RATE_HZ,
+    CatchUp, FaultKind, FaultSection, LogDurability, NodeSection, NodesSection, OverrunPolicy,
+    RunMode, RunSection, SchedulerSection, WaitStrategy, DEFAULT_LOG_WINDOW, MAX_BASE_RATE_HZ,
     MAX_LOG_WINDOW, MAX_PRIORITY,
 };

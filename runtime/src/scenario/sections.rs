@@ -94,6 +94,17 @@ pub enum CatchUp {
     ReleaseAll,
 }
 
+/// When the logger reports a frame done (what the scheduler's window and the end of a run rely on).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LogDurability {
+    /// Once handed to the OS (`write`): survives a crash of the logger.
+    #[default]
+    Flushed,
+    /// Once on the disk (`fdatasync`): survives a power loss; costs a disk round trip per batch.
+    Synced,
+}
+
 /// The logger's window when a scenario sets none.
 pub const DEFAULT_LOG_WINDOW: u32 = 64;
 /// The largest logger window: every subscriber's queue holds a window of samples.
@@ -117,6 +128,9 @@ pub struct SchedulerSection {
     /// k only once the logger has written frame k − `log_window`; default 64, 1..=4096.
     #[serde(default = "default_log_window")]
     pub log_window: u32,
+    /// When a logged frame counts as done: `flushed` (default) or `synced`.
+    #[serde(default)]
+    pub log_durability: LogDurability,
     /// Real time: sleep until this long before a tick is due, then spin to the deadline (µs);
     /// default 0 (sleep to the deadline), less than the base period.
     #[serde(default)]

@@ -320,6 +320,7 @@ fn section_validation() {
         base_rate_hz: 0.0,
         watchdog_ms: 0,
         log_window: 0,
+        log_durability: LogDurability::Flushed,
         spin_us: 0,
         catch_up: CatchUp::SkipToLatest,
     };
@@ -329,6 +330,7 @@ fn section_validation() {
         base_rate_hz: 1000.0,
         watchdog_ms: 1,
         log_window: MAX_LOG_WINDOW + 1,
+        log_durability: LogDurability::Synced,
         spin_us: 1000,
         catch_up: CatchUp::SkipToLatest,
     };
