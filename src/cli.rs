@@ -34,6 +34,12 @@ enum Cmd {
         #[command(subcommand)]
         command: LogCmd,
     },
+    /// Measure latency: ping-pong and four-hop pipelines over iceoryx2, aeroloop's transport,
+    /// sockets and crossbeam, interleaved round by round.
+    Bench(BenchArgs),
+    /// One participant of a bench measurement (started by `aeroloop bench`).
+    #[command(hide = true)]
+    BenchPeer(BenchPeerArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -147,6 +153,33 @@ struct ExportArgs {
     wall_clock: bool,
 }
 
+// The arguments of `aeroloop bench` (a plain comment: a doc comment here would replace the subcommand's).
+#[derive(Debug, Args)]
+struct BenchArgs {
+    /// Also write the report as JSON to this file.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Rounds: every cell once per round (default 5; 1 with --quick).
+    #[arg(long)]
+    rounds: Option<u32>,
+    /// Round trips recorded per cell and round, after the warm-up (default 2000; 200 with --quick).
+    #[arg(long)]
+    iterations: Option<u64>,
+    /// The smoke-test size: one round of 200 round trips, the sensors sample and 1 MiB.
+    #[arg(long)]
+    quick: bool,
+    /// The base of every measurement's run id (default generated).
+    #[arg(long)]
+    run_id: Option<String>,
+}
+
+// The arguments of `aeroloop bench-peer`, handed unparsed to the bench engine's peer.
+#[derive(Debug, Args)]
+struct BenchPeerArgs {
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+    args: Vec<String>,
+}
+
 /// Exit code for bad input.
 const BAD_INPUT: u8 = 2;
 
@@ -205,6 +238,8 @@ pub fn main() -> ExitCode {
         Cmd::Log {
             command: LogCmd::Export(args),
         } => log_export(&args),
+        Cmd::Bench(args) => bench(&args),
+        Cmd::BenchPeer(args) => bench_peer(&args),
     }
 }
 
@@ -383,5 +418,61 @@ fn log_export(args: &ExportArgs) -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => bad_input(e),
+    }
+}
+
+/// `aeroloop bench`: the latency bench; the table on stdout, progress on stderr, JSON on request.
+fn bench(args: &BenchArgs) -> ExitCode {
+    use aeroloop_bench::{Bench, BenchError, PeerProgram};
+    let peer = match PeerProgram::this_binary() {
+        Ok(p) => p,
+        Err(e) => return failed(e),
+    };
+    if let Some(path) = &args.json {
+        if let Err(e) = std::fs::write(path, "") {
+            return bad_input(format!("--json {}: {e}", path.display()));
+        }
+    }
+    let mut bench = Bench::new(peer);
+    if args.quick {
+        bench = bench.quick();
+    }
+    if let Some(n) = args.rounds {
+        bench = bench.rounds(n);
+    }
+    if let Some(n) = args.iterations {
+        bench = bench.iterations(n);
+    }
+    if let Some(id) = &args.run_id {
+        bench = bench.run_base(id);
+    }
+    let report = match bench.run(|line| eprintln!("{line}")) {
+        Ok(r) => r,
+        Err(e @ BenchError::Config(_)) => return bad_input(e),
+        Err(e) => return failed(format!("{:#}", anyhow::Error::from(e))),
+    };
+    print!("{}", report.render());
+    if let Some(path) = &args.json {
+        let written = report
+            .to_json()
+            .map_err(anyhow::Error::from)
+            .and_then(|j| Ok(std::fs::write(path, j)?));
+        if let Err(e) = written {
+            return failed(format!("--json {}: {e:#}", path.display()));
+        }
+    }
+    if report.any_failed() {
+        failed("a measurement failed (see the table)")
+    } else {
+        ExitCode::SUCCESS
+    }
+}
+
+/// `aeroloop bench-peer`: one participant of a bench measurement, as the engine starts it.
+fn bench_peer(args: &BenchPeerArgs) -> ExitCode {
+    match aeroloop_bench::peer_main(&args.args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e @ aeroloop_bench::PeerError::Args(_)) => bad_input(e),
+        Err(e) => failed(format!("{:#}", anyhow::Error::from(e))),
     }
 }

@@ -1,0 +1,77 @@
+//! The latency bench (`aeroloop_bench`'s engine, the same as `aeroloop bench`): ping-pong and
+//! four-hop pipelines over iceoryx2, aeroloop's transport, sockets and crossbeam, interleaved
+//! round by round; a table on the terminal, JSON on request.
+//!
+//! Run: `cargo bench --bench latency` (env `AEROLOOP_BENCH_ROUNDS`, default 5;
+//! `AEROLOOP_BENCH_ITERATIONS`, default 2000 round trips per cell and round;
+//! `AEROLOOP_BENCH_QUICK=1` for the smoke-test size; `AEROLOOP_BENCH_JSON=<file>`).
+//!
+//! The bench re-executes this binary as its peers: `latency bench-peer --run-id RUN SPEC`.
+use aeroloop_bench::{peer_main, Bench, PeerProgram, PEER_SUBCOMMAND};
+use std::process::ExitCode;
+
+fn env<T: std::str::FromStr>(key: &str) -> Result<Option<T>, String> {
+    match std::env::var(key) {
+        Ok(v) => v
+            .parse()
+            .map(Some)
+            .map_err(|_| format!("{key}={v:?} is not a valid value")),
+        Err(_) => Ok(None),
+    }
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some(PEER_SUBCOMMAND) {
+        return match peer_main(&args[1..]) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::FAILURE
+            }
+        };
+    }
+    match bench() {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn bench() -> Result<ExitCode, String> {
+    let peer = PeerProgram::this_binary().map_err(|e| e.to_string())?;
+    let mut bench = Bench::new(peer);
+    if env::<u8>("AEROLOOP_BENCH_QUICK")?.unwrap_or(0) != 0 {
+        bench = bench.quick();
+    }
+    if let Some(n) = env("AEROLOOP_BENCH_ROUNDS")? {
+        bench = bench.rounds(n);
+    }
+    if let Some(n) = env("AEROLOOP_BENCH_ITERATIONS")? {
+        bench = bench.iterations(n);
+    }
+    let json: Option<String> = env("AEROLOOP_BENCH_JSON")?;
+    let report = match bench.run(|line| eprintln!("{line}")) {
+        Ok(r) => r,
+        Err(e @ aeroloop_bench::BenchError::Config(_)) => return Err(e.to_string()),
+        Err(e) => {
+            eprintln!("error: {e}");
+            return Ok(ExitCode::FAILURE);
+        }
+    };
+    print!("{}", report.render());
+    if let Some(path) = json {
+        let text = report.to_json().map_err(|e| e.to_string())?;
+        if let Err(e) = std::fs::write(&path, text) {
+            eprintln!("error: writing {path}: {e}");
+            return Ok(ExitCode::FAILURE);
+        }
+    }
+    Ok(if report.any_failed() {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    })
+}
