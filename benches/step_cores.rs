@@ -492,7 +492,11 @@ fn f16_node_row() {
         }
         // A 0.5° elevator doublet about trim (the scenario's surfaces: elevator, aileron, rudder,
         // as deviations from trim).
-        let d = if (k / 500).is_multiple_of(2) { 0.5 } else { -0.5 };
+        let d = if (k / 500).is_multiple_of(2) {
+            0.5
+        } else {
+            -0.5
+        };
         surfaces
             .set(&[d, 0.0, 0.0], &[0.0; 3])
             .expect("elevator, aileron, rudder");
