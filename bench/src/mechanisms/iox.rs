@@ -6,6 +6,10 @@
 //! participant owns one event service its predecessor notifies. Services live under the run's own
 //! iceoryx2 prefix and root (`aeroloop_runtime::transport::run_config`), so concurrent benches
 //! share nothing and `cleanup_run` removes what a measurement leaves.
+//!
+//! The event's id space is as small as a node's doorbell (ids 0 and 1): a listener's wait scans
+//! a bitset of the whole id space, and iceoryx2's default of 256 ids cost about 1.5 µs more per
+//! round trip on one core here (measured interleaved: 9.0 against 7.4 µs p50, 176-byte payload).
 use super::{read_seq, Link, LinkError, Pending, RingSpec};
 use aeroloop_runtime::transport::{run_config, RunId};
 use iceoryx2::node::{Node, NodeBuilder};
@@ -87,9 +91,10 @@ pub(super) fn prepare<S: Service + 'static>(
             let service = format!("bench/wake{p}");
             node.service_builder(&name(&service)?)
                 .event()
-                .max_notifiers(1)
-                .max_listeners(1)
-                .max_nodes(2)
+                .event_id_max_value(1)
+                .max_notifiers(12)
+                .max_listeners(2)
+                .max_nodes(16)
                 .open_or_create()
                 .map_err(LinkError::iox2(service))
         };
