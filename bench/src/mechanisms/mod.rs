@@ -108,6 +108,7 @@ pub enum Pattern {
     /// Two participants: a round trip.
     PingPong,
     /// Four participants: the token passes four hops and is back at the origin.
+    #[serde(rename = "pipeline-4")]
     Pipeline,
 }
 
