@@ -250,6 +250,7 @@ impl Bench {
                     }
                 }
             }
+            machine.note_load();
             progress(&format!(
                 "round {}/{} done in {:.1} s",
                 round + 1,

@@ -21,6 +21,8 @@ pub struct Machine {
     pub load_start: [f64; 3],
     /// The same when it ended (equal to `load_start` until [`Machine::finish`]).
     pub load_end: [f64; 3],
+    /// The 1-minute load average after each round ([`Machine::note_load`]).
+    pub load_after_rounds: Vec<f64>,
 }
 
 impl Machine {
@@ -35,7 +37,13 @@ impl Machine {
             kernel: kernel_release(),
             load_start: load,
             load_end: load,
+            load_after_rounds: Vec::new(),
         }
+    }
+
+    /// Notes the 1-minute load average now (after a round).
+    pub fn note_load(&mut self) {
+        self.load_after_rounds.push(load_average()[0]);
     }
 
     /// Notes the load average at the end of the bench.
@@ -47,14 +55,21 @@ impl Machine {
     #[must_use]
     pub fn line(&self) -> String {
         let l = |a: [f64; 3]| format!("{:.2} {:.2} {:.2}", a[0], a[1], a[2]);
+        let rounds: Vec<String> = self
+            .load_after_rounds
+            .iter()
+            .map(|v| format!("{v:.2}"))
+            .collect();
         format!(
-            "{} · {} cores online, affinity {:?} · Linux {} · load {} at start, {} at end",
+            "{} · {} cores online, affinity {:?} · Linux {} · load {} at start, {} at end, \
+             1-min load after each round [{}]",
             self.cpu_model,
             self.online_cores,
             self.affinity,
             self.kernel,
             l(self.load_start),
-            l(self.load_end)
+            l(self.load_end),
+            rounds.join(" ")
         )
     }
 }
