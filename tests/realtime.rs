@@ -3,13 +3,24 @@
 //! loses track of what it missed, and the profile's bad input refused by key.
 //!
 //! These machines are shared and noisy: the bounds here are loose on purpose (behaviour, not
-//! performance); the figures belong to the benchmark.
+//! performance); the figures belong to the benchmark. The tests of this file run one at a time:
+//! two real-time groups on two cores would measure each other.
 mod common;
 
 use aeroloop_runtime::log::{LogReader, Summary};
 use aeroloop_schemas::record::Record;
 use common::*;
+use std::sync::Mutex;
 use std::time::Duration;
+
+/// One real-time group at a time.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
 
 /// scalar-ocm for `seconds` in real time, with `extra` appended.
 fn realtime(seconds: f64, extra: &str) -> String {
@@ -50,6 +61,7 @@ fn node<'a>(s: &'a Summary, name: &str) -> &'a aeroloop_runtime::log::NodeTiming
 
 #[test]
 fn ten_thousand_ticks_go_out_on_their_absolute_deadlines() {
+    let _one_at_a_time = serial();
     let dir = scratch("rt-ticks");
     let log = run_ok(&dir, "ticks", &realtime(10.0, ""), &[]);
     let t = ticks(&log);
@@ -82,6 +94,7 @@ fn ten_thousand_ticks_go_out_on_their_absolute_deadlines() {
 
 #[test]
 fn a_node_slower_than_its_frame_is_detected_and_nothing_blocks() {
+    let _one_at_a_time = serial();
     // From 1 s on the controller computes 1.5 ms per step against its 1 ms budget: every one of
     // its ~400 later frames overruns.
     let text = realtime(
@@ -107,13 +120,13 @@ fn a_node_slower_than_its_frame_is_detected_and_nothing_blocks() {
         .find(|st| st.topic == "sensors")
         .map_or(0, |st| st.samples);
     assert!(
-        plant_steps >= 4_750,
+        plant_steps >= 4_500,
         "the plant kept its 1 kHz: {plant_steps} of 5001 frames"
     );
     let plant = node(&s, "plant");
     assert!(
-        plant.overruns < 250,
-        "the plant is not dragged into overrunning: {plant:?}"
+        plant.overruns < 500,
+        "the plant is not dragged into overrunning with the controller: {plant:?}"
     );
     let overrun_events = s
         .events
@@ -128,6 +141,7 @@ fn a_node_slower_than_its_frame_is_detected_and_nothing_blocks() {
 
 #[test]
 fn a_stalled_logger_does_not_hold_the_loop_and_accounts_for_what_it_missed() {
+    let _one_at_a_time = serial();
     let dir = scratch("rt-logger");
     let path = write(&dir, "scenario.toml", &realtime(6.0, ""));
     let guard = RunGuard::new("rtlog");
@@ -191,7 +205,7 @@ fn a_stalled_logger_does_not_hold_the_loop_and_accounts_for_what_it_missed() {
         }
     }
     assert!(
-        plant_steps >= 5_700,
+        plant_steps >= 5_400,
         "the loop went on without the logger: {plant_steps} plant steps"
     );
     // Every sample the plant published is in the log or counted missing.

@@ -178,6 +178,8 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
     ports.scheduler.ring()?;
     let mut newest: Option<Tick> = None;
     let mut pending: Option<Pending> = None;
+    // Real time: the frame that was pending when a newer one became due (resolved first).
+    let mut overtaken: Option<Pending> = None;
     let mut last_scheduled: Option<u64> = None;
     let mut since = Instant::now();
     let mut started = false;
@@ -192,10 +194,13 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
             since = Instant::now();
             if let Some(t) = newest.filter(|t| t.runs(role)) {
                 if last_scheduled.is_none_or(|f| t.header.frame > f) {
-                    if pending.replace(Pending { tick: t, seen_ns }).is_some() {
-                        // A newer frame is due before this one was stepped: it is never stepped.
-                        runner.note_skipped(1);
+                    // Frames of this node's rate group whose ticks it never saw (it was busy,
+                    // and took the newest tick): never stepped.
+                    if let Some(f) = last_scheduled {
+                        runner.note_skipped(topo.scheduled_between(role, f, t.header.frame));
                     }
+                    // A frame still pending is over now: it is resolved before the new one.
+                    overtaken = pending.replace(Pending { tick: t, seen_ns });
                     last_scheduled = Some(t.header.frame);
                 }
             }
@@ -205,9 +210,16 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
             started = true;
         }
         drain(&ports.inputs, &mut inbox)?;
-        if let Some(p) = pending {
-            let tick = p.tick;
-            let ready = runner.ready(topo, &tick, &inbox);
+        let job = if let Some(old) = overtaken.take() {
+            // Real time: a newer frame is due, so this one's deadline has passed — stepped with
+            // what has arrived if the node was waiting for inputs, an overrun if it was busy.
+            let ready = runner.ready(topo, &old.tick, &inbox);
+            Some((
+                old,
+                decide(ready, old.tick.due_ns, deadline_off, old.seen_ns, u64::MAX),
+            ))
+        } else if let Some(p) = pending {
+            let ready = runner.ready(topo, &p.tick, &inbox);
             let action = match ctx.mode {
                 // A node steps a frame only on its turn — rung by the node before it in the
                 // frame's chain, or by the scheduler — never on seeing the tick early (an alarm
@@ -215,15 +227,29 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                 // the chain behind would never be rung.
                 RunMode::Lockstep if turns > 0 && ready => Action::Step,
                 RunMode::Lockstep => Action::Wait,
-                RunMode::Realtime => {
-                    decide(ready, tick.due_ns, deadline_off, p.seen_ns, monotonic_ns())
-                }
+                RunMode::Realtime => decide(
+                    ready,
+                    p.tick.due_ns,
+                    deadline_off,
+                    p.seen_ns,
+                    monotonic_ns(),
+                ),
             };
-            if action != Action::Wait {
+            if action == Action::Wait {
+                None
+            } else {
+                pending = None;
+                Some((p, action))
+            }
+        } else {
+            None
+        };
+        if let Some((p, action)) = job {
+            let tick = p.tick;
+            {
                 // The step's time includes an injected slow fault: it is the node's compute.
                 let begun = monotonic_ns();
                 inject_faults(ctx, role, tick.header.sample_time_ns as f64 * 1e-9, false)?;
-                pending = None;
                 since = Instant::now();
                 turns = turns.saturating_sub(1);
                 let produced = match action {

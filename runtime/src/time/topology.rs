@@ -215,6 +215,19 @@ impl Topology {
             .unwrap_or(NodeRole::Scheduler)
     }
 
+    /// How many frames strictly between `a` and `b` `role` is scheduled in.
+    #[must_use]
+    pub fn scheduled_between(&self, role: NodeRole, a: u64, b: u64) -> u64 {
+        if b <= a + 1 {
+            return 0;
+        }
+        let d = u64::from(self.dividers[role as usize]);
+        // Multiples of d in (a, b), and the end frame if it lies there and is not one of them.
+        let multiples = (b - 1) / d - a / d;
+        let end = self.last_frame;
+        multiples + u64::from(end > a && end < b && !end.is_multiple_of(d))
+    }
+
     /// Whether `role`, scheduled in frame `k`, has a same-tick input from a producer that runs in
     /// `k` (real time: it is woken by that producer's data, not by the scheduler).
     #[must_use]
@@ -372,6 +385,12 @@ mod tests {
         assert!(!t.fed_in_frame(NodeRole::Plant, 10));
         assert!(t.fed_in_frame(NodeRole::Actuator, 10));
         assert!(!t.fed_in_frame(NodeRole::Actuator, 11));
+        // Frames of the controller's rate group (every 10th) strictly between 10 and 45.
+        assert_eq!(t.scheduled_between(NodeRole::Controller, 10, 45), 3);
+        assert_eq!(t.scheduled_between(NodeRole::Plant, 10, 11), 0);
+        assert_eq!(t.scheduled_between(NodeRole::Plant, 10, 14), 3);
+        // The end frame counts for everyone.
+        assert_eq!(t.scheduled_between(NodeRole::Controller, 990, 1001), 1);
         // A frame where no step core runs has an empty chain.
         let sparse = scalar([1, 2, 2, 2, 2, 1]);
         assert_eq!(sparse.chain(3).count(), 0);
