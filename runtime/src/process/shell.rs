@@ -16,8 +16,8 @@
 //! time, and in real time for the deadline.
 use super::clock::monotonic_ns;
 use super::common::{
-    alarm, inject_faults, patience, raise_profile, receive_tick, send_heartbeat, start, wait,
-    wait_as, NodeContext, NodeError,
+    alarm, inject_faults, patience, raise_profile, send_heartbeat, start, wait, wait_as,
+    NodeContext, NodeError,
 };
 use crate::node::{Inbox, NodeRunner, Produced};
 use crate::scenario::{OverrunPolicy, RunMode};
@@ -26,7 +26,7 @@ use crate::transport::{
     drain, publish, publishers, subscribers, update_connections, IoError, Publisher, Publishing,
     Ringer, Subscribing, Transport, TransportError,
 };
-use aeroloop_schemas::{health, Event, Heartbeat, NodeRole, PerTopic, StepCore, Tick};
+use aeroloop_schemas::{health, Event, Heartbeat, NodeRole, PerTopic, StepCore, Tick, Validate};
 use std::time::Instant;
 
 /// The ports of a step-core node: subscribers of the topics it consumes, publishers of what it
@@ -121,11 +121,10 @@ impl Ports {
     }
 }
 
-/// A scheduled frame the node has not stepped yet, and when the node first saw its tick.
+/// A scheduled frame the node has not stepped yet.
 #[derive(Debug, Clone, Copy)]
 struct Pending {
     tick: Tick,
-    seen_ns: u64,
 }
 
 /// What the real-time shell does with its pending frame now.
@@ -135,17 +134,26 @@ enum Action {
     Step,
     /// Step it with what has arrived: its deadline has passed while it waited for inputs.
     StepAtDeadline,
-    /// Its deadline passed before the node got to it (it was busy): the overrun policy applies.
+    /// The node was still busy with an earlier frame when this one's deadline passed: the
+    /// overrun policy applies.
     Overrun,
     /// Wait for inputs or the deadline.
     Wait,
 }
 
 /// The real-time decision for a frame due at `due_ns` with its deadline `deadline_off_ns` later,
-/// first seen at `seen_ns`, at `now_ns`, with its inputs `ready` or not.
-fn decide(ready: bool, due_ns: u64, deadline_off_ns: u64, seen_ns: u64, now_ns: u64) -> Action {
+/// at `now_ns`, with its inputs `ready` or not, the node's last step having ended at
+/// `busy_until_ns`. A node that was asleep past the deadline (nobody woke it: its producer was
+/// late) steps with what has arrived; only one that was busy stepping overruns.
+fn decide(
+    ready: bool,
+    due_ns: u64,
+    deadline_off_ns: u64,
+    busy_until_ns: u64,
+    now_ns: u64,
+) -> Action {
     let deadline = due_ns.saturating_add(deadline_off_ns);
-    if seen_ns >= deadline {
+    if busy_until_ns >= deadline {
         Action::Overrun
     } else if ready {
         Action::Step
@@ -181,28 +189,36 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
     // Real time: the frame that was pending when a newer one became due (resolved first).
     let mut overtaken: Option<Pending> = None;
     let mut last_scheduled: Option<u64> = None;
+    // When the node's last step ended (real time: a frame whose deadline passed while it was
+    // still stepping is an overrun).
+    let mut busy_until: u64 = 0;
     let mut since = Instant::now();
     let mut started = false;
     // Lockstep: turns given and not yet taken (one per frame this node is scheduled in).
     let mut turns: u64 = 0;
     let result = (|| loop {
-        let had_tick = newest.map(|t| t.header.frame);
-        receive_tick(&ticks, role, &mut newest)?;
-        let seen_ns = monotonic_ns();
-        if newest.map(|t| t.header.frame) != had_tick {
+        // Every tick in the queue, in order: a node asleep while its own frame and newer ones
+        // went out must still see its frame (the newest tick alone may not be one of its own).
+        while let Some(t) = ticks.receive()? {
+            t.validate()
+                .map_err(|error| NodeError::BadTick { node: role, error })?;
             // Ticks are flowing: the watchdog measures from the newest one, scheduled here or not.
             since = Instant::now();
-            if let Some(t) = newest.filter(|t| t.runs(role)) {
-                if last_scheduled.is_none_or(|f| t.header.frame > f) {
-                    // Frames of this node's rate group whose ticks it never saw (it was busy,
-                    // and took the newest tick): never stepped.
-                    if let Some(f) = last_scheduled {
-                        runner.note_skipped(topo.scheduled_between(role, f, t.header.frame));
-                    }
-                    // A frame still pending is over now: it is resolved before the new one.
-                    overtaken = pending.replace(Pending { tick: t, seen_ns });
-                    last_scheduled = Some(t.header.frame);
+            newest = Some(t);
+            if t.runs(role) && last_scheduled.is_none_or(|f| t.header.frame > f) {
+                // Frames of this node's rate group whose ticks it never saw (they were dropped
+                // from a full queue): never stepped.
+                if let Some(f) = last_scheduled {
+                    runner.note_skipped(topo.scheduled_between(role, f, t.header.frame));
                 }
+                // A frame still pending is over now: it is resolved before the new one; one that
+                // was already overtaken is skipped (catch-up goes to the newest).
+                if let Some(p) = pending.replace(Pending { tick: t }) {
+                    if overtaken.replace(p).is_some() {
+                        runner.note_skipped(1);
+                    }
+                }
+                last_scheduled = Some(t.header.frame);
             }
         }
         if !started && newest.is_some() {
@@ -216,7 +232,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
             let ready = runner.ready(topo, &old.tick, &inbox);
             Some((
                 old,
-                decide(ready, old.tick.due_ns, deadline_off, old.seen_ns, u64::MAX),
+                decide(ready, old.tick.due_ns, deadline_off, busy_until, u64::MAX),
             ))
         } else if let Some(p) = pending {
             let ready = runner.ready(topo, &p.tick, &inbox);
@@ -231,7 +247,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                     ready,
                     p.tick.due_ns,
                     deadline_off,
-                    p.seen_ns,
+                    busy_until,
                     monotonic_ns(),
                 ),
             };
@@ -276,6 +292,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                     }
                 };
                 let ended = monotonic_ns();
+                busy_until = ended;
                 if let Some(p) = produced {
                     ports.publish(topo, p, &tick, ended.saturating_sub(begun))?;
                 } else if ctx.mode == RunMode::Realtime {
@@ -336,15 +353,16 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_frame_steps_when_ready_at_its_deadline_otherwise_and_overruns_when_seen_late() {
-        // Due at 1000, deadline 500 later (1500).
-        assert_eq!(decide(true, 1000, 500, 1000, 1100), Action::Step);
-        assert_eq!(decide(false, 1000, 500, 1000, 1100), Action::Wait);
-        assert_eq!(decide(false, 1000, 500, 1000, 1500), Action::StepAtDeadline);
-        // Its inputs came in after the deadline, while the node still waited: held rule wins only
-        // when not ready; ready means step (late, counted as an overrun of the step).
-        assert_eq!(decide(true, 1000, 500, 1200, 1600), Action::Step);
-        // First seen after its deadline: the node was busy — an overrun.
+    fn a_frame_steps_when_ready_at_its_deadline_otherwise_and_overruns_only_when_busy() {
+        // Due at 1000, deadline 500 later (1500); the last step ended at 900.
+        assert_eq!(decide(true, 1000, 500, 900, 1100), Action::Step);
+        assert_eq!(decide(false, 1000, 500, 900, 1100), Action::Wait);
+        assert_eq!(decide(false, 1000, 500, 900, 1500), Action::StepAtDeadline);
+        // Woken only after the deadline (its producer was late, nobody rang): not an overrun of
+        // this node — it steps, with what has arrived.
+        assert_eq!(decide(true, 1000, 500, 900, 1700), Action::Step);
+        assert_eq!(decide(false, 1000, 500, 900, 1700), Action::StepAtDeadline);
+        // Still stepping an earlier frame when the deadline passed: an overrun.
         assert_eq!(decide(true, 1000, 500, 1500, 1500), Action::Overrun);
         assert_eq!(decide(false, 1000, 500, 1700, 1700), Action::Overrun);
     }
