@@ -382,10 +382,7 @@ fn run_scenario(args: RunArgs) -> ExitCode {
     match run::run(&loaded, &opts) {
         Ok(result) => {
             if args.json {
-                match Summary::from_path(&result.log)
-                    .map_err(anyhow::Error::from)
-                    .and_then(|s| Ok(s.to_json()?))
-                {
+                match run::report_json(&result) {
                     Ok(j) => println!("{j}"),
                     Err(e) => eprintln!("error: summary of {}: {e}", result.log.display()),
                 }

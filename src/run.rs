@@ -5,6 +5,7 @@ use crate::wiring;
 use aeroloop_runtime::log::{LogWriter, Summary};
 use aeroloop_runtime::process::common::wall_now_ns;
 use aeroloop_runtime::process::launcher::{self, GroupOutcome};
+use aeroloop_runtime::process::memory::ProcessMemory;
 use aeroloop_runtime::process::{inprocess, logger, scheduler, shell};
 use aeroloop_runtime::scenario::Loaded;
 use aeroloop_runtime::transport::{QueueDepth, RunId};
@@ -206,7 +207,35 @@ pub fn node(loaded: &Loaded<Scenario>, opts: &NodeOptions) -> anyhow::Result<()>
         }
         role => shell::run_core_node(&ctx, wiring::core_for(role, s)?)?,
     }
+    // Only a node that finished its run reports: the launcher then reads the file.
+    ProcessMemory::now().write_if_asked()?;
     Ok(())
+}
+
+/// The log's summary as JSON, with the group's processes under `processes` (multi-process runs):
+/// per node its pid, exit, what the kernel counted (`usage`: peak RSS, context switches, CPU
+/// time) and its steady-state allocations (`memory`).
+pub fn report_json(result: &RunResult) -> anyhow::Result<String> {
+    let summary = Summary::from_path(&result.log)?;
+    let mut value = serde_json::to_value(&summary)?;
+    if let (Some(g), Some(obj)) = (&result.group, value.as_object_mut()) {
+        let nodes: Vec<serde_json::Value> = g
+            .nodes
+            .iter()
+            .map(|n| {
+                serde_json::json!({
+                    "role": n.role.name(),
+                    "pid": n.pid,
+                    "exit": n.exit.to_string(),
+                    "stopped_by_launcher": n.stopped_by_launcher,
+                    "usage": n.usage,
+                    "memory": n.memory,
+                })
+            })
+            .collect();
+        obj.insert("processes".into(), serde_json::Value::Array(nodes));
+    }
+    Ok(serde_json::to_string_pretty(&value)?)
 }
 
 /// The report printed after a run: the group, then the log's summary.
@@ -218,17 +247,39 @@ pub fn report(result: &RunResult) -> String {
             if g.success() { "completed" } else { "FAILED" },
             g.wall.as_secs_f64()
         ));
-        out.push_str("  node        pid      exit\n");
+        let (from, to) = g
+            .nodes
+            .iter()
+            .find_map(|n| n.memory.map(|m| m.window))
+            .unwrap_or((0, 0));
+        out.push_str(&format!(
+            "  node        pid      peak RSS   wake-ups/tick  allocs in frames {from}..{to}  exit\n"
+        ));
+        let ticks = result.frames.max(1) as f64;
         for n in &g.nodes {
             let note = if n.stopped_by_launcher {
                 " (stopped by the launcher)"
             } else {
                 ""
             };
+            let rss = n.usage.map_or("-".to_string(), |u| {
+                format!("{:.1} MiB", u.peak_rss_kib as f64 / 1024.0)
+            });
+            let wakes = n.usage.map_or("-".to_string(), |u| {
+                format!("{:.2}", u.voluntary_switches as f64 / ticks)
+            });
+            let allocs = match n.memory {
+                Some(m) if m.counting && m.window_complete => m.allocations.to_string(),
+                Some(_) => "not measured".to_string(),
+                None => "-".to_string(),
+            };
             out.push_str(&format!(
-                "  {:<11} {:<8} {}{}\n",
+                "  {:<11} {:<8} {:>9}  {:>13}  {:>22}  {}{}\n",
                 n.role.name(),
                 n.pid,
+                rss,
+                wakes,
+                allocs,
                 n.exit,
                 note
             ));

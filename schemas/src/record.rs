@@ -7,7 +7,7 @@
 //! record*:  payload_len: u32 | crc32: u32 | kind: u16 | payload (postcard)
 //! ```
 //! The record CRC covers the kind and the payload. A record of kind `1..=8` is a sample of that
-//! [`Topic`] whose header has `publish_ns` (and a heartbeat's `exec_ns`) zeroed: it depends only on
+//! [`Topic`] whose header has `publish_ns` (and a heartbeat's `exec_ns` and `hop_ns`) zeroed: it depends only on
 //! the scenario and seed. The measured times of that sample — publish, receive, execution, on
 //! CLOCK_MONOTONIC — follow it in a "wall-clock" record of kind [`WALL_CLOCK_KIND`]. A reader that skips wall-clock records (and the header's provenance) sees
 //! the same bytes for two lockstep runs of one scenario and seed.
@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 /// The first bytes of every aeroloop log.
 pub const MAGIC: [u8; 8] = *b"AEROLOG\0";
 /// Version of this file format.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 /// Record kind of a [`WallClockStamp`].
 pub const WALL_CLOCK_KIND: u16 = 0x100;
 /// Bytes of a record's frame before the payload.
@@ -94,6 +94,9 @@ pub struct WallClockStamp {
     pub receive_ns: u64,
     /// How long the step that made it took (heartbeats; 0 for other samples).
     pub exec_ns: u64,
+    /// A heartbeat's hop latencies into its node ([`Heartbeat::hop_ns`]); zeros otherwise.
+    #[serde(with = "crate::trimmed")]
+    pub hop_ns: [u64; HOP_TOPICS],
 }
 
 /// A decoded record.
@@ -218,7 +221,7 @@ impl RecordEncoder {
         let mut det = *sample;
         let publish_ns = det.header().publish_ns;
         det.header_mut().publish_ns = 0;
-        let exec_ns = det.take_exec_ns();
+        let measured = det.take_measured();
         self.push_payload(S::TOPIC as u16, &det);
         let h = det.header();
         let stamp = WallClockStamp {
@@ -228,7 +231,8 @@ impl RecordEncoder {
             seq: h.seq,
             publish_ns,
             receive_ns,
-            exec_ns,
+            exec_ns: measured.exec_ns,
+            hop_ns: measured.hop_ns,
         };
         self.push_payload(WALL_CLOCK_KIND, &stamp);
     }
@@ -431,7 +435,7 @@ pub fn schema_descriptions() -> Vec<SchemaDescription> {
             "{h}, len, r_len, x_m[16], e[16], r[8], theta_norm, u_ad_norm, adaptation_on"
         )),
         d::<Heartbeat>(&format!(
-            "{h}, state, frame_done, steps, rejected_inputs, held_inputs, overruns, frames_skipped, late_inputs, exec_ns (kept apart)"
+            "{h}, state, frame_done, steps, rejected_inputs, held_inputs, overruns, frames_skipped, late_inputs, exec_ns, hop_ns[tick,sensors,estimate,actuator_command,surface_positions,controller_telemetry] (both kept apart)"
         )),
         d::<Event>(&format!("{h}, severity, code, value, text[32]")),
     ]

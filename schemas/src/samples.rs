@@ -17,10 +17,10 @@ pub trait Sample:
     fn header(&self) -> &Header;
     /// The header, for the shell that stamps it.
     fn header_mut(&mut self) -> &mut Header;
-    /// Takes the execution time the sample carries (a heartbeat's last step), leaving 0: it is
-    /// measured, not simulated, so the log keeps it apart from the content, like `publish_ns`.
-    /// 0 for samples that carry none.
-    fn take_exec_ns(&mut self) -> u64;
+    /// Takes what the sample carries that was measured, not simulated (a heartbeat's execution
+    /// time and hop latencies), leaving zeros: the log keeps it apart from the content, like
+    /// `publish_ns`. All zero for samples that carry none.
+    fn take_measured(&mut self) -> Measured;
 
     /// An all-zero sample whose header names this type's schema and the given source.
     #[must_use]
@@ -36,7 +36,7 @@ pub trait Sample:
 
 macro_rules! sample {
     ($ty:ty, $topic:expr, $version:expr) => {
-        sample!($ty, $topic, $version, |_s| 0);
+        sample!($ty, $topic, $version, |_s| Measured::default());
     };
     ($ty:ty, $topic:expr, $version:expr, |$s:ident| $exec:expr) => {
         impl Sample for $ty {
@@ -48,7 +48,7 @@ macro_rules! sample {
             fn header_mut(&mut self) -> &mut Header {
                 &mut self.header
             }
-            fn take_exec_ns(&mut self) -> u64 {
+            fn take_measured(&mut self) -> Measured {
                 let $s = self;
                 $exec
             }
@@ -447,12 +447,48 @@ pub struct Heartbeat {
     /// so far.
     pub late_inputs: u64,
     /// How long the node's last step took, ns (CLOCK_MONOTONIC; 0 when not measured). Kept apart
-    /// from the content in the log ([`Sample::take_exec_ns`]).
+    /// from the content in the log ([`Sample::take_measured`]).
     pub exec_ns: u64,
+    /// Per link into this node, the hop latency of the sample it stepped with this frame: the
+    /// node's own receive stamp minus the producer's publish stamp, ns (CLOCK_MONOTONIC), at
+    /// [`Heartbeat::hop_slot`] of the topic (the tick included); 0 when nothing new was received
+    /// or nothing was stamped (in-process). Kept apart from the content in the log.
+    #[serde(with = "crate::trimmed")]
+    pub hop_ns: [u64; HOP_TOPICS],
 }
-sample!(Heartbeat, Topic::Heartbeat, 2, |hb| core::mem::take(
-    &mut hb.exec_ns
-));
+sample!(Heartbeat, Topic::Heartbeat, 3, |hb| Measured {
+    exec_ns: core::mem::take(&mut hb.exec_ns),
+    hop_ns: core::mem::take(&mut hb.hop_ns),
+});
+
+/// The topics a node consumes over links, whose hops a heartbeat reports: the tick and the data
+/// topics (topic ids 1 to 6).
+pub const HOP_TOPICS: usize = 6;
+
+impl Heartbeat {
+    /// The index of `topic` in [`Heartbeat::hop_ns`], if a node consumes it over a link.
+    #[must_use]
+    pub fn hop_slot(topic: Topic) -> Option<usize> {
+        let i = (topic as usize).checked_sub(1)?;
+        (i < HOP_TOPICS).then_some(i)
+    }
+
+    /// The topic of slot `i` of [`Heartbeat::hop_ns`].
+    #[must_use]
+    pub fn hop_topic(i: usize) -> Option<Topic> {
+        Topic::ALL.get(i).copied().filter(|_| i < HOP_TOPICS)
+    }
+}
+
+/// What a sample carries that was measured on the machine, not simulated: kept apart from the
+/// deterministic content in the log.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Measured {
+    /// A heartbeat's last step's execution time, ns.
+    pub exec_ns: u64,
+    /// A heartbeat's hop latencies, ns ([`Heartbeat::hop_ns`]).
+    pub hop_ns: [u64; HOP_TOPICS],
+}
 
 /// Event severities.
 pub mod severity {

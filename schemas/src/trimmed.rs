@@ -20,6 +20,12 @@ impl Blank for f64 {
     }
 }
 
+impl Blank for u64 {
+    fn is_blank(&self) -> bool {
+        *self == 0
+    }
+}
+
 impl Blank for u8 {
     fn is_blank(&self) -> bool {
         *self == 0

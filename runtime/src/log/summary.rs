@@ -5,7 +5,7 @@
 //! any length and can also be fed in process (tests, the in-process mode) without a file.
 use super::reader::{Damage, LogReadError, LogReader, TailState};
 use aeroloop_schemas::record::{LogHeader, Record};
-use aeroloop_schemas::{event_code, NodeRole, Topic};
+use aeroloop_schemas::{event_code, Heartbeat, NodeRole, Topic};
 use hdrhistogram::Histogram;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -137,6 +137,18 @@ pub struct NodeTiming {
     pub late_inputs: u64,
 }
 
+/// One link's hop latency: the producer's publish stamp to the consumer's own receive stamp.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LinkHop {
+    /// The link's topic.
+    pub topic: String,
+    /// The link's consumer (the logger for every topic it records).
+    pub consumer: String,
+    /// Publish to the consumer's receive, every sample it stepped with (the logger: every sample
+    /// it recorded).
+    pub hop: Percentiles,
+}
+
 /// How the run kept its frames.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct FrameKeeping {
@@ -152,6 +164,9 @@ pub struct FrameKeeping {
     pub sensors_to_command: Option<Percentiles>,
     /// The plant's sensor sample of a frame to the actuator's surface positions of the same frame.
     pub sensors_to_surfaces: Option<Percentiles>,
+    /// Per link (topic as seen by one consumer), in topic then consumer order: the hop latency
+    /// from the producer's publish stamp to the consumer's receive stamp (multi-process runs).
+    pub links: Vec<LinkHop>,
     /// Per node, in role order.
     pub nodes: Vec<NodeTiming>,
 }
@@ -280,6 +295,8 @@ pub struct SummaryBuilder {
     to_surfaces: Histogram<u64>,
     exec: BTreeMap<u16, Histogram<u64>>,
     node_counts: BTreeMap<u16, (u64, u64, u64)>,
+    /// Hop latencies by (topic, consumer).
+    hops: BTreeMap<(u16, u16), Histogram<u64>>,
 }
 
 /// A histogram of ns from 1 ns to an hour, 3 significant digits.
@@ -326,7 +343,16 @@ impl SummaryBuilder {
             to_surfaces: histogram(),
             exec: BTreeMap::new(),
             node_counts: BTreeMap::new(),
+            hops: BTreeMap::new(),
         }
+    }
+
+    fn record_hop(&mut self, topic: u16, consumer: u16, hop_ns: u64) {
+        let _ = self
+            .hops
+            .entry((topic, consumer))
+            .or_insert_with(histogram)
+            .record(hop_ns.max(1));
     }
 
     /// Accounts for one record, in log order.
@@ -334,6 +360,22 @@ impl SummaryBuilder {
         let (Some(topic), Some(h)) = (record.topic(), record.header()) else {
             self.wall_clock_records += 1;
             if let Record::WallClock(w) = record {
+                // The logger is a consumer of every topic it records: its link's hop is its own
+                // receive stamp less the publish stamp (published samples only).
+                if w.publish_ns > 0 && w.receive_ns >= w.publish_ns {
+                    self.record_hop(
+                        w.topic,
+                        NodeRole::Logger as u16,
+                        w.receive_ns - w.publish_ns,
+                    );
+                }
+                if w.topic == Topic::Heartbeat as u16 {
+                    for (i, hop) in w.hop_ns.iter().enumerate() {
+                        if let (Some(t), true) = (Heartbeat::hop_topic(i), *hop > 0) {
+                            self.record_hop(t as u16, w.source, *hop);
+                        }
+                    }
+                }
                 if w.topic == Topic::Tick as u16 {
                     if let Some(due) = self.tick_due.take() {
                         let _ = self.jitter.record(w.publish_ns.saturating_sub(due).max(1));
@@ -503,6 +545,17 @@ impl SummaryBuilder {
                 release_jitter: Percentiles::of(&self.jitter),
                 sensors_to_command: Percentiles::of(&self.to_command),
                 sensors_to_surfaces: Percentiles::of(&self.to_surfaces),
+                links: self
+                    .hops
+                    .iter()
+                    .filter_map(|((t, c), h)| {
+                        Some(LinkHop {
+                            topic: topic_name(*t),
+                            consumer: source_name(*c),
+                            hop: Percentiles::of(h)?,
+                        })
+                    })
+                    .collect(),
                 ticks_skipped: self.ticks_skipped,
                 ticks_not_logged: self
                     .streams
@@ -683,6 +736,16 @@ impl Summary {
                 o,
                 "            sensors → surfaces {}",
                 pct(&f.sensors_to_surfaces)
+            );
+        }
+        for (i, l) in f.links.iter().enumerate() {
+            let _ = writeln!(
+                o,
+                "{:<12} {} → {}: {}",
+                if i == 0 { "link hops" } else { "" },
+                l.topic,
+                l.consumer,
+                pct(&Some(l.hop.clone()))
             );
         }
         if !f.nodes.is_empty() {

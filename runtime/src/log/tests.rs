@@ -72,6 +72,9 @@ fn write_log(path: &Path, run_id: &str, wall: u64) -> Vec<u8> {
         let hb_seq = [0, 1, 3, 4][f as usize];
         let mut hb = Heartbeat::blank(NodeRole::Plant);
         hb.frame_done = f;
+        // The plant received its tick 100·(f+1) ns and its surfaces 2 µs after they were published.
+        hb.hop_ns[Heartbeat::hop_slot(aeroloop_schemas::Topic::Tick).unwrap()] = 100 * (f + 1);
+        hb.hop_ns[Heartbeat::hop_slot(aeroloop_schemas::Topic::SurfacePositions).unwrap()] = 2_000;
         enc.push_sample(&stamp(hb, f, hb_seq, DT, wl + 8), wl + 9);
         if f == 2 {
             let mut ev = Event::new(
@@ -287,6 +290,32 @@ fn summary_numbers() {
         .iter()
         .filter(|st| st.topic != "heartbeat")
         .all(|st| st.gaps == 0));
+    // Link hops: the plant's from its heartbeats, the logger's (receive − publish = 1 ns for
+    // every sample written above) for every topic it recorded.
+    let hop = |t: &str, c: &str| {
+        s.frames
+            .links
+            .iter()
+            .find(|l| l.topic == t && l.consumer == c)
+            .map(|l| l.hop.clone())
+    };
+    let plant_tick = hop("tick", "plant").expect("tick → plant");
+    assert_eq!(plant_tick.count, 4);
+    assert_eq!((plant_tick.p50_us, plant_tick.max_us), (0.2, 0.4));
+    let surfaces = hop("surface_positions", "plant").expect("surface_positions → plant");
+    assert_eq!((surfaces.count, surfaces.p50_us), (4, 2.0));
+    let logged = hop("sensors", "logger").expect("sensors → logger");
+    assert_eq!((logged.count, logged.max_us), (4, 0.001));
+    assert_eq!(hop("heartbeat", "logger").map(|h| h.count), Some(4));
+    assert!(
+        hop("sensors", "plant").is_none(),
+        "the plant does not consume sensors"
+    );
+    assert_eq!(
+        s.frames.links.len(),
+        2 + 6,
+        "two plant links, six logged topics"
+    );
     // u_c = [0, 1, -2, 2]: TV = 1 + 3 + 4 = 8, max |u_c| = 2.
     assert_eq!(s.tracking.control_tv, 8.0);
     assert_eq!(s.tracking.max_abs_u_c, Some(2.0));

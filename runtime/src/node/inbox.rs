@@ -28,6 +28,8 @@ struct Entry<T> {
     frame: u64,
     arrival: Arrival,
     sample: T,
+    /// The consumer's CLOCK_MONOTONIC when it took the sample from its subscriber (0: not stamped).
+    received_ns: u64,
 }
 
 /// A fixed-size ring of the last [`HISTORY`] samples of one topic, by frame.
@@ -51,11 +53,12 @@ impl<T: Sample> Default for History<T> {
 }
 
 impl<T: Sample> History<T> {
-    fn insert(&mut self, frame: u64, arrival: Arrival, sample: T) {
+    fn insert(&mut self, frame: u64, arrival: Arrival, sample: T, received_ns: u64) {
         self.ring[self.next] = Some(Entry {
             frame,
             arrival,
             sample,
+            received_ns,
         });
         self.next = (self.next + 1) % HISTORY;
         self.newest = Some(self.newest.map_or(frame, |n| n.max(frame)));
@@ -67,13 +70,13 @@ impl<T: Sample> History<T> {
         self.newest.is_some_and(|n| n > frame) && self.find(frame).is_none()
     }
 
-    /// What arrived for `frame`, with the sample.
-    fn find(&self, frame: u64) -> Option<(Arrival, T)> {
+    /// What arrived for `frame`, with the sample and when it was received.
+    fn find(&self, frame: u64) -> Option<(Arrival, T, u64)> {
         self.ring
             .iter()
             .flatten()
             .find(|e| e.frame == frame)
-            .map(|e| (e.arrival, e.sample))
+            .map(|e| (e.arrival, e.sample, e.received_ns))
     }
 }
 
@@ -94,8 +97,11 @@ pub struct Inbox {
 /// What a link gave a consumer this tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Latch {
-    /// A new valid sample.
-    Fresh,
+    /// A new valid sample, received `hop_ns` after it was published (0: not stamped).
+    Fresh {
+        /// The consumer's receive stamp minus the producer's publish stamp, ns.
+        hop_ns: u64,
+    },
     /// Nothing new (no release, or the producer had no output): the last valid input is held.
     Held,
     /// The released sample failed validation: the last valid input is held.
@@ -111,6 +117,13 @@ impl Inbox {
     /// holds its last valid input instead of waiting. Rejections are counted when a link releases
     /// the frame ([`super::NodeRunner::step`]), not here: arrival order must not show in the records.
     pub fn put<T: DataSample>(&mut self, sample: T) {
+        self.put_received(sample, 0);
+    }
+
+    /// [`Inbox::put`] for a sample the shell took from its subscriber at `received_ns`
+    /// (CLOCK_MONOTONIC): the link's hop latency is then measured from the producer's publish
+    /// stamp to the consumer's own receive stamp. In-process, nothing is published or stamped.
+    pub fn put_received<T: DataSample>(&mut self, sample: T, received_ns: u64) {
         let frame = sample.header().frame;
         let arrival = if sample.header().flags & flags::NO_OUTPUT != 0 {
             Arrival::NoOutput
@@ -119,7 +132,9 @@ impl Inbox {
         } else {
             Arrival::Rejected
         };
-        self.histories.get_mut::<T>().insert(frame, arrival, sample);
+        self.histories
+            .get_mut::<T>()
+            .insert(frame, arrival, sample, received_ns);
     }
 
     /// Whether the sample of `topic` made in `frame` has arrived (valid, rejected or a "no
@@ -143,7 +158,7 @@ impl Inbox {
             inbox: self,
             topic,
             released,
-            latch: Latch::Fresh,
+            latch: Latch::Fresh { hop_ns: 0 },
         };
         let Ok(()) = inputs.visit_mut(&mut v);
         v.latch
@@ -189,13 +204,20 @@ impl VisitMut<Latest> for Latcher<'_> {
         }
         let history = self.inbox.histories.get::<T>();
         self.latch = match self.released.and_then(|f| history.find(f)) {
-            Some((Arrival::Valid, sample)) => {
+            Some((Arrival::Valid, sample, received_ns)) => {
+                let published = sample.header().publish_ns;
                 *slot = Some(sample);
-                Latch::Fresh
+                Latch::Fresh {
+                    hop_ns: if received_ns != 0 && published != 0 {
+                        received_ns.saturating_sub(published)
+                    } else {
+                        0
+                    },
+                }
             }
-            Some((Arrival::Rejected, _)) => Latch::Rejected,
+            Some((Arrival::Rejected, ..)) => Latch::Rejected,
             None if self.released.is_some_and(|f| history.lost(f)) => Latch::Lost,
-            Some((Arrival::NoOutput, _)) | None => Latch::Held,
+            Some((Arrival::NoOutput, ..)) | None => Latch::Held,
         };
         Ok(())
     }

@@ -6,7 +6,7 @@ use super::inbox::{Inbox, Latch};
 use crate::time::Topology;
 use aeroloop_schemas::{
     event_code, flags, health, severity, DataSample, Event, Heartbeat, Latest, NodeRole, Sample,
-    StepCore, Tick, Topic, VisitMut,
+    StepCore, Tick, Topic, VisitMut, HOP_TOPICS,
 };
 use aeroloop_schemas::{Inputs, Outputs};
 use core::convert::Infallible;
@@ -66,6 +66,11 @@ pub struct NodeRunner {
     counts: Counters,
     /// An overrun to report with the next step's events (how late, seconds).
     overrun_event: Option<f64>,
+    /// The hop latencies of this frame's links, for the heartbeat ([`Heartbeat::hop_ns`]).
+    hops: [u64; HOP_TOPICS],
+    /// Per link, the upstream frame whose hop was reported last: a sample released again (a
+    /// slower producer's, held by the link) is not received again.
+    hop_frames: [u64; HOP_TOPICS],
 }
 
 impl core::fmt::Debug for NodeRunner {
@@ -114,6 +119,8 @@ impl NodeRunner {
             last_step: None,
             counts: Counters::default(),
             overrun_event: None,
+            hops: [0; HOP_TOPICS],
+            hop_frames: [u64::MAX; HOP_TOPICS],
         }
     }
 
@@ -129,6 +136,14 @@ impl NodeRunner {
         self.counts.overruns += 1;
         if self.counts.overruns <= OVERRUN_EVENTS {
             self.overrun_event = Some(late_s);
+        }
+    }
+
+    /// The tick of the next step was received `hop_ns` after the scheduler published it (its
+    /// hop is reported with the step's heartbeat).
+    pub fn note_tick_hop(&mut self, hop_ns: u64) {
+        if let Some(i) = Heartbeat::hop_slot(Topic::Tick) {
+            self.hops[i] = hop_ns;
         }
     }
 
@@ -205,8 +220,16 @@ impl NodeRunner {
                 late_topic = Some(link.topic);
             }
             let latched = inbox.latch(link.topic, released, &mut self.latched);
-            held_now |= latched != Latch::Fresh;
+            held_now |= !matches!(latched, Latch::Fresh { .. });
             match latched {
+                Latch::Fresh { hop_ns } => {
+                    if let (Some(i), Some(f)) = (Heartbeat::hop_slot(link.topic), released) {
+                        if self.hop_frames[i] != f {
+                            self.hop_frames[i] = f;
+                            self.hops[i] = hop_ns;
+                        }
+                    }
+                }
                 // Counted here, by released frame, so the count and the event land in the same
                 // frame whatever the arrival order.
                 Latch::Rejected => {
@@ -214,7 +237,7 @@ impl NodeRunner {
                     rejected_topic = Some(link.topic);
                 }
                 Latch::Lost => lost_topic = Some(link.topic),
-                Latch::Fresh | Latch::Held => {}
+                Latch::Held => {}
             }
         }
         if held_now {
@@ -280,7 +303,9 @@ impl NodeRunner {
         } else {
             health::RUNNING
         };
-        self.produced.heartbeat = heartbeat_of(role, seq, state, k, &self.counts, t_ns);
+        let mut hb = heartbeat_of(role, seq, state, k, &self.counts, t_ns);
+        hb.hop_ns = core::mem::take(&mut self.hops);
+        self.produced.heartbeat = hb;
         Some(&self.produced)
     }
 
@@ -469,6 +494,47 @@ mod tests {
                 out.command = Some(c);
             }
         }
+    }
+
+    #[test]
+    fn the_heartbeat_reports_each_links_hop_from_publish_to_the_consumers_receive() {
+        let topo = Topology::new(1000.0, [1, 1, 1, 1, 1, 1], standard_links(), 1.0).unwrap();
+        let mut actuator = NodeRunner::new(Box::new(Echo));
+        let mut inbox = Inbox::default();
+        // Frame 0: the command was published at 1_000 and taken from the subscriber at 4_500;
+        // the tick went out at 200 and was received at 700.
+        let mut c = command(0, 1.0);
+        c.header.publish_ns = 1_000;
+        inbox.put_received(c, 4_500);
+        actuator.note_tick_hop(500);
+        let tick = topo.tick(0);
+        let hb = actuator.step(&topo, &tick, &inbox).unwrap().heartbeat;
+        let slot = |t| Heartbeat::hop_slot(t).unwrap();
+        assert_eq!(hb.hop_ns[slot(Topic::ActuatorCommand)], 3_500);
+        assert_eq!(hb.hop_ns[slot(Topic::Tick)], 500);
+        assert_eq!(hb.hop_ns.iter().filter(|h| **h > 0).count(), 2);
+        // Frame 1: no new command (held) and nothing stamped: no hop is reported, none carried
+        // over from the frame before.
+        let hb = actuator
+            .step(&topo, &topo.tick(1), &inbox)
+            .unwrap()
+            .heartbeat;
+        assert_eq!(hb.hop_ns, [0; HOP_TOPICS]);
+        // An unstamped sample (in-process) gives no hop either.
+        inbox.put(command(2, 2.0));
+        let hb = actuator
+            .step(&topo, &topo.tick(2), &inbox)
+            .unwrap()
+            .heartbeat;
+        assert_eq!(hb.hop_ns, [0; HOP_TOPICS]);
+        assert_eq!(
+            (
+                Heartbeat::hop_topic(0),
+                Heartbeat::hop_topic(5),
+                Heartbeat::hop_topic(6)
+            ),
+            (Some(Topic::Tick), Some(Topic::ControllerTelemetry), None)
+        );
     }
 
     #[test]

@@ -209,6 +209,8 @@ pub fn start(ctx: &NodeContext, role: NodeRole) -> Result<Transport, NodeError> 
         }
     }
     quiet_iceoryx2();
+    let (from, to) = super::memory::steady_window(ctx.topology.last_frame());
+    super::memory::set_window(from, to);
     Ok(TransportBuilder::new(ctx.run.clone(), role.name())
         .queue_depth(ctx.queue_depth())
         .create()?)

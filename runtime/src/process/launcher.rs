@@ -4,6 +4,11 @@
 //! Children are started with `PR_SET_PDEATHSIG`, so a launcher killed outright does not leave them
 //! running. A child that exits with an error (or is killed by a signal) stops the group: the others
 //! get SIGTERM (the logger flushes every completed frame), and SIGKILL after [`STOP_GRACE`].
+//!
+//! Each child is reaped with `wait4`, which gives what the kernel counted for it — peak resident
+//! set size, context switches (wake-ups), CPU time — and each writes its steady-state allocation
+//! count to a file the launcher names ([`super::memory`]); both go into its [`NodeReport`].
+use super::memory::{ProcessMemory, REPORT_ENV};
 use super::signals;
 use crate::transport::{
     cleanup_run, quiet_iceoryx2, CleanupReport, QueueDepth, RunId, TransportBuilder,
@@ -98,6 +103,53 @@ impl core::fmt::Display for NodeExit {
     }
 }
 
+/// What the kernel counted for one node process over its life (from `wait4`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct ProcessUsage {
+    /// Peak resident set size, KiB.
+    pub peak_rss_kib: u64,
+    /// Voluntary context switches: the process blocked (waited for a doorbell, a sleep).
+    pub voluntary_switches: u64,
+    /// Involuntary context switches: the process was preempted.
+    pub involuntary_switches: u64,
+    /// User CPU time, µs.
+    pub user_us: u64,
+    /// System CPU time, µs.
+    pub system_us: u64,
+}
+
+impl ProcessUsage {
+    fn of(r: &libc::rusage) -> Self {
+        let us = |t: libc::timeval| t.tv_sec as u64 * 1_000_000 + t.tv_usec as u64;
+        ProcessUsage {
+            peak_rss_kib: r.ru_maxrss.max(0) as u64,
+            voluntary_switches: r.ru_nvcsw.max(0) as u64,
+            involuntary_switches: r.ru_nivcsw.max(0) as u64,
+            user_us: us(r.ru_utime),
+            system_us: us(r.ru_stime),
+        }
+    }
+}
+
+/// Reaps `child` if it has exited, with what the kernel counted for it.
+fn try_reap(child: &Child) -> Option<(ExitStatus, ProcessUsage)> {
+    let mut status: libc::c_int = 0;
+    // SAFETY: rusage is plain data, zeroed is a valid value; wait4 writes it and the status.
+    let mut usage: libc::rusage = unsafe { core::mem::zeroed() };
+    // SAFETY: wait4 on our own child's pid with WNOHANG; the pid is not reused before it is
+    // reaped, and it is reaped only here.
+    let pid = unsafe {
+        libc::wait4(
+            child.id() as libc::pid_t,
+            &mut status,
+            libc::WNOHANG,
+            &mut usage,
+        )
+    };
+    (pid == child.id() as libc::pid_t)
+        .then(|| (ExitStatus::from_raw(status), ProcessUsage::of(&usage)))
+}
+
 /// One node of the group after the run.
 #[derive(Debug, Clone)]
 pub struct NodeReport {
@@ -109,6 +161,10 @@ pub struct NodeReport {
     pub exit: NodeExit,
     /// Whether the launcher stopped it (after another node failed).
     pub stopped_by_launcher: bool,
+    /// What the kernel counted for it.
+    pub usage: Option<ProcessUsage>,
+    /// What it allocated in its steady state (a node that did not finish writes nothing).
+    pub memory: Option<ProcessMemory>,
 }
 
 /// What a run of the group came to.
@@ -178,7 +234,17 @@ pub fn launch(
 
     let mut children: Vec<(NodeRole, Child)> = Vec::new();
     let mut spawn_error = None;
+    // Where each child writes its memory report (removed after the run).
+    let reports = std::env::temp_dir().join(format!("aeroloop-{}-memory", run.as_str()));
+    let report_of = |role: NodeRole| reports.join(format!("{}.json", role.name()));
+    if std::fs::create_dir_all(&reports).is_err() {
+        eprintln!(
+            "aeroloop: warning: cannot create {}: the nodes' allocations will not be reported",
+            reports.display()
+        );
+    }
     for (role, mut cmd) in nodes {
+        cmd.env(REPORT_ENV, report_of(role));
         // The launcher's pid, read before fork: the child compares it with its parent after
         // arming the death signal.
         let launcher = std::process::id();
@@ -209,6 +275,7 @@ pub fn launch(
     }
 
     let mut exits: Vec<Option<NodeExit>> = vec![None; children.len()];
+    let mut usages: Vec<Option<ProcessUsage>> = vec![None; children.len()];
     let mut stopped = vec![false; children.len()];
     let mut blame = Blame::default();
     let mut interrupted = false;
@@ -226,10 +293,11 @@ pub fn launch(
         }
         for (i, (role, child)) in children.iter_mut().enumerate() {
             if exits[i].is_none() {
-                if let Ok(Some(status)) = child.try_wait() {
+                if let Some((status, usage)) = try_reap(child) {
                     let exit = NodeExit::of(status);
                     blame.observe(*role, &exit, stopped[i], interrupted);
                     exits[i] = Some(exit);
+                    usages[i] = Some(usage);
                 }
             }
         }
@@ -268,19 +336,36 @@ pub fn launch(
     drop(watcher);
     let cleanup = cleanup_run(run);
     if let Some(e) = spawn_error {
+        let _ = std::fs::remove_dir_all(&reports);
         return Err(e);
     }
     let nodes = children
         .iter()
         .zip(exits)
         .zip(stopped)
-        .map(|(((role, child), exit), stopped_by_launcher)| NodeReport {
-            role: *role,
-            pid: child.id(),
-            exit: exit.unwrap_or(NodeExit::Code(-1)),
-            stopped_by_launcher,
+        .zip(usages)
+        .map(|((((role, child), exit), stopped_by_launcher), usage)| {
+            let path = report_of(*role);
+            let memory = match ProcessMemory::read(&path) {
+                Ok(m) => Some(m),
+                // A node that failed or was stopped writes none.
+                Err(_) if !path.exists() => None,
+                Err(e) => {
+                    eprintln!("aeroloop: warning: {e}");
+                    None
+                }
+            };
+            NodeReport {
+                role: *role,
+                pid: child.id(),
+                exit: exit.unwrap_or(NodeExit::Code(-1)),
+                stopped_by_launcher,
+                usage,
+                memory,
+            }
         })
         .collect();
+    let _ = std::fs::remove_dir_all(&reports);
     Ok(GroupOutcome {
         nodes,
         first_failure: blame.blamed(),

@@ -289,6 +289,7 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
                 started = true;
             }
             logger.report(&ports)?;
+            super::memory::observe_frame(logger.window.next());
             match pass {
                 Pass::Finished => return Ok(()),
                 Pass::Progress => since = Instant::now(),

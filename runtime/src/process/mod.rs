@@ -10,6 +10,7 @@ pub mod common;
 pub mod inprocess;
 pub mod launcher;
 pub mod logger;
+pub mod memory;
 pub mod profile;
 pub mod scheduler;
 pub mod shell;

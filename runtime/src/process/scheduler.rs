@@ -46,7 +46,7 @@ impl Reports {
     }
 
     /// The step-core nodes scheduled in frame `k` that have not reported it done.
-    fn missing(&self, topo: &Topology, k: u64) -> Vec<NodeRole> {
+    fn missing(&self, topo: &Topology, k: u64) -> Roles {
         topo.chain(k)
             .filter(|r| self.done[*r as usize] != Some(k))
             .collect()
@@ -62,13 +62,38 @@ impl Reports {
     }
 }
 
-/// Why the barrier failed.
-fn names(roles: &[NodeRole]) -> String {
-    roles
-        .iter()
-        .map(|r| r.name())
-        .collect::<Vec<_>>()
-        .join(", ")
+/// A set of nodes (a bit per [`NodeRole`]): what the barrier still waits for, asked after every
+/// wake-up — a set that never allocates, so the scheduler's steady state allocates nothing of its
+/// own.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+struct Roles(u32);
+
+impl Roles {
+    const NONE: Roles = Roles(0);
+
+    fn only(role: NodeRole) -> Roles {
+        Roles(role.bit())
+    }
+
+    fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+
+    /// Why the barrier failed: the names, in role order.
+    fn names(self) -> String {
+        NODE_ROLES
+            .iter()
+            .filter(|r| self.0 & r.bit() != 0)
+            .map(|r| r.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+impl FromIterator<NodeRole> for Roles {
+    fn from_iter<I: IntoIterator<Item = NodeRole>>(roles: I) -> Self {
+        Roles(roles.into_iter().fold(0, |m, r| m | r.bit()))
+    }
 }
 
 /// How long after the group has joined the first real-time tick is due: time for every node to
@@ -115,7 +140,7 @@ impl Scheduler<'_> {
         &mut self,
         frame: Option<u64>,
         timeout: Duration,
-        missing: &dyn Fn(&Reports) -> Vec<NodeRole>,
+        missing: &dyn Fn(&Reports) -> Roles,
     ) -> Result<(), NodeError> {
         let since = Instant::now();
         loop {
@@ -126,8 +151,8 @@ impl Scheduler<'_> {
                 return Ok(());
             }
             let what = || match frame {
-                Some(k) => format!("frame {k} done from {}", names(&waiting)),
-                None => format!("nodes to join: {}", names(&waiting)),
+                Some(k) => format!("frame {k} done from {}", waiting.names()),
+                None => format!("nodes to join: {}", waiting.names()),
             };
             wait(&self.doorbell, NodeRole::Scheduler, since, timeout, &what)?;
         }
@@ -141,6 +166,7 @@ impl Scheduler<'_> {
         tick.skipped = skipped;
         tick.header.publish_ns = monotonic_ns();
         self.ticks.send(&tick)?;
+        super::memory::observe_frame(k);
         Ok(())
     }
 
@@ -152,9 +178,9 @@ impl Scheduler<'_> {
         self.ring(NodeRole::Logger, Ring::Turn)?;
         self.settle(Some(last), self.ctx.watchdog, &|r| {
             if r.next_unlogged() > last {
-                Vec::new()
+                Roles::NONE
             } else {
-                vec![NodeRole::Logger]
+                Roles::only(NodeRole::Logger)
             }
         })?;
         for role in STEP_ROLES {
@@ -168,11 +194,11 @@ impl Scheduler<'_> {
         let topo = &self.ctx.topology;
         let window = self.ctx.log_window;
         let logged = |k: u64| {
-            move |r: &Reports| -> Vec<NodeRole> {
+            move |r: &Reports| -> Roles {
                 if window_open(k, r.next_unlogged(), window) {
-                    Vec::new()
+                    Roles::NONE
                 } else {
-                    vec![NodeRole::Logger]
+                    Roles::only(NodeRole::Logger)
                 }
             }
         };

@@ -26,7 +26,9 @@ use crate::transport::{
     drain, publish, publishers, subscribers, update_connections, IoError, Publisher, Publishing,
     Ringer, Subscribing, Transport, TransportError,
 };
-use aeroloop_schemas::{health, Event, Heartbeat, NodeRole, PerTopic, StepCore, Tick, Validate};
+use aeroloop_schemas::{
+    health, DataSample, Event, Heartbeat, NodeRole, PerTopic, SampleSink, StepCore, Tick, Validate,
+};
 use std::time::Instant;
 
 /// The ports of a step-core node: subscribers of the topics it consumes, publishers of what it
@@ -121,10 +123,21 @@ impl Ports {
     }
 }
 
+/// The inbox as the shell fills it: every sample stamped with the moment it left the subscriber.
+struct Received<'a>(&'a mut Inbox);
+
+impl SampleSink for Received<'_> {
+    fn put<T: DataSample>(&mut self, sample: T) {
+        self.0.put_received(sample, monotonic_ns());
+    }
+}
+
 /// A scheduled frame the node has not stepped yet.
 #[derive(Debug, Clone, Copy)]
 struct Pending {
     tick: Tick,
+    /// When the node took the tick from its subscriber (CLOCK_MONOTONIC, ns).
+    received_ns: u64,
 }
 
 /// What the real-time shell does with its pending frame now.
@@ -200,6 +213,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
         // Every tick in the queue, in order: a node asleep while its own frame and newer ones
         // went out must still see its frame (the newest tick alone may not be one of its own).
         while let Some(t) = ticks.receive()? {
+            let received_ns = monotonic_ns();
             t.validate()
                 .map_err(|error| NodeError::BadTick { node: role, error })?;
             // Ticks are flowing: the watchdog measures from the newest one, scheduled here or not.
@@ -213,7 +227,10 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                 }
                 // A frame still pending is over now: it is resolved before the new one; one that
                 // was already overtaken is skipped (catch-up goes to the newest).
-                if let Some(p) = pending.replace(Pending { tick: t }) {
+                if let Some(p) = pending.replace(Pending {
+                    tick: t,
+                    received_ns,
+                }) {
                     if overtaken.replace(p).is_some() {
                         runner.note_skipped(1);
                     }
@@ -225,7 +242,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
             ports.update_connections()?;
             started = true;
         }
-        drain(&ports.inputs, &mut inbox)?;
+        drain(&ports.inputs, &mut Received(&mut inbox))?;
         let job = if let Some(old) = overtaken.take() {
             // Real time: a newer frame is due, so this one's deadline has passed — stepped with
             // what has arrived if the node was waiting for inputs, an overrun if it was busy.
@@ -268,6 +285,9 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                 inject_faults(ctx, role, tick.header.sample_time_ns as f64 * 1e-9, false)?;
                 since = Instant::now();
                 turns = turns.saturating_sub(1);
+                if tick.header.publish_ns != 0 {
+                    runner.note_tick_hop(p.received_ns.saturating_sub(tick.header.publish_ns));
+                }
                 let produced = match action {
                     Action::Step => runner.step(topo, &tick, &inbox),
                     Action::StepAtDeadline => runner.step_at_deadline(topo, &tick, &inbox),
@@ -293,6 +313,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                 };
                 let ended = monotonic_ns();
                 busy_until = ended;
+                super::memory::observe_frame(tick.header.frame);
                 if let Some(p) = produced {
                     ports.publish(topo, p, &tick, ended.saturating_sub(begun))?;
                 } else if ctx.mode == RunMode::Realtime {
