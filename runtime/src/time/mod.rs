@@ -1,7 +1,9 @@
 //! Time: the base tick, the rate groups and the links — which node runs in which frame and which
 //! upstream frame each link releases to its consumer. Pure, and shared by the scheduler process
 //! and the in-process runner, so both give a node the same inputs in the same frame. The network
-//! model of a networked control system (link delays, loss, sampling changes) belongs here.
+//! model of a networked control system (link delays, loss, bus slots, cuts) lives in
+//! [`network`].
+pub mod network;
 mod topology;
 
 pub use topology::{standard_links, Link, Topology, TopologyError, MAX_FRAMES, STEP_ROLES};
