@@ -1,7 +1,12 @@
 //! The per-frame path of the runtime allocates nothing once warm: the node runner's release check,
-//! latching, stepping and stamping, and the logger's frame assembly and record encoding.
+//! latching, stepping and stamping, the logger's frame assembly and record encoding, and a link
+//! model's step.
 use aeroloop_runtime::log::FrameLog;
 use aeroloop_runtime::node::{Inbox, NodeRunner};
+use aeroloop_runtime::time::network::{
+    BusSpec, ChangeSpec, CutSpec, DelaySpec, LinkContext, LinkModel, LinkSpec, LinkStatus,
+    LossSpec, SlotSpec,
+};
 use aeroloop_runtime::time::{standard_links, Topology};
 use aeroloop_schemas::record::RecordEncoder;
 use aeroloop_schemas::{
@@ -92,4 +97,70 @@ fn node_runner_and_frame_log_do_not_allocate_per_frame() {
     let before = allocations();
     drop(std::hint::black_box(vec![1u8; 10]));
     assert!(allocations() > before);
+}
+
+#[test]
+fn a_link_model_step_does_not_allocate() {
+    // Every feature at once: an empirical and then a truncated-normal unknown delay, correlated,
+    // Gilbert–Elliott loss, duplicates, a bus with bandwidth, a cut and a change.
+    let dir = tempfile::tempdir().expect("temp dir");
+    std::fs::write(dir.path().join("d.txt"), "0.001\n0.004\n0.009\n").expect("write");
+    let mut spec = LinkSpec::ideal(aeroloop_schemas::Topic::ActuatorCommand, NodeRole::Actuator);
+    spec.known_delay_s = 0.002;
+    spec.unknown_delay = Some(DelaySpec::Empirical {
+        file: "d.txt".into(),
+        column: None,
+    });
+    spec.correlation = 0.4;
+    spec.max_delay_s = Some(0.05);
+    spec.loss = LossSpec::GilbertElliott {
+        p_good_to_bad: 0.05,
+        p_bad_to_good: 0.3,
+        loss_good: 0.01,
+        loss_bad: 0.7,
+    };
+    spec.duplicate = 0.2;
+    spec.bandwidth_bytes_per_s = Some(1e6);
+    spec.bus = Some(BusSpec {
+        period_s: 0.005,
+        slots: vec![SlotSpec {
+            from_s: 0.001,
+            until_s: 0.003,
+        }],
+    });
+    spec.cut = vec![CutSpec {
+        from_s: 2.0,
+        until_s: 2.5,
+    }];
+    spec.change = vec![ChangeSpec {
+        at_s: 4.0,
+        unknown_delay: Some(DelaySpec::Normal {
+            mean_s: 0.005,
+            std_s: 0.01,
+        }),
+        ..ChangeSpec::default()
+    }];
+    let ctx = LinkContext {
+        base_dt_ns: 1_000_000,
+        duration_s: 10.0,
+        base_dir: dir.path(),
+    };
+    let plan = spec.plan(&ctx).expect("a valid link");
+    let mut link = LinkModel::builder(&plan)
+        .seed(3)
+        .create()
+        .expect("buildable");
+    let before = allocations();
+    let mut delivered = 0u64;
+    for k in 0..10_000 {
+        let r = link.step(k, Some(k));
+        delivered += u64::from(r.status == LinkStatus::New);
+    }
+    assert_eq!(
+        allocations() - before,
+        0,
+        "allocations in 10,000 link steps"
+    );
+    assert!(delivered > 1000, "the link did real work");
+    assert_eq!(link.overflows(), 0);
 }
