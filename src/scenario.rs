@@ -12,8 +12,8 @@ use aeroloop_components::{
 use aeroloop_runtime::process::common::{FrameTiming, Profile};
 use aeroloop_runtime::process::NodeContext;
 use aeroloop_runtime::scenario::{
-    self as loader, FaultSection, Loaded, NodesSection, RunMode, RunSection, ScenarioLoadError,
-    SchedulerSection, ValueError,
+    self as loader, FaultSection, LinkSpec, Loaded, NodesSection, RunMode, RunSection,
+    ScenarioLoadError, SchedulerSection, ValueError,
 };
 use aeroloop_runtime::time::{standard_links, Topology};
 use aeroloop_runtime::transport::RunId;
@@ -49,6 +49,11 @@ pub struct Scenario {
     /// `[[fault]]`: injected faults (integration tests).
     #[serde(default)]
     pub fault: Vec<FaultSection>,
+    /// `[[link]]`: the network of each link (delays, loss, bus slots, cuts, scheduled changes),
+    /// checked at load against the topology and the run. Not yet applied: the topology still
+    /// releases every link's newest sample.
+    #[serde(default, rename = "link")]
+    pub links: Vec<LinkSpec>,
 }
 
 /// The plant: `kind = "scalar"` (study 001's benchmark), `"linear"` (a state-space model) or
@@ -106,9 +111,17 @@ fn component(errors: Vec<ConfigError>, table: &str) -> impl Iterator<Item = Valu
 }
 
 impl Scenario {
-    /// Every problem of the scenario's values.
+    /// Every problem of the scenario's values; files the scenario names (empirical delays) are
+    /// read relative to the working directory.
     #[must_use]
     pub fn validate(&self) -> Vec<ValueError> {
+        self.validate_in(Path::new(""))
+    }
+
+    /// Every problem of the scenario's values; files the scenario names (empirical delays) are
+    /// read relative to `base_dir`, the scenario file's folder.
+    #[must_use]
+    pub fn validate_in(&self, base_dir: &Path) -> Vec<ValueError> {
         let mut out = Vec::new();
         out.extend(self.run.validate("run"));
         out.extend(self.scheduler.validate("scheduler"));
@@ -193,9 +206,17 @@ impl Scenario {
                 }
             }
         }
-        if let Err(e) = self.topology() {
+        let topology = self.topology();
+        if let Err(e) = &topology {
             out.push(ValueError::new("scheduler", e.to_string()));
         }
+        out.extend(loader::validate_links(
+            &self.links,
+            "link",
+            topology.as_ref().ok(),
+            self.run.duration_s,
+            base_dir,
+        ));
         out
     }
 
@@ -594,5 +615,6 @@ pub fn check_cpu(cpu: usize) -> Result<(), String> {
 
 /// Loads and validates the scenario at `path`.
 pub fn load(path: &Path) -> Result<Loaded<Scenario>, ScenarioLoadError> {
-    loader::load(path, Scenario::validate)
+    let base_dir = path.parent().unwrap_or(Path::new(""));
+    loader::load(path, |s: &Scenario| s.validate_in(base_dir))
 }

@@ -364,3 +364,121 @@ fn a_controller_state_index_past_the_estimate_is_refused() {
         "controller.state_indices",
     );
 }
+
+/// The OCM scenario with `link` (a `[[link]]` table and what follows it) appended.
+fn with_link(link: &str) -> String {
+    format!("{}\n{link}", ocm())
+}
+
+const COMMAND_LINK: &str = "[[link]]\ntopic = \"actuator_command\"\nconsumer = \"actuator\"\n";
+
+#[test]
+fn a_link_with_a_negative_delay() {
+    let t = with_link(&format!("{COMMAND_LINK}known_delay_s = -0.01\n"));
+    refused(
+        "link-delay",
+        &t,
+        line_of(&t, "known_delay_s"),
+        "link[0].known_delay_s",
+    );
+}
+
+#[test]
+fn a_link_loss_probability_outside_0_1() {
+    let t = with_link(&format!(
+        "{COMMAND_LINK}loss = {{ kind = \"bernoulli\", p = 1.5 }}\n"
+    ));
+    refused("link-loss", &t, line_of(&t, "loss ="), "link[0].loss.p");
+}
+
+#[test]
+fn a_link_to_a_node_that_does_not_consume_the_topic() {
+    let t = with_link("[[link]]\ntopic = \"actuator_command\"\nconsumer = \"plant\"\n");
+    refused(
+        "link-consumer",
+        &t,
+        line_of(&t, "consumer = \"plant\""),
+        "link[0].consumer",
+    );
+    let t = with_link("[[link]]\ntopic = \"actuator_command\"\nconsumer = \"pilot\"\n");
+    refused(
+        "link-no-node",
+        &t,
+        line_of(&t, "consumer = \"pilot\""),
+        "link[0].consumer",
+    );
+}
+
+#[test]
+fn link_changes_out_of_time_order() {
+    let t = with_link(&format!(
+        "{COMMAND_LINK}known_delay_s = 0.02\n\n[[link.change]]\nat_s = 50.0\nknown_delay_s = 0.06\n\n[[link.change]]\nat_s = 40.0\nknown_delay_s = 0.02\n"
+    ));
+    refused(
+        "link-order",
+        &t,
+        line_of(&t, "at_s = 40.0"),
+        "link[0].change[1].at_s",
+    );
+}
+
+#[test]
+fn a_link_delay_longer_than_the_run() {
+    let t = with_link(&format!("{COMMAND_LINK}known_delay_s = 150.0\n"));
+    refused(
+        "link-long",
+        &t,
+        line_of(&t, "known_delay_s"),
+        "link[0].known_delay_s",
+    );
+}
+
+#[test]
+fn an_empirical_delay_file_is_read_from_the_scenario_folder_and_checked_by_line() {
+    let dir = scratch("link-empirical");
+    let scenario = with_link(&format!(
+        "{COMMAND_LINK}unknown_delay = {{ kind = \"empirical\", file = \"delays.csv\", column = 2 }}\n"
+    ));
+    let path = write(&dir, "s.toml", &scenario);
+    write(&dir, "delays.csv", "t,delay_s\n0.0,0.012\n0.1,0.015\n");
+    let ok = aeroloop()
+        .arg("check")
+        .arg(&path)
+        .output()
+        .expect("check runs");
+    assert_eq!(ok.status.code(), Some(0), "{}", text(&ok));
+    write(&dir, "delays.csv", "t,delay_s\n0.0,0.012\n0.1,late\n");
+    let bad = aeroloop()
+        .arg("check")
+        .arg(&path)
+        .output()
+        .expect("check runs");
+    assert_eq!(bad.status.code(), Some(2), "{}", text(&bad));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    // Located at the `file` key inside the inline table.
+    let line = line_of(&scenario, "unknown_delay");
+    let column = scenario
+        .lines()
+        .nth(line - 1)
+        .and_then(|l| l.find("file ="))
+        .expect("key")
+        + 1;
+    let want = format!(
+        "{}:{line}:{column}: link[0].unknown_delay.file: {}:3: not a delay in seconds: `late`",
+        path.display(),
+        dir.join("delays.csv").display()
+    );
+    assert!(err.contains(&want), "expected {want:?} in {err:?}");
+    std::fs::remove_file(dir.join("delays.csv")).expect("remove");
+    let missing = aeroloop()
+        .arg("check")
+        .arg(&path)
+        .output()
+        .expect("check runs");
+    assert_eq!(missing.status.code(), Some(2), "{}", text(&missing));
+    assert!(
+        String::from_utf8_lossy(&missing.stderr).contains("delays.csv: cannot read"),
+        "{}",
+        text(&missing)
+    );
+}

@@ -28,13 +28,17 @@
 //! assert_eq!(err.to_string(), "x.toml:3:1: run.duration_s: must be finite and > 0, got -1");
 //! ```
 //!
-//! Rooms: [`load`](load()) (syntax, structure, values located in the file) and the runtime's own
-//! sections (`[run]`, `[scheduler]`, `[nodes.<role>]`, `[[fault]]`).
+//! Rooms: [`load`](load()) (syntax, structure, values located in the file), the runtime's own
+//! sections (`[run]`, `[scheduler]`, `[nodes.<role>]`, `[[fault]]`) and `[[link]]`
+//! ([`LinkSpec`], checked by [`validate_links`]).
+mod links;
 mod load;
 mod sections;
 #[cfg(test)]
 mod tests;
 
+pub use crate::time::network::LinkSpec;
+pub use links::validate_links;
 pub use load::{load, load_str, Loaded, LocatedValueError, ScenarioLoadError, ValueError};
 pub use sections::{
     CatchUp, FaultKind, FaultSection, LogDurability, NodeSection, NodesSection, OverrunPolicy,

@@ -1,7 +1,9 @@
 //! Loading and section validation, on the composition the binary uses.
 use super::load::{line_col, locate_key, parse_path, render_path, Seg};
 use super::*;
-use aeroloop_schemas::NodeRole;
+use crate::time::network::{ChangeSpec, CutSpec, LossSpec, Policy};
+use crate::time::{standard_links, Topology};
+use aeroloop_schemas::{NodeRole, Topic};
 use serde::Deserialize;
 use std::path::Path;
 use toml::de::DeTable;
@@ -25,6 +27,8 @@ struct Scenario {
     controller: ControllerConfig,
     #[serde(default)]
     fault: Vec<FaultSection>,
+    #[serde(default, rename = "link")]
+    links: Vec<LinkSpec>,
 }
 
 fn validate(s: &Scenario) -> Vec<ValueError> {
@@ -44,6 +48,20 @@ fn validate(s: &Scenario) -> Vec<ValueError> {
         ));
     }
     out.extend(FaultSection::validate_all(&s.fault, "fault"));
+    let topology = Topology::new(
+        s.scheduler.base_rate_hz,
+        [1; 6],
+        standard_links(),
+        s.run.duration_s,
+    )
+    .ok();
+    out.extend(validate_links(
+        &s.links,
+        "link",
+        topology.as_ref(),
+        s.run.duration_s,
+        Path::new(""),
+    ));
     out
 }
 
@@ -410,4 +428,210 @@ fn key_paths_parse_and_render() {
     );
     assert_eq!(render_path(&p), "fault[1].at_s");
     assert_eq!(line_col("a\nbé c", 5), (2, 3));
+}
+
+/// The valid scenario with two links: the command through a bus with random delay, bursty loss,
+/// a change and a cut; the sensors through an ideal link that drops older frames.
+fn linked() -> String {
+    format!(
+        "{VALID}{}",
+        r#"
+[[link]]
+topic = "actuator_command"
+consumer = "actuator"
+known_delay_s = 0.02
+unknown_delay = { kind = "exponential", mean_s = 0.005 }
+max_delay_s = 0.1
+loss = { kind = "gilbert_elliott", p_good_to_bad = 0.01, p_bad_to_good = 0.3 }
+bus = { period_s = 0.01, slots = [{ from_s = 0.0, until_s = 0.002 }] }
+
+[[link.change]]
+at_s = 5.0
+known_delay_s = 0.06
+
+[[link.cut]]
+from_s = 8.0
+until_s = 9.0
+
+[[link]]
+topic = "sensors"
+consumer = "estimator"
+policy = "drop_older"
+"#
+    )
+}
+
+/// The line (from 1) of the first line of `text` that starts with `start`.
+fn line_of(text: &str, start: &str) -> usize {
+    text.lines()
+        .position(|l| l.starts_with(start))
+        .map(|i| i + 1)
+        .unwrap_or_else(|| panic!("no line starts with {start:?}"))
+}
+
+#[test]
+fn links_load_with_their_changes_and_cuts() {
+    let loaded = load_text(&linked()).expect("valid");
+    let links = &loaded.value.links;
+    assert_eq!(links.len(), 2);
+    let cmd = &links[0];
+    assert_eq!(
+        (cmd.topic, cmd.consumer),
+        (Topic::ActuatorCommand, NodeRole::Actuator)
+    );
+    assert_eq!(cmd.known_delay_s, 0.02);
+    assert_eq!(cmd.max_delay_s, Some(0.1));
+    assert_eq!(
+        cmd.loss,
+        LossSpec::GilbertElliott {
+            p_good_to_bad: 0.01,
+            p_bad_to_good: 0.3,
+            loss_good: 0.0,
+            loss_bad: 1.0
+        }
+    );
+    assert_eq!(
+        cmd.change,
+        vec![ChangeSpec {
+            at_s: 5.0,
+            known_delay_s: Some(0.06),
+            ..ChangeSpec::default()
+        }]
+    );
+    assert_eq!(
+        cmd.cut,
+        vec![CutSpec {
+            from_s: 8.0,
+            until_s: 9.0
+        }]
+    );
+    let sensors = &links[1];
+    assert_eq!(sensors.policy, Policy::DropOlder);
+    assert_eq!(
+        *sensors,
+        LinkSpec {
+            policy: Policy::DropOlder,
+            ..LinkSpec::ideal(Topic::Sensors, NodeRole::Estimator)
+        }
+    );
+}
+
+#[test]
+fn link_values_are_located_at_their_keys() {
+    let text = linked()
+        .replace("known_delay_s = 0.02", "known_delay_s = -0.02")
+        .replace("p_good_to_bad = 0.01", "p_good_to_bad = 1.5")
+        .replace(
+            "at_s = 5.0\nknown_delay_s = 0.06\n",
+            "at_s = 5.0\nknown_delay_s = 0.06\n\n[[link.change]]\nat_s = 4.0\ncorrelation = 1.0\n",
+        )
+        .replace("consumer = \"estimator\"", "consumer = \"plant\"");
+    let errors = values(&text);
+    let expected = [
+        (
+            line_of(&text, "consumer = \"plant\""),
+            "link[1].consumer",
+            "plant does not consume sensors (its consumers: estimator)",
+        ),
+        (
+            line_of(&text, "known_delay_s = -0.02"),
+            "link[0].known_delay_s",
+            "must be finite and >= 0, got -0.02",
+        ),
+        (
+            line_of(&text, "loss = "),
+            "link[0].loss.p_good_to_bad",
+            "must be a probability in [0, 1], got 1.5",
+        ),
+        (
+            line_of(&text, "at_s = 4.0"),
+            "link[0].change[1].at_s",
+            "changes must be in time order: 4 s is not after the previous change (5 s)",
+        ),
+        (
+            line_of(&text, "correlation = 1.0"),
+            "link[0].change[1].correlation",
+            "must be in [0, 1), got 1",
+        ),
+    ];
+    let found: Vec<(usize, &str, &str)> = errors
+        .iter()
+        .map(|(l, k, r)| (*l, k.as_str(), r.as_str()))
+        .collect();
+    assert_eq!(found, expected);
+    let rendered = load_text(&text).unwrap_err().to_string();
+    assert!(
+        rendered.contains(&format!(
+            "deploy/x.toml:{}:1: link[0].known_delay_s: must be finite and >= 0, got -0.02",
+            line_of(&text, "known_delay_s = -0.02")
+        )),
+        "{rendered}"
+    );
+}
+
+#[test]
+fn a_missing_bound_or_a_delay_longer_than_the_run_is_located() {
+    // No max_delay_s for the exponential delay: located at its link's table.
+    let text = linked().replace("max_delay_s = 0.1\n", "");
+    let errors = values(&text);
+    assert_eq!(errors.len(), 1);
+    assert_eq!(errors[0].1, "link[0].max_delay_s");
+    assert_eq!(errors[0].0, line_of(&text, "[[link]]"));
+    // The run lasts 20 s.
+    let text = linked().replace("known_delay_s = 0.06", "known_delay_s = 25.0");
+    let errors = values(&text);
+    assert_eq!(errors.len(), 2, "{errors:?}");
+    assert_eq!(
+        (errors[0].0, errors[0].1.as_str()),
+        (
+            line_of(&text, "known_delay_s = 25.0"),
+            "link[0].change[0].known_delay_s"
+        )
+    );
+    assert_eq!(errors[1].1, "link[0].max_delay_s");
+}
+
+#[test]
+fn a_missing_empirical_file_is_named_at_its_key() {
+    let text = linked().replace(
+        "unknown_delay = { kind = \"exponential\", mean_s = 0.005 }",
+        "unknown_delay = { kind = \"empirical\", file = \"no/such/delays.csv\" }",
+    );
+    let errors = values(&text);
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert_eq!(errors[0].0, line_of(&text, "unknown_delay = "));
+    assert_eq!(errors[0].1, "link[0].unknown_delay.file");
+    assert!(
+        errors[0].2.starts_with("no/such/delays.csv: cannot read"),
+        "{}",
+        errors[0].2
+    );
+}
+
+#[test]
+fn link_structure_errors_name_the_key() {
+    let text = linked().replace("policy = \"drop_older\"", "policy = \"fifo\"");
+    let (line, key, message) = structure(&text);
+    assert_eq!(
+        (line, key.as_deref()),
+        (line_of(&text, "policy = "), Some("link[1].policy"))
+    );
+    assert!(message.contains("unknown variant `fifo`"), "{message}");
+    let text = linked().replace("max_delay_s = 0.1", "max_delay_ms = 100");
+    let (line, key, _) = structure(&text);
+    assert_eq!(
+        (line, key.as_deref()),
+        (line_of(&text, "max_delay_ms"), Some("link[0].max_delay_ms"))
+    );
+    let text = linked().replace("mean_s = 0.005", "mean = 0.005");
+    let (line, key, message) = structure(&text);
+    assert_eq!(line, line_of(&text, "unknown_delay = "));
+    assert_eq!(key.as_deref(), Some("link[0].unknown_delay.mean"));
+    assert!(message.contains("unknown field `mean`"), "{message}");
+    let text = linked().replace("topic = \"sensors\"", "topic = \"gps\"");
+    let (line, key, _) = structure(&text);
+    assert_eq!(
+        (line, key.as_deref()),
+        (line_of(&text, "topic = \"gps\""), Some("link[1].topic"))
+    );
 }
