@@ -388,12 +388,24 @@ impl LinkModel {
         true
     }
 
+    /// Marks every copy of `frame` still in flight as one the consumer has been given (or, with
+    /// `drop_older`, has lost already).
+    fn mark_seen(&mut self, frame: u64) {
+        for e in self.in_flight.iter_mut().filter(|e| e.frame == frame) {
+            e.seen = true;
+        }
+    }
+
     /// Settles the frames due at `k` by the policy; `refused`: a frame sent now found no room.
     fn settle(&mut self, k: u64, refused: bool) -> Release {
         let shown = self.shown.map(|(f, _)| f);
         let mut lost = refused;
         let mut best: Option<InFlight> = None;
-        for e in self.in_flight.iter().filter(|e| e.due <= k) {
+        for i in 0..self.in_flight.len() {
+            let e = self.in_flight[i];
+            if e.due > k {
+                continue;
+            }
             if e.lost {
                 lost = true;
                 continue;
@@ -403,15 +415,18 @@ impl LinkModel {
                 Policy::DropOlder => shown.is_none_or(|s| e.frame > s),
             };
             if !eligible {
-                // A late original the consumer never had is lost to it; a late copy of one it
-                // had is nothing.
-                lost |= !e.seen && shown != Some(e.frame);
+                // A late frame the consumer never had is lost to it, once: its other copy, if
+                // still to come, is then nothing, like a late copy of a frame it had.
+                if !e.seen {
+                    lost = true;
+                    self.mark_seen(e.frame);
+                }
                 continue;
             }
             // The newest frame of those arriving together; of its copies, one not yet seen.
             let better = best.is_none_or(|b| e.frame > b.frame || (e.frame == b.frame && b.seen));
             if better {
-                best = Some(*e);
+                best = Some(e);
             }
         }
         self.in_flight.retain(|e| e.due > k);
@@ -433,9 +448,7 @@ impl LinkModel {
             Some(s) if e.frame < s => LinkStatus::Reordered,
             _ => LinkStatus::New,
         };
-        for other in self.in_flight.iter_mut().filter(|o| o.frame == e.frame) {
-            other.seen = true;
-        }
+        self.mark_seen(e.frame);
         let delay_ticks = k - e.sent;
         self.shown = Some((e.frame, delay_ticks));
         Release {

@@ -379,7 +379,10 @@ fn a_duplicate_arrives_again_with_its_own_delay() {
     spec.policy = Policy::DropOlder;
     let mut m = model(&spec, MS, 10.0, 10);
     let dropped = run(&mut m, n * 10, 10);
-    assert!(dropped.iter().all(|r| r.status != LinkStatus::Duplicate));
+    // The late copy of a frame the consumer had is nothing: neither a duplicate nor a loss.
+    assert!(dropped
+        .iter()
+        .all(|r| !matches!(r.status, LinkStatus::Duplicate | LinkStatus::Lost)));
     assert_eq!(
         dropped
             .iter()
