@@ -204,6 +204,20 @@ struct BenchArgs {
     /// The base of every measurement's run id (default generated).
     #[arg(long)]
     run_id: Option<String>,
+    /// The scenario whose run is profiled after the mechanisms (per-link hops, sensors →
+    /// command, tick jitter, execution times, per-process memory).
+    #[arg(long, default_value = "deploy/scalar-ocm.toml")]
+    scenario: PathBuf,
+    /// Simulated seconds the scenario flies (default 10; 2 with --quick); the first tenth is
+    /// left out of the timing figures.
+    #[arg(long)]
+    scenario_seconds: Option<f64>,
+    /// Fly the scenario lockstep instead of in real time.
+    #[arg(long)]
+    lockstep: bool,
+    /// Measure the mechanisms only.
+    #[arg(long)]
+    no_scenario: bool,
 }
 
 // The arguments of `aeroloop bench-peer`, handed unparsed to the bench engine's peer.
@@ -512,7 +526,12 @@ fn log_export(args: &ExportArgs) -> ExitCode {
 
 /// `aeroloop bench`: the latency bench; the table on stdout, progress on stderr, JSON on request.
 fn bench(args: &BenchArgs) -> ExitCode {
+    use aeroloop_bench::scenario::{ScenarioBench, ScenarioBenchError};
     use aeroloop_bench::{Bench, BenchError, PeerProgram};
+    let peer_exe = match std::env::current_exe() {
+        Ok(p) => p,
+        Err(e) => return failed(format!("locating the aeroloop binary: {e}")),
+    };
     let peer = match PeerProgram::this_binary() {
         Ok(p) => p,
         Err(e) => return failed(e),
@@ -535,16 +554,62 @@ fn bench(args: &BenchArgs) -> ExitCode {
     if let Some(id) = &args.run_id {
         bench = bench.run_base(id);
     }
+    let seconds = args
+        .scenario_seconds
+        .unwrap_or(if args.quick { 2.0 } else { 10.0 });
+    let base = args
+        .run_id
+        .clone()
+        .unwrap_or_else(|| format!("b{}", std::process::id() % 10_000_000));
+    let scenario = ScenarioBench::new(&peer_exe, &args.scenario, &format!("{base}-scenario"))
+        .seconds(seconds)
+        .warmup_s(seconds / 10.0)
+        .realtime(!args.lockstep);
+    if !args.no_scenario {
+        // Refused before anything is measured.
+        if let Err(e) = scenario.check() {
+            return bad_input(e);
+        }
+    }
     let report = match bench.run(|line| eprintln!("{line}")) {
         Ok(r) => r,
         Err(e @ BenchError::Config(_)) => return bad_input(e),
         Err(e) => return failed(format!("{:#}", anyhow::Error::from(e))),
     };
     print!("{}", report.render());
+    let profile = if args.no_scenario {
+        None
+    } else {
+        eprintln!(
+            "profiling {} ({} s, {})",
+            args.scenario.display(),
+            seconds,
+            if args.lockstep {
+                "lockstep"
+            } else {
+                "real time"
+            }
+        );
+        match scenario.run() {
+            Ok(p) => {
+                print!("{}", p.render());
+                Some(p)
+            }
+            Err(e @ ScenarioBenchError::Scenario { .. }) => return bad_input(e),
+            Err(e) => return failed(format!("{:#}", anyhow::Error::from(e))),
+        }
+    };
     if let Some(path) = &args.json {
         let written = report
             .to_json()
             .map_err(anyhow::Error::from)
+            .and_then(|j| {
+                let mut value: serde_json::Value = serde_json::from_str(&j)?;
+                if let (Some(obj), Some(p)) = (value.as_object_mut(), &profile) {
+                    obj.insert("scenario".into(), serde_json::to_value(p)?);
+                }
+                Ok(serde_json::to_string_pretty(&value)?)
+            })
             .and_then(|j| Ok(std::fs::write(path, j)?));
         if let Err(e) = written {
             return failed(format!("--json {}: {e:#}", path.display()));

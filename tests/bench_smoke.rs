@@ -216,6 +216,53 @@ fn a_quick_bench_reports_every_mechanism() {
         assert!(r["met"].is_boolean() || r["note"].is_string(), "{r}");
     }
 
+    // The scenario's profile: a real run of deploy/scalar-ocm.toml in real time.
+    let sc = &json["scenario"];
+    assert_eq!(sc["mode"], "realtime", "{sc}");
+    let pct_ok = |p: &serde_json::Value, at: &str| {
+        let n = |k: &str| p[k].as_f64().unwrap_or(-1.0);
+        assert!(p["count"].as_u64().is_some_and(|c| c > 0), "{at}: {p}");
+        assert!(
+            0.0 <= n("p50_us") && n("p50_us") <= n("p90_us") && n("p90_us") <= n("p99_us"),
+            "{at}: {p}"
+        );
+        assert!(
+            n("p99_us") <= n("p999_us") && n("p999_us") <= n("max_us"),
+            "{at}: {p}"
+        );
+    };
+    pct_ok(&sc["release_jitter"], "release jitter");
+    pct_ok(&sc["sensors_to_command"], "sensors → command");
+    let links = sc["links"].as_array().expect("links");
+    for (topic, consumer) in [
+        ("tick", "plant"),
+        ("sensors", "estimator"),
+        ("estimate", "controller"),
+        ("actuator_command", "actuator"),
+        ("surface_positions", "plant"),
+    ] {
+        let l = links
+            .iter()
+            .find(|l| l["topic"] == topic && l["consumer"] == consumer)
+            .unwrap_or_else(|| panic!("no hop for {topic} → {consumer}: {sc}"));
+        pct_ok(&l["hop"], &format!("{topic} → {consumer}"));
+    }
+    for n in sc["nodes"].as_array().expect("nodes") {
+        if n["source"] != "logger" {
+            pct_ok(&n["exec"], &format!("exec of {}", n["source"]));
+        }
+    }
+    let processes = sc["processes"].as_array().expect("processes");
+    assert_eq!(processes.len(), 6, "{sc}");
+    for p in processes {
+        assert!(
+            p["usage"]["peak_rss_kib"].as_u64().is_some_and(|k| k > 0),
+            "{p}"
+        );
+        assert!(p["memory"]["allocations"].as_u64().is_some(), "{p}");
+    }
+    assert!(stdout.contains("hop tick → plant"), "{stdout}");
+
     // Nothing of the bench is left: no peer, no shared memory, no iceoryx2 directory.
     let peers = guard.peers();
     assert!(peers.is_empty(), "peers still alive: {peers:?}");
@@ -231,6 +278,8 @@ fn bad_bench_arguments_are_bad_input() {
         &["bench", "--iterations", "0"],
         &["bench", "--run-id", "Not Valid"],
         &["bench", "--rounds", "many"],
+        &["bench", "--scenario", "deploy/no-such-scenario.toml"],
+        &["bench", "--scenario-seconds", "-1"],
     ] {
         let o = common::aeroloop()
             .args(args)

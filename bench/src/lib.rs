@@ -24,7 +24,9 @@
 //!
 //! Rooms: `stats` (histograms, percentiles, warm-up), `machine` (what the machine is),
 //! `mechanisms` (the ring and each mechanism's two halves), `peer` (a participant's process),
-//! `engine` (plan, interleave, supervise, clean up), `report` (ratios, table, JSON).
+//! `engine` (plan, interleave, supervise, clean up), `report` (ratios, table, JSON), `scenario`
+//! (the latency profile of a real scenario run: per-link hops, end to end, jitter, execution,
+//! per-process memory).
 //!
 //! ```no_run
 //! use aeroloop_bench::{Bench, PeerProgram};
@@ -45,6 +47,7 @@ pub mod machine;
 pub mod mechanisms;
 mod peer;
 pub mod report;
+pub mod scenario;
 pub mod stats;
 
 pub use engine::{Bench, BenchError, PeerProgram, MAX_RUN_BASE};

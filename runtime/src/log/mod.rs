@@ -69,8 +69,8 @@ pub use export::{export_csv, ExportError, ExportOptions, ExportStats, ExportedFi
 pub use frame::{Collected, Collecting, FrameLog, Logged, ReceivedAt};
 pub use reader::{Damage, LogEntry, LogReadError, LogReader, RawEntry, Records, TailState};
 pub use summary::{
-    EventCount, FrameKeeping, Gap, NodeTiming, Percentiles, SourceCount, StreamStats, Summary,
-    SummaryBuilder, TopicCount, Tracking, FIRST_GAPS,
+    EventCount, FrameKeeping, Gap, LinkHop, NodeTiming, Percentiles, SourceCount, StreamStats,
+    Summary, SummaryBuilder, TopicCount, Tracking, FIRST_GAPS,
 };
 pub use window::{FrameWindow, WindowAt};
 pub use writer::{LogAppendError, LogCreateError, LogError, LogFlushError, LogWriter};

@@ -297,6 +297,8 @@ pub struct SummaryBuilder {
     node_counts: BTreeMap<u16, (u64, u64, u64)>,
     /// Hop latencies by (topic, consumer).
     hops: BTreeMap<(u16, u16), Histogram<u64>>,
+    /// The first frame whose measured times go into the timing figures ([`Self::timing_from`]).
+    timing_from: u64,
 }
 
 /// A histogram of ns from 1 ns to an hour, 3 significant digits.
@@ -344,7 +346,16 @@ impl SummaryBuilder {
             exec: BTreeMap::new(),
             node_counts: BTreeMap::new(),
             hops: BTreeMap::new(),
+            timing_from: 0,
         }
+    }
+
+    /// Leaves the measured times of frames before `frame` out of the timing figures (jitter,
+    /// latency, hops, execution times): a bench's warm-up. Counts and streams are unaffected.
+    #[must_use]
+    pub fn timing_from(mut self, frame: u64) -> Self {
+        self.timing_from = frame;
+        self
     }
 
     fn record_hop(&mut self, topic: u16, consumer: u16, hop_ns: u64) {
@@ -359,7 +370,11 @@ impl SummaryBuilder {
     pub fn push(&mut self, record: &Record) {
         let (Some(topic), Some(h)) = (record.topic(), record.header()) else {
             self.wall_clock_records += 1;
-            if let Record::WallClock(w) = record {
+            let timed = match record {
+                Record::WallClock(w) if w.frame >= self.timing_from => Some(*w),
+                _ => None,
+            };
+            if let Some(w) = timed {
                 // The logger is a consumer of every topic it records: its link's hop is its own
                 // receive stamp less the publish stamp (published samples only).
                 if w.publish_ns > 0 && w.receive_ns >= w.publish_ns {
@@ -620,6 +635,18 @@ impl Summary {
     /// Opens the log at `path` and summarises it.
     pub fn from_path(path: &Path) -> Result<Summary, LogReadError> {
         Summary::from_reader(&mut LogReader::open(path)?)
+    }
+
+    /// [`Summary::from_path`] with the measured times of frames before `frame` left out of the
+    /// timing figures ([`SummaryBuilder::timing_from`]).
+    pub fn from_path_timing_from(path: &Path, frame: u64) -> Result<Summary, LogReadError> {
+        let mut reader = LogReader::open(path)?;
+        let mut b = SummaryBuilder::new(reader.header()).timing_from(frame);
+        for entry in reader.records() {
+            b.push(&entry?.record);
+        }
+        let tail = reader.tail().cloned().unwrap_or(TailState::Clean);
+        Ok(b.finish(tail, reader.damaged().to_vec()))
     }
 
     /// The summary as pretty JSON.
