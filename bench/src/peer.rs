@@ -7,7 +7,7 @@
 //! (the origin) or `done` (a relay) at the end, or `error <message>` when something failed. It
 //! keeps its ports until the engine closes its stdin, so no port goes away while a token it sent
 //! is still on its way.
-use crate::mechanisms::{self, pin, LinkError, RingSpec};
+use crate::mechanisms::{self, pin_participant, LinkError, RingSpec};
 use std::io::{BufRead, Write};
 
 /// The subcommand (first argument) that makes a bench binary a peer.
@@ -76,11 +76,7 @@ fn participate(spec: &RingSpec) -> Result<(), PeerError> {
     let index = spec.index;
     let link_err = |source| PeerError::Link { index, source };
     aeroloop_runtime::transport::quiet_iceoryx2();
-    let core = *spec
-        .cores
-        .get(index)
-        .ok_or_else(|| PeerError::Args(format!("no core for participant {index}")))?;
-    pin(core).map_err(link_err)?;
+    pin_participant(spec, index).map_err(link_err)?;
     let pending = mechanisms::prepare(spec).map_err(link_err)?;
     say(&format!("ready {}", pending.address()))?;
 

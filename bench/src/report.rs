@@ -254,6 +254,7 @@ pub fn placement_label(pattern: Pattern, placement: Placement) -> &'static str {
         (_, Placement::OneCore) => "every participant on one core",
         (Pattern::PingPong, Placement::Spread) => "the two ends on two cores",
         (Pattern::Pipeline, Placement::Spread) => "spread over the cores (every hop crosses)",
+        (_, Placement::Unpinned) => "where the kernel puts them (nobody pinned)",
     }
 }
 

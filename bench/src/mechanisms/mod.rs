@@ -144,10 +144,14 @@ pub enum Placement {
     /// Participant `i` pinned to core `i mod n` of the affinity set (`n` ≥ 2): every hop
     /// crosses cores.
     Spread,
+    /// No participant pinned: the kernel places each on any core of the affinity set, as it
+    /// places an unpinned process group. Not a column of the latency table (it measures where the
+    /// kernel happens to put things, not a hop); the throughput bench's unpinned ring uses it.
+    Unpinned,
 }
 
 impl Placement {
-    /// Both placements.
+    /// The placements of the latency table.
     pub const ALL: [Placement; 2] = [Placement::OneCore, Placement::Spread];
 
     /// The name used in tables and JSON.
@@ -156,15 +160,17 @@ impl Placement {
         match self {
             Placement::OneCore => "one-core",
             Placement::Spread => "spread",
+            Placement::Unpinned => "unpinned",
         }
     }
 
-    /// The core of each participant, from the affinity set; `None` when the placement needs more
-    /// cores than the set has.
+    /// The core of each participant, from the affinity set — empty for [`Placement::Unpinned`]
+    /// (nobody is pinned); `None` when the placement needs more cores than the set has.
     #[must_use]
     pub fn cores(self, participants: usize, affinity: &[usize]) -> Option<Vec<usize>> {
         let first = *affinity.first()?;
         match self {
+            Placement::Unpinned => Some(Vec::new()),
             Placement::OneCore => Some(vec![first; participants]),
             Placement::Spread if affinity.len() >= 2 => Some(
                 (0..participants)
@@ -289,7 +295,7 @@ pub struct RingSpec {
     /// The measurement's run id: names its iceoryx2 prefix, root and services, and its socket
     /// addresses.
     pub run: String,
-    /// The core of every participant.
+    /// The core of every participant; empty when none is pinned ([`Placement::Unpinned`]).
     pub cores: Vec<usize>,
     /// Round trips, warm-up included.
     pub round_trips: u64,
@@ -445,6 +451,22 @@ pub(crate) fn read_seq(buf: &[u8]) -> Result<u64, LinkError> {
     Ok(u64::from_le_bytes(head))
 }
 
+/// Pins the calling thread to participant `index`'s core of `spec`, or leaves it where the
+/// kernel puts it when the spec pins nobody ([`Placement::Unpinned`]). A spec that pins some
+/// participants but names no core for this one is refused, not run unpinned by accident.
+pub(crate) fn pin_participant(spec: &RingSpec, index: usize) -> Result<(), LinkError> {
+    if spec.cores.is_empty() {
+        return Ok(());
+    }
+    let core = *spec.cores.get(index).ok_or_else(|| {
+        LinkError::Unsupported(format!(
+            "the spec pins {} participants, not participant {index}",
+            spec.cores.len()
+        ))
+    })?;
+    pin(core)
+}
+
 /// Pins the calling thread to `core`.
 pub(crate) fn pin(core: usize) -> Result<(), LinkError> {
     if core_affinity::set_for_current(core_affinity::CoreId { id: core }) {
@@ -464,6 +486,26 @@ mod tests {
         assert_eq!(Placement::Spread.cores(4, &[3, 5]), Some(vec![3, 5, 3, 5]));
         assert_eq!(Placement::Spread.cores(2, &[3]), None);
         assert_eq!(Placement::OneCore.cores(2, &[]), None);
+        assert_eq!(Placement::Unpinned.cores(6, &[0, 1]), Some(vec![]));
+    }
+
+    #[test]
+    fn an_unpinned_spec_pins_nobody_and_a_short_one_is_refused() {
+        let mut spec = RingSpec {
+            mechanism: Mechanism::Iox2Semaphore,
+            payload: Payload::Sample(SampleKind::Tick),
+            participants: 6,
+            index: 5,
+            run: "b1-1".into(),
+            cores: vec![],
+            round_trips: 1,
+        };
+        assert!(pin_participant(&spec, 5).is_ok(), "unpinned: nothing to do");
+        spec.cores = vec![0, 0];
+        assert!(matches!(
+            pin_participant(&spec, 5),
+            Err(LinkError::Unsupported(_))
+        ));
     }
 
     #[test]

@@ -12,8 +12,8 @@ type Ends = (Receiver<Vec<u8>>, Sender<Vec<u8>>);
 struct Ring {
     to_next: Sender<Vec<u8>>,
     from_last: Receiver<Vec<u8>>,
-    /// Each relay's core and ends.
-    relays: Vec<(usize, Ends)>,
+    /// Each relay's core (`None`: not pinned) and ends.
+    relays: Vec<(Option<usize>, Ends)>,
     size: usize,
 }
 
@@ -40,7 +40,11 @@ pub(super) fn prepare(spec: &RingSpec) -> Result<Box<dyn Pending>, LinkError> {
     let (from_last, to_next) = take(0)?;
     let mut relays = Vec::new();
     for h in 1..k {
-        let core = *spec.cores.get(h).ok_or(LinkError::Pin(usize::MAX))?;
+        let core = if spec.cores.is_empty() {
+            None
+        } else {
+            Some(*spec.cores.get(h).ok_or(LinkError::Pin(usize::MAX))?)
+        };
         relays.push((core, take(h)?));
     }
     Ok(Box::new(Ring {
@@ -64,7 +68,7 @@ impl Pending for Ring {
             let handle = std::thread::Builder::new()
                 .name(format!("relay-{}", index + 1))
                 .spawn(move || {
-                    let ok = pin(core);
+                    let ok = core.map_or(Ok(()), pin);
                     let go = ok.is_ok();
                     let _ = pinned.send(ok);
                     if go {
