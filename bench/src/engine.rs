@@ -62,30 +62,64 @@ pub enum BenchError {
     /// The report could not be serialised.
     #[error("serialising the report")]
     Json(#[source] serde_json::Error),
+    /// A [`crate::TokenRing`] cannot run on this machine or with this payload; why.
+    #[error("{0}")]
+    NotApplicable(String),
+    /// A [`crate::TokenRing`]'s measurement failed.
+    #[error("the ring's measurement")]
+    Measure(#[from] MeasureError),
+    /// The context switches could not be read (`getrusage`).
+    #[error("reading the context switches")]
+    Switches(#[source] std::io::Error),
 }
 
-/// Why one measurement failed (the cell is reported failed, the bench goes on).
+/// Why one measurement failed (in the latency table the cell is reported failed and the bench
+/// goes on; a [`crate::TokenRing`] returns it).
 #[derive(Debug, thiserror::Error)]
-enum MeasureError {
+pub enum MeasureError {
+    /// A participant's process could not be started.
     #[error("cannot start participant {index}: {source}")]
     Spawn {
+        /// The participant.
         index: usize,
+        /// The OS error.
         #[source]
         source: std::io::Error,
     },
+    /// A participant reported an error (`error <message>`) or exited early.
     #[error("{message} (participant {index})")]
-    Peer { index: usize, message: String },
+    Peer {
+        /// The participant.
+        index: usize,
+        /// What it said.
+        message: String,
+    },
+    /// A participant said something outside the line protocol.
     #[error("participant {index} said {line:?}")]
-    Protocol { index: usize, line: String },
+    Protocol {
+        /// The participant.
+        index: usize,
+        /// The line.
+        line: String,
+    },
+    /// A participant did not answer in time.
     #[error("timed out waiting for {what}")]
-    Timeout { what: String },
+    Timeout {
+        /// What was awaited.
+        what: String,
+    },
+    /// The origin's round-trip line held something that is not a number.
     #[error("a round-trip time {0:?} is not a number")]
     Sample(String),
+    /// The measurement's run id is not a valid run id.
     #[error("bad run id: {0}")]
     RunId(String),
+    /// The pipe to a participant failed.
     #[error("talking to participant {index}: {source}")]
     Pipe {
+        /// The participant.
         index: usize,
+        /// The OS error.
         #[source]
         source: std::io::Error,
     },
@@ -300,7 +334,13 @@ impl Bench {
             for placement in Placement::ALL {
                 for &payload in &self.payloads {
                     for mechanism in Mechanism::ALL {
-                        let plan = plan_cell(mechanism, pattern, placement, payload, affinity);
+                        let plan = plan_cell(
+                            mechanism,
+                            pattern.participants(),
+                            placement,
+                            payload,
+                            affinity,
+                        );
                         cells.push(Cell {
                             mechanism,
                             pattern,
@@ -318,82 +358,112 @@ impl Bench {
     /// One measurement of `cell`: its participants started, connected, run and stopped; the
     /// origin's round-trip times.
     fn measure(&self, cell: &Cell, cores: &[usize], serial: u64) -> Result<Vec<u64>, MeasureError> {
-        let run = format!("{}-{serial}", self.run_base);
-        let k = cell.pattern.participants();
-        let mut guard = Measurement::new(&run, k)?;
-        let processes = if cell.mechanism.in_one_process() {
-            1
-        } else {
-            k
-        };
-        let round_trips = self.warmup + self.iterations;
-        let (lines_tx, lines) = mpsc::channel::<(usize, Option<String>)>();
-
-        let mut addresses = Vec::with_capacity(processes);
-        for index in 0..processes {
-            let spec = RingSpec {
+        measure_ring(
+            &self.peer,
+            &format!("{}-{serial}", self.run_base),
+            &RingPlan {
                 mechanism: cell.mechanism,
                 payload: cell.payload,
-                participants: k,
-                index,
-                run: run.clone(),
-                cores: cores.to_vec(),
-                round_trips,
-            };
-            guard.spawn(&self.peer, &spec, lines_tx.clone())?;
-            let line = expect_line(&lines, index, Instant::now() + READY_TIMEOUT, "ready")?;
-            let address = line
-                .strip_prefix("ready ")
-                .ok_or_else(|| MeasureError::Protocol {
-                    index,
-                    line: line.clone(),
-                })?;
-            addresses.push(address.to_string());
-        }
-        drop(lines_tx);
-        for index in 0..processes {
-            let next = &addresses[(index + 1) % processes];
-            guard.tell(index, &format!("go {next}"))?;
-        }
-
-        let deadline = Instant::now()
-            + RUN_TIMEOUT
-            + PER_ROUND_TRIP.saturating_mul(u32::try_from(round_trips).unwrap_or(u32::MAX));
-        let mut rtts = None;
-        let mut done = 0;
-        while done < processes {
-            let (index, line) = next_line(&lines, deadline, "the round trips")?;
-            match line {
-                Some(l) if index == 0 && l.starts_with("rtt") => {
-                    rtts = Some(parse_rtts(&l)?);
-                    done += 1;
-                }
-                Some(l) if index != 0 && l == "done" => done += 1,
-                Some(l) => return Err(peer_said(index, l)),
-                None => {
-                    return Err(MeasureError::Peer {
-                        index,
-                        message: "exited early".into(),
-                    })
-                }
-            }
-        }
-        guard.finish();
-        rtts.ok_or_else(|| MeasureError::Timeout {
-            what: "the origin's round trips".into(),
-        })
+                participants: cell.pattern.participants(),
+                cores,
+                round_trips: self.warmup + self.iterations,
+            },
+        )
     }
 }
 
-/// Whether and where a cell runs.
-fn plan_cell(
+/// What one ring measurement runs: a cell's mechanism, payload, participants and cores, and how
+/// many round trips (warm-up included).
+pub(crate) struct RingPlan<'a> {
+    pub(crate) mechanism: Mechanism,
+    pub(crate) payload: Payload,
+    pub(crate) participants: usize,
+    /// Every participant's core; empty when nobody is pinned.
+    pub(crate) cores: &'a [usize],
+    pub(crate) round_trips: u64,
+}
+
+/// One measurement under the run id `run`: the participants started one by one, connected, run
+/// and stopped — every one of them reaped (or killed and reaped) and the run's shared memory
+/// removed before this returns, whatever happened; the origin's round-trip times.
+pub(crate) fn measure_ring(
+    peer: &PeerProgram,
+    run: &str,
+    plan: &RingPlan<'_>,
+) -> Result<Vec<u64>, MeasureError> {
+    let k = plan.participants;
+    let mut guard = Measurement::new(run, k)?;
+    let processes = if plan.mechanism.in_one_process() {
+        1
+    } else {
+        k
+    };
+    let round_trips = plan.round_trips;
+    let (lines_tx, lines) = mpsc::channel::<(usize, Option<String>)>();
+
+    let mut addresses = Vec::with_capacity(processes);
+    for index in 0..processes {
+        let spec = RingSpec {
+            mechanism: plan.mechanism,
+            payload: plan.payload,
+            participants: k,
+            index,
+            run: run.to_string(),
+            cores: plan.cores.to_vec(),
+            round_trips,
+        };
+        guard.spawn(peer, &spec, lines_tx.clone())?;
+        let line = expect_line(&lines, index, Instant::now() + READY_TIMEOUT, "ready")?;
+        let address = line
+            .strip_prefix("ready ")
+            .ok_or_else(|| MeasureError::Protocol {
+                index,
+                line: line.clone(),
+            })?;
+        addresses.push(address.to_string());
+    }
+    drop(lines_tx);
+    for index in 0..processes {
+        let next = &addresses[(index + 1) % processes];
+        guard.tell(index, &format!("go {next}"))?;
+    }
+
+    let deadline = Instant::now()
+        + RUN_TIMEOUT
+        + PER_ROUND_TRIP.saturating_mul(u32::try_from(round_trips).unwrap_or(u32::MAX));
+    let mut rtts = None;
+    let mut done = 0;
+    while done < processes {
+        let (index, line) = next_line(&lines, deadline, "the round trips")?;
+        match line {
+            Some(l) if index == 0 && l.starts_with("rtt") => {
+                rtts = Some(parse_rtts(&l)?);
+                done += 1;
+            }
+            Some(l) if index != 0 && l == "done" => done += 1,
+            Some(l) => return Err(peer_said(index, l)),
+            None => {
+                return Err(MeasureError::Peer {
+                    index,
+                    message: "exited early".into(),
+                })
+            }
+        }
+    }
+    guard.finish();
+    rtts.ok_or_else(|| MeasureError::Timeout {
+        what: "the origin's round trips".into(),
+    })
+}
+
+/// Whether and where a ring of `k` participants runs.
+pub(crate) fn plan_cell(
     mechanism: Mechanism,
-    pattern: Pattern,
+    k: usize,
     placement: Placement,
     payload: Payload,
     affinity: &[usize],
 ) -> Plan {
-    let k = pattern.participants();
     let Some(cores) = placement.cores(k, affinity) else {
         return Plan::NotApplicable(format!(
             "{} needs 2 cores, the affinity set has {}",
@@ -433,7 +503,7 @@ struct Cell {
     plan: Plan,
 }
 
-enum Plan {
+pub(crate) enum Plan {
     Run(Vec<usize>),
     NotApplicable(String),
 }
@@ -616,7 +686,13 @@ mod tests {
 
     #[test]
     fn cells_that_cannot_run_say_why() {
-        let na = |m, pat, pl, pay, aff: &[usize]| match plan_cell(m, pat, pl, pay, aff) {
+        let na = |m, pat: Pattern, pl, pay, aff: &[usize]| match plan_cell(
+            m,
+            pat.participants(),
+            pl,
+            pay,
+            aff,
+        ) {
             Plan::NotApplicable(why) => Some(why),
             Plan::Run(_) => None,
         };

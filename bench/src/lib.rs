@@ -9,6 +9,11 @@
 //! spread over cores. Every cell is an HDR histogram of every round trip after the warm-up, and
 //! every mechanism is interleaved round by round.
 //!
+//! Beside the table, a [`TokenRing`] runs one ring of any size on the same engine — one
+//! mechanism, payload and placement, its round-trip histogram and its participants' context
+//! switches (`switches`) — for a bench that measures its own figure against the raw floor in
+//! the same sitting (the lockstep throughput bench's six-process ring).
+//!
 //! **This crate names iceoryx2 types directly** — the one exception to "only
 //! `runtime/transport` names iceoryx2": it compares raw iceoryx2 with aeroloop's transport and
 //! with sockets, so it must build raw iceoryx2 ports. It reuses the runtime's service variant
@@ -24,7 +29,8 @@
 //!
 //! Rooms: `stats` (histograms, percentiles, warm-up), `machine` (what the machine is),
 //! `mechanisms` (the ring and each mechanism's two halves), `peer` (a participant's process),
-//! `engine` (plan, interleave, supervise, clean up), `report` (ratios, table, JSON).
+//! `engine` (plan, interleave, supervise, clean up), `report` (ratios, table, JSON), `ring` (one
+//! ring on its own), `switches` (context switches from `getrusage`).
 //!
 //! ```no_run
 //! use aeroloop_bench::{Bench, PeerProgram};
@@ -45,8 +51,11 @@ pub mod machine;
 pub mod mechanisms;
 mod peer;
 pub mod report;
+pub mod ring;
 pub mod stats;
+pub mod switches;
 
-pub use engine::{Bench, BenchError, PeerProgram, MAX_RUN_BASE};
+pub use engine::{Bench, BenchError, MeasureError, PeerProgram, MAX_RUN_BASE};
 pub use peer::{peer_main, PeerError, PEER_SUBCOMMAND};
 pub use report::Report;
+pub use ring::{RingResult, TokenRing};
