@@ -7,7 +7,7 @@ use aeroloop_runtime::time::network::{
     BusSpec, ChangeSpec, CutSpec, DelaySpec, LinkContext, LinkModel, LinkSpec, LinkStatus,
     LossSpec, SlotSpec,
 };
-use aeroloop_runtime::time::{standard_links, Topology};
+use aeroloop_runtime::time::{standard_links, Releases, Topology};
 use aeroloop_schemas::record::RecordEncoder;
 use aeroloop_schemas::{
     flags, ActuatorCommand, FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore,
@@ -163,4 +163,42 @@ fn a_link_model_step_does_not_allocate() {
     );
     assert!(delivered > 1000, "the link did real work");
     assert_eq!(link.overflows(), 0);
+
+    // The same link in a run: the releases of each tick and the actuator's runner reading them
+    // (its history sized for the link at start).
+    let topo = Topology::new(1000.0, [1; 6], standard_links(), 10.0)
+        .and_then(|t| t.with_network(vec![plan], 3))
+        .expect("topology");
+    let mut releases = Releases::new(&topo).expect("models");
+    let mut runner = NodeRunner::new(Box::new(Echo));
+    let mut inbox = Inbox::for_node(&topo, NodeRole::Actuator);
+    let mut frame = |k: u64| {
+        let tick = releases.tick(&topo, k);
+        let mut c = ActuatorCommand::blank(NodeRole::Controller);
+        c.header.frame = k;
+        c.header.flags = flags::VALID;
+        let _ = c.set(&[k as f64]);
+        inbox.put(c);
+        assert!(runner.ready(&topo, &tick, &inbox), "frame {k}");
+        runner
+            .step(&topo, &tick, &inbox)
+            .map(|p| p.heartbeat.held_inputs)
+    };
+    for k in 0..10 {
+        frame(k);
+    }
+    let before = allocations();
+    let mut held = None;
+    for k in 10..10_000 {
+        held = frame(k);
+    }
+    assert_eq!(
+        allocations() - before,
+        0,
+        "allocations in 9,990 ticks of releases and steps"
+    );
+    assert!(
+        held.is_some_and(|h| h > 100),
+        "the network held inputs: {held:?}"
+    );
 }

@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 /// The first bytes of every aeroloop log.
 pub const MAGIC: [u8; 8] = *b"AEROLOG\0";
 /// Version of this file format.
-pub const FORMAT_VERSION: u32 = 3;
+pub const FORMAT_VERSION: u32 = 4;
 /// Record kind of a [`WallClockStamp`].
 pub const WALL_CLOCK_KIND: u16 = 0x100;
 /// Bytes of a record's frame before the payload.
@@ -101,6 +101,10 @@ pub struct WallClockStamp {
 
 /// A decoded record.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "the tick's link table (24 links of 24 bytes) makes it the largest; records are decoded one at a time, and boxing it would allocate per tick read"
+)]
 pub enum Record {
     /// A tick.
     Tick(Tick),
@@ -423,7 +427,7 @@ pub fn schema_descriptions() -> Vec<SchemaDescription> {
     let h = "header{schema_id,schema_version,source,flags,frame,seq,sample_time_ns,publish_ns}";
     vec![
         d::<Tick>(&format!(
-            "{h}, dt_ns, run_mask, tick_flags, link_count, due_ns, skipped, links[{{topic,consumer,frame}}]"
+            "{h}, dt_ns, run_mask, tick_flags, link_count, due_ns, skipped, links[{{topic,consumer,status,link_flags,frame,delay_ticks}}]"
         )),
         d::<Sensors>(&format!("{h}, len, y[16]")),
         d::<Estimate>(&format!(
@@ -526,7 +530,7 @@ mod tests {
         };
         let bytes = encode_file_header(&h).unwrap();
         let (back, used) = decode_file_header(&bytes).unwrap();
-        assert_eq!((back, used), (h, bytes.len()));
+        assert_eq!((back, used), (h.clone(), bytes.len()));
         let mut bad = bytes.clone();
         bad[0] = b'X';
         assert_eq!(decode_file_header(&bad), Err(RecordError::BadMagic));
@@ -534,6 +538,19 @@ mod tests {
             decode_file_header(&bytes[..bytes.len() - 1]),
             Err(RecordError::Truncated { .. })
         ));
+        // A log of format 3 (before the tick carried each link's status and delay) is refused by
+        // name, and so is one from a newer writer.
+        for other in [FORMAT_VERSION - 1, FORMAT_VERSION + 1] {
+            let old = LogHeader {
+                format_version: other,
+                ..h.clone()
+            };
+            let err = decode_file_header(&encode_file_header(&old).unwrap()).unwrap_err();
+            assert_eq!(err, RecordError::UnsupportedVersion(other));
+            assert!(err.to_string().contains(&format!(
+                "version {other} is not supported (this reader knows {FORMAT_VERSION})"
+            )));
+        }
     }
 
     #[test]
@@ -549,8 +566,10 @@ mod tests {
         tick.links = [LinkRelease {
             topic: u16::MAX,
             consumer: u16::MAX,
-            _pad: u32::MAX,
+            status: u16::MAX,
+            link_flags: u16::MAX,
             frame: u64::MAX,
+            delay_ticks: u64::MAX,
         }; crate::MAX_LINKS];
         tick.header = crate::Header {
             schema_id: u16::MAX,

@@ -82,8 +82,43 @@ fn copy_in<const N: usize>(dst: &mut [f64; N], src: &[f64]) -> Result<u32, Capac
 /// "No sample released on this link this tick": the consumer holds its last valid input.
 pub const NO_RELEASE: u64 = u64::MAX;
 
+/// How a link came to release its frame this tick ([`LinkRelease::status`]): the codes of the
+/// runtime's link model (`time::network::LinkStatus`).
+pub mod link_status {
+    /// A frame newer than the one released before (or the first).
+    pub const NEW: u16 = 0;
+    /// Nothing new arrived: the frame released before stays (none yet at the start).
+    pub const HELD: u16 = 1;
+    /// A frame due now was lost on the network: the frame released before stays.
+    pub const LOST: u16 = 2;
+    /// A frame older than the one released before arrived after it and is released.
+    pub const REORDERED: u16 = 3;
+    /// A frame the consumer was given already arrived again and is released.
+    pub const DUPLICATE: u16 = 4;
+    /// The largest status code.
+    pub const MAX: u16 = DUPLICATE;
+
+    /// The status's name, as the log's tools print it (`"?"` for an unknown code).
+    #[must_use]
+    pub fn name(code: u16) -> &'static str {
+        match code {
+            NEW => "new",
+            HELD => "held",
+            LOST => "lost",
+            REORDERED => "reordered",
+            DUPLICATE => "duplicate",
+            _ => "?",
+        }
+    }
+}
+
+/// [`LinkRelease::link_flags`]: the link has a network model (`[[link]]`); without it the link
+/// releases the newest frame its producer has made (by `k − lag`), with no delay.
+pub const LINK_MODELLED: u16 = 1 << 0;
+
 /// One entry of a tick's link table: on link (`topic` → `consumer`), the consumer sees this tick the
-/// upstream sample produced in frame `frame` (or [`NO_RELEASE`]).
+/// upstream sample produced in frame `frame` (or [`NO_RELEASE`]), and how the network came to
+/// release it.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "zero-copy", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
@@ -92,10 +127,30 @@ pub struct LinkRelease {
     pub topic: u16,
     /// The consuming node ([`NodeRole`] as a number).
     pub consumer: u16,
-    /// Padding, always 0.
-    pub _pad: u32,
+    /// How the frame came to be released ([`link_status`]).
+    pub status: u16,
+    /// [`LINK_MODELLED`] or 0.
+    pub link_flags: u16,
     /// The frame of the upstream sample released to the consumer this tick.
     pub frame: u64,
+    /// The network delay `frame` arrived with, base ticks from the tick it was sent (its making,
+    /// plus the link's lag) to the tick it was first released; 0 on a link without a model and
+    /// while nothing is released.
+    pub delay_ticks: u64,
+}
+
+impl LinkRelease {
+    /// Whether the link has a network model.
+    #[must_use]
+    pub fn modelled(&self) -> bool {
+        self.link_flags & LINK_MODELLED != 0
+    }
+
+    /// The released frame, `None` for [`NO_RELEASE`].
+    #[must_use]
+    pub fn released(&self) -> Option<u64> {
+        (self.frame != NO_RELEASE).then_some(self.frame)
+    }
 }
 
 /// Tick flag: this is the last tick of the run; nodes finish after it.
@@ -129,7 +184,7 @@ pub struct Tick {
     #[serde(with = "crate::trimmed")]
     pub links: [LinkRelease; MAX_LINKS],
 }
-sample!(Tick, Topic::Tick, 2);
+sample!(Tick, Topic::Tick, 3);
 
 impl Tick {
     /// Whether `role` runs this tick.
@@ -148,11 +203,15 @@ impl Tick {
     /// The frame released to `consumer` on `topic` this tick, if that link exists and released one.
     #[must_use]
     pub fn release(&self, topic: Topic, consumer: NodeRole) -> Option<u64> {
+        self.link(topic, consumer).and_then(LinkRelease::released)
+    }
+
+    /// The link table's entry of (`topic` → `consumer`), if the link exists.
+    #[must_use]
+    pub fn link(&self, topic: Topic, consumer: NodeRole) -> Option<&LinkRelease> {
         self.links()
             .iter()
             .find(|l| l.topic == topic as u16 && l.consumer == consumer as u16)
-            .map(|l| l.frame)
-            .filter(|f| *f != NO_RELEASE)
     }
 
     /// Whether this is the run's last tick.
@@ -615,14 +674,14 @@ mod tests {
         t.links[0] = LinkRelease {
             topic: Topic::Sensors as u16,
             consumer: NodeRole::Estimator as u16,
-            _pad: 0,
             frame: 7,
+            ..LinkRelease::default()
         };
         t.links[1] = LinkRelease {
             topic: Topic::Estimate as u16,
             consumer: NodeRole::Controller as u16,
-            _pad: 0,
             frame: NO_RELEASE,
+            ..LinkRelease::default()
         };
         t.link_count = 2;
         assert_eq!(t.release(Topic::Sensors, NodeRole::Estimator), Some(7));

@@ -140,6 +140,14 @@ impl Validate for Tick {
                     value: f64::from(l.topic),
                 });
             }
+            if l.status > crate::link_status::MAX {
+                return Err(SampleError::OutOfRange {
+                    topic: Topic::Tick,
+                    field: "links.status",
+                    index,
+                    value: f64::from(l.status),
+                });
+            }
         }
         if self.dt_ns == 0 {
             return Err(SampleError::OutOfRange {

@@ -1,13 +1,23 @@
-//! A consumer's inbox: per data topic, a short history of the samples that arrived, by the frame
-//! they were made in. A link may release an older frame than the newest (rate groups today, link
-//! delays tomorrow), so a consumer looks its inputs up by released frame, never by arrival order —
-//! which is why a multi-process run and an in-process run give a node the same inputs.
+//! A consumer's inbox: per data topic, a history of the samples that arrived, by the frame
+//! they were made in. A link may release an older frame than the newest (a slower producer's, a
+//! frame the network delayed or reordered), so a consumer looks its inputs up by released frame,
+//! never by arrival order — which is why a multi-process run and an in-process run give a node the
+//! same inputs.
+//!
+//! How long a history is follows from the topology, the same in every process
+//! ([`Inbox::for_node`]): [`HISTORY`] frames, or what a modelled link's longest delay needs
+//! ([`Topology::history_needed`]) if that is more, so a released frame is never evicted before its
+//! consumer steps. Each ring is allocated once, when the inbox is made; filing and looking up
+//! never allocate.
+use crate::time::Topology;
 use aeroloop_schemas::{
-    flags, DataSample, Inputs, Latest, PerTopic, Sample, SampleSink, Slot, Topic, Visit, VisitMut,
+    flags, DataSample, Fill, Inputs, Latest, NodeRole, PerTopic, Sample, SampleSink, Slot, Topic,
+    Visit, VisitMut,
 };
 use core::convert::Infallible;
 
-/// Samples of one input topic remembered by a consumer (a link may release an older frame).
+/// The fewest samples of one input topic a consumer remembers (a link may release an older
+/// frame): what links without a network model need, with room to spare.
 pub const HISTORY: usize = 16;
 
 /// What arrived for one upstream frame.
@@ -32,10 +42,10 @@ struct Entry<T> {
     received_ns: u64,
 }
 
-/// A fixed-size ring of the last [`HISTORY`] samples of one topic, by frame.
+/// A ring of the last samples of one topic, by frame, its length fixed when it is made.
 #[derive(Debug, Clone)]
 pub struct History<T: Sample> {
-    ring: [Option<Entry<T>>; HISTORY],
+    ring: Box<[Option<Entry<T>>]>,
     next: usize,
     /// The newest frame received: a producer publishes in frame order, so a frame older than this
     /// that is not in the ring will never arrive.
@@ -44,15 +54,27 @@ pub struct History<T: Sample> {
 
 impl<T: Sample> Default for History<T> {
     fn default() -> Self {
-        History {
-            ring: [None; HISTORY],
-            next: 0,
-            newest: None,
-        }
+        History::with_depth(HISTORY)
     }
 }
 
 impl<T: Sample> History<T> {
+    /// A history of the last `depth` samples (at least one).
+    #[must_use]
+    pub fn with_depth(depth: usize) -> Self {
+        History {
+            ring: vec![None; depth.max(1)].into_boxed_slice(),
+            next: 0,
+            newest: None,
+        }
+    }
+
+    /// How many samples it remembers.
+    #[must_use]
+    pub fn depth(&self) -> usize {
+        self.ring.len()
+    }
+
     fn insert(&mut self, frame: u64, arrival: Arrival, sample: T, received_ns: u64) {
         self.ring[self.next] = Some(Entry {
             frame,
@@ -60,7 +82,7 @@ impl<T: Sample> History<T> {
             sample,
             received_ns,
         });
-        self.next = (self.next + 1) % HISTORY;
+        self.next = (self.next + 1) % self.ring.len();
         self.newest = Some(self.newest.map_or(frame, |n| n.max(frame)));
     }
 
@@ -70,10 +92,15 @@ impl<T: Sample> History<T> {
         self.newest.is_some_and(|n| n > frame) && self.find(frame).is_none()
     }
 
-    /// What arrived for `frame`, with the sample and when it was received.
+    /// What arrived for `frame`, with the sample and when it was received. Searched from the
+    /// newest back: a released frame is most often a recent one, and a long history is then
+    /// not walked through.
     fn find(&self, frame: u64) -> Option<(Arrival, T, u64)> {
-        self.ring
+        let (older, newer) = self.ring.split_at(self.next);
+        newer
             .iter()
+            .chain(older)
+            .rev()
             .flatten()
             .find(|e| e.frame == frame)
             .map(|e| (e.arrival, e.sample, e.received_ns))
@@ -112,6 +139,45 @@ pub enum Latch {
 }
 
 impl Inbox {
+    /// The inbox of `role` in a run of `topology`: per topic, [`HISTORY`] samples, or as many as
+    /// its modelled link needs ([`Topology::history_needed`]), allocated now.
+    #[must_use]
+    pub fn for_node(topology: &Topology, role: NodeRole) -> Self {
+        struct Sized<'a> {
+            topology: &'a Topology,
+            role: NodeRole,
+        }
+        impl Fill<Histories> for Sized<'_> {
+            type Error = Infallible;
+            fn fill<T: DataSample>(&mut self) -> Result<History<T>, Infallible> {
+                let needed = self.topology.history_needed(T::TOPIC, self.role);
+                Ok(History::with_depth(
+                    needed.map_or(HISTORY, |n| n.max(HISTORY)),
+                ))
+            }
+        }
+        let Ok(histories) = PerTopic::try_fill(&mut Sized { topology, role });
+        Inbox { histories }
+    }
+
+    /// How many samples of `topic` the inbox remembers (0 for a topic that is not a data topic).
+    #[must_use]
+    pub fn depth(&self, topic: Topic) -> usize {
+        struct Depth(Topic, usize);
+        impl Visit<Histories> for Depth {
+            type Error = Infallible;
+            fn visit<T: DataSample>(&mut self, h: &History<T>) -> Result<(), Infallible> {
+                if T::TOPIC == self.0 {
+                    self.1 = h.depth();
+                }
+                Ok(())
+            }
+        }
+        let mut d = Depth(topic, 0);
+        let Ok(()) = self.histories.visit(&mut d);
+        d.1
+    }
+
     /// Files a received sample under its frame, validating it first. A sample that fails validation
     /// is remembered as rejected and one the producer marked "no output" as such, so the consumer
     /// holds its last valid input instead of waiting. Rejections are counted when a link releases

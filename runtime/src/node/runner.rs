@@ -3,10 +3,11 @@
 //! shell ([`crate::process::shell`]) and the in-process runner ([`crate::process::inprocess`]) both
 //! drive cores through it, which is why the two modes produce the same records.
 use super::inbox::{Inbox, Latch};
-use crate::time::Topology;
+use crate::time::{Link, Topology};
 use aeroloop_schemas::{
-    event_code, flags, health, severity, DataSample, Event, Heartbeat, Latest, NodeRole, Sample,
-    StepCore, Tick, Topic, VisitMut, HOP_TOPICS,
+    event_code, flags, health, link_status, severity, DataSample, Event, Heartbeat, Latest,
+    LinkRelease, NodeRole, Sample, StepCore, Tick, Topic, VisitMut, HOP_TOPICS, MAX_LINKS,
+    NO_RELEASE,
 };
 use aeroloop_schemas::{Inputs, Outputs};
 use core::convert::Infallible;
@@ -55,6 +56,28 @@ pub struct Counters {
 /// How many overruns raise an event; later ones are only counted (the heartbeat carries them).
 pub const OVERRUN_EVENTS: u64 = 3;
 
+/// What one link gave the node at its last step: a frame released again later is not looked up
+/// again (a long hold may outlast the history), and a modelled link's hold is told from a
+/// slower producer's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Seen {
+    /// The frame released ([`NO_RELEASE`]: none).
+    frame: u64,
+    /// Whether that frame's sample is the one latched (it was valid).
+    latched: bool,
+    /// The frame the link would have released without a network model
+    /// ([`Topology::release`]).
+    newest: u64,
+}
+
+impl Seen {
+    const NONE: Seen = Seen {
+        frame: NO_RELEASE,
+        latched: false,
+        newest: NO_RELEASE,
+    };
+}
+
 /// Drives one [`StepCore`] through the frames of a run.
 pub struct NodeRunner {
     role: NodeRole,
@@ -71,6 +94,8 @@ pub struct NodeRunner {
     /// Per link, the upstream frame whose hop was reported last: a sample released again (a
     /// slower producer's, held by the link) is not received again.
     hop_frames: [u64; HOP_TOPICS],
+    /// Per link of the topology (same index), what it gave at the node's last step.
+    seen: [Seen; MAX_LINKS],
 }
 
 impl core::fmt::Debug for NodeRunner {
@@ -121,6 +146,7 @@ impl NodeRunner {
             overrun_event: None,
             hops: [0; HOP_TOPICS],
             hop_frames: [u64::MAX; HOP_TOPICS],
+            seen: [Seen::NONE; MAX_LINKS],
         }
     }
 
@@ -170,15 +196,88 @@ impl NodeRunner {
         heartbeat_of(self.role, &mut self.seq, state, frame_done, &self.counts, 0)
     }
 
-    /// Whether every input released to this node in `tick` has arrived (validated or rejected).
+    /// This node's links, with their index in the topology's link table.
+    fn own_links<'t>(&self, topology: &'t Topology) -> impl Iterator<Item = (usize, &'t Link)> {
+        let role = self.role;
+        topology
+            .links()
+            .iter()
+            .enumerate()
+            .filter(move |(_, l)| l.consumer == role)
+    }
+
+    /// Whether link `i` releases in `tick` a frame not yet here that may still come: the only
+    /// thing worth waiting for. A frame released at an earlier step is in hand (latched, or held
+    /// from before), whatever became of it in the history since.
+    fn awaits(&self, i: usize, link: &Link, tick: &Tick, inbox: &Inbox) -> bool {
+        match tick.release(link.topic, self.role) {
+            Some(frame) => frame != self.seen[i].frame && !inbox.arrived(link.topic, frame),
+            None => false,
+        }
+    }
+
+    /// Whether every input released to this node in `tick` has arrived (validated or rejected),
+    /// or can no longer arrive (lost on the network or on the way): nothing to wait for.
     #[must_use]
     pub fn ready(&self, topology: &Topology, tick: &Tick, inbox: &Inbox) -> bool {
-        topology
-            .inputs_of(self.role)
-            .all(|link| match tick.release(link.topic, self.role) {
-                Some(frame) => inbox.arrived(link.topic, frame),
-                None => true,
-            })
+        self.own_links(topology)
+            .all(|(i, link)| !self.awaits(i, link, tick, inbox))
+    }
+
+    /// What link `i` gives the node in frame `k` of `tick`, latched into the inputs, and what
+    /// to remember of it.
+    ///
+    /// A link without a network model is read as it always was: the released frame looked up
+    /// (a slower producer's frame, released again, is latched again, fresh). A modelled link's
+    /// frame released again is not looked up: it is held, and flagged as held only when the
+    /// link without its model would have moved on — the network is holding a newer frame back —
+    /// or the frame was not valid; a slower producer's frame waiting for the next is not flagged,
+    /// so an ideal link reads as no model. A frame the model lost is held and reported lost.
+    fn take(
+        &mut self,
+        topology: &Topology,
+        i: usize,
+        link: &Link,
+        tick: &Tick,
+        inbox: &Inbox,
+    ) -> Latch {
+        let entry = tick.link(link.topic, self.role);
+        let released = entry.and_then(LinkRelease::released);
+        let seen = self.seen[i];
+        let again = released.is_some_and(|f| f == seen.frame);
+        let newest = topology.release(link, tick.header.frame);
+        let modelled = entry.is_some_and(LinkRelease::modelled);
+        let latch = if modelled && again {
+            if seen.latched && newest == seen.newest {
+                Latch::Fresh { hop_ns: 0 }
+            } else {
+                Latch::Held
+            }
+        } else {
+            match inbox.latch(link.topic, released, &mut self.latched) {
+                // Latched at an earlier step and evicted since: still the latched input.
+                Latch::Lost if again && seen.latched => Latch::Fresh { hop_ns: 0 },
+                l => l,
+            }
+        };
+        self.seen[i] = Seen {
+            frame: released.unwrap_or(NO_RELEASE),
+            latched: if again {
+                seen.latched
+            } else {
+                matches!(latch, Latch::Fresh { .. })
+            },
+            newest,
+        };
+        // The tick says a frame due now was lost: whatever the node holds, it is told (a frame
+        // delivered since its last step, if any, is latched all the same).
+        if entry.is_some_and(|e| e.modelled() && e.status == link_status::LOST) {
+            return match latch {
+                Latch::Fresh { .. } if !again => latch,
+                _ => Latch::Lost,
+            };
+        }
+        latch
     }
 
     /// Steps the core for `tick` if it is scheduled in it (the caller has checked [`Self::ready`]);
@@ -214,12 +313,12 @@ impl NodeRunner {
         let mut rejected_topic = None;
         let mut lost_topic = None;
         let mut late_topic = None;
-        for link in topology.inputs_of(self.role) {
+        for (i, link) in self.own_links(topology) {
             let released = tick.release(link.topic, self.role);
-            if at_deadline && released.is_some_and(|f| !inbox.arrived(link.topic, f)) {
+            if at_deadline && self.awaits(i, link, tick, inbox) {
                 late_topic = Some(link.topic);
             }
-            let latched = inbox.latch(link.topic, released, &mut self.latched);
+            let latched = self.take(topology, i, link, tick, inbox);
             held_now |= !matches!(latched, Latch::Fresh { .. });
             match latched {
                 Latch::Fresh { hop_ns } => {
@@ -604,6 +703,122 @@ mod tests {
             inbox.put(command(k, 1.0));
         }
         assert!(runner.ready(&topo, &topo.tick(4), &inbox));
+    }
+
+    /// The tick of frame `k` with the actuator's command link as a model released it.
+    fn modelled_tick(topo: &Topology, k: u64, frame: u64, status: u16) -> Tick {
+        let mut t = topo.tick(k);
+        for l in t.links.iter_mut() {
+            if l.topic == Topic::ActuatorCommand as u16 && l.consumer == NodeRole::Actuator as u16 {
+                l.link_flags = aeroloop_schemas::LINK_MODELLED;
+                l.frame = frame;
+                l.status = status;
+            }
+        }
+        t
+    }
+
+    #[test]
+    fn a_long_network_hold_stays_held_after_the_frame_left_the_history() {
+        let topo = Topology::new(1000.0, [1, 1, 1, 1, 1, 1], standard_links(), 1.0).unwrap();
+        let mut runner = NodeRunner::new(Box::new(Echo));
+        let mut inbox = Inbox::for_node(&topo, NodeRole::Actuator);
+        inbox.put(command(0, 0.5));
+        let first = runner
+            .step(&topo, &modelled_tick(&topo, 0, 0, link_status::NEW), &inbox)
+            .unwrap();
+        assert_eq!(
+            first.outputs.surfaces.unwrap().header.flags & flags::INPUT_HELD,
+            0
+        );
+        // The network holds frame 0 back for far longer than the history: every later frame
+        // arrives over shared memory and pushes it out, yet it stays the held input, never lost.
+        for k in 1..=(3 * HISTORY as u64) {
+            inbox.put(command(k, k as f64));
+            let tick = modelled_tick(&topo, k, 0, link_status::HELD);
+            assert!(
+                runner.ready(&topo, &tick, &inbox),
+                "frame {k}: nothing to wait for"
+            );
+            let p = runner.step(&topo, &tick, &inbox).unwrap();
+            let s = p.outputs.surfaces.unwrap();
+            assert_eq!(s.u[0], 0.5, "frame {k}: frame 0's command is held");
+            assert_ne!(s.header.flags & flags::INPUT_HELD, 0, "frame {k}: flagged");
+            assert!(
+                p.outputs.events.as_slice().is_empty(),
+                "frame {k}: not lost"
+            );
+        }
+        // A frame the network lost is told once per tick that says so.
+        let k = 3 * HISTORY as u64 + 1;
+        inbox.put(command(k, 9.0));
+        let p = runner
+            .step(
+                &topo,
+                &modelled_tick(&topo, k, 0, link_status::LOST),
+                &inbox,
+            )
+            .unwrap();
+        assert_eq!(p.outputs.surfaces.unwrap().u[0], 0.5);
+        let codes: Vec<u32> = p.outputs.events.as_slice().iter().map(|e| e.code).collect();
+        assert_eq!(codes, vec![event_code::INPUT_LOST]);
+        // Then a delayed frame is delivered: looked up, fresh.
+        let k = k + 1;
+        inbox.put(command(k, 10.0));
+        let p = runner
+            .step(
+                &topo,
+                &modelled_tick(&topo, k, k - 1, link_status::NEW),
+                &inbox,
+            )
+            .unwrap();
+        let s = p.outputs.surfaces.unwrap();
+        assert_eq!((s.u[0], s.header.flags & flags::INPUT_HELD), (9.0, 0));
+    }
+
+    #[test]
+    fn an_ideal_model_on_a_slower_producer_reads_as_no_model() {
+        use crate::time::network::{LinkContext, LinkSpec};
+        use crate::time::Releases;
+        // The controller at 100 Hz, the actuator at 1 kHz: its command is released again for
+        // nine ticks out of ten, with or without a model, and never flagged held.
+        let plain = Topology::new(1000.0, [1, 1, 1, 10, 1, 1], standard_links(), 1.0).unwrap();
+        let ctx = LinkContext {
+            base_dt_ns: 1_000_000,
+            duration_s: 1.0,
+            base_dir: std::path::Path::new("."),
+        };
+        let spec = LinkSpec::ideal(Topic::ActuatorCommand, NodeRole::Actuator);
+        let topo = plain
+            .clone()
+            .with_network(vec![spec.plan(&ctx).unwrap()], 5)
+            .unwrap();
+        let mut releases = Releases::new(&topo).unwrap();
+        let (mut a, mut b) = (
+            NodeRunner::new(Box::new(Echo)),
+            NodeRunner::new(Box::new(Echo)),
+        );
+        let mut inbox = Inbox::for_node(&topo, NodeRole::Actuator);
+        for k in 0..200 {
+            if k % 10 == 0 {
+                inbox.put(command(k, k as f64));
+            }
+            let (ta, tb) = (plain.tick(k), releases.tick(&topo, k));
+            let pa = a
+                .step(&plain, &ta, &inbox)
+                .unwrap()
+                .outputs
+                .surfaces
+                .unwrap();
+            let pb = b
+                .step(&topo, &tb, &inbox)
+                .unwrap()
+                .outputs
+                .surfaces
+                .unwrap();
+            assert_eq!(pa, pb, "frame {k}");
+        }
+        assert_eq!(a.counts(), b.counts());
     }
 
     #[test]

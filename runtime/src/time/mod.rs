@@ -2,8 +2,12 @@
 //! upstream frame each link releases to its consumer. Pure, and shared by the scheduler process
 //! and the in-process runner, so both give a node the same inputs in the same frame. The network
 //! model of a networked control system (link delays, loss, bus slots, cuts) lives in
-//! [`network`].
+//! [`network`]; [`Releases`] steps a run's link models and puts what they release in each tick.
 pub mod network;
+mod releases;
 mod topology;
 
-pub use topology::{standard_links, Link, Topology, TopologyError, MAX_FRAMES, STEP_ROLES};
+pub use releases::Releases;
+pub use topology::{
+    standard_links, Link, Topology, TopologyError, MAX_FRAMES, MAX_HISTORY, STEP_ROLES,
+};

@@ -2,14 +2,18 @@
 //! process and the in-process runner so both give a node the same inputs in the same frame.
 //!
 //! A **link** is a publisher topic as seen by one consumer. Each tick tells every consumer, per
-//! link, which upstream frame it sees this tick. Today every link releases the newest sample the
-//! producer has made by then (`lag` 0: made this tick; `lag` 1: made by the previous tick, the
-//! plant's view of the actuator). The network model of a later issue changes only
-//! [`Topology::release`]: delays, dropouts and sampling changes then reach the blocks through the
-//! same table, from one seeded place, recorded in the log.
+//! link, which upstream frame it sees this tick. A link without a network model releases the
+//! newest sample the producer has made by then ([`Topology::release`]; `lag` 0: made this tick;
+//! `lag` 1: made by the previous tick, the plant's view of the actuator). A link with one
+//! (`[[link]]`, attached by [`Topology::with_network`]) releases what its seeded
+//! [`LinkModel`](super::network::LinkModel) says; those models have state, so they are stepped
+//! by [`Releases`](super::Releases), the stateful companion whoever issues ticks owns. The
+//! topology itself stays a value every process holds alike: it keeps the plans, the seed and what
+//! they imply for each consumer's history.
+use super::network::{LinkBuildError, LinkModel, LinkPlan};
 use aeroloop_schemas::{
-    FrameTime, Header, LinkRelease, NodeRole, Sample, Tick, Topic, MAX_LINKS, NODE_ROLES,
-    NO_RELEASE, TICK_END,
+    link_status, FrameTime, Header, LinkRelease, NodeRole, Sample, Tick, Topic, MAX_LINKS,
+    NODE_ROLES, NO_RELEASE, TICK_END,
 };
 
 /// The roles that host a step core, in data-flow order.
@@ -34,6 +38,10 @@ pub struct Link {
     /// 1: the one made by the previous tick (closes a loop without a cycle in the tick).
     pub lag: u32,
 }
+
+/// The most frames of one topic a consumer keeps for a modelled link: the longest delay the
+/// network may give a frame, over the producer's period, is bounded by it (4 s of frames at 1 kHz).
+pub const MAX_HISTORY: usize = 4096;
 
 /// Why a topology cannot be formed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -62,6 +70,48 @@ pub enum TopologyError {
         /// The link's consumer.
         consumer: NodeRole,
     },
+    /// A network plan names a link the topology does not have.
+    #[error("link {topic} → {consumer} has a network model but is not a link of the run")]
+    UnknownLink {
+        /// The plan's topic.
+        topic: Topic,
+        /// The plan's consumer.
+        consumer: NodeRole,
+    },
+    /// A link's model cannot be built for this run.
+    #[error("link {topic} → {consumer}: {source}")]
+    LinkModel {
+        /// The link's topic.
+        topic: Topic,
+        /// The link's consumer.
+        consumer: NodeRole,
+        /// Why.
+        #[source]
+        source: LinkBuildError,
+    },
+    /// A link's longest delay would make its consumer keep more frames than it may.
+    #[error("link {topic} → {consumer}: its longest delay ({delay_ticks} ticks) needs a history of {frames} frames of {topic}, more than {MAX_HISTORY}: shorten max_delay_s or the delays, or slow the producer's rate")]
+    HistoryTooLong {
+        /// The link's topic.
+        topic: Topic,
+        /// The link's consumer.
+        consumer: NodeRole,
+        /// The longest delay, ticks.
+        delay_ticks: u64,
+        /// The frames the consumer would have to keep.
+        frames: usize,
+    },
+}
+
+/// A link's network model as the topology keeps it: the plan and what it implies for the
+/// consumer.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) struct Network {
+    pub(super) plan: LinkPlan,
+    /// Frames the consumer must keep ([`LinkModel::history_needed`]).
+    pub(super) history: usize,
+    /// The longest delay a delivered frame can have, ticks.
+    pub(super) max_delay_ticks: u64,
 }
 
 /// Rate groups, links and run length: everything the scheduler needs to issue ticks.
@@ -71,6 +121,10 @@ pub struct Topology {
     dividers: [u32; NODE_ROLES.len()],
     links: Vec<Link>,
     last_frame: u64,
+    /// Per link (same index as `links`), its network model, if it has one.
+    network: Vec<Option<Network>>,
+    /// `[run] seed`: with a link's index it keys the link's random numbers.
+    seed: u64,
 }
 
 /// The links of the loop plant → estimator → controller → actuator → plant, plus the estimator's
@@ -155,12 +209,134 @@ impl Topology {
         if !(frames.is_finite() && (1.0..=MAX_FRAMES).contains(&frames)) {
             return Err(TopologyError::Duration(duration_s));
         }
+        let n = links.len();
         Ok(Topology {
             base_dt_ns: dt_ns as u64,
             dividers,
             links,
             last_frame: frames as u64,
+            network: vec![None; n],
+            seed: 0,
         })
+    }
+
+    /// The same topology with a network model on the link of each plan (checked against the run
+    /// by [`LinkSpec::plan`](super::network::LinkSpec::plan)), seeded from the run's `seed`. Every
+    /// model is built once here, so what cannot be built, or would need a consumer to keep more
+    /// than [`MAX_HISTORY`] frames, is refused before anything starts, naming the link.
+    pub fn with_network(mut self, plans: Vec<LinkPlan>, seed: u64) -> Result<Self, TopologyError> {
+        self.seed = seed;
+        for plan in plans {
+            let (topic, consumer) = (plan.topic(), plan.consumer());
+            let Some(i) = self
+                .links
+                .iter()
+                .position(|l| l.topic == topic && l.consumer == consumer)
+            else {
+                return Err(TopologyError::UnknownLink { topic, consumer });
+            };
+            let link = self.links[i];
+            let model = self
+                .model_of(i, &plan)
+                .map_err(|source| TopologyError::LinkModel {
+                    topic,
+                    consumer,
+                    source,
+                })?;
+            let history = model.history_needed(link.lag, self.dividers[consumer as usize]);
+            if history > MAX_HISTORY {
+                return Err(TopologyError::HistoryTooLong {
+                    topic,
+                    consumer,
+                    delay_ticks: model.max_delay_ticks(),
+                    frames: history,
+                });
+            }
+            self.network[i] = Some(Network {
+                max_delay_ticks: model.max_delay_ticks(),
+                plan,
+                history,
+            });
+        }
+        Ok(self)
+    }
+
+    /// The model of link `i` under `plan`, fresh (no tick stepped).
+    pub(super) fn model_of(&self, i: usize, plan: &LinkPlan) -> Result<LinkModel, LinkBuildError> {
+        let producer = self.links[i]
+            .topic
+            .producer()
+            .unwrap_or(NodeRole::Scheduler);
+        LinkModel::builder(plan)
+            .seed(self.seed)
+            .link_index(i as u64)
+            .producer_divider(self.dividers[producer as usize])
+            .create()
+    }
+
+    /// Per link (the index of [`Topology::links`]), its network model's plan, if it has one.
+    pub(super) fn network(&self) -> &[Option<Network>] {
+        &self.network
+    }
+
+    /// Whether link `i` (an index into [`Topology::links`]) has a network model.
+    #[must_use]
+    pub fn modelled(&self, i: usize) -> bool {
+        self.network.get(i).is_some_and(Option::is_some)
+    }
+
+    /// The run's seed, as the link models use it.
+    #[must_use]
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// How many frames of `topic` `consumer` must keep so that every frame a link releases to it
+    /// is still there when it steps: what its modelled link needs
+    /// ([`LinkModel::history_needed`]), `None` when the link has no model (the newest frame by
+    /// `k − lag` is always among the last few).
+    #[must_use]
+    pub fn history_needed(&self, topic: Topic, consumer: NodeRole) -> Option<usize> {
+        self.links
+            .iter()
+            .zip(&self.network)
+            .filter(|(l, _)| l.topic == topic && l.consumer == consumer)
+            .filter_map(|(_, n)| n.as_ref().map(|n| n.history))
+            .max()
+    }
+
+    /// The longest network delay of any link, ticks (0 without models).
+    #[must_use]
+    pub fn max_delay_ticks(&self) -> u64 {
+        self.network
+            .iter()
+            .flatten()
+            .map(|n| n.max_delay_ticks)
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// The most samples of one topic a consumer can be sent between two of its steps: its
+    /// producer's frames within the consumer's period, plus the end frame. A subscriber's queue
+    /// needs that room, whatever the delays (the inbox keeps delayed frames, see
+    /// [`Topology::history_needed`]).
+    #[must_use]
+    pub fn samples_between_steps(&self) -> usize {
+        self.links
+            .iter()
+            .filter_map(|l| {
+                let p = self.dividers[l.topic.producer()? as usize];
+                let c = self.dividers[l.consumer as usize];
+                Some(c.div_ceil(p) as usize + 1)
+            })
+            .max()
+            .unwrap_or(1)
+    }
+
+    /// The rate divider of `role`.
+    #[must_use]
+    pub fn divider(&self, role: NodeRole) -> u32 {
+        self.dividers[role as usize]
     }
 
     /// The base tick period, ns.
@@ -278,7 +454,8 @@ impl Topology {
         }
     }
 
-    /// The tick of frame `k`, stamped (publish wall time left 0).
+    /// The tick of frame `k`, stamped (publish wall time left 0), every link released as if it
+    /// had no network model: [`Releases::tick`](super::Releases::tick) fills in the modelled ones.
     #[must_use]
     pub fn tick(&self, k: u64) -> Tick {
         let mut t = Tick::blank(NodeRole::Scheduler);
@@ -294,11 +471,23 @@ impl Topology {
             .fold(0, |m, r| m | r.bit());
         t.tick_flags = if k == self.last_frame { TICK_END } else { 0 };
         for (slot, link) in t.links.iter_mut().zip(&self.links) {
+            // Without a model: new when the newest frame moved on since the tick before, held
+            // otherwise, never delayed (the link models' own codes, for the same reading).
+            let frame = self.release(link, k);
+            let before = k
+                .checked_sub(1)
+                .map_or(NO_RELEASE, |p| self.release(link, p));
             *slot = LinkRelease {
                 topic: link.topic as u16,
                 consumer: link.consumer as u16,
-                _pad: 0,
-                frame: self.release(link, k),
+                status: if frame != NO_RELEASE && frame != before {
+                    link_status::NEW
+                } else {
+                    link_status::HELD
+                },
+                link_flags: 0,
+                frame,
+                delay_ticks: 0,
             };
         }
         t.link_count = self.links.len() as u32;

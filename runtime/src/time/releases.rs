@@ -1,0 +1,215 @@
+//! Releases: the link table of each tick, from the topology and its links' network models.
+//!
+//! The topology is a value every process holds alike; the link models have state (the frames in
+//! flight, the correlated delay, the Gilbert–Elliott state), so they live here, in the one
+//! stateful companion whoever issues ticks owns: the scheduler process (lockstep and real time)
+//! and the in-process runner. Each model is stepped once per base tick, in order from tick 0,
+//! with the frame its producer makes available at that tick; a link without a model keeps the
+//! topology's release (the newest frame by `k − lag`). So every mode releases the same frames
+//! from (seed, link, frame), and no process that carries samples computes any.
+//!
+//! Design decision: the releases are computed where the ticks are made and sent in the tick,
+//! rather than by each consumer from the same models. Consumers could compute them too — the
+//! models are pure — but then every process would have to step every model on every tick, even
+//! ticks it does not run in; sending them costs a few bytes per link and keeps one place that
+//! says what the network did, which is also what the log records.
+use super::network::{LinkBuildError, LinkModel};
+use super::Topology;
+use aeroloop_schemas::{LinkRelease, Tick, LINK_MODELLED};
+
+/// The link models of a run, stepped tick by tick: see the module doc.
+///
+/// Call contract: made from the run's topology ([`Releases::new`]); then [`Releases::tick`] for
+/// ticks in increasing order (a tick skipped in real time is stepped through, so the models stay
+/// on the same course). Never allocates after `new`.
+#[derive(Debug, Clone)]
+pub struct Releases {
+    /// Per link of the topology (same index), its model, if it has one.
+    models: Vec<Option<LinkModel>>,
+    /// The next tick the models have not been stepped through.
+    next: u64,
+}
+
+impl Releases {
+    /// The models of `topology`'s links, fresh.
+    pub fn new(topology: &Topology) -> Result<Self, LinkBuildError> {
+        let models = topology
+            .network()
+            .iter()
+            .enumerate()
+            .map(|(i, n)| {
+                n.as_ref()
+                    .map(|n| topology.model_of(i, &n.plan))
+                    .transpose()
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Releases { models, next: 0 })
+    }
+
+    /// Whether any link has a model.
+    #[must_use]
+    pub fn any(&self) -> bool {
+        self.models.iter().any(Option::is_some)
+    }
+
+    /// The tick of frame `k` ([`Topology::tick`]) with each modelled link's release, status and
+    /// delay from its model; the models are stepped through every tick up to `k` not stepped
+    /// yet. `k` must not be before a tick already issued.
+    pub fn tick(&mut self, topology: &Topology, k: u64) -> Tick {
+        let mut t = topology.tick(k);
+        if !self.any() {
+            self.next = k + 1;
+            return t;
+        }
+        debug_assert!(k >= self.next, "ticks are issued in order");
+        let links = topology.links();
+        while self.next <= k {
+            let at = self.next;
+            for (i, model) in self.models.iter_mut().enumerate() {
+                let Some(model) = model else { continue };
+                let link = &links[i];
+                // The producer's frame made available at `at`: the one it made at `at − lag`, if
+                // it ran then.
+                let produced = at
+                    .checked_sub(u64::from(link.lag))
+                    .filter(|&f| link.topic.producer().is_some_and(|p| topology.runs(p, f)));
+                let r = model.step(at, produced);
+                if at == k {
+                    t.links[i] = LinkRelease {
+                        topic: link.topic as u16,
+                        consumer: link.consumer as u16,
+                        status: r.status.code(),
+                        link_flags: LINK_MODELLED,
+                        frame: r.tick_frame(),
+                        delay_ticks: r.delay_ticks,
+                    };
+                }
+            }
+            self.next = at + 1;
+        }
+        t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::time::network::{LinkContext, LinkSpec, LossSpec};
+    use crate::time::standard_links;
+    use aeroloop_schemas::{link_status, NodeRole, Topic};
+    use std::path::Path;
+
+    fn topology(dividers: [u32; 6]) -> Topology {
+        Topology::new(1000.0, dividers, standard_links(), 1.0).unwrap()
+    }
+
+    fn plan(spec: &LinkSpec) -> crate::time::network::LinkPlan {
+        let ctx = LinkContext {
+            base_dt_ns: 1_000_000,
+            duration_s: 1.0,
+            base_dir: Path::new("."),
+        };
+        spec.plan(&ctx).unwrap()
+    }
+
+    #[test]
+    fn an_ideal_model_on_every_link_releases_what_the_topology_does() {
+        // Controller and estimator at 100 Hz: a slower producer's frame is held between its frames.
+        let plain = topology([1, 1, 10, 10, 1, 1]);
+        let plans = plain
+            .links()
+            .iter()
+            .map(|l| plan(&LinkSpec::ideal(l.topic, l.consumer)))
+            .collect();
+        let modelled = plain.clone().with_network(plans, 7).unwrap();
+        let mut releases = Releases::new(&modelled).unwrap();
+        for k in 0..=plain.last_frame() {
+            let (a, b) = (plain.tick(k), releases.tick(&modelled, k));
+            for (x, y) in a.links().iter().zip(b.links()) {
+                assert!(y.modelled() && !x.modelled());
+                assert_eq!(
+                    (x.frame, x.status, x.delay_ticks),
+                    (y.frame, y.status, y.delay_ticks),
+                    "tick {k}, link {}>{}",
+                    x.topic,
+                    x.consumer
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_delayed_link_releases_late_and_the_others_do_not_change() {
+        let plain = topology([1; 6]);
+        let mut spec = LinkSpec::ideal(Topic::Estimate, NodeRole::Controller);
+        spec.known_delay_s = 0.020;
+        let topo = plain.clone().with_network(vec![plan(&spec)], 1).unwrap();
+        assert_eq!(
+            topo.history_needed(Topic::Estimate, NodeRole::Controller),
+            Some(22)
+        );
+        assert_eq!(
+            topo.history_needed(Topic::Sensors, NodeRole::Estimator),
+            None
+        );
+        let mut r = Releases::new(&topo).unwrap();
+        for k in 0..100 {
+            let t = r.tick(&topo, k);
+            let l = t.link(Topic::Estimate, NodeRole::Controller).unwrap();
+            if k < 20 {
+                assert_eq!((l.released(), l.status), (None, link_status::HELD));
+            } else {
+                assert_eq!(
+                    (l.frame, l.status, l.delay_ticks),
+                    (k - 20, link_status::NEW, 20)
+                );
+            }
+            let s = plain.tick(k);
+            assert_eq!(
+                t.link(Topic::Sensors, NodeRole::Estimator),
+                s.link(Topic::Sensors, NodeRole::Estimator)
+            );
+        }
+    }
+
+    #[test]
+    fn skipped_ticks_are_stepped_through_so_the_course_is_the_same() {
+        let mut spec = LinkSpec::ideal(Topic::ActuatorCommand, NodeRole::Actuator);
+        spec.loss = LossSpec::Bernoulli { p: 0.3 };
+        let topo = topology([1; 6]).with_network(vec![plan(&spec)], 3).unwrap();
+        let (mut every, mut some) = (Releases::new(&topo).unwrap(), Releases::new(&topo).unwrap());
+        let all: Vec<Tick> = (0..200).map(|k| every.tick(&topo, k)).collect();
+        for k in (0..200).step_by(7) {
+            assert_eq!(some.tick(&topo, k).links, all[k as usize].links);
+        }
+    }
+
+    #[test]
+    fn a_link_the_topology_lacks_or_a_history_too_long_is_refused_by_name() {
+        let sparse = Topology::new(1000.0, [1; 6], standard_links()[..1].to_vec(), 10.0).unwrap();
+        let spec = LinkSpec::ideal(Topic::Estimate, NodeRole::Controller);
+        assert!(matches!(
+            sparse.with_network(vec![plan(&spec)], 0),
+            Err(crate::time::TopologyError::UnknownLink { .. })
+        ));
+        let long = Topology::new(1000.0, [1; 6], standard_links(), 10.0).unwrap();
+        let mut spec = LinkSpec::ideal(Topic::Estimate, NodeRole::Controller);
+        spec.known_delay_s = 5.0;
+        let ctx = LinkContext {
+            base_dt_ns: 1_000_000,
+            duration_s: 10.0,
+            base_dir: Path::new("."),
+        };
+        let err = long
+            .with_network(vec![spec.plan(&ctx).unwrap()], 0)
+            .unwrap_err();
+        assert!(
+            err.to_string().starts_with("link estimate → controller:"),
+            "{err}"
+        );
+        assert!(matches!(
+            err,
+            crate::time::TopologyError::HistoryTooLong { .. }
+        ));
+    }
+}
