@@ -3,12 +3,12 @@
 use crate::scenario::Scenario;
 use crate::wiring;
 use aeroloop_runtime::log::{LogWriter, Summary};
-use aeroloop_runtime::process::common::wall_now_ns;
+use aeroloop_runtime::process::common::{queue_depth, wall_now_ns};
 use aeroloop_runtime::process::launcher::{self, GroupOutcome};
 use aeroloop_runtime::process::memory::ProcessMemory;
 use aeroloop_runtime::process::{inprocess, logger, scheduler, shell};
 use aeroloop_runtime::scenario::Loaded;
-use aeroloop_runtime::transport::{QueueDepth, RunId};
+use aeroloop_runtime::transport::RunId;
 use aeroloop_schemas::record::{schema_descriptions, LogHeader, Provenance, FORMAT_VERSION};
 use aeroloop_schemas::NodeRole;
 use anyhow::Context;
@@ -167,7 +167,7 @@ pub fn run(loaded: &Loaded<Scenario>, opts: &RunOptions) -> anyhow::Result<RunRe
             (*role, cmd)
         })
         .collect();
-    let depth = QueueDepth::for_log_window(s.scheduler.log_window);
+    let depth = queue_depth(&topo, s.scheduler.log_window);
     let outcome = launcher::launch(&run, depth, nodes, |k| bar.set_position(k + 1))?;
     bar.finish_and_clear();
     Ok(RunResult {

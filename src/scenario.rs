@@ -15,11 +15,12 @@ use aeroloop_runtime::scenario::{
     self as loader, FaultSection, LinkSpec, Loaded, NodesSection, RunMode, RunSection,
     ScenarioLoadError, SchedulerSection, ValueError,
 };
-use aeroloop_runtime::time::{standard_links, Topology};
+use aeroloop_runtime::time::network::LinkContext;
+use aeroloop_runtime::time::{standard_links, Topology, TopologyError};
 use aeroloop_runtime::transport::RunId;
 use aeroloop_schemas::{NodeRole, NODE_ROLES};
 use serde::Deserialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 /// A scenario: what to run, at which rates, on which cores, with which blocks.
@@ -50,10 +51,14 @@ pub struct Scenario {
     #[serde(default)]
     pub fault: Vec<FaultSection>,
     /// `[[link]]`: the network of each link (delays, loss, bus slots, cuts, scheduled changes),
-    /// checked at load against the topology and the run. Not yet applied: the topology still
-    /// releases every link's newest sample.
+    /// checked at load against the topology and the run, and applied by [`Scenario::topology`]
+    /// (seeded from `[run] seed`).
     #[serde(default, rename = "link")]
     pub links: Vec<LinkSpec>,
+    /// The folder the scenario was read from, where a link's empirical delay file is found: set
+    /// by [`load`]; empty (the working directory) for a scenario parsed from text.
+    #[serde(skip)]
+    pub base_dir: PathBuf,
 }
 
 /// The plant: `kind = "scalar"` (study 001's benchmark), `"linear"` (a state-space model) or
@@ -206,17 +211,25 @@ impl Scenario {
                 }
             }
         }
-        let topology = self.topology();
+        let topology = self.rate_topology();
         if let Err(e) = &topology {
             out.push(ValueError::new("scheduler", e.to_string()));
         }
-        out.extend(loader::validate_links(
+        let link_errors = loader::validate_links(
             &self.links,
             "link",
             topology.as_ref().ok(),
             self.run.duration_s,
             base_dir,
-        ));
+        );
+        // Links that are right one by one may still be too much for the run together with its
+        // rates (a consumer's history): the models are built here as every process will.
+        if let (Ok(plain), true) = (topology, link_errors.is_empty()) {
+            if let Err((key, e)) = self.with_network(plain, base_dir) {
+                out.push(ValueError::new(key, e));
+            }
+        }
+        out.extend(link_errors);
         out
     }
 
@@ -496,8 +509,53 @@ impl Scenario {
         f64::from(self.nodes.get(role).rate_divider) / self.scheduler.base_rate_hz
     }
 
-    /// The rate groups and links of this scenario.
-    pub fn topology(&self) -> Result<Topology, aeroloop_runtime::time::TopologyError> {
+    /// The rate groups and links of this scenario, with the network model of every `[[link]]`
+    /// (empirical files read from [`Scenario::base_dir`]), seeded from `[run] seed`.
+    pub fn topology(&self) -> anyhow::Result<Topology> {
+        let plain = self.rate_topology()?;
+        self.with_network(plain, &self.base_dir)
+            .map_err(|(key, reason)| anyhow::anyhow!("{key}: {reason}"))
+    }
+
+    /// `plain` with the network models of the `[[link]]` array; an error names its key.
+    fn with_network(&self, plain: Topology, base_dir: &Path) -> Result<Topology, (String, String)> {
+        let ctx = LinkContext {
+            base_dt_ns: plain.base_dt_ns(),
+            duration_s: self.run.duration_s,
+            base_dir,
+        };
+        let plans = self
+            .links
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                l.plan(&ctx).map_err(|errors| {
+                    let reasons: Vec<String> = errors.iter().map(ToString::to_string).collect();
+                    (format!("link[{i}]"), reasons.join("; "))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        plain.with_network(plans, self.run.seed).map_err(|e| {
+            let key = match &e {
+                TopologyError::UnknownLink { topic, consumer }
+                | TopologyError::LinkModel {
+                    topic, consumer, ..
+                }
+                | TopologyError::HistoryTooLong {
+                    topic, consumer, ..
+                } => self
+                    .links
+                    .iter()
+                    .position(|l| l.topic == *topic && l.consumer == *consumer)
+                    .map_or_else(|| "link".to_string(), |i| format!("link[{i}]")),
+                _ => "link".to_string(),
+            };
+            (key, e.to_string())
+        })
+    }
+
+    /// The rate groups and links of this scenario, without network models.
+    pub fn rate_topology(&self) -> Result<Topology, TopologyError> {
         let mut dividers = [1u32; NODE_ROLES.len()];
         for role in NODE_ROLES {
             dividers[role as usize] = self.nodes.get(role).rate_divider;
@@ -616,5 +674,7 @@ pub fn check_cpu(cpu: usize) -> Result<(), String> {
 /// Loads and validates the scenario at `path`.
 pub fn load(path: &Path) -> Result<Loaded<Scenario>, ScenarioLoadError> {
     let base_dir = path.parent().unwrap_or(Path::new(""));
-    loader::load(path, |s: &Scenario| s.validate_in(base_dir))
+    let mut loaded = loader::load(path, |s: &Scenario| s.validate_in(base_dir))?;
+    loaded.value.base_dir = base_dir.to_path_buf();
+    Ok(loaded)
 }

@@ -20,7 +20,7 @@
 //! byte-identical files unless wall-clock columns are asked for.
 use super::reader::{LogReadError, LogReader, TailState};
 use aeroloop_schemas::record::{Record, WallClockStamp};
-use aeroloop_schemas::{NodeRole, Topic, NO_RELEASE};
+use aeroloop_schemas::{link_status, NodeRole, Topic, NO_RELEASE};
 use std::fmt::Write as _;
 use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
@@ -121,7 +121,9 @@ fn columns(topic: Topic, w: Widths, wall_clock: bool) -> String {
         }
     };
     match topic {
-        Topic::Tick => c.push_str(",dt_ns,run_mask,tick_flags,link_count,due_ns,skipped,links"),
+        Topic::Tick => c.push_str(
+            ",dt_ns,run_mask,tick_flags,link_count,due_ns,skipped,links,link_status,link_delay_ticks",
+        ),
         Topic::Sensors => arr(&mut c, "y", w.len),
         Topic::Estimate => {
             c.push_str(",excitation,estimate_flags");
@@ -226,6 +228,25 @@ fn row(out: &mut String, record: &Record, w: Widths, wall: Option<Option<&WallCl
                 } else {
                     let _ = write!(out, "{}", l.frame);
                 }
+            }
+            // Per link, in the same order: how the network released the frame (`*` marks a
+            // link with a network model), and the delay it came with, ticks.
+            out.push(',');
+            for (i, l) in t.links().iter().enumerate() {
+                if i > 0 {
+                    out.push(' ');
+                }
+                out.push_str(link_status::name(l.status));
+                if l.modelled() {
+                    out.push('*');
+                }
+            }
+            out.push(',');
+            for (i, l) in t.links().iter().enumerate() {
+                if i > 0 {
+                    out.push(' ');
+                }
+                let _ = write!(out, "{}", l.delay_ticks);
             }
         }
         Record::Sensors(s) => cells(out, s.values(), w.len),

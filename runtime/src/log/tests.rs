@@ -455,7 +455,7 @@ fn csv_export_per_topic() {
     assert!(tick.starts_with("topic,source,frame,seq,sample_time_s,flags,dt_ns,run_mask"));
     assert_eq!(
         tick.lines().nth(1),
-        Some("tick,scheduler,0,0,0.0,1,10000000,63,0,0,0,0,")
+        Some("tick,scheduler,0,0,0.0,1,10000000,63,0,0,0,0,,,")
     );
 
     let wall = dir.path().join("csv-wall");

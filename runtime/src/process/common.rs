@@ -97,8 +97,18 @@ impl NodeContext {
     /// The queue depths every process of this run opens its services with.
     #[must_use]
     pub fn queue_depth(&self) -> QueueDepth {
-        QueueDepth::for_log_window(self.log_window)
+        queue_depth(&self.topology, self.log_window)
     }
+}
+
+/// The queue depths of a run of `topology` with the logger's window of `log_window` frames: room
+/// for the logger's lag and for what a consumer is sent between two of its steps
+/// ([`Topology::samples_between_steps`]). A network delay needs no room here: the samples still
+/// travel at once, and the consumer's inbox keeps the frames a link releases late. Every process
+/// and the launcher derive them from the same scenario, so they agree.
+#[must_use]
+pub fn queue_depth(topology: &Topology, log_window: u32) -> QueueDepth {
+    QueueDepth::for_frames(log_window, topology.samples_between_steps())
 }
 
 /// Why a node stopped with an error.
@@ -177,6 +187,9 @@ pub enum NodeError {
         /// What was not granted.
         what: String,
     },
+    /// The run's link models could not be built (the scheduler; refused at load already).
+    #[error("link models")]
+    LinkModels(#[from] crate::time::network::LinkBuildError),
     /// Real time: a frame started after its deadline and the node's overrun policy is `fault`.
     #[error("overrun in frame {frame}: started {late_s:.6} s after its deadline")]
     Overrun {

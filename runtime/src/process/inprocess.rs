@@ -4,7 +4,8 @@
 use super::clock::monotonic_ns;
 use crate::log::{FrameLog, LogError, LogWriter};
 use crate::node::{HeartbeatSource, Inbox, NodeRunner};
-use crate::time::Topology;
+use crate::time::network::LinkBuildError;
+use crate::time::{Releases, Topology};
 use aeroloop_schemas::record::RecordEncoder;
 use aeroloop_schemas::{health, DataSample, NodeRole, SampleSink, StepCore};
 
@@ -23,6 +24,9 @@ pub enum InProcessError {
         /// The node.
         node: NodeRole,
     },
+    /// The run's link models could not be built (refused at load already).
+    #[error("link models")]
+    LinkModels(#[from] LinkBuildError),
     /// The log could not be written.
     #[error("log")]
     Log(#[from] LogError),
@@ -48,7 +52,11 @@ pub fn run_in_process(
     if roles != expected {
         return Err(InProcessError::Cores(format!("got {roles:?}")));
     }
-    let mut inboxes: Vec<Inbox> = vec![Inbox::default(); runners.len()];
+    let mut inboxes: Vec<Inbox> = roles
+        .iter()
+        .map(|r| Inbox::for_node(topology, *r))
+        .collect();
+    let mut releases = Releases::new(topology)?;
     let mut frame_log = FrameLog::new();
     let mut enc = RecordEncoder::with_capacity(64 * 1024);
     let mut logger_beats = HeartbeatSource::default();
@@ -62,7 +70,7 @@ pub fn run_in_process(
     );
 
     for k in 0..=topology.last_frame() {
-        let tick = topology.tick(k);
+        let tick = releases.tick(topology, k);
         frame_log.push_own(tick, monotonic_ns());
         for i in 0..runners.len() {
             let role = runners[i].role();

@@ -15,7 +15,7 @@ use super::common::{
 };
 use super::signals;
 use crate::scenario::{CatchUp, RunMode};
-use crate::time::{Topology, STEP_ROLES};
+use crate::time::{Releases, Topology, STEP_ROLES};
 use crate::transport::{Doorbell, Publisher, Ring, Ringer, Subscriber};
 use aeroloop_schemas::{health, Heartbeat, NodeRole, Tick, NODE_ROLES};
 use std::time::{Duration, Instant};
@@ -108,6 +108,8 @@ struct Scheduler<'a> {
     heartbeats: Vec<Subscriber<Heartbeat>>,
     ringers: Vec<Ringer>,
     reports: Reports,
+    /// The link models, stepped tick by tick: what each tick releases.
+    releases: Releases,
 }
 
 impl Scheduler<'_> {
@@ -160,8 +162,8 @@ impl Scheduler<'_> {
 
     /// Publishes the tick of frame `k`, due at `due_ns`, with `skipped` ticks never released
     /// before it (both 0 in lockstep).
-    fn release(&self, k: u64, due_ns: u64, skipped: u64) -> Result<(), NodeError> {
-        let mut tick = self.ctx.topology.tick(k);
+    fn release(&mut self, k: u64, due_ns: u64, skipped: u64) -> Result<(), NodeError> {
+        let mut tick = self.releases.tick(&self.ctx.topology, k);
         tick.due_ns = due_ns;
         tick.skipped = skipped;
         tick.header.publish_ns = monotonic_ns();
@@ -307,6 +309,7 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
             state: [health::STARTING; 6],
             joined: [false; 6],
         },
+        releases: Releases::new(&ctx.topology)?,
     };
     let _alarm = alarm(ctx, role)?;
     raise_profile(ctx, role)?;

@@ -189,7 +189,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
     let ticks = transport.subscriber::<Tick>(NodeRole::Scheduler)?;
     let ports = Ports::new(&transport, topo, role, ctx.mode)?;
     let mut runner = NodeRunner::new(core);
-    let mut inbox = Inbox::default();
+    let mut inbox = Inbox::for_node(topo, role);
     let deadline_off = ctx.frames.deadline_ns[role as usize];
     let overrun_policy = ctx.frames.overrun[role as usize];
 

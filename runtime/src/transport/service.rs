@@ -77,6 +77,15 @@ impl QueueDepth {
         }
     }
 
+    /// Depths for the logger's window of `window` frames and consumers sent up to `burst`
+    /// samples of a topic between two of their steps: the larger of the two, plus the same two
+    /// frames of slack ([`QueueDepth::for_log_window`] when the window is the larger).
+    #[must_use]
+    pub fn for_frames(window: u32, burst: usize) -> Self {
+        let w = (window as usize).max(burst);
+        QueueDepth::for_log_window(u32::try_from(w).unwrap_or(u32::MAX))
+    }
+
     /// The depth of `topic`'s subscribers.
     #[must_use]
     pub fn of(&self, topic: Topic) -> usize {
