@@ -57,6 +57,7 @@
 
 mod export;
 mod frame;
+mod network;
 mod reader;
 mod summary;
 mod window;
@@ -67,6 +68,7 @@ mod tests;
 
 pub use export::{export_csv, ExportError, ExportOptions, ExportStats, ExportedFile};
 pub use frame::{Collected, Collecting, FrameLog, Logged, ReceivedAt};
+pub use network::{DelayPercentiles, LinkNetwork};
 pub use reader::{Damage, LogEntry, LogReadError, LogReader, RawEntry, Records, TailState};
 pub use summary::{
     EventCount, FrameKeeping, Gap, NodeTiming, Percentiles, SourceCount, StreamStats, Summary,

@@ -3,6 +3,7 @@
 //!
 //! The summary is computed in one streaming pass ([`SummaryBuilder`]) so that it works on logs of
 //! any length and can also be fed in process (tests, the in-process mode) without a file.
+use super::network::{self, LinkNetwork, NetworkBuilder};
 use super::reader::{Damage, LogReadError, LogReader, TailState};
 use aeroloop_schemas::record::{LogHeader, Record};
 use aeroloop_schemas::{event_code, Heartbeat, NodeRole, Topic};
@@ -220,6 +221,9 @@ pub struct Summary {
     pub events: Vec<EventCount>,
     /// How the frames were kept (execution times; in real time jitter and overruns).
     pub frames: FrameKeeping,
+    /// What the network did, per link with a model (`[[link]]`), from the ticks' link tables;
+    /// empty without models.
+    pub network: Vec<LinkNetwork>,
     /// How the log ends.
     pub tail: TailState,
     /// Records skipped in the middle of the log.
@@ -297,6 +301,8 @@ pub struct SummaryBuilder {
     node_counts: BTreeMap<u16, (u64, u64, u64)>,
     /// Hop latencies by (topic, consumer).
     hops: BTreeMap<(u16, u16), Histogram<u64>>,
+    /// The modelled links' releases.
+    network: NetworkBuilder,
 }
 
 /// A histogram of ns from 1 ns to an hour, 3 significant digits.
@@ -344,6 +350,7 @@ impl SummaryBuilder {
             exec: BTreeMap::new(),
             node_counts: BTreeMap::new(),
             hops: BTreeMap::new(),
+            network: NetworkBuilder::default(),
         }
     }
 
@@ -440,6 +447,7 @@ impl SummaryBuilder {
                 self.last_tick_ns = h.sample_time_ns;
                 self.tick_due = (t.due_ns > 0).then_some(t.due_ns);
                 self.ticks_skipped = t.skipped;
+                self.network.push(t);
             }
             Record::Heartbeat(b) => {
                 *self.heartbeats.entry(h.source).or_default() += 1;
@@ -582,6 +590,7 @@ impl SummaryBuilder {
                     count: *n,
                 })
                 .collect(),
+            network: self.network.finish(),
             tail,
             damaged,
         }
@@ -748,6 +757,7 @@ impl Summary {
                 pct(&Some(l.hop.clone()))
             );
         }
+        network::render(&self.network, &mut o);
         if !f.nodes.is_empty() {
             let _ = writeln!(
                 o,
