@@ -65,16 +65,12 @@ struct Seen {
     frame: u64,
     /// Whether that frame's sample is the one latched (it was valid).
     latched: bool,
-    /// The frame the link would have released without a network model
-    /// ([`Topology::release`]).
-    newest: u64,
 }
 
 impl Seen {
     const NONE: Seen = Seen {
         frame: NO_RELEASE,
         latched: false,
-        newest: NO_RELEASE,
     };
 }
 
@@ -229,10 +225,11 @@ impl NodeRunner {
     ///
     /// A link without a network model is read as it always was: the released frame looked up
     /// (a slower producer's frame, released again, is latched again, fresh). A modelled link's
-    /// frame released again is not looked up: it is held, and flagged as held only when the
-    /// link without its model would have moved on — the network is holding a newer frame back —
-    /// or the frame was not valid; a slower producer's frame waiting for the next is not flagged,
-    /// so an ideal link reads as no model. A frame the model lost is held and reported lost.
+    /// frame released again is not looked up: the node steps with the same input again, flagged
+    /// as held when a newer frame exists upstream (the link without its model would release a
+    /// newer one: the network holds it back) or the frame was not valid; a slower producer's
+    /// frame waiting for the next is not flagged, so an ideal link reads as no model. A frame
+    /// the model lost is held and reported lost.
     fn take(
         &mut self,
         topology: &Topology,
@@ -248,7 +245,7 @@ impl NodeRunner {
         let newest = topology.release(link, tick.header.frame);
         let modelled = entry.is_some_and(LinkRelease::modelled);
         let latch = if modelled && again {
-            if seen.latched && newest == seen.newest {
+            if seen.latched && newest == seen.frame {
                 Latch::Fresh { hop_ns: 0 }
             } else {
                 Latch::Held
@@ -267,7 +264,6 @@ impl NodeRunner {
             } else {
                 matches!(latch, Latch::Fresh { .. })
             },
-            newest,
         };
         // The tick says a frame due now was lost: whatever the node holds, it is told (a frame
         // delivered since its last step, if any, is latched all the same).
