@@ -482,3 +482,16 @@ fn an_empirical_delay_file_is_read_from_the_scenario_folder_and_checked_by_line(
         text(&missing)
     );
 }
+
+#[test]
+fn a_link_whose_delay_needs_too_long_a_history_is_refused_by_name() {
+    // 5 s of frames of a 1 kHz producer: more than a consumer may keep (time::MAX_HISTORY).
+    let t =
+        with_link("[[link]]\ntopic = \"sensors\"\nconsumer = \"estimator\"\nknown_delay_s = 5.0\n");
+    refused(
+        "link-history",
+        &t,
+        line_of(&t, "[[link]]"),
+        "link[0]: link sensors → estimator: its longest delay (5000 ticks) needs a history of",
+    );
+}
