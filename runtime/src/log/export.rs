@@ -20,7 +20,7 @@
 //! byte-identical files unless wall-clock columns are asked for.
 use super::reader::{LogReadError, LogReader, TailState};
 use aeroloop_schemas::record::{Record, WallClockStamp};
-use aeroloop_schemas::{link_status, NodeRole, Topic, NO_RELEASE};
+use aeroloop_schemas::{link_status, Heartbeat, NodeRole, Topic, HOP_TOPICS, NO_RELEASE};
 use std::fmt::Write as _;
 use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
@@ -114,6 +114,12 @@ fn columns(topic: Topic, w: Widths, wall_clock: bool) -> String {
     let mut c = String::from("topic,source,frame,seq,sample_time_s,flags");
     if wall_clock {
         c.push_str(",publish_ns,receive_ns,exec_ns");
+        if topic == Topic::Heartbeat {
+            // The hop latency of each link into the node ([`Heartbeat::hop_ns`]).
+            for t in (0..HOP_TOPICS).filter_map(Heartbeat::hop_topic) {
+                let _ = write!(c, ",hop_{}_ns", t.name());
+            }
+        }
     }
     let arr = |c: &mut String, name: &str, n: usize| {
         for i in 0..n {
@@ -204,8 +210,18 @@ fn row(out: &mut String, record: &Record, w: Widths, wall: Option<Option<&WallCl
         match stamp {
             Some(s) => {
                 let _ = write!(out, ",{},{},{}", s.publish_ns, s.receive_ns, s.exec_ns);
+                if topic == Topic::Heartbeat {
+                    for hop in s.hop_ns {
+                        let _ = write!(out, ",{hop}");
+                    }
+                }
             }
-            None => out.push_str(",,,"),
+            None => {
+                out.push_str(",,,");
+                if topic == Topic::Heartbeat {
+                    out.push_str(&",".repeat(HOP_TOPICS));
+                }
+            }
         }
     }
     match record {

@@ -474,6 +474,24 @@ fn csv_export_per_topic() {
         lines.next(),
         Some("sensors,plant,1,1,0.01,1,2002,2003,0,0.5,-0.25")
     );
+    // A heartbeat's hops into its node, a column per linked topic (written by write_log: the
+    // tick 100·(f+1) ns, the surfaces 2 µs).
+    let hb = std::fs::read_to_string(wall.join("heartbeat.csv")).unwrap();
+    let mut lines = hb.lines();
+    let header = lines.next().unwrap();
+    assert!(
+        header.contains(
+            ",exec_ns,hop_tick_ns,hop_sensors_ns,hop_estimate_ns,hop_actuator_command_ns,\
+             hop_surface_positions_ns,hop_controller_telemetry_ns,"
+        ),
+        "{header}"
+    );
+    let cols: Vec<&str> = header.split(',').collect();
+    let row: Vec<&str> = lines.nth(1).unwrap().split(',').collect();
+    let at = |name: &str| row[cols.iter().position(|c| *c == name).unwrap()];
+    assert_eq!((at("frame"), at("hop_tick_ns")), ("1", "200"));
+    assert_eq!(at("hop_surface_positions_ns"), "2000");
+    assert_eq!(at("hop_sensors_ns"), "0");
 }
 
 #[test]
