@@ -1,14 +1,17 @@
 //! Reading a log record by record, tolerating a torn tail.
 //!
 //! Damage policy (what a reader does with bytes that are not an intact record):
-//! - **Torn tail**: a record that is truncated, whose length field is impossible, or whose
-//!   checksum fails with no intact record right after it, ends the readable log. Everything before
-//!   it is yielded; [`LogReader::tail`] reports [`TailState::Torn`] with its offset, the reason and
-//!   how many bytes follow (a crash leaves less than one record; much more means corruption).
-//! - **Damage in the middle**: a record whose checksum fails but whose length leads to an intact
-//!   record is skipped, and listed in [`LogReader::damaged`]; reading goes on with the next one.
-//!   Only one bad record is bridged this way: two in a row end the log as a torn tail, because a
-//!   corrupt length field would otherwise make the reader invent records out of payload bytes.
+//! - **Damage in the middle**: bytes that are not an intact record (a checksum that fails, an
+//!   impossible or wrong length field) are skipped up to the next place where an intact record
+//!   starts *and is followed by another intact record or the end of the file* — the reader
+//!   resynchronises, so a damaged byte loses only the records it touches. The skipped range is
+//!   listed in [`LogReader::damaged`] with its offset, length and reason. Two intact records in a
+//!   row (each a known kind, a plausible length and a CRC-32 that holds) do not occur by chance in
+//!   payload bytes, so the reader never invents records.
+//! - **Torn tail**: bad bytes after which no intact record can be found end the readable log —
+//!   only ever the real end of the file. Everything before them is yielded; [`LogReader::tail`]
+//!   reports [`TailState::Torn`] with the offset, the reason and how many bytes follow (a crash
+//!   leaves less than one record).
 //! - **Undecodable record**: a record whose checksum holds but whose kind or payload this reader
 //!   does not understand (a newer writer) is skipped by [`LogReader::records`] and listed in
 //!   [`LogReader::damaged`]; [`LogReader::next_raw`] still yields it.
@@ -16,11 +19,11 @@
 //! Nothing is skipped silently: the summary and the export carry the tail state and the damage list.
 use aeroloop_schemas::record::{
     decode_file_header, decode_record, split_record, LogHeader, RawRecord, Record, RecordError,
-    MAGIC, MAX_RECORD_PAYLOAD, RECORD_PREFIX,
+    MAGIC, MAX_RECORD_PAYLOAD, RECORD_PREFIX, WALL_CLOCK_KIND,
 };
 use serde::Serialize;
 use std::fs::File;
-use std::io::{self, BufReader, Read};
+use std::io::{self, BufReader, Read, Seek, SeekFrom};
 use std::path::{Path, PathBuf};
 
 /// Largest header this reader accepts (a scenario's text is a few kilobytes); bounds a corrupt
@@ -105,12 +108,14 @@ impl core::fmt::Display for TailState {
     }
 }
 
-/// A record in the middle of the log that was skipped.
+/// Bytes in the middle of the log that were skipped.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct Damage {
-    /// Offset of the skipped record.
+    /// Offset of the first skipped byte.
     pub offset: u64,
-    /// Why it was skipped.
+    /// How many bytes were skipped (up to the next intact record).
+    pub skipped_bytes: u64,
+    /// Why they were skipped.
     pub reason: String,
 }
 
@@ -140,9 +145,27 @@ enum Frame {
     End,
     /// An intact record of this framed length is in `buf`.
     Intact,
-    /// Not an intact record; `skippable` is set when the length field is plausible and the whole
-    /// frame was read (only its checksum fails).
-    Bad { error: RecordError, skippable: bool },
+    /// Not an intact record.
+    Bad { error: RecordError },
+}
+
+/// How much is read at a time while looking for the next intact record after damage.
+const RESYNC_CHUNK: usize = 1 << 20;
+
+/// The framed length of an intact record starting at `at` in `buf`, if one does: a known kind, a
+/// plausible length and a checksum that holds (the kind is checked first: it rules out almost
+/// every offset before any checksum is computed).
+fn intact_at(buf: &[u8], at: usize) -> Option<usize> {
+    let b = buf.get(at..)?;
+    if b.len() < RECORD_PREFIX {
+        return None;
+    }
+    let kind = u16::from_le_bytes([b[8], b[9]]);
+    if !((1..=8).contains(&kind) || kind == WALL_CLOCK_KIND) {
+        return None;
+    }
+    let raw = split_record(b).ok()?;
+    Some(RECORD_PREFIX + raw.payload.len())
 }
 
 /// A log opened for reading: the header is decoded, records follow on demand.
@@ -269,14 +292,12 @@ impl LogReader {
                     needed: RECORD_PREFIX,
                     available: got,
                 },
-                skippable: false,
             });
         }
         let len = u32::from_le_bytes([self.buf[0], self.buf[1], self.buf[2], self.buf[3]]) as usize;
         if len > MAX_RECORD_PAYLOAD {
             return Ok(Frame::Bad {
                 error: RecordError::TooLong(len),
-                skippable: false,
             });
         }
         self.buf.resize(RECORD_PREFIX + len, 0);
@@ -285,11 +306,52 @@ impl LogReader {
         self.buf.truncate(RECORD_PREFIX + got);
         Ok(match split_record(&self.buf) {
             Ok(_) => Frame::Intact,
-            Err(error) => {
-                let skippable = matches!(error, RecordError::Checksum { .. });
-                Frame::Bad { error, skippable }
-            }
+            Err(error) => Frame::Bad { error },
         })
+    }
+
+    fn seek_to(&mut self, at: u64) -> Result<(), LogReadError> {
+        self.input
+            .seek(SeekFrom::Start(at))
+            .map(|_| ())
+            .map_err(|source| LogReadError::Read {
+                path: self.path.clone(),
+                offset: at,
+                source,
+            })
+    }
+
+    /// The first offset at or after `from` where an intact record starts that is followed by
+    /// another intact record or by the end of the file; `None` when there is none.
+    fn resync(&mut self, from: u64) -> Result<Option<u64>, LogReadError> {
+        let frame = RECORD_PREFIX + MAX_RECORD_PAYLOAD;
+        let mut chunk = Vec::new();
+        let mut start = from;
+        while start < self.file_len {
+            self.seek_to(start)?;
+            // Room for two whole records after the chunk's last candidate offset.
+            chunk.resize(RESYNC_CHUNK + 2 * frame, 0);
+            let got =
+                read_full(&mut self.input, &mut chunk).map_err(|source| LogReadError::Read {
+                    path: self.path.clone(),
+                    offset: start,
+                    source,
+                })?;
+            chunk.truncate(got);
+            let at_eof = start + got as u64 >= self.file_len;
+            for i in 0..got.min(RESYNC_CHUNK) {
+                let Some(len) = intact_at(&chunk, i) else {
+                    continue;
+                };
+                let next = i + len;
+                let ends_file = at_eof && next == got;
+                if ends_file || intact_at(&chunk, next).is_some() {
+                    return Ok(Some(start + i as u64));
+                }
+            }
+            start += RESYNC_CHUNK as u64;
+        }
+        Ok(None)
     }
 
     fn torn(&mut self, offset: u64, error: &RecordError) {
@@ -312,22 +374,23 @@ impl LogReader {
                 return Ok(None);
             }
             Frame::Intact => {}
-            Frame::Bad { error, skippable } => {
+            Frame::Bad { error } => {
                 let bad_at = self.offset;
-                if !skippable {
+                let Some(at) = self.resync(bad_at + 1)? else {
                     self.torn(bad_at, &error);
                     return Ok(None);
-                }
-                self.offset += self.buf.len() as u64;
-                match self.read_frame()? {
-                    Frame::Intact => self.damaged.push(Damage {
-                        offset: bad_at,
-                        reason: error.to_string(),
-                    }),
-                    Frame::End | Frame::Bad { .. } => {
-                        self.torn(bad_at, &error);
-                        return Ok(None);
-                    }
+                };
+                self.damaged.push(Damage {
+                    offset: bad_at,
+                    skipped_bytes: at - bad_at,
+                    reason: format!("{error}; the next intact record is at byte {at}"),
+                });
+                self.offset = at;
+                self.seek_to(at)?;
+                if !matches!(self.read_frame()?, Frame::Intact) {
+                    // resync checked this record; reading it again cannot fail but by I/O.
+                    self.torn(at, &error);
+                    return Ok(None);
                 }
             }
         }
@@ -391,19 +454,20 @@ impl Iterator for Records<'_> {
             return None;
         }
         loop {
-            let (offset, decoded) = match self.reader.next_raw() {
+            let (offset, framed_len, decoded) = match self.reader.next_raw() {
                 Err(e) => {
                     // The position in the file is unknown after an I/O error: stop here.
                     self.failed = true;
                     return Some(Err(e));
                 }
                 Ok(None) => return None,
-                Ok(Some(e)) => (e.offset, decode_record(&e.raw)),
+                Ok(Some(e)) => (e.offset, e.framed.len() as u64, decode_record(&e.raw)),
             };
             match decoded {
                 Ok(record) => return Some(Ok(LogEntry { offset, record })),
                 Err(err) => self.reader.damaged.push(Damage {
                     offset,
+                    skipped_bytes: framed_len,
                     reason: err.to_string(),
                 }),
             }

@@ -687,9 +687,13 @@ impl Summary {
             self.wall_clock_records
         );
         let _ = writeln!(o, "tail        {}", self.tail);
-        let _ = writeln!(o, "damaged     {} records skipped", self.damaged.len());
+        let _ = writeln!(o, "damaged     {} places skipped", self.damaged.len());
         for d in &self.damaged {
-            let _ = writeln!(o, "            at byte {}: {}", d.offset, d.reason);
+            let _ = writeln!(
+                o,
+                "            {} bytes at byte {}: {}",
+                d.skipped_bytes, d.offset, d.reason
+            );
         }
         let _ = writeln!(o);
         let _ = writeln!(

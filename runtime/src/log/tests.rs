@@ -194,13 +194,56 @@ fn damage_in_the_middle_is_skipped_and_reported() {
     assert_eq!(entries, expected);
     let summary = Summary::from_path(&path).unwrap();
     assert_eq!(summary.damaged.len(), 1);
-    // Two bad records in a row end the readable log.
+    assert_eq!(
+        damaged[0].skipped_bytes,
+        full[3].offset - full[2].offset,
+        "exactly the damaged record is skipped"
+    );
+    // Two bad records in a row: the reader resynchronises at the next intact one.
     let at2 = full[3].offset as usize + aeroloop_schemas::record::RECORD_PREFIX + 1;
     bytes[at2] ^= 0x40;
     std::fs::write(&path, &bytes).unwrap();
-    let (entries, tail, _) = read_all(&path);
-    assert_eq!(entries, full[..2]);
-    assert!(matches!(tail, TailState::Torn { offset, .. } if offset == full[2].offset));
+    let (entries, tail, damaged) = read_all(&path);
+    assert_eq!(tail, TailState::Clean);
+    let mut expected = full.clone();
+    expected.drain(2..4);
+    assert_eq!(entries, expected);
+    assert_eq!(damaged.len(), 1, "{damaged:?}");
+    assert_eq!(damaged[0].offset, full[2].offset);
+    assert_eq!(damaged[0].skipped_bytes, full[4].offset - full[2].offset);
+}
+
+#[test]
+fn a_damaged_length_field_loses_only_its_record() {
+    let dir = tmp();
+    let path = dir.path().join("run.alog");
+    let mut bytes = write_log(&path, "a", 0);
+    let (full, _, _) = read_all(&path);
+    // The length field of a record in the middle: too long, then plausible but wrong.
+    let mid = full.len() / 2;
+    for (flip, what) in [(0x80u8, 3usize), (0x01, 0)] {
+        let mut b = bytes.clone();
+        b[full[mid].offset as usize + what] ^= flip;
+        std::fs::write(&path, &b).unwrap();
+        let (entries, tail, damaged) = read_all(&path);
+        assert_eq!(tail, TailState::Clean, "flip {flip:#x} at +{what}");
+        let mut expected = full.clone();
+        expected.remove(mid);
+        assert_eq!(
+            entries, expected,
+            "flip {flip:#x} at +{what}: only record {mid} is lost"
+        );
+        assert_eq!(damaged.len(), 1);
+        assert_eq!(damaged[0].offset, full[mid].offset);
+    }
+    // Damage in the last record, with nothing intact after it, is the torn tail: the real end.
+    let last = full.last().unwrap().offset as usize;
+    bytes[last] ^= 0x80;
+    std::fs::write(&path, &bytes).unwrap();
+    let (entries, tail, damaged) = read_all(&path);
+    assert_eq!(entries, full[..full.len() - 1]);
+    assert!(damaged.is_empty());
+    assert!(matches!(tail, TailState::Torn { offset, .. } if offset == last as u64));
 }
 
 #[test]
