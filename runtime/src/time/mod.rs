@@ -9,5 +9,5 @@ mod topology;
 
 pub use releases::Releases;
 pub use topology::{
-    standard_links, Link, Topology, TopologyError, MAX_FRAMES, MAX_HISTORY, STEP_ROLES,
+    standard_links, Link, RateChange, Topology, TopologyError, MAX_FRAMES, MAX_HISTORY, STEP_ROLES,
 };

@@ -10,6 +10,15 @@
 //! by [`Releases`](super::Releases), the stateful companion whoever issues ticks owns. The
 //! topology itself stays a value every process holds alike: it keeps the plans, the seed and what
 //! they imply for each consumer's history.
+//!
+//! A node's **rate group may change** at scheduled frames ([`Topology::with_rate_schedule`]): its
+//! divider is then piecewise in frame, and each new divider is phase-aligned from its change
+//! frame (divider `d` from frame `c` runs at `c, c + d, …`), so a change is itself a step and the
+//! first frame of the new period is exactly the scheduled one. Every frame function (`runs`,
+//! `release`, `chain`, `scheduled_between`, `frame_time`) and every size drawn from the dividers
+//! (queues and histories: the largest divider a consumer ever has, the smallest its producer
+//! has) reads the schedule, so all processes still agree from the topology alone; without a
+//! schedule each result is what the single divider gives.
 use super::network::{LinkBuildError, LinkModel, LinkPlan};
 use aeroloop_schemas::{
     link_status, FrameTime, Header, LinkRelease, NodeRole, Sample, Tick, Topic, MAX_LINKS,
@@ -42,6 +51,16 @@ pub struct Link {
 /// The most frames of one topic a consumer keeps for a modelled link: the longest delay the
 /// network may give a frame, over the producer's period, is bounded by it (4 s of frames at 1 kHz).
 pub const MAX_HISTORY: usize = 4096;
+
+/// A scheduled change of a node's rate group: from `frame` on, the node runs every `divider`-th
+/// frame counted from `frame`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RateChange {
+    /// The first frame of the new rate group (a frame the node runs in).
+    pub frame: u64,
+    /// The new rate divider, ≥ 1.
+    pub divider: u32,
+}
 
 /// Why a topology cannot be formed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -77,6 +96,17 @@ pub enum TopologyError {
         topic: Topic,
         /// The plan's consumer.
         consumer: NodeRole,
+    },
+    /// A rate schedule is not strictly increasing inside the run, has a zero divider, or is for a
+    /// node that must run every tick.
+    #[error("rate schedule of {role}, change {index}: {reason}")]
+    RateSchedule {
+        /// The node.
+        role: NodeRole,
+        /// The change's index in the schedule.
+        index: usize,
+        /// Why.
+        reason: &'static str,
     },
     /// A link's model cannot be built for this run.
     #[error("link {topic} → {consumer}: {source}")]
@@ -119,6 +149,8 @@ pub(super) struct Network {
 pub struct Topology {
     base_dt_ns: u64,
     dividers: [u32; NODE_ROLES.len()],
+    /// Per role, its scheduled rate changes in increasing frame order (empty: one rate group).
+    changes: [Vec<RateChange>; NODE_ROLES.len()],
     links: Vec<Link>,
     last_frame: u64,
     /// Per link (same index as `links`), its network model, if it has one.
@@ -213,11 +245,111 @@ impl Topology {
         Ok(Topology {
             base_dt_ns: dt_ns as u64,
             dividers,
+            changes: Default::default(),
             links,
             last_frame: frames as u64,
             network: vec![None; n],
             seed: 0,
         })
+    }
+
+    /// The same topology with `role`'s rate group changing as `changes` says (replacing any
+    /// schedule it had). Refused: a change at frame 0 or at/after the end frame, frames not
+    /// strictly increasing, a zero divider, a schedule for the scheduler or the logger (they run
+    /// every tick). Call before [`Topology::with_network`], which sizes histories from the
+    /// dividers.
+    pub fn with_rate_schedule(
+        mut self,
+        role: NodeRole,
+        changes: Vec<RateChange>,
+    ) -> Result<Self, TopologyError> {
+        let bad = |index, reason| TopologyError::RateSchedule {
+            role,
+            index,
+            reason,
+        };
+        if matches!(role, NodeRole::Scheduler | NodeRole::Logger) && !changes.is_empty() {
+            return Err(bad(0, "the scheduler and the logger run on every tick"));
+        }
+        let mut after = 0;
+        for (i, c) in changes.iter().enumerate() {
+            if c.divider == 0 {
+                return Err(bad(i, "rate divider must be at least 1"));
+            }
+            if c.frame <= after {
+                return Err(bad(i, "change frames must be after frame 0 and increasing"));
+            }
+            if c.frame >= self.last_frame {
+                return Err(bad(i, "change must come before the end frame"));
+            }
+            after = c.frame;
+        }
+        self.changes[role as usize] = changes;
+        Ok(self)
+    }
+
+    /// `role`'s scheduled rate changes (empty without a schedule).
+    #[must_use]
+    pub fn rate_changes(&self, role: NodeRole) -> &[RateChange] {
+        &self.changes[role as usize]
+    }
+
+    /// The rate group `role` is in at frame `k`: its first frame and its divider.
+    fn segment(&self, role: NodeRole, k: u64) -> (u64, u64) {
+        let changes = &self.changes[role as usize];
+        // Schedules are short (a few changes): a scan is cheaper than a search and never allocates.
+        match changes.iter().rev().find(|c| c.frame <= k) {
+            Some(c) => (c.frame, u64::from(c.divider)),
+            None => (0, u64::from(self.dividers[role as usize])),
+        }
+    }
+
+    /// The rate divider of `role` at frame `k`.
+    #[must_use]
+    pub fn divider_at(&self, role: NodeRole, k: u64) -> u32 {
+        self.segment(role, k).1 as u32
+    }
+
+    /// The largest rate divider `role` ever has.
+    #[must_use]
+    pub fn max_divider(&self, role: NodeRole) -> u32 {
+        self.changes[role as usize]
+            .iter()
+            .map(|c| c.divider)
+            .fold(self.dividers[role as usize], u32::max)
+    }
+
+    /// The smallest rate divider `role` ever has.
+    #[must_use]
+    pub fn min_divider(&self, role: NodeRole) -> u32 {
+        self.changes[role as usize]
+            .iter()
+            .map(|c| c.divider)
+            .fold(self.dividers[role as usize], u32::min)
+    }
+
+    /// Whether `k` is a frame of `role`'s rate group (not counting the end tick).
+    fn in_rate_group(&self, role: NodeRole, k: u64) -> bool {
+        let (start, d) = self.segment(role, k);
+        (k - start).is_multiple_of(d)
+    }
+
+    /// How many frames of `role`'s rate group lie in `0..=x` (not counting the end tick).
+    fn group_frames_up_to(&self, role: NodeRole, x: u64) -> u64 {
+        let changes = &self.changes[role as usize];
+        let mut count = 0;
+        let mut start = 0;
+        let mut d = u64::from(self.dividers[role as usize]);
+        for c in changes {
+            if c.frame > x {
+                break;
+            }
+            // The frames start, start + d, … before the change.
+            count += (c.frame - 1 - start) / d + 1;
+            start = c.frame;
+            d = u64::from(c.divider);
+        }
+        count + (x - start) / d + 1
     }
 
     /// The same topology with a network model on the link of each plan (checked against the run
@@ -243,7 +375,7 @@ impl Topology {
                     consumer,
                     source,
                 })?;
-            let history = model.history_needed(link.lag, self.dividers[consumer as usize]);
+            let history = model.history_needed(link.lag, self.max_divider(consumer));
             if history > MAX_HISTORY {
                 return Err(TopologyError::HistoryTooLong {
                     topic,
@@ -270,7 +402,7 @@ impl Topology {
         LinkModel::builder(plan)
             .seed(self.seed)
             .link_index(i as u64)
-            .producer_divider(self.dividers[producer as usize])
+            .producer_divider(self.min_divider(producer))
             .create()
     }
 
@@ -319,21 +451,25 @@ impl Topology {
     /// The most samples of one topic a consumer can be sent between two of its steps: its
     /// producer's frames within the consumer's period, plus the end frame. A subscriber's queue
     /// needs that room, whatever the delays (the inbox keeps delayed frames, see
-    /// [`Topology::history_needed`]).
+    /// [`Topology::history_needed`]). With rate schedules: the consumer's longest period over
+    /// the producer's shortest, and one more per producer change (a change frame may follow the
+    /// producer's previous step sooner than its period).
     #[must_use]
     pub fn samples_between_steps(&self) -> usize {
         self.links
             .iter()
             .filter_map(|l| {
-                let p = self.dividers[l.topic.producer()? as usize];
-                let c = self.dividers[l.consumer as usize];
-                Some(c.div_ceil(p) as usize + 1)
+                let producer = l.topic.producer()?;
+                let p = self.min_divider(producer);
+                let c = self.max_divider(l.consumer);
+                let changes = self.changes[producer as usize].len();
+                Some(c.div_ceil(p) as usize + 1 + changes)
             })
             .max()
             .unwrap_or(1)
     }
 
-    /// The rate divider of `role`.
+    /// The rate divider of `role` at the start of the run ([`Topology::divider_at`] for later).
     #[must_use]
     pub fn divider(&self, role: NodeRole) -> u32 {
         self.dividers[role as usize]
@@ -373,7 +509,7 @@ impl Topology {
     /// Whether `role` runs in frame `k`: its rate group's frames, and every node on the end tick.
     #[must_use]
     pub fn runs(&self, role: NodeRole, k: u64) -> bool {
-        k == self.last_frame || k.is_multiple_of(u64::from(self.dividers[role as usize]))
+        k == self.last_frame || self.in_rate_group(role, k)
     }
 
     /// The step-core nodes that run in frame `k`, in the order they step: data-flow order, each
@@ -397,11 +533,10 @@ impl Topology {
         if b <= a + 1 {
             return 0;
         }
-        let d = u64::from(self.dividers[role as usize]);
-        // Multiples of d in (a, b), and the end frame if it lies there and is not one of them.
-        let multiples = (b - 1) / d - a / d;
+        // Rate-group frames in (a, b), and the end frame if it lies there and is not one of them.
+        let group = self.group_frames_up_to(role, b - 1) - self.group_frames_up_to(role, a);
         let end = self.last_frame;
-        multiples + u64::from(end > a && end < b && !end.is_multiple_of(d))
+        group + u64::from(end > a && end < b && !self.in_rate_group(role, end))
     }
 
     /// Whether `role`, scheduled in frame `k`, has a same-tick input from a producer that runs in
@@ -414,11 +549,13 @@ impl Topology {
 
     /// The newest frame ≤ `k` in which `role` ran, if any.
     fn last_run(&self, role: NodeRole, k: u64) -> u64 {
-        let d = u64::from(self.dividers[role as usize]);
         if k == self.last_frame {
             k
         } else {
-            (k / d) * d
+            // The rate group's first frame is one the node runs in, so the newest run is on
+            // that group's grid.
+            let (start, d) = self.segment(role, k);
+            start + (k - start) / d * d
         }
     }
 
@@ -445,7 +582,7 @@ impl Topology {
     pub fn frame_time(&self, role: NodeRole, k: u64, previous: Option<u64>) -> FrameTime {
         let dt_frames = match previous {
             Some(p) => k.saturating_sub(p),
-            None => u64::from(self.dividers[role as usize]),
+            None => u64::from(self.divider_at(role, k)),
         };
         FrameTime {
             frame: k,
@@ -583,6 +720,129 @@ mod tests {
         // A frame where no step core runs has an empty chain.
         let sparse = scalar([1, 2, 2, 2, 2, 1]);
         assert_eq!(sparse.chain(3).count(), 0);
+    }
+
+    /// The controller at 1 kHz, then every 10th frame from frame 503 (phase-aligned there), then
+    /// every 4th from frame 600, in a run of 1000 frames.
+    fn scheduled() -> Topology {
+        scalar([1; 6])
+            .with_rate_schedule(
+                NodeRole::Controller,
+                vec![
+                    RateChange {
+                        frame: 503,
+                        divider: 10,
+                    },
+                    RateChange {
+                        frame: 600,
+                        divider: 4,
+                    },
+                ],
+            )
+            .unwrap()
+    }
+
+    #[test]
+    fn a_rate_schedule_is_piecewise_and_phase_aligned_at_each_change() {
+        let t = scheduled();
+        let c = NodeRole::Controller;
+        let runs: Vec<u64> = (495..=620).filter(|k| t.runs(c, *k)).collect();
+        assert_eq!(
+            runs,
+            [
+                495, 496, 497, 498, 499, 500, 501, 502, 503, 513, 523, 533, 543, 553, 563, 573,
+                583, 593, 600, 604, 608, 612, 616, 620
+            ]
+        );
+        assert!(t.runs(c, 1000) && !t.runs(c, 999) && t.runs(c, 996));
+        assert_eq!(
+            (
+                t.divider_at(c, 502),
+                t.divider_at(c, 503),
+                t.divider_at(c, 700)
+            ),
+            (1, 10, 4)
+        );
+        assert_eq!((t.max_divider(c), t.min_divider(c)), (10, 1));
+        // Releases to the actuator follow the newest controller frame of each group.
+        let cmd = Link {
+            topic: Topic::ActuatorCommand,
+            consumer: NodeRole::Actuator,
+            lag: 0,
+        };
+        assert_eq!(t.release(&cmd, 502), 502);
+        assert_eq!(t.release(&cmd, 512), 503);
+        assert_eq!(t.release(&cmd, 599), 593);
+        assert_eq!(t.release(&cmd, 603), 600);
+        assert_eq!(t.release(&cmd, 1000), 1000);
+        // Scheduled frames strictly between two frames, across the changes: 498..=502 (5),
+        // 503, 513, …, 593 (10), 600, 604 (2).
+        assert_eq!(t.scheduled_between(c, 497, 606), 5 + 10 + 2);
+        assert_eq!(t.scheduled_between(c, 503, 513), 0);
+        assert_eq!(t.scheduled_between(c, 502, 504), 1);
+        // 992, 996 and the end frame 1000 (also on the group's grid, counted once).
+        assert_eq!(t.scheduled_between(c, 990, 1001), 3);
+        // Every count agrees with counting `runs`.
+        for (a, b) in [(0, 1000), (400, 650), (503, 600), (599, 601), (10, 1001)] {
+            let counted = (a + 1..b).filter(|k| t.runs(c, *k)).count() as u64;
+            assert_eq!(t.scheduled_between(c, a, b), counted, "({a}, {b})");
+        }
+        // The chain and the tick's run mask follow.
+        assert_eq!(
+            t.chain(513).collect::<Vec<_>>(),
+            vec![
+                NodeRole::Plant,
+                NodeRole::Estimator,
+                NodeRole::Controller,
+                NodeRole::Actuator
+            ]
+        );
+        assert!(!t.chain(514).any(|r| r == c) && !t.tick(514).runs(c));
+        // A first step after the change is given the new period; later ones count frames.
+        assert!((t.frame_time(c, 503, None).dt - 0.01).abs() < 1e-15);
+        assert!((t.frame_time(c, 503, Some(502)).dt - 0.001).abs() < 1e-15);
+        assert!((t.frame_time(c, 513, Some(503)).dt - 0.01).abs() < 1e-15);
+        // Queues: the actuator may see up to 1 command per its step (+1 for the end, +2 for the
+        // controller's changes); the controller, once every 10th frame, up to 10 + 1 estimates.
+        assert_eq!(t.samples_between_steps(), 11);
+    }
+
+    #[test]
+    fn without_a_schedule_the_rate_group_is_the_divider() {
+        let plain = scalar([1, 1, 10, 10, 1, 1]);
+        let empty = plain
+            .clone()
+            .with_rate_schedule(NodeRole::Controller, Vec::new())
+            .unwrap();
+        assert_eq!(plain, empty);
+        assert_eq!(plain.samples_between_steps(), 11);
+        assert_eq!(plain.max_divider(NodeRole::Estimator), 10);
+        assert_eq!(plain.divider_at(NodeRole::Estimator, 999), 10);
+    }
+
+    #[test]
+    fn bad_rate_schedules_are_refused() {
+        let change = |frame, divider| RateChange { frame, divider };
+        let refused = |role, changes| {
+            matches!(
+                scalar([1; 6]).with_rate_schedule(role, changes),
+                Err(TopologyError::RateSchedule { .. })
+            )
+        };
+        assert!(refused(NodeRole::Controller, vec![change(10, 0)]));
+        assert!(refused(NodeRole::Controller, vec![change(0, 2)]));
+        assert!(refused(
+            NodeRole::Controller,
+            vec![change(20, 2), change(20, 3)]
+        ));
+        assert!(refused(
+            NodeRole::Controller,
+            vec![change(30, 2), change(20, 3)]
+        ));
+        assert!(refused(NodeRole::Controller, vec![change(1000, 2)]));
+        assert!(refused(NodeRole::Logger, vec![change(10, 1)]));
+        assert!(refused(NodeRole::Scheduler, vec![change(10, 1)]));
+        assert!(!refused(NodeRole::Plant, vec![change(999, 3)]));
     }
 
     #[test]
