@@ -135,6 +135,13 @@ impl Scenario {
             self.nodes
                 .validate_timing("nodes", self.scheduler.base_rate_hz),
         );
+        let schedule_errors = self.nodes.validate_schedules(
+            "nodes",
+            self.scheduler.base_rate_hz,
+            self.run.duration_s,
+        );
+        let schedules_ok = schedule_errors.is_empty();
+        out.extend(schedule_errors);
         out.extend(FaultSection::validate_all(&self.fault, "fault"));
         let plant = match &self.plant {
             PlantConfig::Scalar(p) => p.validate(),
@@ -213,7 +220,13 @@ impl Scenario {
         }
         let topology = self.rate_topology();
         if let Err(e) = &topology {
-            out.push(ValueError::new("scheduler", e.to_string()));
+            // A bad schedule is reported above, under its own key.
+            if schedules_ok || !matches!(e, TopologyError::RateSchedule { .. }) {
+                out.push(ValueError::new("scheduler", e.to_string()));
+            }
+        }
+        if schedules_ok && out.is_empty() {
+            out.extend(self.check_scheduled_periods(base_dir));
         }
         let link_errors = loader::validate_links(
             &self.links,
@@ -503,6 +516,51 @@ impl Scenario {
         out
     }
 
+    /// Every design that depends on a node's period, checked again at every other period its
+    /// rate schedule gives it: the scenario as it would be with that divider from the start is
+    /// validated, and what it refuses there (and not at the first period) is reported at the
+    /// schedule entry that brings the period in, naming the node, the period and the check.
+    /// One node's schedule at a time (the others at their first divider).
+    fn check_scheduled_periods(&self, base_dir: &Path) -> Vec<ValueError> {
+        let mut out = Vec::new();
+        for role in NODE_ROLES {
+            let node = self.nodes.get(role);
+            for divider in node.dividers().into_iter().skip(1) {
+                let Some(i) = node
+                    .rate_schedule
+                    .iter()
+                    .position(|s| s.rate_divider == divider)
+                else {
+                    continue;
+                };
+                let at = self.at_divider(role, divider);
+                let period = at.period_s(role);
+                for e in at.validate_in(base_dir) {
+                    out.push(ValueError::new(
+                        format!("nodes.{role}.rate_schedule[{i}].rate_divider"),
+                        format!(
+                            "at the {role}'s period of {period} s (rate_divider {divider}) the design is refused: {}: {}",
+                            e.key, e.reason
+                        ),
+                    ));
+                }
+            }
+        }
+        out
+    }
+
+    /// This scenario as it would be with `role` at `divider` from the start and no rate
+    /// schedule on any node: what a core designed for one period is built and checked from.
+    #[must_use]
+    pub fn at_divider(&self, role: NodeRole, divider: u32) -> Scenario {
+        let mut s = self.clone();
+        for r in NODE_ROLES {
+            s.nodes.get_mut(r).rate_schedule.clear();
+        }
+        s.nodes.get_mut(role).rate_divider = divider;
+        s
+    }
+
     /// The period of `role`'s rate group, s.
     #[must_use]
     pub fn period_s(&self, role: NodeRole) -> f64 {
@@ -560,12 +618,19 @@ impl Scenario {
         for role in NODE_ROLES {
             dividers[role as usize] = self.nodes.get(role).rate_divider;
         }
-        Topology::new(
+        let mut t = Topology::new(
             self.scheduler.base_rate_hz,
             dividers,
             standard_links(),
             self.run.duration_s,
-        )
+        )?;
+        for role in NODE_ROLES {
+            let node = self.nodes.get(role);
+            if !node.rate_schedule.is_empty() {
+                t = t.with_rate_schedule(role, node.rate_changes(self.scheduler.base_rate_hz))?;
+            }
+        }
+        Ok(t)
     }
 
     /// What a node process of run `run` needs; `cpu` overrides the scenario's pinning and

@@ -1,13 +1,100 @@
 //! Wiring: which component core each role runs, built from the scenario.
+//!
+//! A core designed for one period (state loop, L1, anti-windup, MIAC, the inner loop, the
+//! surface set) cannot simply be given another `dt` when its node's rate group changes
+//! (`[nodes.<role>] rate_schedule`): its discretisation, filters and gains belong to the period.
+//! So one core per rate group is built here, at load — a design refused at a later period is
+//! refused before anything starts — and [`RateScheduled`] steps the one of the frame's rate
+//! group, switching at the change frame. None of these cores can carry its state into a core of
+//! another period today, so the switch is cold (the new core starts fresh) and raises
+//! [`RATE_CHANGED`](aeroloop_schemas::event_code::RATE_CHANGED) with the new period. Cores whose
+//! law integrates with the frame's `dt` (the plant, the estimator, the scalar MRAC/OCM family,
+//! the first-order actuator) keep one core: the frame time already carries the new `dt`.
 use crate::scenario::{ActuatorConfig, ControllerConfig, PlantConfig, Scenario};
 use aeroloop_components::{
     ActuatorNode, AntiWindupNode, ControllerNode, EstimatorNode, F16PlantNode, InnerLoopNode,
     L1Node, LinearPlantNode, MiacNode, PlantNode, StateLoopNode, SurfaceSetNode,
 };
-use aeroloop_schemas::{NodeRole, StepCore};
+use aeroloop_schemas::{
+    event_code, severity, Event, FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore,
+};
 
-/// The core of a step-core role (plant, estimator, controller, actuator).
+/// Whether `role`'s core in `s` is designed for one period (and so rebuilt per rate group).
+#[must_use]
+pub fn period_designed(role: NodeRole, s: &Scenario) -> bool {
+    match role {
+        NodeRole::Controller => !matches!(s.controller, ControllerConfig::Scalar(_)),
+        NodeRole::Actuator => matches!(s.actuator, ActuatorConfig::SurfaceSet(_)),
+        _ => false,
+    }
+}
+
+/// The core of a step-core role (plant, estimator, controller, actuator); with a rate schedule
+/// and a period-designed core, one core per rate group behind [`RateScheduled`].
 pub fn core_for(role: NodeRole, s: &Scenario) -> anyhow::Result<Box<dyn StepCore>> {
+    let node = s.nodes.get(role);
+    if node.rate_schedule.is_empty() || !period_designed(role, s) {
+        return single_core(role, s);
+    }
+    let rate = s.scheduler.base_rate_hz;
+    let mut groups = vec![(0, s.period_s(role), single_core(role, s)?)];
+    for (i, step) in node.rate_schedule.iter().enumerate() {
+        let at = s.at_divider(role, step.rate_divider);
+        let period = at.period_s(role);
+        let core = single_core(role, &at).map_err(|e| {
+            anyhow::anyhow!(
+                "nodes.{role}.rate_schedule[{i}]: the {role} cannot be built for its period of {period} s: {e:#}"
+            )
+        })?;
+        groups.push((step.frame(rate), period, core));
+    }
+    Ok(Box::new(RateScheduled {
+        role,
+        groups,
+        current: 0,
+    }))
+}
+
+/// A node's cores, one per rate group, each stepped in its group's frames: see the module doc.
+pub struct RateScheduled {
+    role: NodeRole,
+    /// Per rate group in frame order: its first frame, its period (s) and its core.
+    groups: Vec<(u64, f64, Box<dyn StepCore>)>,
+    /// The group stepped last.
+    current: usize,
+}
+
+impl StepCore for RateScheduled {
+    fn role(&self) -> NodeRole {
+        self.role
+    }
+
+    fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
+        let before = self.current;
+        while self
+            .groups
+            .get(self.current + 1)
+            .is_some_and(|g| g.0 <= time.frame)
+        {
+            self.current += 1;
+        }
+        let (_, period, core) = &mut self.groups[self.current];
+        if self.current != before {
+            let mut e = Event::new(
+                severity::INFO,
+                event_code::RATE_CHANGED,
+                *period,
+                "rate group changed: cold switch",
+            );
+            e.header = Event::blank(self.role).header;
+            outputs.events.push(e);
+        }
+        core.step(time, inputs, outputs);
+    }
+}
+
+/// The core of `role` for the period `s` gives it from the start.
+fn single_core(role: NodeRole, s: &Scenario) -> anyhow::Result<Box<dyn StepCore>> {
     Ok(match role {
         NodeRole::Plant => match (&s.plant, &s.sensors) {
             (PlantConfig::Scalar(p), None) => Box::new(PlantNode::new(p)?),

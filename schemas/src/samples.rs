@@ -589,6 +589,10 @@ pub mod event_code {
     /// beyond its window (real time, a logger that fell behind); `value` is how many, the text
     /// names the topic. Samples its queues dropped show as gaps in the topic's sequence numbers.
     pub const LOG_SAMPLES_LOST: u32 = 11;
+    /// A node's rate group changed (`[nodes.<role>] rate_schedule`) and its core, designed for
+    /// one period, was switched cold to the one built for the new period; `value` is the new
+    /// period, seconds.
+    pub const RATE_CHANGED: u32 = 12;
 }
 
 /// Capacity of an event's text.

@@ -251,6 +251,7 @@ fn event_name(code: u32) -> String {
         event_code::INPUT_LOST => "input_lost".into(),
         event_code::OVERRUN => "overrun".into(),
         event_code::LOG_SAMPLES_LOST => "log_samples_lost".into(),
+        event_code::RATE_CHANGED => "rate_changed".into(),
         other => format!("code {other}"),
     }
 }

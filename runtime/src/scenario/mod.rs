@@ -42,6 +42,6 @@ pub use links::validate_links;
 pub use load::{load, load_str, Loaded, LocatedValueError, ScenarioLoadError, ValueError};
 pub use sections::{
     CatchUp, FaultKind, FaultSection, LogDurability, NodeSection, NodesSection, OverrunPolicy,
-    RunMode, RunSection, SchedulerSection, WaitStrategy, DEFAULT_LOG_WINDOW, MAX_BASE_RATE_HZ,
-    MAX_LOG_WINDOW, MAX_PRIORITY,
+    RateStep, RunMode, RunSection, SchedulerSection, WaitStrategy, DEFAULT_LOG_WINDOW,
+    MAX_BASE_RATE_HZ, MAX_LOG_WINDOW, MAX_PRIORITY,
 };

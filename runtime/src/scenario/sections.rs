@@ -4,6 +4,7 @@
 //! every problem as a [`ValueError`] under its full dotted key; [`super::load`] locates them in the
 //! file. The binary composes these with the components' configs into its scenario type.
 use super::ValueError;
+use crate::time::RateChange;
 use aeroloop_schemas::NodeRole;
 use serde::{Deserialize, Serialize};
 
@@ -207,12 +208,41 @@ pub enum WaitStrategy {
 /// The largest SCHED_FIFO priority.
 pub const MAX_PRIORITY: u8 = 99;
 
+/// One change of a node's rate group (`[nodes.<role>] rate_schedule = [{ at_s, rate_divider }]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RateStep {
+    /// Simulated time of the change, s: the change takes effect at the first base tick at or
+    /// after it (a time between ticks is rounded up to the next one).
+    pub at_s: f64,
+    /// The node's rate divider from then on, ≥ 1, counted from the change's tick.
+    pub rate_divider: u32,
+}
+
+impl RateStep {
+    /// The frame of the first base tick at or after `at_s` at `base_rate_hz`; a time within
+    /// 1e-9 of a tick is that tick (so `5.0` s at 1 kHz is frame 5000, not 5001 by rounding).
+    #[must_use]
+    pub fn frame(&self, base_rate_hz: f64) -> u64 {
+        let x = self.at_s * base_rate_hz;
+        let nearest = x.round();
+        let f = if (x - nearest).abs() <= 1e-9 * nearest.max(1.0) {
+            nearest
+        } else {
+            x.ceil()
+        };
+        f.max(0.0) as u64
+    }
+}
+
 /// One node's process settings: its rate group, and its flight-computer profile.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NodeSection {
     /// The node runs every `rate_divider`-th base tick; default 1, ≥ 1.
     pub rate_divider: u32,
+    /// Scheduled changes of the rate group, in time order; default none.
+    pub rate_schedule: Vec<RateStep>,
     /// Pin the process to this CPU core (checked against the machine by the launcher, not here).
     pub cpu: Option<usize>,
     /// Real time: the node is released this long after its tick is due (µs); default 0.
@@ -234,6 +264,7 @@ impl Default for NodeSection {
     fn default() -> Self {
         NodeSection {
             rate_divider: 1,
+            rate_schedule: Vec::new(),
             cpu: None,
             phase_us: 0,
             budget_us: None,
@@ -270,6 +301,86 @@ impl NodeSection {
         out
     }
 
+    /// Checks the node's rate schedule against the run (`base_rate_hz`, `duration_s`): times
+    /// finite, positive, strictly increasing (also once rounded to ticks) and before the end
+    /// tick; dividers ≥ 1.
+    #[must_use]
+    pub fn validate_schedule(
+        &self,
+        prefix: &str,
+        base_rate_hz: f64,
+        duration_s: f64,
+    ) -> Vec<ValueError> {
+        let mut out = Vec::new();
+        if !(base_rate_hz.is_finite() && base_rate_hz > 0.0 && duration_s.is_finite()) {
+            return out; // reported by [scheduler] and [run]
+        }
+        let last_frame = (duration_s * base_rate_hz).round();
+        let mut previous: Option<(f64, u64)> = None;
+        for (i, step) in self.rate_schedule.iter().enumerate() {
+            let key = format!("{}[{i}]", join(prefix, "rate_schedule"));
+            if step.rate_divider == 0 {
+                out.push(ValueError::new(
+                    join(&key, "rate_divider"),
+                    "must be >= 1, got 0",
+                ));
+            }
+            if !(step.at_s.is_finite() && step.at_s > 0.0) {
+                out.push(ValueError::new(
+                    join(&key, "at_s"),
+                    format!("must be finite and > 0, got {}", step.at_s),
+                ));
+                continue;
+            }
+            let frame = step.frame(base_rate_hz);
+            if frame as f64 >= last_frame {
+                out.push(ValueError::new(
+                    join(&key, "at_s"),
+                    format!(
+                        "must be inside the run (before its end, {duration_s} s), got {}",
+                        step.at_s
+                    ),
+                ));
+            } else if let Some((t, f)) = previous.filter(|(t, f)| step.at_s <= *t || frame <= *f) {
+                out.push(ValueError::new(
+                    join(&key, "at_s"),
+                    format!(
+                        "must be after the previous change ({t} s, tick {f}), also once rounded up to a tick, got {} (tick {frame})",
+                        step.at_s
+                    ),
+                ));
+            }
+            previous = Some((step.at_s, frame));
+        }
+        out
+    }
+
+    /// The rate changes of the schedule as frames of the base rate `base_rate_hz` (valid only
+    /// for a schedule [`NodeSection::validate_schedule`] accepts; the topology refuses others).
+    #[must_use]
+    pub fn rate_changes(&self, base_rate_hz: f64) -> Vec<RateChange> {
+        self.rate_schedule
+            .iter()
+            .map(|s| RateChange {
+                frame: s.frame(base_rate_hz),
+                divider: s.rate_divider,
+            })
+            .collect()
+    }
+
+    /// Every rate divider the node has during the run: the first, then the schedule's, each
+    /// once, in order of first use.
+    #[must_use]
+    pub fn dividers(&self) -> Vec<u32> {
+        let mut out = vec![self.rate_divider];
+        for s in &self.rate_schedule {
+            if !out.contains(&s.rate_divider) {
+                out.push(s.rate_divider);
+            }
+        }
+        out
+    }
+
     /// Checks the node's phase and budget against the base period `period_us`: both inside the
     /// base frame.
     #[must_use]
@@ -299,7 +410,7 @@ impl NodeSection {
 }
 
 /// `[nodes.<role>]`: per-node settings, every node optional.
-#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NodesSection {
     /// The scheduler.
@@ -327,6 +438,35 @@ impl NodesSection {
             NodeRole::Controller => &self.controller,
             NodeRole::Actuator => &self.actuator,
             NodeRole::Logger => &self.logger,
+        }
+    }
+
+    /// The rate schedules of every node against the run ([`NodeSection::validate_schedule`]).
+    #[must_use]
+    pub fn validate_schedules(
+        &self,
+        prefix: &str,
+        base_rate_hz: f64,
+        duration_s: f64,
+    ) -> Vec<ValueError> {
+        aeroloop_schemas::NODE_ROLES
+            .iter()
+            .flat_map(|r| {
+                self.get(*r)
+                    .validate_schedule(&join(prefix, r.name()), base_rate_hz, duration_s)
+            })
+            .collect()
+    }
+
+    /// The settings of `role`, to change.
+    pub fn get_mut(&mut self, role: NodeRole) -> &mut NodeSection {
+        match role {
+            NodeRole::Scheduler => &mut self.scheduler,
+            NodeRole::Plant => &mut self.plant,
+            NodeRole::Estimator => &mut self.estimator,
+            NodeRole::Controller => &mut self.controller,
+            NodeRole::Actuator => &mut self.actuator,
+            NodeRole::Logger => &mut self.logger,
         }
     }
 
@@ -372,6 +512,12 @@ impl NodesSection {
                         "must be 1: the {role} runs on every tick, got {}",
                         node.rate_divider
                     ),
+                ));
+            }
+            if every_tick && !node.rate_schedule.is_empty() {
+                out.push(ValueError::new(
+                    join(&key, "rate_schedule"),
+                    format!("the {role} runs on every tick and takes no rate schedule"),
                 ));
             }
         }
