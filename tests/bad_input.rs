@@ -495,3 +495,83 @@ fn a_link_whose_delay_needs_too_long_a_history_is_refused_by_name() {
         "link[0]: link sensors → estimator: its longest delay (5000 ticks) needs a history of",
     );
 }
+
+/// scalar-ocm with the controller's rate group changing as `schedule` says.
+fn ocm_scheduled(schedule: &str) -> String {
+    edit(
+        &ocm(),
+        "rate_divider = 10         # 100 Hz control frame",
+        &format!("rate_divider = 10\nrate_schedule = {schedule}"),
+    )
+}
+
+#[test]
+fn rate_schedule_out_of_time_order() {
+    let t = ocm_scheduled("[{ at_s = 5.0, rate_divider = 5 }, { at_s = 2.0, rate_divider = 2 }]");
+    refused(
+        "schedule-order",
+        &t,
+        line_of(&t, "rate_schedule"),
+        "nodes.controller.rate_schedule[1].at_s",
+    );
+}
+
+#[test]
+fn rate_schedule_zero_divider() {
+    let t = ocm_scheduled("[{ at_s = 5.0, rate_divider = 0 }]");
+    refused(
+        "schedule-divider",
+        &t,
+        line_of(&t, "rate_schedule"),
+        "nodes.controller.rate_schedule[0].rate_divider",
+    );
+}
+
+#[test]
+fn rate_schedule_after_the_run() {
+    let t = ocm_scheduled("[{ at_s = 100.0, rate_divider = 5 }]");
+    refused(
+        "schedule-end",
+        &t,
+        line_of(&t, "rate_schedule"),
+        "nodes.controller.rate_schedule[0].at_s",
+    );
+}
+
+#[test]
+fn rate_schedule_for_the_logger() {
+    let t = format!(
+        "{}\n[nodes.logger]\nrate_schedule = [{{ at_s = 1.0, rate_divider = 1 }}]\n",
+        ocm()
+    );
+    refused(
+        "schedule-logger",
+        &t,
+        line_of(&t, "rate_schedule"),
+        "nodes.logger.rate_schedule",
+    );
+}
+
+#[test]
+fn rate_schedule_to_a_period_the_design_refuses() {
+    // The anti-windup MRAC's forward-Euler stability check holds at 1 ms, not at 10 ms.
+    let text = std::fs::read_to_string(root().join("deploy/scalar-anti-windup.toml"))
+        .expect("deploy scenario");
+    let t = format!(
+        "{text}\n[nodes.controller]\nrate_schedule = [{{ at_s = 1.0, rate_divider = 10 }}]\n"
+    );
+    refused(
+        "schedule-period",
+        &t,
+        line_of(&t, "rate_schedule"),
+        "nodes.controller.rate_schedule[0].rate_divider",
+    );
+    let dir = scratch("schedule-period-why");
+    let path = write(&dir, "p.toml", &t);
+    let out = aeroloop().arg("check").arg(&path).output().expect("check");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("0.01 s") && err.contains("controller.law.gamma"),
+        "names the period and the check: {err}"
+    );
+}

@@ -635,3 +635,58 @@ fn link_structure_errors_name_the_key() {
         (line_of(&text, "topic = \"gps\""), Some("link[1].topic"))
     );
 }
+
+#[test]
+fn rate_schedules_round_up_to_ticks_and_are_checked_by_key() {
+    let step = |at_s, rate_divider| RateStep { at_s, rate_divider };
+    // On a tick (within 1e-9) it is that tick; between ticks, the next one.
+    assert_eq!(step(5.0, 10).frame(1000.0), 5000);
+    assert_eq!(step(0.0003 * 10.0, 1).frame(1000.0), 3);
+    assert_eq!(step(1.0003, 10).frame(1000.0), 1001);
+    assert_eq!(step(1.0009, 10).frame(1000.0), 1001);
+    let mut node = NodeSection {
+        rate_schedule: vec![step(0.5, 10), step(0.2, 2), step(0.2004, 0), step(2.0, 1)],
+        ..NodeSection::default()
+    };
+    let errors = node.validate_schedule("nodes.controller", 1000.0, 1.0);
+    let keys: Vec<&str> = errors.iter().map(|e| e.key.as_str()).collect();
+    assert_eq!(
+        keys,
+        [
+            "nodes.controller.rate_schedule[1].at_s",
+            "nodes.controller.rate_schedule[2].rate_divider",
+            "nodes.controller.rate_schedule[3].at_s",
+        ]
+    );
+    // Two times that round to the same tick are one change too many.
+    node.rate_schedule = vec![step(0.2001, 2), step(0.2004, 3)];
+    let errors = node.validate_schedule("nodes.controller", 1000.0, 1.0);
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert!(
+        errors[0].reason.contains("tick 201"),
+        "{}",
+        errors[0].reason
+    );
+    node.rate_schedule = vec![step(0.2, 2), step(0.5, 10)];
+    assert!(node
+        .validate_schedule("nodes.controller", 1000.0, 1.0)
+        .is_empty());
+    assert_eq!(node.dividers(), [1, 2, 10]);
+    assert_eq!(
+        node.rate_changes(1000.0),
+        [
+            crate::time::RateChange {
+                frame: 200,
+                divider: 2
+            },
+            crate::time::RateChange {
+                frame: 500,
+                divider: 10
+            }
+        ]
+    );
+    let mut nodes = NodesSection::default();
+    nodes.logger.rate_schedule = vec![step(0.5, 1)];
+    let keys: Vec<String> = nodes.validate("nodes").into_iter().map(|e| e.key).collect();
+    assert_eq!(keys, ["nodes.logger.rate_schedule"]);
+}
