@@ -6,7 +6,6 @@ mod common;
 use aeroloop_runtime::log::Summary;
 use common::*;
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
 
 /// A 10 s scalar-ocm scenario with `faults` appended.
 fn scenario(name: &str, faults: &str) -> (PathBuf, PathBuf) {
@@ -102,56 +101,13 @@ fn node_aborting_mid_run_stops_the_group() {
     assert_clean(&guard.run);
 }
 
-/// The pid of `role`'s process of `run`, once it exists.
-fn pid_of(run: &aeroloop_runtime::transport::RunId, role: &str) -> Option<u32> {
-    processes_of(run).into_iter().find(|pid| {
-        std::fs::read(format!("/proc/{pid}/cmdline"))
-            .map(|c| {
-                c.split(|b| *b == 0)
-                    .collect::<Vec<_>>()
-                    .windows(2)
-                    .any(|w| w[0] == b"node" && w[1] == role.as_bytes())
-            })
-            .unwrap_or(false)
-    })
-}
-
-/// Starts `aeroloop run` in the background and returns once the run is ticking (its log has grown
-/// well past the header).
-fn spawn_ticking(
-    path: &std::path::Path,
-    guard: &RunGuard,
-    log: &std::path::Path,
-) -> std::process::Child {
-    let child = aeroloop()
-        .arg("run")
-        .arg(path)
-        .arg("--run-id")
-        .arg(guard.run.as_str())
-        .arg("--log")
-        .arg(log)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("spawn aeroloop run");
-    let deadline = Instant::now() + Duration::from_secs(30);
-    while !std::fs::metadata(log)
-        .map(|m| m.len() > 100_000)
-        .unwrap_or(false)
-    {
-        assert!(Instant::now() < deadline, "the run never started ticking");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    child
-}
-
 #[test]
 fn node_killed_from_outside_stops_the_group() {
     // Long enough that the run is still going when the signal lands.
     let (path, dir) = scenario_of("fault-kill", "", 60.0);
     let guard = RunGuard::new("fkill");
     let log = dir.join("run.alog");
-    let child = spawn_ticking(&path, &guard, &log);
+    let child = spawn_ticking(&path, &guard.run, &log, 100_000);
     let pid = pid_of(&guard.run, "controller").expect("the controller runs");
     // SAFETY: kill(2) of the controller process found above.
     assert_eq!(unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) }, 0);
@@ -165,7 +121,7 @@ fn interrupted_launcher_stops_and_cleans_the_group() {
     let (path, dir) = scenario_of("fault-int", "", 60.0);
     let guard = RunGuard::new("fint");
     let log = dir.join("run.alog");
-    let child = spawn_ticking(&path, &guard, &log);
+    let child = spawn_ticking(&path, &guard.run, &log, 100_000);
     // SAFETY: SIGINT to our own child, the launcher — what a Ctrl-C does.
     assert_eq!(
         unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) },

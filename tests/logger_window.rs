@@ -56,48 +56,9 @@ fn a_stopped_logger_holds_the_loop_back_and_loses_nothing() {
     let path = write(&dir, "scenario.toml", &with_window(20.0, 16));
     let guard = RunGuard::new("lstop");
     let log = dir.join("run.alog");
-    let child = aeroloop()
-        .arg("run")
-        .arg(&path)
-        .arg("--run-id")
-        .arg(guard.run.as_str())
-        .arg("--log")
-        .arg(&log)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("spawn aeroloop run");
-    // Wait until the run is ticking (the log has grown past its header), then stop the logger.
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
-    while !std::fs::metadata(&log)
-        .map(|m| m.len() > 50_000)
-        .unwrap_or(false)
-    {
-        assert!(
-            std::time::Instant::now() < deadline,
-            "the run never started"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
-    let logger = processes_of(&guard.run)
-        .into_iter()
-        .find(|pid| {
-            std::fs::read(format!("/proc/{pid}/cmdline"))
-                .map(|c| c.split(|b| *b == 0).any(|a| a == b"logger"))
-                .unwrap_or(false)
-        })
-        .expect("the logger runs");
-    // SAFETY: SIGSTOP / SIGCONT of the logger process of this test's run.
-    assert_eq!(
-        unsafe { libc::kill(logger as libc::pid_t, libc::SIGSTOP) },
-        0
-    );
-    std::thread::sleep(std::time::Duration::from_millis(500));
-    // SAFETY: as above.
-    assert_eq!(
-        unsafe { libc::kill(logger as libc::pid_t, libc::SIGCONT) },
-        0
-    );
+    let child = spawn_ticking(&path, &guard.run, &log, 50_000);
+    let logger = pid_of(&guard.run, "logger").expect("the logger runs");
+    stop_for(logger, std::time::Duration::from_millis(500));
     let out = child.wait_with_output().expect("launcher exits");
     assert!(out.status.success(), "{}", text(&out));
     let s = Summary::from_path(&log).expect("log");

@@ -146,47 +146,9 @@ fn a_stalled_logger_does_not_hold_the_loop_and_accounts_for_what_it_missed() {
     let path = write(&dir, "scenario.toml", &realtime(6.0, ""));
     let guard = RunGuard::new("rtlog");
     let log = dir.join("run.alog");
-    let child = aeroloop()
-        .arg("run")
-        .arg(&path)
-        .arg("--run-id")
-        .arg(guard.run.as_str())
-        .arg("--log")
-        .arg(&log)
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("spawn aeroloop run");
-    let deadline = std::time::Instant::now() + Duration::from_secs(30);
-    while !std::fs::metadata(&log)
-        .map(|m| m.len() > 100_000)
-        .unwrap_or(false)
-    {
-        assert!(
-            std::time::Instant::now() < deadline,
-            "the run never started"
-        );
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    let logger = processes_of(&guard.run)
-        .into_iter()
-        .find(|pid| {
-            std::fs::read(format!("/proc/{pid}/cmdline"))
-                .map(|c| c.split(|b| *b == 0).any(|a| a == b"logger"))
-                .unwrap_or(false)
-        })
-        .expect("the logger runs");
-    // SAFETY: SIGSTOP / SIGCONT of the logger process of this test's run.
-    assert_eq!(
-        unsafe { libc::kill(logger as libc::pid_t, libc::SIGSTOP) },
-        0
-    );
-    std::thread::sleep(Duration::from_millis(1500));
-    // SAFETY: as above.
-    assert_eq!(
-        unsafe { libc::kill(logger as libc::pid_t, libc::SIGCONT) },
-        0
-    );
+    let child = spawn_ticking(&path, &guard.run, &log, 100_000);
+    let logger = pid_of(&guard.run, "logger").expect("the logger runs");
+    stop_for(logger, Duration::from_millis(1500));
     let out = child.wait_with_output().expect("launcher exits");
     assert!(out.status.success(), "{}", text(&out));
     assert_clean(&guard.run);

@@ -218,3 +218,59 @@ pub fn rms(tel: &[(f64, f64, f64)], from: f64, to: f64) -> f64 {
     assert!(!v.is_empty(), "no telemetry in [{from}, {to})");
     (v.iter().sum::<f64>() / v.len() as f64).sqrt()
 }
+
+/// The pid of `role`'s process of `run` (`aeroloop node <role> ...`), once it exists.
+pub fn pid_of(run: &RunId, role: &str) -> Option<u32> {
+    processes_of(run).into_iter().find(|pid| {
+        std::fs::read(format!("/proc/{pid}/cmdline"))
+            .map(|c| {
+                c.split(|b| *b == 0)
+                    .collect::<Vec<_>>()
+                    .windows(2)
+                    .any(|w| w[0] == b"node" && w[1] == role.as_bytes())
+            })
+            .unwrap_or(false)
+    })
+}
+
+/// Starts `aeroloop run <scenario> --run-id <run> --log <log>` in the background (stdout and
+/// stderr piped) and returns once the run is ticking: its log has grown past `past_bytes`.
+pub fn spawn_ticking(
+    scenario: &Path,
+    run: &RunId,
+    log: &Path,
+    past_bytes: u64,
+) -> std::process::Child {
+    let child = aeroloop()
+        .arg("run")
+        .arg(scenario)
+        .arg("--run-id")
+        .arg(run.as_str())
+        .arg("--log")
+        .arg(log)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn aeroloop run");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while !std::fs::metadata(log)
+        .map(|m| m.len() > past_bytes)
+        .unwrap_or(false)
+    {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the run never started ticking"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child
+}
+
+/// Stops process `pid` (SIGSTOP) for `stopped`, then lets it go on (SIGCONT).
+pub fn stop_for(pid: u32, stopped: std::time::Duration) {
+    // SAFETY: SIGSTOP / SIGCONT of a process of the caller's own run.
+    assert_eq!(unsafe { libc::kill(pid as libc::pid_t, libc::SIGSTOP) }, 0);
+    std::thread::sleep(stopped);
+    // SAFETY: as above.
+    assert_eq!(unsafe { libc::kill(pid as libc::pid_t, libc::SIGCONT) }, 0);
+}
