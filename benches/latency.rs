@@ -11,7 +11,7 @@
 //!
 //! The bench re-executes this binary as its peers: `latency bench-peer --run-id RUN SPEC`.
 use aeroloop_bench::scenario::ScenarioBench;
-use aeroloop_bench::{peer_main, Bench, PeerProgram, PEER_SUBCOMMAND};
+use aeroloop_bench::{run_as_peer_if_asked, Bench, PeerProgram};
 use std::process::ExitCode;
 
 fn env<T: std::str::FromStr>(key: &str) -> Result<Option<T>, String> {
@@ -25,15 +25,8 @@ fn env<T: std::str::FromStr>(key: &str) -> Result<Option<T>, String> {
 }
 
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.first().map(String::as_str) == Some(PEER_SUBCOMMAND) {
-        return match peer_main(&args[1..]) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        };
+    if let Some(code) = run_as_peer_if_asked() {
+        return code;
     }
     match bench() {
         Ok(code) => code,

@@ -51,7 +51,7 @@ use aeroloop_bench::mechanisms::{Mechanism, Payload, Placement, SampleKind};
 use aeroloop_bench::ring::in_hops;
 use aeroloop_bench::stats::Merged;
 use aeroloop_bench::switches::{per_event, PerEvent, Switches};
-use aeroloop_bench::{peer_main, PeerProgram, RingResult, TokenRing, PEER_SUBCOMMAND};
+use aeroloop_bench::{run_as_peer_if_asked, PeerProgram, RingResult, TokenRing};
 use aeroloop_runtime::log::LogReader;
 use aeroloop_schemas::record::Record;
 use hdrhistogram::Histogram;
@@ -227,15 +227,8 @@ fn median_switches(v: &[Switches]) -> (f64, f64) {
 }
 
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.first().map(String::as_str) == Some(PEER_SUBCOMMAND) {
-        return match peer_main(&args[1..]) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::FAILURE
-            }
-        };
+    if let Some(code) = run_as_peer_if_asked() {
+        return code;
     }
     // `cargo bench` passes `--bench`; `cargo test --benches` passes nothing we need: run either way.
     bench();

@@ -59,6 +59,6 @@ pub mod stats;
 pub mod switches;
 
 pub use engine::{Bench, BenchError, MeasureError, PeerProgram, MAX_RUN_BASE};
-pub use peer::{peer_main, PeerError, PEER_SUBCOMMAND};
+pub use peer::{peer_main, run_as_peer_if_asked, PeerError, PEER_SUBCOMMAND};
 pub use report::Report;
 pub use ring::{RingResult, TokenRing};

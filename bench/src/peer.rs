@@ -39,6 +39,24 @@ pub enum PeerError {
     Io(#[source] std::io::Error),
 }
 
+/// For a bench binary that is its own peer ([`crate::PeerProgram::this_binary`]): when this
+/// process was started as a peer (`<binary> bench-peer …`), runs the participant and returns the
+/// exit code; `None` when it was started as the bench itself.
+#[must_use]
+pub fn run_as_peer_if_asked() -> Option<std::process::ExitCode> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) != Some(PEER_SUBCOMMAND) {
+        return None;
+    }
+    Some(match peer_main(&args[1..]) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    })
+}
+
 /// Runs one participant as `args` (the arguments after the subcommand) say.
 pub fn peer_main(args: &[String]) -> Result<(), PeerError> {
     let (run, spec) = match args {

@@ -329,6 +329,18 @@ pub fn wait(
     what: &dyn Fn() -> String,
 ) -> Result<Rings, NodeError> {
     let rings = doorbell.wait()?;
+    after_wait(rings, role, since, watchdog, what)
+}
+
+/// What every wake-up checks before the node acts on `rings`: a termination request, then the
+/// watchdog (`since` is when the node last made progress).
+fn after_wait(
+    rings: Rings,
+    role: NodeRole,
+    since: Instant,
+    watchdog: Duration,
+    what: &dyn Fn() -> String,
+) -> Result<Rings, NodeError> {
     if signals::termination_requested() {
         return Err(NodeError::Terminated(role));
     }
@@ -360,18 +372,7 @@ pub fn wait_as(
             loop {
                 let rings = doorbell.try_wait()?;
                 if rings.any() || spun.elapsed() >= POLL {
-                    if signals::termination_requested() {
-                        return Err(NodeError::Terminated(role));
-                    }
-                    let waited = since.elapsed();
-                    if waited > watchdog {
-                        return Err(NodeError::Watchdog {
-                            node: role,
-                            waited,
-                            waiting_for: what(),
-                        });
-                    }
-                    return Ok(rings);
+                    return after_wait(rings, role, since, watchdog, what);
                 }
                 std::hint::spin_loop();
             }
