@@ -634,7 +634,16 @@ fn human_opt(x: Option<f64>) -> String {
 impl Summary {
     /// Reads the rest of the log from `reader` and summarises it.
     pub fn from_reader(reader: &mut LogReader) -> Result<Summary, LogReadError> {
-        let mut b = SummaryBuilder::new(reader.header());
+        Summary::from_reader_timing_from(reader, 0)
+    }
+
+    /// [`Summary::from_reader`] with the measured times of frames before `frame` left out of
+    /// the timing figures ([`SummaryBuilder::timing_from`]).
+    fn from_reader_timing_from(
+        reader: &mut LogReader,
+        frame: u64,
+    ) -> Result<Summary, LogReadError> {
+        let mut b = SummaryBuilder::new(reader.header()).timing_from(frame);
         for entry in reader.records() {
             b.push(&entry?.record);
         }
@@ -650,13 +659,7 @@ impl Summary {
     /// [`Summary::from_path`] with the measured times of frames before `frame` left out of the
     /// timing figures ([`SummaryBuilder::timing_from`]).
     pub fn from_path_timing_from(path: &Path, frame: u64) -> Result<Summary, LogReadError> {
-        let mut reader = LogReader::open(path)?;
-        let mut b = SummaryBuilder::new(reader.header()).timing_from(frame);
-        for entry in reader.records() {
-            b.push(&entry?.record);
-        }
-        let tail = reader.tail().cloned().unwrap_or(TailState::Clean);
-        Ok(b.finish(tail, reader.damaged().to_vec()))
+        Summary::from_reader_timing_from(&mut LogReader::open(path)?, frame)
     }
 
     /// The summary as pretty JSON.
