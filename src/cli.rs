@@ -45,6 +45,9 @@ enum Cmd {
     /// One participant of a bench measurement (started by `aeroloop bench`).
     #[command(hide = true)]
     BenchPeer(BenchPeerArgs),
+    /// Find the time-delay margin (and the jitter margin) of a scenario's loop by simulation:
+    /// a delay added on chosen links, bisected between stable and unstable, on every core.
+    Margin(MarginArgs),
 }
 
 #[derive(Debug, Subcommand)]
@@ -220,6 +223,69 @@ struct BenchArgs {
     no_scenario: bool,
 }
 
+// The arguments of `aeroloop margin` (a plain comment: a doc comment here would replace the subcommand's).
+#[derive(Debug, Args)]
+struct MarginArgs {
+    /// The scenario file.
+    scenario: PathBuf,
+    /// A link the delay is added on, TOPIC:CONSUMER (repeat for several loops).
+    #[arg(long = "link", default_value = "actuator_command:actuator")]
+    links: Vec<String>,
+    /// How the links are broken: single, pairs, all (comma-separated).
+    #[arg(
+        long = "break",
+        value_delimiter = ',',
+        default_value = "single,pairs,all"
+    )]
+    breaking: Vec<String>,
+    /// The signal the criterion watches: a topic (sensors, estimate, actuator_command,
+    /// surface_positions: the largest magnitude of its values) or controller_telemetry.e /
+    /// .x_m / .theta_norm / .u_ad_norm, optionally one element, e.g. sensors[1].
+    #[arg(long, default_value = "sensors")]
+    signal: String,
+    /// The length of each of the two windows at the end of the run, s (default: a quarter of
+    /// the run).
+    #[arg(long)]
+    window: Option<f64>,
+    /// Unstable when the last window's peak exceeds this times the window's before.
+    #[arg(long, default_value_t = 1.05)]
+    growth: f64,
+    /// A last-window peak at or below this is stable whatever the ratio.
+    #[arg(long, default_value_t = 1e-9)]
+    floor: f64,
+    /// Do not count a tripped adaptive law (adaptation switched off) as unstable.
+    #[arg(long)]
+    allow_adaptation_off: bool,
+    /// The largest delay tried, s (default: a quarter of the run, at most 1 s).
+    #[arg(long)]
+    max_delay: Option<f64>,
+    /// Also find the jitter margin: the largest uniform random delay on top of this nominal
+    /// delay, s.
+    #[arg(long)]
+    jitter: Option<f64>,
+    /// Trials flown at once (default: the cores this process may run on).
+    #[arg(long)]
+    jobs: Option<usize>,
+    /// Skip the process-group run that confirms each margin.
+    #[arg(long)]
+    no_confirm: bool,
+    /// Where trials and confirmations are written (default runs/margin-<name>-<run id>).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Keep every trial's scenario and log.
+    #[arg(long)]
+    keep_trials: bool,
+    /// Also write the report as JSON to this file.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Also write the table as CSV to this file.
+    #[arg(long)]
+    csv: Option<PathBuf>,
+    /// The base of every trial's run id (default generated).
+    #[arg(long)]
+    run_id: Option<String>,
+}
+
 // The arguments of `aeroloop bench-peer`, handed unparsed to the bench engine's peer.
 #[derive(Debug, Args)]
 struct BenchPeerArgs {
@@ -306,6 +372,7 @@ pub fn main() -> ExitCode {
         } => deploy_systemd(&args),
         Cmd::Bench(args) => bench(&args),
         Cmd::BenchPeer(args) => bench_peer(&args),
+        Cmd::Margin(args) => margin(&args),
     }
 }
 
@@ -629,4 +696,105 @@ fn bench_peer(args: &BenchPeerArgs) -> ExitCode {
         Err(e @ aeroloop_bench::PeerError::Args(_)) => bad_input(e),
         Err(e) => failed(format!("{:#}", anyhow::Error::from(e))),
     }
+}
+
+/// `aeroloop margin`: the margin table of a scenario.
+fn margin(args: &MarginArgs) -> ExitCode {
+    use crate::margin::{self, Breaking, MarginError, MarginOptions};
+    let loaded = match load_and_build(&args.scenario) {
+        Ok(l) => l,
+        Err(e) => return bad_input(e),
+    };
+    let links = match args
+        .links
+        .iter()
+        .map(|l| l.parse())
+        .collect::<Result<Vec<_>, _>>()
+    {
+        Ok(l) => l,
+        Err(e) => return bad_input(e),
+    };
+    let breaking = match args
+        .breaking
+        .iter()
+        .map(|b| b.parse::<Breaking>())
+        .collect::<Result<Vec<_>, _>>()
+    {
+        Ok(b) => b,
+        Err(e) => return bad_input(e),
+    };
+    let signal = match args.signal.parse() {
+        Ok(s) => s,
+        Err(e) => return bad_input(e),
+    };
+    for (name, v) in [("--growth", args.growth), ("--floor", args.floor)] {
+        if !(v.is_finite() && v >= 0.0) {
+            return bad_input(format!("{name} {v}: must be finite and >= 0"));
+        }
+    }
+    if args.jobs == Some(0) {
+        return bad_input("--jobs 0: at least one");
+    }
+    let run_base = match args.run_id.as_deref().map(RunId::new).transpose() {
+        Ok(r) => r,
+        Err(e) => return bad_input(format!("--run-id: {e}")),
+    };
+    let duration = loaded.value.run.duration_s;
+    let jobs = args.jobs.unwrap_or_else(|| {
+        std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+    });
+    let work_dir = args.out.clone().unwrap_or_else(|| {
+        PathBuf::from("runs").join(format!(
+            "margin-{}-{}",
+            loaded.value.run.name,
+            RunId::generate()
+        ))
+    });
+    let opts = MarginOptions {
+        links,
+        breaking,
+        criterion: margin::criterion::Criterion {
+            signal,
+            window_s: args.window.unwrap_or(duration / 4.0),
+            growth: args.growth,
+            floor: args.floor,
+            adaptation_off_is_unstable: !args.allow_adaptation_off,
+        },
+        max_delay_s: args.max_delay.unwrap_or((duration / 4.0).min(1.0)),
+        jitter_nominal_s: args.jitter,
+        jobs,
+        confirm: !args.no_confirm,
+        work_dir,
+        keep_trials: args.keep_trials,
+        progress: true,
+        run_base,
+    };
+    let report = match margin::find(&args.scenario, &opts) {
+        Ok(r) => r,
+        Err(e @ MarginError::Options(_)) => return bad_input(e),
+        Err(e) => return failed(format!("{:#}", anyhow::Error::from(e))),
+    };
+    print!("{}", margin::table(&report));
+    if let Some(path) = &args.json {
+        let written = serde_json::to_string_pretty(&report)
+            .map_err(|e| e.to_string())
+            .and_then(|j| std::fs::write(path, j + "\n").map_err(|e| e.to_string()));
+        if let Err(e) = written {
+            return failed(format!("--json {}: {e}", path.display()));
+        }
+    }
+    if let Some(path) = &args.csv {
+        if let Err(e) = std::fs::write(path, margin::csv(&report)) {
+            return failed(format!("--csv {}: {e}", path.display()));
+        }
+    }
+    let unconfirmed = report.rows.iter().any(|r| {
+        r.confirmation
+            .as_ref()
+            .is_some_and(|c| !c.verdict.stable || !c.identical_to_in_process)
+    });
+    if unconfirmed {
+        return failed("a margin was not confirmed by its process-group run (see the table)");
+    }
+    ExitCode::SUCCESS
 }

@@ -8,6 +8,7 @@
 
 pub mod cli;
 pub mod deploy;
+pub mod margin;
 pub mod run;
 pub mod scenario;
 pub mod trim;
