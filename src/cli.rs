@@ -231,7 +231,11 @@ struct MarginArgs {
     /// A link the delay is added on, TOPIC:CONSUMER (repeat for several loops).
     #[arg(long = "link", default_value = "actuator_command:actuator")]
     links: Vec<String>,
-    /// How the links are broken: single, pairs, all (comma-separated).
+    /// Put the delay into these channels of the (one) link, each its own loop — a surface's
+    /// command, a measurement (comma-separated indices; default: the whole sample).
+    #[arg(long, value_delimiter = ',')]
+    channels: Vec<usize>,
+    /// How the loops are broken: single, pairs, all (comma-separated).
     #[arg(
         long = "break",
         value_delimiter = ',',
@@ -705,7 +709,7 @@ fn margin(args: &MarginArgs) -> ExitCode {
         Ok(l) => l,
         Err(e) => return bad_input(e),
     };
-    let links = match args
+    let links: Vec<margin::trial::LinkRef> = match args
         .links
         .iter()
         .map(|l| l.parse())
@@ -713,6 +717,25 @@ fn margin(args: &MarginArgs) -> ExitCode {
     {
         Ok(l) => l,
         Err(e) => return bad_input(e),
+    };
+    let loops: Vec<margin::trial::Loop> = if args.channels.is_empty() {
+        links
+            .iter()
+            .map(|l| margin::trial::Loop {
+                link: *l,
+                channel: None,
+            })
+            .collect()
+    } else if let [link] = links.as_slice() {
+        args.channels
+            .iter()
+            .map(|c| margin::trial::Loop {
+                link: *link,
+                channel: Some(*c),
+            })
+            .collect()
+    } else {
+        return bad_input("--channels: the channels of one --link; give exactly one");
     };
     let breaking = match args
         .breaking
@@ -751,7 +774,7 @@ fn margin(args: &MarginArgs) -> ExitCode {
         ))
     });
     let opts = MarginOptions {
-        links,
+        loops,
         breaking,
         criterion: margin::criterion::Criterion {
             signal,

@@ -18,7 +18,7 @@ use aeroloop_runtime::scenario::{
 use aeroloop_runtime::time::network::LinkContext;
 use aeroloop_runtime::time::{standard_links, Topology, TopologyError};
 use aeroloop_runtime::transport::RunId;
-use aeroloop_schemas::{NodeRole, NODE_ROLES};
+use aeroloop_schemas::{NodeRole, Topic, NODE_ROLES};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
@@ -397,6 +397,23 @@ impl Scenario {
                         ch.input_index
                     ),
                 ));
+            }
+        }
+        for (i, link) in self.links.iter().enumerate() {
+            let (width, what) = match link.topic {
+                Topic::Sensors => (outputs, "measurements the plant publishes"),
+                Topic::Estimate => (outputs, "measurements the estimate carries"),
+                Topic::ActuatorCommand => (commands, "command(s) the controller sends"),
+                Topic::SurfacePositions => (surfaces, "surface(s) the actuator publishes"),
+                _ => continue,
+            };
+            for (j, c) in link.channels.iter().enumerate() {
+                if *c >= width {
+                    out.push(ValueError::new(
+                        format!("link[{i}].channels[{j}]"),
+                        format!("channel {c} does not exist: there are {width} {what}"),
+                    ));
+                }
             }
         }
         let mut states = |key: &str, indices: &[usize]| {

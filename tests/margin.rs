@@ -127,7 +127,7 @@ fn the_first_order_loop_margin_matches_its_closed_form() {
     );
     assert!((unstable - margin - TICK).abs() < 1e-9, "adjacent ticks");
     assert!(
-        margin <= expected + 1e-9 && expected < unstable + TICK,
+        (margin - expected).abs() <= TICK,
         "the margin {margin} s is the expected {expected:.5} s within the delay quantum"
     );
 }
@@ -158,7 +158,7 @@ fn the_second_order_loop_margin_matches_its_closed_form_and_jitter_meets_cervins
     );
     assert!((unstable - margin - TICK).abs() < 1e-9, "adjacent ticks");
     assert!(
-        margin <= expected + 1e-9 && expected < unstable + TICK,
+        (margin - expected).abs() <= TICK,
         "the margin {margin} s is the expected {expected:.5} s within the delay quantum"
     );
 
@@ -185,6 +185,86 @@ fn the_second_order_loop_margin_matches_its_closed_form_and_jitter_meets_cervins
 }
 
 #[test]
+fn loops_broken_one_at_a_time_have_their_own_margins_and_together_the_smaller() {
+    let dir = scratch("margin-channels");
+    let report = margin_json(
+        &root().join("deploy/margin/two-loops.toml"),
+        &dir,
+        "channels",
+        &["--channels", "0,1"],
+    );
+    let a = 1.0_f64;
+    let expected = |k: f64| {
+        let closed_form = (a / k).acos() / (k * k - a * a).sqrt();
+        (
+            closed_form,
+            delay_margin(with_run(move |w| div((k, 0.0), (-a, w)))),
+        )
+    };
+    let rows = report["rows"].as_array().expect("rows");
+    let found = |loops: &[&str]| -> f64 {
+        let row = rows
+            .iter()
+            .find(|r| {
+                let l: Vec<&str> = r["loops"]
+                    .as_array()
+                    .expect("loops")
+                    .iter()
+                    .filter_map(serde_json::Value::as_str)
+                    .collect();
+                l == loops
+            })
+            .unwrap_or_else(|| panic!("a row for {loops:?}: {report}"));
+        row["margin_s"].as_f64().expect("margin")
+    };
+    for (channel, k) in [(0, 2.0), (1, 4.0)] {
+        let (closed_form, expected) = expected(k);
+        let margin = found(&[&format!("actuator_command:actuator[{channel}]")]);
+        eprintln!("loop {channel} (k = {k}): τ* {closed_form:.5} s, expected added {expected:.5} s, found {margin:.4} s");
+        assert!(
+            (margin - expected).abs() <= TICK,
+            "loop {channel}: {margin} s vs the expected {expected:.5} s within the delay quantum"
+        );
+    }
+    let both = found(&[
+        "actuator_command:actuator[0]",
+        "actuator_command:actuator[1]",
+    ]);
+    assert!(
+        (both - found(&["actuator_command:actuator[1]"])).abs() < 1e-9,
+        "both delayed: the smaller margin"
+    );
+
+    // A channel the scenario's sample does not have is refused at check, by key.
+    let base = std::fs::read_to_string(root().join("deploy/margin/two-loops.toml")).expect("deploy")
+        + "\n[[link]]\ntopic = \"actuator_command\"\nconsumer = \"actuator\"\nknown_delay_s = 0.01\nchannels = [1, 2]\n";
+    let path = write(&dir, "bad-channel.toml", &base);
+    let out = aeroloop().arg("check").arg(&path).output().expect("check");
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("link[0].channels[1]") && err.contains("channel 2 does not exist"),
+        "{err}"
+    );
+    let twice = base.replace("channels = [1, 2]", "channels = [1, 1]");
+    let path = write(&dir, "twice.toml", &twice);
+    let out = aeroloop().arg("check").arg(&path).output().expect("check");
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("channels[1]"),
+        "{}",
+        text(&out)
+    );
+    let whole = base.replace(
+        "topic = \"actuator_command\"\nconsumer = \"actuator\"",
+        "topic = \"controller_telemetry\"\nconsumer = \"actuator\"",
+    );
+    let path = write(&dir, "telemetry.toml", &whole);
+    let out = aeroloop().arg("check").arg(&path).output().expect("check");
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+}
+
+#[test]
 fn bad_margin_input_is_refused_by_name() {
     let scenario = root().join("deploy/margin/first-order.toml");
     let refused = |args: &[&str], needle: &str| {
@@ -205,4 +285,15 @@ fn bad_margin_input_is_refused_by_name() {
     refused(&["--window", "30"], "--window");
     refused(&["--break", "triples"], "--break");
     refused(&["--jobs", "0"], "--jobs");
+    refused(
+        &[
+            "--link",
+            "actuator_command:actuator",
+            "--link",
+            "surface_positions:plant",
+            "--channels",
+            "0",
+        ],
+        "exactly one",
+    );
 }

@@ -27,6 +27,7 @@
 #![warn(missing_docs)]
 #![warn(unreachable_pub)]
 
+mod channels;
 mod core;
 mod events;
 mod header;
@@ -38,6 +39,7 @@ pub mod trimmed;
 mod validate;
 
 pub use crate::core::{FrameTime, StepCore};
+pub use channels::Channels;
 pub use events::{EventQueue, MAX_EVENTS_PER_STEP};
 pub use header::{flags, Header};
 pub use samples::*;

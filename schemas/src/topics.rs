@@ -35,7 +35,7 @@
 //! ```
 use crate::events::EventQueue;
 use crate::samples::{ActuatorCommand, ControllerTelemetry, Estimate, SurfacePositions};
-use crate::{Sample, Sensors, Validate};
+use crate::{Channels, Sample, Sensors, Validate};
 
 /// What a sample type must be to cross a process boundary: `ZeroCopySend` when the `zero-copy`
 /// feature is on (the runtime's build), nothing more otherwise (the components' build).
@@ -65,7 +65,7 @@ impl Slot for Latest {
 }
 
 /// The sample type of a data topic: one row of the table.
-pub trait DataSample: Sample + Validate + Wire + 'static {
+pub trait DataSample: Sample + Validate + Wire + Channels + 'static {
     /// This topic's slot in `c`.
     fn slot<S: Slot>(c: &PerTopic<S>) -> &S::Of<Self>;
     /// This topic's slot in `c`, mutable.

@@ -25,7 +25,7 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
-use trial::{Added, Flown, LinkRef, Mode, TrialError};
+use trial::{Added, Flown, Loop, Mode, TrialError};
 
 /// Which combinations of the links are searched.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -54,8 +54,8 @@ impl std::str::FromStr for Breaking {
 /// What to search and how.
 #[derive(Debug, Clone)]
 pub struct MarginOptions {
-    /// The links a delay may be inserted on.
-    pub links: Vec<LinkRef>,
+    /// The loops a delay may be inserted into: links, or channels of one.
+    pub loops: Vec<Loop>,
     /// The combinations searched (each present once; in this order in the report).
     pub breaking: Vec<Breaking>,
     /// How a run is classified.
@@ -98,8 +98,8 @@ pub struct MarginRow {
     pub kind: &'static str,
     /// How the links were broken.
     pub breaking: Breaking,
-    /// The links with the delay.
-    pub links: Vec<String>,
+    /// The loops with the delay (`topic:consumer`, `[channel]` for one channel).
+    pub loops: Vec<String>,
     /// The nominal delay under a jitter search, s.
     pub nominal_s: Option<f64>,
     /// The largest added delay (or spread) found stable, s.
@@ -166,7 +166,7 @@ pub enum MarginError {
 #[derive(Debug, Clone)]
 struct Search {
     breaking: Breaking,
-    links: Vec<LinkRef>,
+    loops: Vec<Loop>,
     /// `None`: the constant delay; `Some(nominal ticks)`: the jitter spread.
     jitter_nominal: Option<u64>,
     bracket: Bracket,
@@ -187,10 +187,10 @@ impl Search {
     }
 }
 
-/// The link sets of each way of breaking the loops, each set once.
-fn link_sets(links: &[LinkRef], breaking: &[Breaking]) -> Vec<(Breaking, Vec<LinkRef>)> {
-    let mut out: Vec<(Breaking, Vec<LinkRef>)> = Vec::new();
-    let mut push = |b: Breaking, set: Vec<LinkRef>| {
+/// The loop sets of each way of breaking the loops, each set once.
+fn loop_sets(links: &[Loop], breaking: &[Breaking]) -> Vec<(Breaking, Vec<Loop>)> {
+    let mut out: Vec<(Breaking, Vec<Loop>)> = Vec::new();
+    let mut push = |b: Breaking, set: Vec<Loop>| {
         if !out.iter().any(|(_, s)| *s == set) {
             out.push((b, set));
         }
@@ -222,10 +222,10 @@ pub fn find(path: &Path, opts: &MarginOptions) -> Result<MarginReport, MarginErr
     let dt_ns = topology.base_dt_ns();
     let tick_s = dt_ns as f64 * 1e-9;
     let duration = s.run.duration_s;
-    if opts.links.is_empty() {
+    if opts.loops.is_empty() {
         return Err(MarginError::Options("--link: at least one link".into()));
     }
-    for l in &opts.links {
+    for l in opts.loops.iter().map(|l| l.link) {
         if !topology
             .links()
             .iter()
@@ -291,12 +291,12 @@ pub fn find(path: &Path, opts: &MarginOptions) -> Result<MarginReport, MarginErr
     }
 
     let mut searches: Vec<Search> = Vec::new();
-    for (breaking, links) in link_sets(&opts.links, &opts.breaking) {
+    for (breaking, loops) in loop_sets(&opts.loops, &opts.breaking) {
         let nominals = std::iter::once(None).chain(jitter_nominal.map(Some));
         for j in nominals {
             searches.push(Search {
                 breaking,
-                links: links.clone(),
+                loops: loops.clone(),
                 jitter_nominal: j,
                 bracket: Bracket::new(max_ticks),
                 at_margin: None,
@@ -367,7 +367,7 @@ pub fn find(path: &Path, opts: &MarginOptions) -> Result<MarginReport, MarginErr
                 "delay"
             },
             breaking: s.breaking,
-            links: s.links.iter().map(ToString::to_string).collect(),
+            loops: s.loops.iter().map(ToString::to_string).collect(),
             nominal_s: s.jitter_nominal.map(|n| n as f64 * tick_s),
             margin_s: s.bracket.stable as f64 * tick_s,
             first_unstable_s: s.bracket.unstable.map(|u| u as f64 * tick_s),
@@ -410,9 +410,9 @@ impl Context<'_> {
             .map_err(|e| TrialError::Toml(format!("run id: {e}")))
     }
 
-    fn fly(&self, links: &[LinkRef], added: Added, mode: Mode) -> Result<Flown, TrialError> {
+    fn fly(&self, loops: &[Loop], added: Added, mode: Mode) -> Result<Flown, TrialError> {
         let n = self.counter.fetch_add(1, Ordering::Relaxed);
-        let text = trial::scenario_text(self.text, self.base_dir, links, added, self.dt_ns)?;
+        let text = trial::scenario_text(self.text, self.base_dir, loops, added, self.dt_ns)?;
         let name = match mode {
             Mode::InProcess => format!("trial-{n:05}"),
             Mode::Group => format!("confirm-{n:05}"),
@@ -444,7 +444,7 @@ impl Context<'_> {
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&(i, d)) = round.get(k) else { break };
                     let s = &searches[i];
-                    let r = self.fly(&s.links, s.added(d), Mode::InProcess).map(|f| {
+                    let r = self.fly(&s.loops, s.added(d), Mode::InProcess).map(|f| {
                         if !keep {
                             trial::remove(&f);
                         }
@@ -469,8 +469,8 @@ impl Context<'_> {
     /// Flies the margin of `s` as a process group and in process, and compares.
     fn confirm(&self, s: &Search) -> Result<Confirmation, TrialError> {
         let added = s.added(s.bracket.stable);
-        let group = self.fly(&s.links, added, Mode::Group)?;
-        let twin = self.fly(&s.links, added, Mode::InProcess)?;
+        let group = self.fly(&s.loops, added, Mode::Group)?;
+        let twin = self.fly(&s.loops, added, Mode::InProcess)?;
         let identical =
             trial::deterministic_bytes(&group.log)? == trial::deterministic_bytes(&twin.log)?;
         trial::remove(&twin);
@@ -542,10 +542,17 @@ pub fn table(r: &MarginReport) -> String {
             ""
         }
     );
+    let width = r
+        .rows
+        .iter()
+        .map(|row| row.loops.join(" + ").chars().count())
+        .max()
+        .unwrap_or(0)
+        .max(5);
     let _ = writeln!(
         out,
-        "{:<7} {:<7} {:<48} {:>10} {:>10} {:>9}  confirmed",
-        "kind", "broken", "links", "margin s", "unstable", "trials"
+        "{:<8} {:<7} {:<width$} {:>10} {:>10} {:>7}  confirmed",
+        "kind", "broken", "loops", "margin s", "unstable", "trials"
     );
     for row in &r.rows {
         let kind = match row.nominal_s {
@@ -578,8 +585,8 @@ pub fn table(r: &MarginReport) -> String {
         };
         let _ = writeln!(
             out,
-            "{kind:<7} {breaking:<7} {:<48} {:>10.4} {beyond:>10} {:>9}  {confirmed}",
-            row.links.join(" + "),
+            "{kind:<8} {breaking:<7} {:<width$} {:>10.4} {beyond:>10} {:>7}  {confirmed}",
+            row.loops.join(" + "),
             row.margin_s,
             row.trials
         );
@@ -592,7 +599,7 @@ pub fn table(r: &MarginReport) -> String {
 pub fn csv(r: &MarginReport) -> String {
     use std::fmt::Write as _;
     let mut out = String::from(
-        "kind,breaking,links,nominal_s,margin_s,first_unstable_s,trials,confirmed_stable,identical_to_in_process\n",
+        "kind,breaking,loops,nominal_s,margin_s,first_unstable_s,trials,confirmed_stable,identical_to_in_process\n",
     );
     for row in &r.rows {
         let b = match row.breaking {
@@ -614,7 +621,7 @@ pub fn csv(r: &MarginReport) -> String {
             out,
             "{},{b},{},{},{},{},{},{cs},{ci}",
             row.kind,
-            row.links.join(" "),
+            row.loops.join(" "),
             opt(row.nominal_s),
             row.margin_s,
             opt(row.first_unstable_s),
@@ -628,21 +635,25 @@ pub fn csv(r: &MarginReport) -> String {
 mod tests {
     use super::*;
     use aeroloop_schemas::{NodeRole, Topic};
+    use trial::LinkRef;
 
     #[test]
     fn link_sets_break_singly_in_pairs_and_all_each_once() {
-        let l = |t| LinkRef {
-            topic: t,
-            consumer: NodeRole::Estimator,
+        let l = |t| Loop {
+            link: LinkRef {
+                topic: t,
+                consumer: NodeRole::Estimator,
+            },
+            channel: None,
         };
         let links = [
             l(Topic::Sensors),
             l(Topic::SurfacePositions),
             l(Topic::Tick),
         ];
-        let sets = link_sets(&links, &[Breaking::Single, Breaking::Pairs, Breaking::All]);
+        let sets = loop_sets(&links, &[Breaking::Single, Breaking::Pairs, Breaking::All]);
         assert_eq!(sets.len(), 3 + 3 + 1);
-        let one = link_sets(&links[..1], &[Breaking::Single, Breaking::All]);
+        let one = loop_sets(&links[..1], &[Breaking::Single, Breaking::All]);
         assert_eq!(one.len(), 1, "one link broken singly is all of them");
     }
 }

@@ -48,6 +48,25 @@ impl std::str::FromStr for LinkRef {
     }
 }
 
+/// One loop a delay is inserted into: a link, or one channel of it (a surface's command, a
+/// measurement — one loop of a multi-axis plant).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct Loop {
+    /// The link.
+    pub link: LinkRef,
+    /// The channel (`None`: the whole sample).
+    pub channel: Option<usize>,
+}
+
+impl std::fmt::Display for Loop {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.channel {
+            None => write!(f, "{}", self.link),
+            Some(c) => write!(f, "{}[{c}]", self.link),
+        }
+    }
+}
+
 /// What a trial adds on its links, in whole base ticks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case", tag = "kind")]
@@ -74,6 +93,10 @@ pub enum TrialError {
     /// The scenario's text is not a TOML table (it loaded before, so this is unexpected).
     #[error("the scenario's TOML: {0}")]
     Toml(String),
+    /// A per-channel delay on a link that already has a model (which applies to the whole
+    /// sample): one `[[link]]` cannot say both.
+    #[error("link {0} already has a [[link]] model for the whole sample; a delay on some of its channels needs a link without one")]
+    ChannelsOnModelledLink(LinkRef),
     /// The link already has a random delay, which the jitter margin would replace.
     #[error("link {0} already has an unknown_delay; the jitter margin adds its own: remove it from the scenario or search the constant-delay margin only")]
     HasUnknownDelay(LinkRef),
@@ -109,12 +132,12 @@ pub enum TrialError {
     Criterion(#[from] CriterionError),
 }
 
-/// The scenario `original` (read from `base_dir`) with `added` on `links`, as TOML text.
+/// The scenario `original` (read from `base_dir`) with `added` on `loops`, as TOML text.
 /// Relative empirical-delay files are made absolute, so the text loads from any folder.
 pub fn scenario_text(
     original: &str,
     base_dir: &Path,
-    links: &[LinkRef],
+    loops: &[Loop],
     added: Added,
     dt_ns: u64,
 ) -> Result<String, TrialError> {
@@ -131,15 +154,33 @@ pub fn scenario_text(
     for entry in entries.iter_mut() {
         absolute_files(entry, base_dir);
     }
-    for link in links {
+    // One [[link]] per link, with the channels of its loops (none: the whole sample).
+    let mut links: Vec<(LinkRef, Vec<usize>)> = Vec::new();
+    for l in loops {
+        match links.iter_mut().find(|(r, _)| *r == l.link) {
+            Some((_, channels)) => channels.extend(l.channel),
+            None => links.push((l.link, l.channel.into_iter().collect())),
+        }
+    }
+    for (link, channels) in &links {
         let found = entries.iter().position(|e| {
             e.get("topic").and_then(toml::Value::as_str) == Some(link.topic.name())
                 && e.get("consumer").and_then(toml::Value::as_str) == Some(link.consumer.name())
         });
+        if found.is_some() && !channels.is_empty() {
+            return Err(TrialError::ChannelsOnModelledLink(*link));
+        }
         let index = found.unwrap_or_else(|| {
             let mut t = toml::Table::new();
             t.insert("topic".into(), link.topic.name().into());
             t.insert("consumer".into(), link.consumer.name().into());
+            if !channels.is_empty() {
+                let list = channels
+                    .iter()
+                    .map(|c| toml::Value::Integer(i64::try_from(*c).unwrap_or(i64::MAX)))
+                    .collect();
+                t.insert("channels".into(), toml::Value::Array(list));
+            }
             entries.push(toml::Value::Table(t));
             entries.len() - 1
         });
@@ -287,6 +328,10 @@ mod tests {
         topic: Topic::ActuatorCommand,
         consumer: NodeRole::Actuator,
     };
+    const WHOLE: Loop = Loop {
+        link: LINK,
+        channel: None,
+    };
 
     #[test]
     fn a_delay_is_added_as_a_link_or_onto_the_one_there() {
@@ -294,7 +339,7 @@ mod tests {
         let out = scenario_text(
             text,
             Path::new(""),
-            &[LINK],
+            &[WHOLE],
             Added::Delay { ticks: 37 },
             1_000_000,
         )
@@ -309,7 +354,7 @@ mod tests {
         let out = scenario_text(
             with,
             Path::new(""),
-            &[LINK],
+            &[WHOLE],
             Added::Jitter {
                 nominal_ticks: 5,
                 spread_ticks: 3,
@@ -328,12 +373,48 @@ mod tests {
     }
 
     #[test]
+    fn loops_on_channels_of_one_link_make_one_link_with_those_channels() {
+        let on = |c| Loop {
+            link: LINK,
+            channel: Some(c),
+        };
+        let out = scenario_text(
+            "",
+            Path::new(""),
+            &[on(0), on(2)],
+            Added::Delay { ticks: 5 },
+            1_000_000,
+        )
+        .expect("edited");
+        let doc: toml::Table = out.parse().expect("toml");
+        let links = doc["link"].as_array().expect("links");
+        assert_eq!(links.len(), 1, "{out}");
+        let channels: Vec<i64> = links[0]["channels"]
+            .as_array()
+            .expect("channels")
+            .iter()
+            .filter_map(toml::Value::as_integer)
+            .collect();
+        assert_eq!(channels, [0, 2]);
+        let modelled = "[[link]]\ntopic = \"actuator_command\"\nconsumer = \"actuator\"\nknown_delay_s = 0.01\n";
+        let e = scenario_text(
+            modelled,
+            Path::new(""),
+            &[on(1)],
+            Added::Delay { ticks: 5 },
+            1_000_000,
+        )
+        .expect_err("refused");
+        assert!(e.to_string().contains("actuator_command:actuator"), "{e}");
+    }
+
+    #[test]
     fn jitter_on_a_link_with_a_random_delay_is_refused_by_name() {
         let with = "[[link]]\ntopic = \"actuator_command\"\nconsumer = \"actuator\"\nunknown_delay = { kind = \"constant\", delay_s = 0.001 }\n";
         let e = scenario_text(
             with,
             Path::new(""),
-            &[LINK],
+            &[WHOLE],
             Added::Jitter {
                 nominal_ticks: 0,
                 spread_ticks: 3,

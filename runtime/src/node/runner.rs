@@ -21,6 +21,39 @@ pub struct Produced {
     pub heartbeat: Heartbeat,
 }
 
+/// Whether link `i` models some channels only and the frame its producer made for `k` without
+/// the model — whose other channels the node is given — may still come.
+fn awaits_undelayed(topology: &Topology, i: usize, link: &Link, k: u64, inbox: &Inbox) -> bool {
+    topology.channels(i) != 0 && !inbox.arrived(link.topic, topology.release(link, k))
+}
+
+/// Makes a channel link's input: the undelayed sample with the modelled channels taken from the
+/// sample the model released (held, if nothing new came). Before the model has released
+/// anything, those channels read 0 — what a consumer without any input starts from.
+struct Splicer<'a> {
+    topic: Topic,
+    channels: u64,
+    undelayed: &'a Inputs,
+}
+
+impl VisitMut<Latest> for Splicer<'_> {
+    type Error = Infallible;
+    fn visit<T: DataSample>(&mut self, slot: &mut Option<T>) -> Result<(), Infallible> {
+        if T::TOPIC != self.topic {
+            return Ok(());
+        }
+        if let Some(undelayed) = self.undelayed.get::<T>() {
+            let mut merged = *undelayed;
+            match slot {
+                Some(delayed) => merged.splice_channels(delayed, self.channels),
+                None => merged.splice_channels(&T::default(), self.channels),
+            }
+            *slot = Some(merged);
+        }
+        Ok(())
+    }
+}
+
 /// Per-topic sequence counters of one publisher node.
 #[derive(Debug, Clone, Copy, Default)]
 struct Sequences {
@@ -92,6 +125,9 @@ pub struct NodeRunner {
     hop_frames: [u64; HOP_TOPICS],
     /// Per link of the topology (same index), what it gave at the node's last step.
     seen: [Seen; MAX_LINKS],
+    /// For links whose model applies to some channels only: the sample the link releases
+    /// without its model, whose other channels the node is given.
+    undelayed: Inputs,
 }
 
 impl core::fmt::Debug for NodeRunner {
@@ -143,6 +179,7 @@ impl NodeRunner {
             hops: [0; HOP_TOPICS],
             hop_frames: [u64::MAX; HOP_TOPICS],
             seen: [Seen::NONE; MAX_LINKS],
+            undelayed: Inputs::default(),
         }
     }
 
@@ -216,8 +253,10 @@ impl NodeRunner {
     /// or can no longer arrive (lost on the network or on the way): nothing to wait for.
     #[must_use]
     pub fn ready(&self, topology: &Topology, tick: &Tick, inbox: &Inbox) -> bool {
-        self.own_links(topology)
-            .all(|(i, link)| !self.awaits(i, link, tick, inbox))
+        self.own_links(topology).all(|(i, link)| {
+            !self.awaits(i, link, tick, inbox)
+                && !awaits_undelayed(topology, i, link, tick.header.frame, inbox)
+        })
     }
 
     /// What link `i` gives the node in frame `k` of `tick`, latched into the inputs, and what
@@ -265,6 +304,17 @@ impl NodeRunner {
                 matches!(latch, Latch::Fresh { .. })
             },
         };
+        let channels = topology.channels(i);
+        if channels != 0 {
+            // The model delays some channels only: the others are the sample the link releases
+            // without its model (looked up like an unmodelled link's).
+            let _ = inbox.latch(link.topic, Some(newest), &mut self.undelayed);
+            let Ok(()) = self.latched.visit_mut(&mut Splicer {
+                topic: link.topic,
+                channels,
+                undelayed: &self.undelayed,
+            });
+        }
         // The tick says a frame due now was lost: whatever the node holds, it is told (a frame
         // delivered since its last step, if any, is latched all the same).
         if entry.is_some_and(|e| e.modelled() && e.status == link_status::LOST) {

@@ -417,6 +417,16 @@ impl Topology {
         self.network.get(i).is_some_and(Option::is_some)
     }
 
+    /// The channels link `i`'s network model applies to, bit i for channel i; 0 when it applies
+    /// to the whole sample (or the link has no model).
+    #[must_use]
+    pub fn channels(&self, i: usize) -> u64 {
+        self.network
+            .get(i)
+            .and_then(Option::as_ref)
+            .map_or(0, |n| n.plan.channels())
+    }
+
     /// The run's seed, as the link models use it.
     #[must_use]
     pub fn seed(&self) -> u64 {

@@ -201,6 +201,11 @@ pub struct LinkSpec {
     /// `[[link.change]]`: scheduled changes, in time order.
     #[serde(default)]
     pub change: Vec<ChangeSpec>,
+    /// The channels the model applies to — a sample's elements by index (a surface's command, a
+    /// measurement): these arrive as the model says, the others as without a model, so a delay
+    /// can be put into one loop of a multi-axis plant. Default: the whole sample.
+    #[serde(default)]
+    pub channels: Vec<usize>,
 }
 
 /// What a link plan is checked against: the run.
@@ -272,6 +277,8 @@ pub struct LinkPlan {
     pub(super) phases: Vec<Phase>,
     /// The topic's sample size, bytes.
     pub(super) sample_bytes: usize,
+    /// The channels the model applies to, bit i for channel i; 0: the whole sample.
+    pub(super) channels: u64,
 }
 
 impl LinkPlan {
@@ -285,6 +292,12 @@ impl LinkPlan {
     #[must_use]
     pub fn consumer(&self) -> NodeRole {
         self.consumer
+    }
+
+    /// The channels the model applies to, bit i for channel i; 0: the whole sample.
+    #[must_use]
+    pub fn channels(&self) -> u64 {
+        self.channels
     }
 }
 
@@ -307,6 +320,7 @@ impl LinkSpec {
             bus: None,
             cut: Vec::new(),
             change: Vec::new(),
+            channels: Vec::new(),
         }
     }
 
@@ -336,6 +350,14 @@ impl LinkSpec {
                 out.push(LinkConfigError::new(
                     format!("cut[{i}].until_s"),
                     format!("must be after from_s ({} s), got {}", c.from_s, c.until_s),
+                ));
+            }
+        }
+        for (i, c) in self.channels.iter().enumerate() {
+            if self.channels[..i].contains(c) {
+                out.push(LinkConfigError::new(
+                    format!("channels[{i}]"),
+                    format!("channel {c} is listed twice"),
                 ));
             }
         }
@@ -503,6 +525,27 @@ impl LinkSpec {
                 ));
             }
         }
+        let capacity = channel_capacity(self.topic);
+        if !self.channels.is_empty() && capacity == 0 {
+            out.push(LinkConfigError::new(
+                "channels",
+                format!(
+                    "{} samples have no channels: the model applies to the whole sample",
+                    self.topic.name()
+                ),
+            ));
+        }
+        for (i, c) in self.channels.iter().enumerate() {
+            if capacity > 0 && *c >= capacity {
+                out.push(LinkConfigError::new(
+                    format!("channels[{i}]"),
+                    format!(
+                        "channel {c} is beyond the {capacity} a {} sample carries",
+                        self.topic.name()
+                    ),
+                ));
+            }
+        }
         for (i, c) in self.cut.iter().enumerate() {
             if c.from_s > ctx.duration_s {
                 out.push(LinkConfigError::new(
@@ -530,6 +573,7 @@ impl LinkSpec {
                 .collect(),
             phases,
             sample_bytes,
+            channels: self.channels.iter().fold(0, |m, c| m | (1 << c)),
         })
     }
 }
@@ -653,4 +697,26 @@ pub fn sample_bytes(topic: Topic) -> usize {
     let mut v = SizeOf { topic, bytes: 0 };
     let Ok(()) = Inputs::default().visit(&mut v);
     v.bytes
+}
+
+/// How many channels `topic`'s sample carries ([`aeroloop_schemas::Channels::CHANNELS`]; 0 for a topic whose
+/// samples are one piece, or that carries no data samples).
+#[must_use]
+pub fn channel_capacity(topic: Topic) -> usize {
+    struct Capacity {
+        topic: Topic,
+        channels: usize,
+    }
+    impl Visit<Latest> for Capacity {
+        type Error = Infallible;
+        fn visit<T: DataSample>(&mut self, _: &Option<T>) -> Result<(), Infallible> {
+            if T::TOPIC == self.topic {
+                self.channels = T::CHANNELS;
+            }
+            Ok(())
+        }
+    }
+    let mut v = Capacity { topic, channels: 0 };
+    let Ok(()) = Inputs::default().visit(&mut v);
+    v.channels
 }

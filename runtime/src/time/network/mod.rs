@@ -49,8 +49,8 @@ mod tests;
 
 pub use bus::{BusSpec, SlotSpec};
 pub use config::{
-    check_links, sample_bytes, ChangeSpec, CutSpec, LinkConfigError, LinkContext, LinkPlan,
-    LinkSpec, Policy,
+    channel_capacity, check_links, sample_bytes, ChangeSpec, CutSpec, LinkConfigError, LinkContext,
+    LinkPlan, LinkSpec, Policy,
 };
 pub use delay::{parse_empirical, read_empirical, DelaySpec, EmpiricalError};
 pub use generator::{Generator, Purpose};

@@ -760,3 +760,43 @@ fn links_must_name_a_topic_and_consumer_the_topology_has() {
         ]
     );
 }
+
+#[test]
+fn channels_are_checked_against_the_sample_and_become_a_mask() {
+    let mut spec = command();
+    spec.known_delay_s = 0.01;
+    spec.channels = vec![0, 2];
+    let plan = spec.plan(&ctx(1_000_000, 1.0)).expect("valid");
+    assert_eq!(plan.channels(), 0b101);
+    assert_eq!(
+        command()
+            .plan(&ctx(1_000_000, 1.0))
+            .expect("valid")
+            .channels(),
+        0
+    );
+
+    spec.channels = vec![1, 1, 8];
+    let keys: Vec<String> = spec
+        .plan(&ctx(1_000_000, 1.0))
+        .expect_err("refused")
+        .into_iter()
+        .map(|e| e.key)
+        .collect();
+    assert_eq!(keys, ["channels[1]"], "values first: the duplicate");
+    spec.channels = vec![1, 8];
+    let errors = spec.plan(&ctx(1_000_000, 1.0)).expect_err("refused");
+    assert_eq!(errors.len(), 1);
+    assert_eq!(errors[0].key, "channels[1]");
+    assert!(errors[0].reason.contains("beyond the 8"), "{}", errors[0]);
+
+    let mut telemetry = LinkSpec::ideal(Topic::ControllerTelemetry, NodeRole::Logger);
+    telemetry.channels = vec![0];
+    let errors = telemetry.plan(&ctx(1_000_000, 1.0)).expect_err("refused");
+    assert_eq!(errors[0].key, "channels");
+    assert_eq!(
+        channel_capacity(Topic::Sensors),
+        aeroloop_schemas::MAX_STATES
+    );
+    assert_eq!(channel_capacity(Topic::Tick), 0);
+}
