@@ -65,9 +65,42 @@ const RING: usize = 6;
 const RING_WARMUP: u64 = 500;
 /// The issue's target for the pinned group: tick period ≤ this many raw one-way hops.
 const TARGET_HOPS: f64 = 3.0;
+/// The NCS issue's target: link models on every link cost under this share of the throughput.
+const TARGET_NETWORK_SLOWDOWN: f64 = 0.10;
+
+/// A random delay and loss on every data link of scalar-ocm (the modes "with link models").
+const LINK_MODELS: &str = r#"
+[[link]]
+topic = "sensors"
+consumer = "estimator"
+unknown_delay = { kind = "uniform", min_s = 0.0, max_s = 0.003 }
+loss = { kind = "bernoulli", p = 0.01 }
+
+[[link]]
+topic = "estimate"
+consumer = "controller"
+known_delay_s = 0.001
+unknown_delay = { kind = "exponential", mean_s = 0.002 }
+max_delay_s = 0.02
+loss = { kind = "gilbert_elliott", p_good_to_bad = 0.01, p_bad_to_good = 0.3, loss_good = 0.0, loss_bad = 0.5 }
+
+[[link]]
+topic = "actuator_command"
+consumer = "actuator"
+unknown_delay = { kind = "uniform", min_s = 0.0, max_s = 0.003 }
+loss = { kind = "bernoulli", p = 0.01 }
+
+[[link]]
+topic = "surface_positions"
+consumer = "plant"
+unknown_delay = { kind = "uniform", min_s = 0.0, max_s = 0.002 }
+loss = { kind = "bernoulli", p = 0.01 }
+"#;
 
 struct Mode {
     name: String,
+    /// Fly the scenario with [`LINK_MODELS`] on every link.
+    network: bool,
     /// The arguments of `aeroloop run`.
     args: Vec<String>,
     /// The ring beside it, if any.
@@ -244,16 +277,31 @@ fn bench() {
     let modes = [
         Mode {
             name: format!("multi-process, all nodes pinned to CPU {cpu}"),
+            network: false,
             args: vec!["--pin-all".into(), cpu.to_string()],
             ring: Some(Placement::OneCore),
         },
         Mode {
             name: "multi-process, unpinned".into(),
+            network: false,
             args: vec![],
             ring: Some(Placement::Unpinned),
         },
         Mode {
             name: "in-process (one thread)".into(),
+            network: false,
+            args: vec!["--in-process".into()],
+            ring: None,
+        },
+        Mode {
+            name: format!("  the same, pinned to CPU {cpu}, link models"),
+            network: true,
+            args: vec!["--pin-all".into(), cpu.to_string()],
+            ring: None,
+        },
+        Mode {
+            name: "  the same, in-process, link models".into(),
+            network: true,
             args: vec!["--in-process".into()],
             ring: None,
         },
@@ -265,18 +313,20 @@ fn bench() {
     assert!(text.contains("duration_s = 100.0"));
     let dir = Scratch(std::env::temp_dir().join(format!("aeroloop-bench-{}", std::process::id())));
     std::fs::create_dir_all(&dir.0).expect("bench dir");
-    let scenario = |name: &str, s: f64| {
+    let scenario = |name: &str, s: f64, network: bool| {
         let path = dir.0.join(name);
-        std::fs::write(
-            &path,
-            text.replace("duration_s = 100.0", &format!("duration_s = {s:?}")),
-        )
-        .expect("write");
+        let mut t = text.replace("duration_s = 100.0", &format!("duration_s = {s:?}"));
+        if network {
+            t.push_str(LINK_MODELS);
+        }
+        std::fs::write(&path, t).expect("write");
         path
     };
-    let full = scenario("scalar-ocm.toml", seconds);
+    let full = scenario("scalar-ocm.toml", seconds, false);
+    let full_net = scenario("scalar-ocm-net.toml", seconds, true);
     // One base period: two ticks, everything else a run pays (start-up, join, teardown).
-    let brief = scenario("scalar-ocm-brief.toml", 0.001);
+    let brief = scenario("scalar-ocm-brief.toml", 0.001, false);
+    let brief_net = scenario("scalar-ocm-net-brief.toml", 0.05, true);
     let ring_iterations = (seconds * 1000.0).round().max(1.0) as u64;
 
     let pid = std::process::id() % 10_000_000;
@@ -284,8 +334,13 @@ fn bench() {
     for round in 0..rounds {
         for (i, (mode, row)) in modes.iter().zip(rows.iter_mut()).enumerate() {
             // Every child its own run id: lockstep `l…`, ring `r…`; baseline `b`, measured `m`.
-            let base = measure(&brief, &dir.0, mode, &format!("l{pid}-{round}-{i}b"));
-            let run = measure(&full, &dir.0, mode, &format!("l{pid}-{round}-{i}m"));
+            let (brief, full) = if mode.network {
+                (&brief_net, &full_net)
+            } else {
+                (&brief, &full)
+            };
+            let base = measure(brief, &dir.0, mode, &format!("l{pid}-{round}-{i}b"));
+            let run = measure(full, &dir.0, mode, &format!("l{pid}-{round}-{i}m"));
             let wake = per_event(run.switches, run.ticks, base.switches, base.ticks)
                 .expect("the run has more ticks than its baseline");
             eprintln!(
@@ -370,6 +425,21 @@ fn bench() {
             tick_p50_ns(row, 0.99) / 1e3,
             median(row.wall_s.clone()),
             med / in_process
+        );
+    }
+
+    // What the link models cost: each networked mode against its plain twin, same sitting.
+    println!();
+    for (net, plain) in [(3, 0), (4, 2)] {
+        let ratio = median(rows[net].ticks_per_s.clone()) / median(rows[plain].ticks_per_s.clone());
+        let slowdown = 1.0 - ratio;
+        println!(
+            "link models on every link ({}): {:.4} × the throughput without, {:.1} % slower — target under {:.0} %: {}",
+            modes[plain].name,
+            ratio,
+            100.0 * slowdown,
+            100.0 * TARGET_NETWORK_SLOWDOWN,
+            if slowdown < TARGET_NETWORK_SLOWDOWN { "met" } else { "NOT met" }
         );
     }
 

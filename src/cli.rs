@@ -257,6 +257,9 @@ struct MarginArgs {
     /// A last-window peak at or below this is stable whatever the ratio.
     #[arg(long, default_value_t = 1e-9)]
     floor: f64,
+    /// A last-window peak above this is unstable whatever the ratio (a bounded limit cycle).
+    #[arg(long)]
+    ceiling: Option<f64>,
     /// Do not count a tripped adaptive law (adaptation switched off) as unstable.
     #[arg(long)]
     allow_adaptation_off: bool,
@@ -750,7 +753,11 @@ fn margin(args: &MarginArgs) -> ExitCode {
         Ok(s) => s,
         Err(e) => return bad_input(e),
     };
-    for (name, v) in [("--growth", args.growth), ("--floor", args.floor)] {
+    for (name, v) in [
+        ("--growth", args.growth),
+        ("--floor", args.floor),
+        ("--ceiling", args.ceiling.unwrap_or(0.0)),
+    ] {
         if !(v.is_finite() && v >= 0.0) {
             return bad_input(format!("{name} {v}: must be finite and >= 0"));
         }
@@ -781,6 +788,7 @@ fn margin(args: &MarginArgs) -> ExitCode {
             window_s: args.window.unwrap_or(duration / 4.0),
             growth: args.growth,
             floor: args.floor,
+            ceiling: args.ceiling,
             adaptation_off_is_unstable: !args.allow_adaptation_off,
         },
         max_delay_s: args.max_delay.unwrap_or((duration / 4.0).min(1.0)),

@@ -4,7 +4,8 @@
 //! tripped (adaptation switched off: the law diverged — unless the caller allows it), or when
 //! the peak of the watched signal over the run's last window is more than `growth` times its
 //! peak over the window before ("growth of a late-window peak"). A late peak below `floor` is
-//! stable whatever the ratio: a loop decayed to rounding noise has nothing left to grow.
+//! stable whatever the ratio: a loop decayed to rounding noise has nothing left to grow; a late
+//! peak above `ceiling`, if one is given, is unstable whatever the ratio.
 //!
 //! Why a window ratio rather than a threshold on the signal: at the margin the loop oscillates
 //! with constant amplitude, just below it the oscillation decays and just above it grows, so the
@@ -171,6 +172,10 @@ pub struct Criterion {
     pub growth: f64,
     /// A late peak at or below this is stable whatever the ratio.
     pub floor: f64,
+    /// A late peak above this is unstable whatever the ratio (a loop caught in a bounded limit
+    /// cycle — saturated surfaces, projected estimates — grows no more, yet has left the
+    /// envelope).
+    pub ceiling: Option<f64>,
     /// Whether a tripped adaptive law (adaptation switched off) counts as unstable.
     pub adaptation_off_is_unstable: bool,
 }
@@ -271,6 +276,12 @@ impl Criterion {
             // The run ended before the late window (the group stopped early).
             return Ok(unstable("no sample in the late window".into()));
         }
+        if let Some(c) = self.ceiling.filter(|c| late.peak > *c) {
+            return Ok(unstable(format!(
+                "late peak {:.3e} above the ceiling {c:e}",
+                late.peak
+            )));
+        }
         if late.peak <= self.floor {
             return Ok(Verdict {
                 stable: true,
@@ -318,6 +329,7 @@ mod tests {
             window_s: 1.0,
             growth: 1.0,
             floor: 1e-9,
+            ceiling: None,
             adaptation_off_is_unstable: true,
         }
     }
@@ -387,6 +399,22 @@ mod tests {
         };
         let v = lenient
             .verdict(&peak(&[0.1]), &peak(&[1.0]), true, false)
+            .expect("classified");
+        assert!(v.stable, "{v:?}");
+    }
+
+    #[test]
+    fn a_late_peak_over_the_ceiling_is_unstable_however_it_grows() {
+        let c = Criterion {
+            ceiling: Some(0.5),
+            ..criterion()
+        };
+        let v = c
+            .verdict(&peak(&[0.9]), &peak(&[1.0]), false, false)
+            .expect("classified");
+        assert!(!v.stable && v.reason.contains("ceiling"), "{v:?}");
+        let v = c
+            .verdict(&peak(&[0.4]), &peak(&[1.0]), false, false)
             .expect("classified");
         assert!(v.stable, "{v:?}");
     }

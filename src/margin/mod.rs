@@ -530,12 +530,15 @@ pub fn table(r: &MarginReport) -> String {
     );
     let _ = writeln!(
         out,
-        "criterion: {} — unstable when its peak over the last {} s exceeds {} × the {} s before (floor {:e}){}",
+        "criterion: {} — unstable when its peak over the last {} s exceeds {} × the {} s before (floor {:e}){}{}",
         r.criterion.signal,
         r.criterion.window_s,
         r.criterion.growth,
         r.criterion.window_s,
         r.criterion.floor,
+        r.criterion
+            .ceiling
+            .map_or(String::new(), |c| format!(" or exceeds {c}")),
         if r.criterion.adaptation_off_is_unstable {
             ", or the adaptive law trips"
         } else {

@@ -20,6 +20,9 @@ use core::convert::Infallible;
 /// frame): what links without a network model need, with room to spare.
 pub const HISTORY: usize = 16;
 
+/// A ring slot that holds no sample.
+const EMPTY: u64 = u64::MAX;
+
 /// What arrived for one upstream frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Arrival {
@@ -35,7 +38,6 @@ enum Arrival {
 /// One remembered upstream sample and what became of it.
 #[derive(Debug, Clone, Copy)]
 struct Entry<T> {
-    frame: u64,
     arrival: Arrival,
     sample: T,
     /// The consumer's CLOCK_MONOTONIC when it took the sample from its subscriber (0: not stamped).
@@ -46,6 +48,11 @@ struct Entry<T> {
 #[derive(Debug, Clone)]
 pub struct History<T: Sample> {
     ring: Box<[Option<Entry<T>>]>,
+    /// The frame of each ring slot ([`EMPTY`]: none), kept apart so that a lookup walks a few
+    /// cache lines of frame numbers rather than the samples themselves (a whole sample per
+    /// slot): a delayed link looks several frames back, and a frame not yet in is looked for
+    /// through the whole ring, on every wake-up, with the caches cold.
+    frames: Box<[u64]>,
     next: usize,
     /// The newest frame received: a producer publishes in frame order, so a frame older than this
     /// that is not in the ring will never arrive.
@@ -64,6 +71,7 @@ impl<T: Sample> History<T> {
     pub fn with_depth(depth: usize) -> Self {
         History {
             ring: vec![None; depth.max(1)].into_boxed_slice(),
+            frames: vec![EMPTY; depth.max(1)].into_boxed_slice(),
             next: 0,
             newest: None,
         }
@@ -77,11 +85,11 @@ impl<T: Sample> History<T> {
 
     fn insert(&mut self, frame: u64, arrival: Arrival, sample: T, received_ns: u64) {
         self.ring[self.next] = Some(Entry {
-            frame,
             arrival,
             sample,
             received_ns,
         });
+        self.frames[self.next] = frame;
         self.next = (self.next + 1) % self.ring.len();
         self.newest = Some(self.newest.map_or(frame, |n| n.max(frame)));
     }
@@ -96,13 +104,19 @@ impl<T: Sample> History<T> {
     /// newest back: a released frame is most often a recent one, and a long history is then
     /// not walked through.
     fn find(&self, frame: u64) -> Option<(Arrival, T, u64)> {
-        let (older, newer) = self.ring.split_at(self.next);
-        newer
-            .iter()
-            .chain(older)
-            .rev()
-            .flatten()
-            .find(|e| e.frame == frame)
+        if frame == EMPTY {
+            return None;
+        }
+        let (older, newer) = self.frames.split_at(self.next);
+        // Newest first: the slots before `next`, backwards, then the rest, backwards.
+        let at = older.iter().rposition(|f| *f == frame).or_else(|| {
+            newer
+                .iter()
+                .rposition(|f| *f == frame)
+                .map(|i| i + self.next)
+        })?;
+        self.ring[at]
+            .as_ref()
             .map(|e| (e.arrival, e.sample, e.received_ns))
     }
 }
