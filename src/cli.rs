@@ -291,6 +291,13 @@ struct MarginArgs {
     /// The base of every trial's run id (default generated).
     #[arg(long)]
     run_id: Option<String>,
+    /// Change the scenario before the search: KEY=VALUE, a dotted key and a TOML value (e.g.
+    /// controller.l1.gamma=1e4); repeatable.
+    #[arg(long = "set")]
+    set: Vec<String>,
+    /// Remove a key of the scenario before the search (e.g. controller.l1.lipschitz); repeatable.
+    #[arg(long = "unset")]
+    unset: Vec<String>,
 }
 
 // The arguments of `aeroloop bench-peer`, handed unparsed to the bench engine's peer.
@@ -769,6 +776,14 @@ fn margin(args: &MarginArgs) -> ExitCode {
         Ok(r) => r,
         Err(e) => return bad_input(format!("--run-id: {e}")),
     };
+    let mut overrides = Vec::new();
+    for s in &args.set {
+        match margin::trial::Override::set(s) {
+            Ok(o) => overrides.push(o),
+            Err(e) => return bad_input(e),
+        }
+    }
+    overrides.extend(args.unset.iter().map(|k| margin::trial::Override::unset(k)));
     let duration = loaded.value.run.duration_s;
     let jobs = args.jobs.unwrap_or_else(|| {
         std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
@@ -799,6 +814,7 @@ fn margin(args: &MarginArgs) -> ExitCode {
         keep_trials: args.keep_trials,
         progress: true,
         run_base,
+        overrides,
     };
     let report = match margin::find(&args.scenario, &opts) {
         Ok(r) => r,

@@ -76,6 +76,8 @@ pub struct MarginOptions {
     pub progress: bool,
     /// The base of every trial's run id (default generated).
     pub run_base: Option<RunId>,
+    /// Changes to the scenario before anything is flown (`--set`, `--unset`).
+    pub overrides: Vec<trial::Override>,
 }
 
 /// What the confirmation of one margin found.
@@ -214,7 +216,33 @@ fn loop_sets(links: &[Loop], breaking: &[Breaking]) -> Vec<(Breaking, Vec<Loop>)
 /// Finds the margins of the scenario at `path` as `opts` asks.
 pub fn find(path: &Path, opts: &MarginOptions) -> Result<MarginReport, MarginError> {
     let started = std::time::Instant::now();
-    let loaded = scenario::load(path).map_err(|e| MarginError::Options(format!("{e}")))?;
+    std::fs::create_dir_all(&opts.work_dir).map_err(|source| MarginError::WorkDir {
+        path: opts.work_dir.clone(),
+        source,
+    })?;
+    // The scenario as searched: the file, or with the overrides applied — written beside the
+    // trials and loaded (checked) like any scenario, so a bad override is refused by its key.
+    let searched = if opts.overrides.is_empty() {
+        path.to_path_buf()
+    } else {
+        let original = std::fs::read_to_string(path)
+            .map_err(|e| MarginError::Options(format!("{}: {e}", path.display())))?;
+        let text =
+            trial::apply_overrides(&original, &opts.overrides).map_err(MarginError::Options)?;
+        let at = opts.work_dir.join("scenario.toml");
+        std::fs::write(&at, text).map_err(|source| MarginError::WorkDir {
+            path: at.clone(),
+            source,
+        })?;
+        at
+    };
+    let loaded = scenario::load(&searched).map_err(|e| MarginError::Options(format!("{e}")))?;
+    crate::wiring::all_cores(&loaded.value).map_err(|e| {
+        MarginError::Options(format!(
+            "{}: the blocks cannot be built: {e:#}",
+            searched.display()
+        ))
+    })?;
     let s = &loaded.value;
     let topology = s
         .topology()
@@ -263,10 +291,6 @@ pub fn find(path: &Path, opts: &MarginOptions) -> Result<MarginReport, MarginErr
             )))
         }
     };
-    std::fs::create_dir_all(&opts.work_dir).map_err(|source| MarginError::WorkDir {
-        path: opts.work_dir.clone(),
-        source,
-    })?;
     let base_dir = path
         .parent()
         .map(|p| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()))
