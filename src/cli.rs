@@ -47,7 +47,7 @@ enum Cmd {
     BenchPeer(BenchPeerArgs),
     /// Find the time-delay margin (and the jitter margin) of a scenario's loop by simulation:
     /// a delay added on chosen links, bisected between stable and unstable, on every core.
-    Margin(MarginArgs),
+    Margin(Box<MarginArgs>),
 }
 
 #[derive(Debug, Subcommand)]
