@@ -533,31 +533,30 @@ impl Scenario {
         out
     }
 
-    /// Every design that depends on a node's period, checked again at every other period its
-    /// rate schedule gives it: the scenario as it would be with that divider from the start is
-    /// validated, and what it refuses there (and not at the first period) is reported at the
-    /// schedule entry that brings the period in, naming the node, the period and the check.
-    /// One node's schedule at a time (the others at their first divider).
+    /// Every frame at which some node's rate group changes, the whole scenario as it is from then
+    /// on is checked — each node at the divider in force, so nodes scheduled together (a MIAC
+    /// controller and its estimator) are checked together. A problem is keyed to the schedule
+    /// entry of the first node changing at that frame.
     fn check_scheduled_periods(&self, base_dir: &Path) -> Vec<ValueError> {
+        let rate = self.scheduler.base_rate_hz;
         let mut out = Vec::new();
+        let mut checked: Vec<u64> = Vec::new();
         for role in NODE_ROLES {
-            let node = self.nodes.get(role);
-            for divider in node.dividers().into_iter().skip(1) {
-                let Some(i) = node
-                    .rate_schedule
-                    .iter()
-                    .position(|s| s.rate_divider == divider)
-                else {
+            for (i, step) in self.nodes.get(role).rate_schedule.iter().enumerate() {
+                let frame = step.frame(rate);
+                if checked.contains(&frame) {
                     continue;
-                };
-                let at = self.at_divider(role, divider);
+                }
+                checked.push(frame);
+                let at = self.at_frame(frame);
                 let period = at.period_s(role);
+                let divider = step.rate_divider;
                 for e in at.validate_in(base_dir) {
                     out.push(ValueError::new(
                         format!("nodes.{role}.rate_schedule[{i}].rate_divider"),
                         format!(
-                            "at the {role}'s period of {period} s (rate_divider {divider}) the design is refused: {}: {}",
-                            e.key, e.reason
+                            "at the {role}'s period of {period} s (rate_divider {divider}, from {} s) the design is refused: {}: {}",
+                            step.at_s, e.key, e.reason
                         ),
                     ));
                 }
@@ -566,15 +565,31 @@ impl Scenario {
         out
     }
 
-    /// This scenario as it would be with `role` at `divider` from the start and no rate
-    /// schedule on any node: what a core designed for one period is built and checked from.
+    /// This scenario as it is from base frame `frame` on, frozen: every node at the rate divider
+    /// in force at that frame and no rate schedule — what a core designed for one period is built
+    /// and checked from.
     #[must_use]
-    pub fn at_divider(&self, role: NodeRole, divider: u32) -> Scenario {
+    pub fn at_frame(&self, frame: u64) -> Scenario {
+        let rate = self.scheduler.base_rate_hz;
         let mut s = self.clone();
         for r in NODE_ROLES {
-            s.nodes.get_mut(r).rate_schedule.clear();
+            let node = s.nodes.get_mut(r);
+            if let Some(step) = node
+                .rate_schedule
+                .iter()
+                .rev()
+                .find(|st| st.frame(rate) <= frame)
+            {
+                node.rate_divider = step.rate_divider;
+            }
+            node.rate_schedule.clear();
         }
-        s.nodes.get_mut(role).rate_divider = divider;
+        // The inner loop states its design period; from `frame` on it is designed at the
+        // controller's period then in force (`period_s` is the first period's).
+        let period = s.period_s(NodeRole::Controller);
+        if let ControllerConfig::InnerLoop(c) = &mut s.controller {
+            c.inner_loop.period_s = period;
+        }
         s
     }
 

@@ -39,7 +39,7 @@ pub fn core_for(role: NodeRole, s: &Scenario) -> anyhow::Result<Box<dyn StepCore
     let rate = s.scheduler.base_rate_hz;
     let mut groups = vec![(0, s.period_s(role), single_core(role, s)?)];
     for (i, step) in node.rate_schedule.iter().enumerate() {
-        let at = s.at_divider(role, step.rate_divider);
+        let at = s.at_frame(step.frame(rate));
         let period = at.period_s(role);
         let core = single_core(role, &at).map_err(|e| {
             anyhow::anyhow!(

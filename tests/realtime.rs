@@ -288,3 +288,72 @@ fn which(tool: &str) -> Option<std::path::PathBuf> {
         .map(|d| std::path::Path::new(d).join(tool))
         .find(|p| p.is_file())
 }
+
+/// Per tick frame, its link table: (topic, consumer, released frame, status, delay ticks).
+type LinkTable = Vec<(u16, u16, u64, u16, u64)>;
+
+fn link_tables(log: &std::path::Path) -> std::collections::BTreeMap<u64, LinkTable> {
+    let mut reader = LogReader::open(log).expect("log");
+    let mut out = std::collections::BTreeMap::new();
+    for e in reader.records() {
+        if let Record::Tick(t) = e.expect("record").record {
+            let table = t
+                .links()
+                .iter()
+                .map(|l| (l.topic, l.consumer, l.frame, l.status, l.delay_ticks))
+                .collect();
+            out.insert(t.header.frame, table);
+        }
+    }
+    out
+}
+
+#[test]
+fn a_rate_schedule_and_link_models_fly_in_real_time_with_the_lockstep_releases() {
+    let _one = serial();
+    let dir = scratch("rt-ncs");
+    // Study 003's NCS case shortened: the 1 ms -> 10 ms switch (and the pitch break) at 1.5 s.
+    let text =
+        std::fs::read_to_string(root().join("deploy/ncs-sampling-switch.toml")).expect("deploy");
+    let short = text
+        .replace("duration_s = 30.0", "duration_s = 3.0")
+        .replace(
+            "at_s = 10.0, rate_divider = 10",
+            "at_s = 1.5, rate_divider = 10",
+        )
+        .replace("changes = [{ t = 10.0,", "changes = [{ t = 1.5,");
+    assert_eq!(
+        short.matches("at_s = 1.5").count(),
+        2,
+        "both schedules moved"
+    );
+    let lockstep = run_ok(&dir, "lockstep", &short, &[]);
+    let rt = run_ok(&dir, "realtime", &short, &["--realtime"]);
+    let s = Summary::from_path(&rt).expect("summary");
+    assert_eq!(s.mode, "realtime");
+
+    // Every tick the real-time scheduler issued carries the releases the lockstep one computed
+    // for that frame: the same seeded models, stepped through skipped ticks too.
+    let (want, got) = (link_tables(&lockstep), link_tables(&rt));
+    assert!(got.len() > 2900, "{} ticks issued", got.len());
+    for (frame, table) in &got {
+        assert_eq!(Some(table), want.get(frame), "frame {frame}");
+    }
+    // The controller runs every tick before the switch and every 10th from tick 1500 on.
+    let mut reader = LogReader::open(&rt).expect("log");
+    let mut commands = Vec::new();
+    for e in reader.records() {
+        if let Record::ActuatorCommand(c) = e.expect("record").record {
+            commands.push(c.header.frame);
+        }
+    }
+    assert!(
+        commands.iter().any(|f| *f < 1500 && f % 10 != 0),
+        "1 ms before the switch"
+    );
+    let after: Vec<u64> = commands.iter().copied().filter(|f| *f >= 1500).collect();
+    assert!(
+        !after.is_empty() && after.iter().all(|f| f % 10 == 0),
+        "{after:?}"
+    );
+}
