@@ -102,6 +102,43 @@ fn node_aborting_mid_run_stops_the_group() {
 }
 
 #[test]
+fn the_scheduler_failing_at_start_up_or_mid_run_stops_the_group_with_the_cause_named() {
+    // A `[[fault]]` of the scheduler was once accepted and silently ignored.
+    let (path, dir) = scenario(
+        "fault-scheduler-start",
+        "[[fault]]\nnode = \"scheduler\"\nkind = \"fail_at_start\"",
+    );
+    let guard = RunGuard::new("fschedstart");
+    let log = dir.join("run.alog");
+    let out = run(&path, &guard.run, &log, &[]);
+    failed_with_readable_log(&out, "scheduler", "exit code 1", &log, 0..1);
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("injected fault FailAtStart"),
+        "{}",
+        text(&out)
+    );
+    assert_clean(&guard.run);
+
+    let (path, dir) = scenario(
+        "fault-scheduler-exit",
+        "[[fault]]\nnode = \"scheduler\"\nkind = \"exit\"\nat_s = 1.5",
+    );
+    let guard = RunGuard::new("fschedexit");
+    let log = dir.join("run.alog");
+    let out = run(&path, &guard.run, &log, &[]);
+    // The scheduler exits before issuing tick 1500: every earlier frame is complete, and the
+    // logger, stopped by SIGTERM, writes all of them.
+    failed_with_readable_log(&out, "scheduler", "exit code 1", &log, 1500..1501);
+    let s = Summary::from_path(&log).expect("log");
+    assert!(
+        s.tail.is_clean(),
+        "the logger flushed on SIGTERM: {:?}",
+        s.tail
+    );
+    assert_clean(&guard.run);
+}
+
+#[test]
 fn node_killed_from_outside_stops_the_group() {
     // Long enough that the run is still going when the signal lands.
     let (path, dir) = scenario_of("fault-kill", "", 60.0);

@@ -11,7 +11,7 @@
 use super::clock::monotonic_ns;
 use super::clock::sleep_until;
 use super::common::{
-    alarm, members, raise_profile, start, wait, NodeContext, NodeError, JOIN_TIMEOUT,
+    alarm, inject_faults, members, raise_profile, start, wait, NodeContext, NodeError, JOIN_TIMEOUT,
 };
 use super::signals;
 use crate::scenario::{CatchUp, RunMode};
@@ -163,6 +163,10 @@ impl Scheduler<'_> {
     /// Publishes the tick of frame `k`, due at `due_ns`, with `skipped` ticks never released
     /// before it (both 0 in lockstep).
     fn release(&mut self, k: u64, due_ns: u64, skipped: u64) -> Result<(), NodeError> {
+        // The scheduler's own `[[fault]]`s, due by the simulated time of the tick it is about to
+        // issue: an exit or abort before tick k leaves frames 0..k complete.
+        let t = self.ctx.topology.time_ns(k) as f64 * 1e-9;
+        inject_faults(self.ctx, NodeRole::Scheduler, t, false)?;
         let mut tick = self.releases.tick(&self.ctx.topology, k);
         tick.due_ns = due_ns;
         tick.skipped = skipped;
@@ -294,6 +298,7 @@ impl Scheduler<'_> {
 pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
     let role = NodeRole::Scheduler;
     let transport = start(ctx, role)?;
+    inject_faults(ctx, role, 0.0, true)?;
     let mut s = Scheduler {
         ctx,
         doorbell: transport.doorbell(role)?,
