@@ -45,6 +45,9 @@ enum Cmd {
     /// One participant of a bench measurement (started by `aeroloop bench`).
     #[command(hide = true)]
     BenchPeer(BenchPeerArgs),
+    /// Remove what dead runs left in /dev/shm and /tmp/iceoryx2 (a run whose launcher was
+    /// killed); runs with a live process or iceoryx2 node are left alone.
+    Clean(CleanArgs),
     /// Find the time-delay margin (and the jitter margin) of a scenario's loop by simulation:
     /// a delay added on chosen links, bisected between stable and unstable, on every core.
     Margin(Box<MarginArgs>),
@@ -223,6 +226,14 @@ struct BenchArgs {
     no_scenario: bool,
 }
 
+// The arguments of `aeroloop clean` (a plain comment: a doc comment here would replace the subcommand's).
+#[derive(Debug, Args)]
+struct CleanArgs {
+    /// List what would be removed, remove nothing.
+    #[arg(long)]
+    dry_run: bool,
+}
+
 // The arguments of `aeroloop margin` (a plain comment: a doc comment here would replace the subcommand's).
 #[derive(Debug, Args)]
 struct MarginArgs {
@@ -387,6 +398,7 @@ pub fn main() -> ExitCode {
         Cmd::Bench(args) => bench(&args),
         Cmd::BenchPeer(args) => bench_peer(&args),
         Cmd::Margin(args) => margin(&args),
+        Cmd::Clean(args) => clean(&args),
     }
 }
 
@@ -465,6 +477,14 @@ fn run_scenario(args: RunArgs) -> ExitCode {
         .unwrap_or_else(|| run::default_log_path(&loaded.value, &run_id));
     if let Err(e) = run::prepare_log(&log) {
         return bad_input(format!("--log: {e:#}"));
+    }
+    if !args.in_process {
+        // What a killed launcher left is removed before this run adds its own.
+        for s in aeroloop_runtime::process::sweep::sweep(RUN_SWEEP_MIN_AGE, false) {
+            if s.removed() {
+                eprintln!("aeroloop: {}", swept_line(&s));
+            }
+        }
     }
     let opts = RunOptions {
         in_process: args.in_process,
@@ -842,6 +862,58 @@ fn margin(args: &MarginArgs) -> ExitCode {
     });
     if unconfirmed {
         return failed("a margin was not confirmed by its process-group run (see the table)");
+    }
+    ExitCode::SUCCESS
+}
+
+/// How recently a run's files may have changed for `aeroloop clean` to take it as dead.
+const CLEAN_MIN_AGE: std::time::Duration = std::time::Duration::from_secs(5);
+/// The same for the sweep every `aeroloop run` does before it starts: long enough that a run
+/// starting beside it (files before processes) is never taken.
+const RUN_SWEEP_MIN_AGE: std::time::Duration = std::time::Duration::from_secs(60);
+
+/// One line of what the sweep did with a run.
+fn swept_line(s: &aeroloop_runtime::process::sweep::Swept) -> String {
+    use aeroloop_runtime::process::sweep::SweepOutcome;
+    match &s.outcome {
+        SweepOutcome::Removed(r) => format!(
+            "removed run {}: {} shared-memory file(s), {} dead iceoryx2 node(s){}",
+            s.run,
+            r.shm_files,
+            r.dead_nodes,
+            if r.root_dir_removed {
+                ", its root directory"
+            } else {
+                ""
+            }
+        ),
+        SweepOutcome::WouldRemove(paths) => format!(
+            "would remove run {}: {}",
+            s.run,
+            paths
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+        SweepOutcome::Alive(pids) => format!("kept run {}: alive (pids {pids:?})", s.run),
+        SweepOutcome::LiveNode => format!("kept run {}: an iceoryx2 node of it is alive", s.run),
+        SweepOutcome::Recent(age) => format!(
+            "kept run {}: changed {:.1} s ago (starting?)",
+            s.run,
+            age.as_secs_f64()
+        ),
+    }
+}
+
+/// `aeroloop clean`: removes what dead runs left behind.
+fn clean(args: &CleanArgs) -> ExitCode {
+    let swept = aeroloop_runtime::process::sweep::sweep(CLEAN_MIN_AGE, args.dry_run);
+    if swept.is_empty() {
+        println!("nothing to clean: no aeroloop run has resources on this machine");
+    }
+    for s in &swept {
+        println!("{}", swept_line(s));
     }
     ExitCode::SUCCESS
 }

@@ -215,3 +215,67 @@ fn a_controller_withholding_non_finite_commands_does_not_stall_the_group() {
         "placeholders keep the two modes identical"
     );
 }
+
+#[test]
+fn a_killed_launcher_leaves_no_child_and_aeroloop_clean_removes_what_it_left() {
+    let (path, dir) = scenario_of("fault-launcher-kill", "", 60.0);
+    let guard = RunGuard::new("fkill9");
+    let log = dir.join("run.alog");
+    let mut child = spawn_ticking(&path, &guard.run, &log, 200_000);
+    assert!(!processes_of(&guard.run).is_empty(), "the group is running");
+    // SIGKILL cannot be caught: the launcher cleans nothing; its children die with it.
+    child.kill().expect("SIGKILL the launcher");
+    let _ = child.wait();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
+    while !processes_of(&guard.run).is_empty() {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "children outlived the launcher: {:?}",
+            processes_of(&guard.run)
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let left = aeroloop_runtime::transport::leftovers(&guard.run);
+    assert!(
+        !left.is_empty(),
+        "a killed launcher leaves its shared memory"
+    );
+    // The sweep waits until nothing of a run changed for a few seconds (a starting run has files
+    // before processes), so a run killed this instant is kept, and named.
+    let out = aeroloop().arg("clean").output().expect("clean");
+    assert!(out.status.success(), "{}", text(&out));
+    let said = String::from_utf8_lossy(&out.stdout);
+    let line = said
+        .lines()
+        .find(|l| l.contains(guard.run.as_str()))
+        .unwrap_or_else(|| panic!("the run is named: {said}"));
+    if line.starts_with("kept") {
+        assert!(line.contains("changed"), "{line}");
+        std::thread::sleep(std::time::Duration::from_secs(6));
+        let dry = aeroloop()
+            .args(["clean", "--dry-run"])
+            .output()
+            .expect("clean --dry-run");
+        let said = String::from_utf8_lossy(&dry.stdout);
+        assert!(
+            said.lines()
+                .any(|l| l.starts_with("would remove run") && l.contains(guard.run.as_str())),
+            "{said}"
+        );
+        assert!(
+            !aeroloop_runtime::transport::leftovers(&guard.run).is_empty(),
+            "a dry run removes nothing"
+        );
+        let out = aeroloop().arg("clean").output().expect("clean");
+        assert!(out.status.success(), "{}", text(&out));
+        let said = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            said.lines()
+                .any(|l| l.starts_with("removed run") && l.contains(guard.run.as_str())),
+            "{said}"
+        );
+    }
+    assert_clean(&guard.run);
+    // The log holds what was written before the kill.
+    assert!(Summary::from_path(&log).is_ok_and(|s| s.ticks > 0));
+}

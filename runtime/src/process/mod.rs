@@ -15,5 +15,6 @@ pub mod profile;
 pub mod scheduler;
 pub mod shell;
 pub mod signals;
+pub mod sweep;
 
 pub use common::{NodeContext, NodeError};

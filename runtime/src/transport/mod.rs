@@ -26,7 +26,10 @@ pub use alarm::Alarm;
 pub use attach::{quiet_iceoryx2, Transport, TransportBuilder};
 pub use error::{IoError, TransportError};
 pub use ports::{Doorbell, Publisher, Ring, Ringer, Rings, Subscriber};
-pub use run::{cleanup_run, leftovers, run_config, CleanupReport, RunId, RunIdError};
+pub use run::{
+    cleanup_run, has_live_node, leftovers, newest_change_age, run_config, runs_present,
+    CleanupReport, RunId, RunIdError,
+};
 pub use service::{FastIpc, QueueDepth, Svc};
 pub use sets::{
     drain, publish, publishers, subscribers, update_connections, Publishing, Subscribing,

@@ -144,6 +144,74 @@ pub fn leftovers(run: &RunId) -> Vec<PathBuf> {
     found
 }
 
+/// Where every run's iceoryx2 root directory lives ([`RunId::root_dir`]).
+const ROOTS: &str = "/tmp/iceoryx2/aeroloop";
+
+/// Every run with resources on this machine: a root directory under `/tmp/iceoryx2/aeroloop/`
+/// or a `/dev/shm` file with a run's prefix (`al_<run>_`), each run once, sorted.
+#[must_use]
+pub fn runs_present() -> Vec<RunId> {
+    let mut found: Vec<RunId> = Vec::new();
+    let names = |dir: &str| -> Vec<String> {
+        std::fs::read_dir(dir)
+            .into_iter()
+            .flatten()
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .collect()
+    };
+    for name in names(ROOTS) {
+        if let Ok(run) = RunId::new(&name) {
+            found.push(run);
+        }
+    }
+    for name in names("/dev/shm") {
+        // A run id has no '_': the prefix `al_<run>_` ends at the first one after `al_`.
+        if let Some(run) = name
+            .strip_prefix("al_")
+            .and_then(|rest| rest.split_once('_'))
+            .and_then(|(id, _)| RunId::new(id).ok())
+        {
+            found.push(run);
+        }
+    }
+    found.sort_by(|a, b| a.0.cmp(&b.0));
+    found.dedup();
+    found
+}
+
+/// Whether any iceoryx2 node of `run` is alive, or cannot be told dead (its state is
+/// inaccessible or undefined): only a run whose every node is dead may be cleaned.
+#[must_use]
+pub fn has_live_node(run: &RunId) -> bool {
+    let Ok(cfg) = run_config(run) else {
+        return false;
+    };
+    let mut live = false;
+    let _ = Node::<Svc>::list(&cfg, |state| {
+        if !matches!(state, NodeState::Dead(_)) {
+            live = true;
+        }
+        CallbackProgression::Continue
+    });
+    live
+}
+
+/// How long ago the newest of `run`'s resources was modified (`None`: nothing found, or no
+/// time readable).
+#[must_use]
+pub fn newest_change_age(run: &RunId) -> Option<std::time::Duration> {
+    let mut paths = leftovers(run);
+    if let Ok(entries) = std::fs::read_dir(run.root_dir()) {
+        paths.extend(entries.flatten().map(|e| e.path()));
+    }
+    paths
+        .iter()
+        .filter_map(|p| std::fs::metadata(p).and_then(|m| m.modified()).ok())
+        .filter_map(|t| t.elapsed().ok())
+        .min()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
