@@ -770,8 +770,18 @@ pub fn check_cpu(cpu: usize) -> Result<(), String> {
 
 /// Loads and validates the scenario at `path`.
 pub fn load(path: &Path) -> Result<Loaded<Scenario>, ScenarioLoadError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ScenarioLoadError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    load_text(path, &text)
+}
+
+/// Loads and validates `text` as the scenario file at `path` (which names it in errors and
+/// places its relative files): what [`load`] does after reading the file.
+pub fn load_text(path: &Path, text: &str) -> Result<Loaded<Scenario>, ScenarioLoadError> {
     let base_dir = path.parent().unwrap_or(Path::new(""));
-    let mut loaded = loader::load(path, |s: &Scenario| s.validate_in(base_dir))?;
+    let mut loaded = loader::load_str(path, text, |s: &Scenario| s.validate_in(base_dir))?;
     loaded.value.base_dir = base_dir.to_path_buf();
     Ok(loaded)
 }
