@@ -206,6 +206,8 @@ pub enum RecordError {
 #[derive(Debug, Default)]
 pub struct RecordEncoder {
     buf: Vec<u8>,
+    /// Records that could not be encoded at all (counted, never silently dropped).
+    unencoded: u64,
 }
 
 /// Scratch size for one encoded payload.
@@ -217,6 +219,7 @@ impl RecordEncoder {
     pub fn with_capacity(capacity: usize) -> Self {
         RecordEncoder {
             buf: Vec::with_capacity(capacity),
+            unencoded: 0,
         }
     }
 
@@ -243,12 +246,29 @@ impl RecordEncoder {
 
     fn push_payload<T: Serialize>(&mut self, kind: u16, value: &T) {
         let mut scratch = [0u8; SCRATCH];
-        // Every sample type is far below SCRATCH bytes in postcard form; a failure here is a
-        // programming error in the schema, caught by the unit tests.
-        let Ok(payload) = postcard::to_slice(value, &mut scratch) else {
-            debug_assert!(false, "record kind {kind:#x} exceeds the scratch buffer");
-            return;
+        // Every sample type is far below SCRATCH bytes in postcard form, so the stack buffer
+        // serves; one that is not is encoded on the heap instead (the encoder runs in the logger,
+        // never in a step), and one postcard cannot encode at all is counted ([`Self::unencoded`]),
+        // never dropped silently.
+        let heap;
+        let payload: &[u8] = match postcard::to_slice(value, &mut scratch) {
+            Ok(p) => p,
+            Err(_) => match postcard::to_allocvec(value) {
+                Ok(v) => {
+                    heap = v;
+                    &heap
+                }
+                Err(_) => {
+                    self.unencoded += 1;
+                    return;
+                }
+            },
         };
+        if payload.len() > MAX_RECORD_PAYLOAD {
+            // The reader would refuse it as damage: counted here instead.
+            self.unencoded += 1;
+            return;
+        }
         let kind_bytes = kind.to_le_bytes();
         let mut h = crc32fast::Hasher::new();
         h.update(&kind_bytes);
@@ -265,6 +285,13 @@ impl RecordEncoder {
     #[must_use]
     pub fn bytes(&self) -> &[u8] {
         &self.buf
+    }
+
+    /// How many records could not be encoded since the encoder was made (their samples are not
+    /// in the bytes; the logger reports the count).
+    #[must_use]
+    pub fn unencoded(&self) -> u64 {
+        self.unencoded
     }
 
     /// Forgets the encoded bytes, keeping the buffer's capacity.
@@ -448,6 +475,21 @@ pub fn schema_descriptions() -> Vec<SchemaDescription> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_payload_past_the_scratch_buffer_is_encoded_on_the_heap_not_dropped() {
+        let big = vec![7u8; 3 * SCRATCH];
+        let mut enc = RecordEncoder::default();
+        enc.push_payload(Topic::Sensors as u16, &big);
+        assert_eq!(enc.unencoded(), 0);
+        let raw = split_record(enc.bytes()).expect("an intact record");
+        let back: Vec<u8> = postcard::from_bytes(raw.payload).expect("decodes");
+        assert_eq!(back, big);
+        // Past what the reader accepts: counted, not written.
+        enc.clear();
+        enc.push_payload(Topic::Sensors as u16, &vec![7u8; 2 * MAX_RECORD_PAYLOAD]);
+        assert_eq!((enc.unencoded(), enc.bytes().len()), (1, 0));
+    }
 
     fn sensors(frame: u64) -> Sensors {
         let mut s = Sensors::default();

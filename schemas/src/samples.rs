@@ -593,6 +593,10 @@ pub mod event_code {
     /// one period, was switched cold to the one built for the new period; `value` is the new
     /// period, seconds.
     pub const RATE_CHANGED: u32 = 12;
+    /// More events were raised in one step than a step may publish
+    /// ([`crate::MAX_EVENTS_PER_STEP`]): the last one published says so; `value` is how many
+    /// were not published (this notice took the place of one of them).
+    pub const EVENTS_DROPPED: u32 = 13;
 }
 
 /// Capacity of an event's text.

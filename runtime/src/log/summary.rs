@@ -252,6 +252,7 @@ fn event_name(code: u32) -> String {
         event_code::OVERRUN => "overrun".into(),
         event_code::LOG_SAMPLES_LOST => "log_samples_lost".into(),
         event_code::RATE_CHANGED => "rate_changed".into(),
+        event_code::EVENTS_DROPPED => "events_dropped".into(),
         other => format!("code {other}"),
     }
 }

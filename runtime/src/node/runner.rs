@@ -429,6 +429,14 @@ impl NodeRunner {
                 "overrun",
             ));
         }
+        out.events.close(|lost| {
+            Event::new(
+                severity::WARNING,
+                event_code::EVENTS_DROPPED,
+                f64::from(lost),
+                "events dropped",
+            )
+        });
         mark_missing_outputs(topology, self.role, out);
         let t_ns = topology.time_ns(k);
         let extra = if held_now { flags::INPUT_HELD } else { 0 };
@@ -680,6 +688,39 @@ mod tests {
             ),
             (Some(Topic::Tick), Some(Topic::ControllerTelemetry), None)
         );
+    }
+
+    /// Raises more events in one step than a step may publish.
+    struct Chatty;
+    impl StepCore for Chatty {
+        fn role(&self) -> NodeRole {
+            NodeRole::Controller
+        }
+        fn step(&mut self, _t: &FrameTime, _inputs: &Inputs, out: &mut Outputs) {
+            for i in 0..aeroloop_schemas::MAX_EVENTS_PER_STEP + 2 {
+                out.events
+                    .push(Event::new(severity::INFO, 100 + i as u32, 0.0, "chatty"));
+            }
+        }
+    }
+
+    #[test]
+    fn events_a_step_could_not_publish_are_counted_in_its_last_event() {
+        let topo = Topology::new(1000.0, [1, 1, 1, 1, 1, 1], standard_links(), 1.0).unwrap();
+        let mut controller = NodeRunner::new(Box::new(Chatty));
+        let p = controller
+            .step(&topo, &topo.tick(0), &Inbox::default())
+            .unwrap();
+        let events = p.outputs.events.as_slice();
+        assert_eq!(events.len(), aeroloop_schemas::MAX_EVENTS_PER_STEP);
+        let last = events[events.len() - 1];
+        assert_eq!(last.code, event_code::EVENTS_DROPPED);
+        assert_eq!(
+            last.value, 3.0,
+            "two past the capacity and the one it replaced"
+        );
+        assert_eq!(last.header.frame, 0, "stamped like every event");
+        assert_eq!(events[0].code, 100);
     }
 
     #[test]

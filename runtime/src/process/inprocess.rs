@@ -114,6 +114,13 @@ pub fn run_in_process(
         enc.clear();
         progress(k);
     }
+    if enc.unencoded() > 0 {
+        // Not a silent drop: the records are missing from the log, and this says how many.
+        eprintln!(
+            "aeroloop in-process: {} record(s) could not be encoded and are not in the log",
+            enc.unencoded()
+        );
+    }
     Ok(())
 }
 

@@ -85,6 +85,8 @@ struct Logger<'a> {
     latest_done: [Option<u64>; NODE_ROLES.len()],
     /// Samples the window could not file, per topic, already written to the log as events.
     lost_logged: [u64; Topic::ALL.len() + 1],
+    /// Records the encoder could not encode, already written to the log as an event.
+    unencoded_logged: u64,
 }
 
 /// What one pass over the queues came to.
@@ -195,6 +197,19 @@ impl Logger<'_> {
                 self.window.push_own(e, now);
             }
         }
+        // Records of earlier frames the encoder could not encode are said in this one.
+        let unencoded = self.enc.unencoded();
+        if unencoded > self.unencoded_logged {
+            let e = Event::new(
+                severity::WARNING,
+                event_code::LOG_SAMPLES_LOST,
+                (unencoded - self.unencoded_logged) as f64,
+                "records not encodable",
+            );
+            let e = self.beats.event(role, e, k, tick.header.sample_time_ns);
+            self.unencoded_logged = unencoded;
+            self.window.push_own(e, now);
+        }
         let state = if tick.is_end() {
             health::FINISHED
         } else {
@@ -203,6 +218,12 @@ impl Logger<'_> {
         let hb = self.beats.beat(role, state, k, tick.header.sample_time_ns);
         self.window.push_own(hb, now);
         self.window.encode_next(&mut self.enc);
+        if tick.is_end() && self.enc.unencoded() > self.unencoded_logged {
+            eprintln!(
+                "aeroloop logger: {} record(s) of the last frame could not be encoded",
+                self.enc.unencoded() - self.unencoded_logged
+            );
+        }
         self.writer
             .append(self.enc.bytes())
             .map_err(LogError::from)?;
@@ -258,6 +279,7 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
         unreported: None,
         latest_done: [None; NODE_ROLES.len()],
         lost_logged: [0; Topic::ALL.len() + 1],
+        unencoded_logged: 0,
     };
     let result = (|| {
         let doorbell = transport.doorbell(role)?;
