@@ -135,6 +135,10 @@ struct NodeArgs {
     /// Real time whatever the scenario's `[run] mode` says.
     #[arg(long)]
     realtime: bool,
+    /// The fingerprint of the scenario the run was started with (set by the launcher): a file
+    /// that no longer matches it is refused.
+    #[arg(long)]
+    scenario_crc: Option<String>,
 }
 
 // The arguments of `aeroloop trim` (a plain comment: a doc comment here would replace the subcommand's).
@@ -546,6 +550,15 @@ fn node(args: NodeArgs) -> ExitCode {
         Ok(l) => l,
         Err(e) => return bad_input(e),
     };
+    if let Some(expected) = &args.scenario_crc {
+        let found = run::scenario_crc(&loaded.text);
+        if &found != expected {
+            return bad_input(format!(
+                "aeroloop node {role}: {}: the scenario changed since the run started (fingerprint {found}, the run's {expected}): every node must fly the file the run was started with",
+                args.scenario.display()
+            ));
+        }
+    }
     let opts = NodeOptions {
         role,
         run_id,

@@ -104,6 +104,14 @@ pub fn prepare_log(log: &Path) -> anyhow::Result<()> {
         .with_context(|| format!("the log {} cannot be written", log.display()))
 }
 
+/// The fingerprint of a scenario's text the launcher hands every node (`--scenario-crc`): a
+/// node that loads a file that has changed since the run started refuses to join. CRC-32 of the
+/// text with its length — a check against a file edited under a starting run, not an adversary.
+#[must_use]
+pub fn scenario_crc(text: &str) -> String {
+    format!("{:08x}-{}", crc32fast::hash(text.as_bytes()), text.len())
+}
+
 /// Runs a loaded scenario to the end (call [`prepare_log`] on the log path first).
 pub fn run(loaded: &Loaded<Scenario>, opts: &RunOptions) -> anyhow::Result<RunResult> {
     let s = &loaded.value;
@@ -151,7 +159,9 @@ pub fn run(loaded: &Loaded<Scenario>, opts: &RunOptions) -> anyhow::Result<RunRe
                 .arg("--run-id")
                 .arg(run.as_str())
                 .arg("--scenario")
-                .arg(&loaded.path);
+                .arg(&loaded.path)
+                .arg("--scenario-crc")
+                .arg(scenario_crc(&loaded.text));
             if *role == NodeRole::Logger {
                 cmd.arg("--log").arg(&log);
             }

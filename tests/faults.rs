@@ -279,3 +279,51 @@ fn a_killed_launcher_leaves_no_child_and_aeroloop_clean_removes_what_it_left() {
     // The log holds what was written before the kill.
     assert!(Summary::from_path(&log).is_ok_and(|s| s.ticks > 0));
 }
+
+#[test]
+fn a_node_refuses_a_scenario_that_changed_since_the_run_started() {
+    let (path, dir) = scenario_of("fault-scenario-changed", "", 60.0);
+    let started_with = std::fs::read_to_string(&path).expect("scenario");
+    let guard = RunGuard::new("fcrc");
+    // The launcher hands every node the fingerprint of the text it started with.
+    let log = dir.join("run.alog");
+    let mut child = spawn_ticking(&path, &guard.run, &log, 50_000);
+    let plant = pid_of(&guard.run, "plant").expect("the plant runs");
+    let cmdline = std::fs::read(format!("/proc/{plant}/cmdline")).expect("cmdline");
+    let args: Vec<String> = cmdline
+        .split(|b| *b == 0)
+        .map(|a| String::from_utf8_lossy(a).into_owned())
+        .collect();
+    let at = args
+        .iter()
+        .position(|a| a == "--scenario-crc")
+        .expect("the node is given the fingerprint");
+    assert_eq!(args[at + 1], aeroloop::run::scenario_crc(&started_with));
+    child.kill().expect("stop the launcher");
+    let _ = child.wait();
+    drop(guard);
+
+    // A node whose file no longer matches refuses to join, naming the file, before it touches
+    // any shared memory.
+    let stale = RunGuard::new("fcrc2");
+    let out = aeroloop()
+        .args([
+            "node",
+            "plant",
+            "--run-id",
+            stale.run.as_str(),
+            "--scenario",
+        ])
+        .arg(&path)
+        .args(["--scenario-crc", "00000000-1"])
+        .output()
+        .expect("aeroloop node");
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("the scenario changed since the run started")
+            && err.contains(&path.display().to_string()),
+        "{err}"
+    );
+    assert_clean(&stale.run);
+}
