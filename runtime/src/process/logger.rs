@@ -132,11 +132,18 @@ impl Logger<'_> {
             self.window.push_own(t, now);
             self.ticks.push_back(t);
         }
-        for sub in &p.heartbeats {
+        for (sub, from) in p.heartbeats.iter().zip(producers()) {
             while let Some(hb) = sub.receive()? {
-                let i = usize::from(hb.header.source).min(NODE_ROLES.len() - 1);
+                // The sender is the port's; a heartbeat naming another, or invalid, is not filed.
+                if hb.validate().is_err() || hb.header.source != from as u16 {
+                    eprintln!(
+                        "aeroloop logger: a heartbeat on {from}'s port was refused (invalid, or naming source {})",
+                        hb.header.source
+                    );
+                    continue;
+                }
                 if hb.frame_done != u64::MAX {
-                    self.latest_done[i] = Some(hb.frame_done);
+                    self.latest_done[from as usize] = Some(hb.frame_done);
                 }
                 self.window.push_own(hb, now);
             }

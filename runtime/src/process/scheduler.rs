@@ -17,7 +17,7 @@ use super::signals;
 use crate::scenario::{CatchUp, RunMode};
 use crate::time::{Releases, Topology, STEP_ROLES};
 use crate::transport::{Doorbell, Publisher, Ring, Ringer, Subscriber};
-use aeroloop_schemas::{health, Heartbeat, NodeRole, Tick, NODE_ROLES};
+use aeroloop_schemas::{health, Heartbeat, NodeRole, Tick, Validate, NODE_ROLES};
 use std::time::{Duration, Instant};
 
 /// Whether tick `k` may be issued with the logger's window of `window` frames, the logger having
@@ -36,13 +36,20 @@ struct Reports {
 }
 
 impl Reports {
-    fn take(&mut self, hb: &Heartbeat) {
-        let i = usize::from(hb.header.source).min(NODE_ROLES.len() - 1);
+    /// Takes a heartbeat that arrived on `from`'s port: the sender is the port's, never the
+    /// sample's own `source` field. A heartbeat that fails validation or names another sender is
+    /// not taken (and said so): a node that sends only such is seen to make no progress.
+    fn take(&mut self, from: NodeRole, hb: &Heartbeat) -> bool {
+        if hb.validate().is_err() || hb.header.source != from as u16 {
+            return false;
+        }
+        let i = from as usize;
         self.joined[i] = true;
         self.state[i] = hb.state;
         if hb.frame_done != u64::MAX {
             self.done[i] = Some(hb.frame_done);
         }
+        true
     }
 
     /// The step-core nodes scheduled in frame `k` that have not reported it done.
@@ -121,9 +128,14 @@ impl Scheduler<'_> {
     }
 
     fn drain(&mut self) -> Result<(), NodeError> {
-        for sub in &self.heartbeats {
+        for (sub, from) in self.heartbeats.iter().zip(members()) {
             while let Some(hb) = sub.receive()? {
-                self.reports.take(&hb);
+                if !self.reports.take(from, &hb) {
+                    eprintln!(
+                        "aeroloop scheduler: a heartbeat on {from}'s port was refused (invalid, or naming source {}): not taken",
+                        hb.header.source
+                    );
+                }
             }
         }
         Ok(())
@@ -331,6 +343,34 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_heartbeats_sender_is_its_port_and_a_bad_one_is_not_taken() {
+        use aeroloop_schemas::{Sample, Topic};
+        let mut r = Reports {
+            done: [None; 6],
+            state: [health::STARTING; 6],
+            joined: [false; 6],
+        };
+        let mut hb = Heartbeat::blank(NodeRole::Plant);
+        hb.header.schema_id = Topic::Heartbeat as u16;
+        hb.header.schema_version = Heartbeat::VERSION;
+        hb.header.flags = aeroloop_schemas::flags::VALID;
+        hb.state = health::RUNNING;
+        hb.frame_done = 7;
+        // Arriving on the controller's port, a heartbeat that says it is the plant's is refused:
+        // neither node is advanced.
+        assert!(!r.take(NodeRole::Controller, &hb));
+        assert_eq!(r.done[NodeRole::Plant as usize], None);
+        assert_eq!(r.done[NodeRole::Controller as usize], None);
+        // On its own port it is taken.
+        assert!(r.take(NodeRole::Plant, &hb));
+        assert_eq!(r.done[NodeRole::Plant as usize], Some(7));
+        // A source past the roles is refused, not clamped onto the logger.
+        hb.header.source = 200;
+        assert!(!r.take(NodeRole::Logger, &hb));
+        assert!(!r.joined[NodeRole::Logger as usize]);
+    }
 
     #[test]
     fn the_window_holds_at_most_its_width_of_unwritten_frames() {
