@@ -46,6 +46,31 @@ fn failed_with_readable_log(
     );
 }
 
+/// Runs scalar-ocm with `fault` under its own run id and asserts the group failed naming `node`
+/// with `how`, left `ticks` frames in a readable log with a clean tail (the logger flushed on
+/// SIGTERM), and nothing of the run behind. Returns the launcher's output.
+fn fails_cleanly(
+    name: &str,
+    fault: &str,
+    node: &str,
+    how: &str,
+    ticks: std::ops::Range<u64>,
+) -> std::process::Output {
+    let (path, dir) = scenario(name, fault);
+    let guard = RunGuard::new(&name.replace("fault-", "f"));
+    let log = dir.join("run.alog");
+    let out = run(&path, &guard.run, &log, &[]);
+    failed_with_readable_log(&out, node, how, &log, ticks);
+    let s = Summary::from_path(&log).expect("log");
+    assert!(
+        s.tail.is_clean(),
+        "the logger flushed on SIGTERM: {:?}",
+        s.tail
+    );
+    assert_clean(&guard.run);
+    out
+}
+
 #[test]
 fn node_failing_at_start_up_stops_the_group() {
     let (path, dir) = scenario(
@@ -70,72 +95,51 @@ fn node_failing_at_start_up_stops_the_group() {
 
 #[test]
 fn node_exiting_mid_run_stops_the_group() {
-    let (path, dir) = scenario(
+    // The actuator exits before stepping frame 2000: every earlier frame is complete and logged.
+    fails_cleanly(
         "fault-exit",
         "[[fault]]\nnode = \"actuator\"\nkind = \"exit\"\nat_s = 2.0",
+        "actuator",
+        "exit code 1",
+        2000..2001,
     );
-    let guard = RunGuard::new("fexit");
-    let log = dir.join("run.alog");
-    let out = run(&path, &guard.run, &log, &[]);
-    // The actuator exits before stepping frame 2000: every earlier frame is complete and logged.
-    failed_with_readable_log(&out, "actuator", "exit code 1", &log, 2000..2001);
-    let s = Summary::from_path(&log).expect("log");
-    assert!(
-        s.tail.is_clean(),
-        "the logger flushed on SIGTERM: {:?}",
-        s.tail
-    );
-    assert_clean(&guard.run);
 }
 
 #[test]
 fn node_aborting_mid_run_stops_the_group() {
-    let (path, dir) = scenario(
+    fails_cleanly(
         "fault-abort",
         "[[fault]]\nnode = \"plant\"\nkind = \"abort\"\nat_s = 1.0",
+        "plant",
+        "killed by signal 6",
+        1000..1001,
     );
-    let guard = RunGuard::new("fabort");
-    let log = dir.join("run.alog");
-    let out = run(&path, &guard.run, &log, &[]);
-    failed_with_readable_log(&out, "plant", "killed by signal 6", &log, 1000..1001);
-    assert_clean(&guard.run);
 }
 
 #[test]
 fn the_scheduler_failing_at_start_up_or_mid_run_stops_the_group_with_the_cause_named() {
     // A `[[fault]]` of the scheduler was once accepted and silently ignored.
-    let (path, dir) = scenario(
-        "fault-scheduler-start",
+    let out = fails_cleanly(
+        "fault-sched-start",
         "[[fault]]\nnode = \"scheduler\"\nkind = \"fail_at_start\"",
+        "scheduler",
+        "exit code 1",
+        0..1,
     );
-    let guard = RunGuard::new("fschedstart");
-    let log = dir.join("run.alog");
-    let out = run(&path, &guard.run, &log, &[]);
-    failed_with_readable_log(&out, "scheduler", "exit code 1", &log, 0..1);
     assert!(
         String::from_utf8_lossy(&out.stderr).contains("injected fault FailAtStart"),
         "{}",
         text(&out)
     );
-    assert_clean(&guard.run);
-
-    let (path, dir) = scenario(
-        "fault-scheduler-exit",
-        "[[fault]]\nnode = \"scheduler\"\nkind = \"exit\"\nat_s = 1.5",
-    );
-    let guard = RunGuard::new("fschedexit");
-    let log = dir.join("run.alog");
-    let out = run(&path, &guard.run, &log, &[]);
     // The scheduler exits before issuing tick 1500: every earlier frame is complete, and the
     // logger, stopped by SIGTERM, writes all of them.
-    failed_with_readable_log(&out, "scheduler", "exit code 1", &log, 1500..1501);
-    let s = Summary::from_path(&log).expect("log");
-    assert!(
-        s.tail.is_clean(),
-        "the logger flushed on SIGTERM: {:?}",
-        s.tail
+    fails_cleanly(
+        "fault-sched-exit",
+        "[[fault]]\nnode = \"scheduler\"\nkind = \"exit\"\nat_s = 1.5",
+        "scheduler",
+        "exit code 1",
+        1500..1501,
     );
-    assert_clean(&guard.run);
 }
 
 #[test]
