@@ -38,18 +38,11 @@ fn estimate_frames(log: &Path) -> Vec<u64> {
 
 /// The realised delays (ticks) of newly released frames on the link of `topic` into `consumer`.
 fn delays(log: &Path, topic: Topic, consumer: NodeRole) -> Vec<u64> {
-    let mut reader = aeroloop_runtime::log::LogReader::open(log).expect("log");
-    let mut out = Vec::new();
-    for e in reader.records() {
-        if let Record::Tick(t) = e.expect("record").record {
-            if let Some(l) = t.link(topic, consumer) {
-                if l.status == link_status::NEW {
-                    out.push(l.delay_ticks);
-                }
-            }
-        }
-    }
-    out
+    link_of(log, topic, consumer)
+        .into_iter()
+        .filter(|(_, l)| l.status == link_status::NEW)
+        .map(|(_, l)| l.delay_ticks)
+        .collect()
 }
 
 #[test]

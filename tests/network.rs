@@ -5,9 +5,8 @@ mod common;
 
 use aeroloop_runtime::log::{LogReader, Summary};
 use aeroloop_schemas::record::Record;
-use aeroloop_schemas::{flags, link_status, LinkRelease, NodeRole, Topic};
+use aeroloop_schemas::{flags, link_status, NodeRole, Topic};
 use common::*;
-use std::collections::BTreeMap;
 use std::path::Path;
 
 /// scalar-ocm for `seconds` with `seed` and the `[[link]]` tables of `links`.
@@ -18,41 +17,6 @@ fn scenario(seconds: f64, seed: u64, links: &str) -> String {
         "{}\n{links}",
         text.replace("seed = 1\n", &format!("seed = {seed}\n"))
     )
-}
-
-/// One link table entry: topic, consumer, frame, status, delay.
-type Entry = (u16, u16, u64, u16, u64);
-
-/// Per tick, the link table (frame, status, delay of every link), in tick order.
-fn link_tables(log: &Path) -> BTreeMap<u64, Vec<Entry>> {
-    let mut reader = LogReader::open(log).expect("log");
-    let mut out = BTreeMap::new();
-    for e in reader.records() {
-        if let Record::Tick(t) = e.expect("record").record {
-            let table = t
-                .links()
-                .iter()
-                .map(|l| (l.topic, l.consumer, l.frame, l.status, l.delay_ticks))
-                .collect();
-            out.insert(t.header.frame, table);
-        }
-    }
-    out
-}
-
-/// One link's entries, tick by tick.
-fn link_of(log: &Path, topic: Topic, consumer: NodeRole) -> Vec<(u64, LinkRelease)> {
-    let mut reader = LogReader::open(log).expect("log");
-    reader
-        .records()
-        .filter_map(|e| match e.expect("record").record {
-            Record::Tick(t) => t
-                .link(topic, consumer)
-                .copied()
-                .map(|l| (t.header.frame, l)),
-            _ => None,
-        })
-        .collect()
 }
 
 const NETWORK: &str = r#"

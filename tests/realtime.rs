@@ -289,25 +289,6 @@ fn which(tool: &str) -> Option<std::path::PathBuf> {
         .find(|p| p.is_file())
 }
 
-/// Per tick frame, its link table: (topic, consumer, released frame, status, delay ticks).
-type LinkTable = Vec<(u16, u16, u64, u16, u64)>;
-
-fn link_tables(log: &std::path::Path) -> std::collections::BTreeMap<u64, LinkTable> {
-    let mut reader = LogReader::open(log).expect("log");
-    let mut out = std::collections::BTreeMap::new();
-    for e in reader.records() {
-        if let Record::Tick(t) = e.expect("record").record {
-            let table = t
-                .links()
-                .iter()
-                .map(|l| (l.topic, l.consumer, l.frame, l.status, l.delay_ticks))
-                .collect();
-            out.insert(t.header.frame, table);
-        }
-    }
-    out
-}
-
 #[test]
 fn a_rate_schedule_and_link_models_fly_in_real_time_with_the_lockstep_releases() {
     let _one = serial();

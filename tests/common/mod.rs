@@ -274,3 +274,42 @@ pub fn stop_for(pid: u32, stopped: std::time::Duration) {
     // SAFETY: as above.
     assert_eq!(unsafe { libc::kill(pid as libc::pid_t, libc::SIGCONT) }, 0);
 }
+
+/// One link table entry of a tick: topic, consumer, released frame, status, delay ticks.
+pub type LinkEntry = (u16, u16, u64, u16, u64);
+
+/// Per tick, the link table (frame, status, delay of every link), in tick order.
+pub fn link_tables(log: &Path) -> std::collections::BTreeMap<u64, Vec<LinkEntry>> {
+    let mut reader = aeroloop_runtime::log::LogReader::open(log).expect("log");
+    let mut out = std::collections::BTreeMap::new();
+    for e in reader.records() {
+        if let aeroloop_schemas::record::Record::Tick(t) = e.expect("record").record {
+            let table = t
+                .links()
+                .iter()
+                .map(|l| (l.topic, l.consumer, l.frame, l.status, l.delay_ticks))
+                .collect();
+            out.insert(t.header.frame, table);
+        }
+    }
+    out
+}
+
+/// One link's entries, tick by tick: (tick frame, its release).
+pub fn link_of(
+    log: &Path,
+    topic: aeroloop_schemas::Topic,
+    consumer: aeroloop_schemas::NodeRole,
+) -> Vec<(u64, aeroloop_schemas::LinkRelease)> {
+    let mut reader = aeroloop_runtime::log::LogReader::open(log).expect("log");
+    reader
+        .records()
+        .filter_map(|e| match e.expect("record").record {
+            aeroloop_schemas::record::Record::Tick(t) => t
+                .link(topic, consumer)
+                .copied()
+                .map(|l| (t.header.frame, l)),
+            _ => None,
+        })
+        .collect()
+}
