@@ -33,38 +33,10 @@ pub fn run_id(tag: &str) -> RunId {
     RunId::new(&format!("t{}-{}-{}", tag, std::process::id() % 100_000, n)).expect("valid run id")
 }
 
-/// Process ids whose command line carries `--run-id <run>`.
+/// Process ids (not zombies) whose command line carries `--run-id <run>`: the runtime's own
+/// look, the one `aeroloop clean` trusts.
 pub fn processes_of(run: &RunId) -> Vec<u32> {
-    let mut found = Vec::new();
-    let Ok(entries) = std::fs::read_dir("/proc") else {
-        return found;
-    };
-    for e in entries.flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else {
-            continue;
-        };
-        let Ok(cmd) = std::fs::read(e.path().join("cmdline")) else {
-            continue;
-        };
-        let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
-        if args
-            .windows(2)
-            .any(|w| w[0] == b"--run-id" && w[1] == run.as_str().as_bytes())
-        {
-            // A zombie is dead already; it is its parent's to reap.
-            let zombie = std::fs::read_to_string(e.path().join("stat"))
-                .map(|s| {
-                    s.rsplit(')')
-                        .next()
-                        .is_some_and(|r| r.trim_start().starts_with('Z'))
-                })
-                .unwrap_or(false);
-            if !zombie {
-                found.push(pid);
-            }
-        }
-    }
-    found
+    aeroloop_runtime::process::sweep::processes_of(run)
 }
 
 /// Kills every process of a run and removes its iceoryx2 resources when dropped — on success and on
