@@ -172,7 +172,9 @@ struct Search {
     /// `None`: the constant delay; `Some(nominal ticks)`: the jitter spread.
     jitter_nominal: Option<u64>,
     bracket: Bracket,
-    at_margin: Option<Verdict>,
+    /// The in-process trial at the bracket's stable delay (the delay, the trial), kept for the
+    /// confirmation to compare with rather than flown again.
+    at_margin: Option<(u64, Flown)>,
     beyond: Option<Verdict>,
     trials: usize,
 }
@@ -307,9 +309,7 @@ pub fn find(path: &Path, opts: &MarginOptions) -> Result<MarginReport, MarginErr
     };
 
     let nominal = ctx.fly(&[], Added::Delay { ticks: 0 }, Mode::InProcess)?;
-    if !opts.keep_trials {
-        trial::remove(&nominal);
-    }
+    discard(&nominal, opts.keep_trials);
     if !nominal.verdict.stable {
         return Err(MarginError::NominalUnstable(nominal.verdict.reason));
     }
@@ -349,23 +349,28 @@ pub fn find(path: &Path, opts: &MarginOptions) -> Result<MarginReport, MarginErr
                     .map(move |d| (*i, d))
             })
             .collect();
-        let flown = ctx.fly_all(&round, &searches, jobs, opts.keep_trials, &bar)?;
+        let flown = ctx.fly_all(&round, &searches, jobs, &bar)?;
         for i in open {
             let results: Vec<(u64, bool)> = flown
                 .iter()
                 .filter(|(j, ..)| *j == i)
-                .map(|(_, d, v)| (*d, v.stable))
+                .map(|(_, d, f)| (*d, f.verdict.stable))
                 .collect();
             let s = &mut searches[i];
             s.trials += results.len();
             s.bracket.update(&results);
-            for (_, d, v) in flown.iter().filter(|(j, ..)| *j == i) {
-                if *d == s.bracket.stable {
-                    s.at_margin = Some(v.clone());
+        }
+        for (i, d, f) in flown {
+            let s = &mut searches[i];
+            if Some(d) == s.bracket.unstable {
+                s.beyond = Some(f.verdict.clone());
+            }
+            if d == s.bracket.stable {
+                if let Some((_, old)) = s.at_margin.replace((d, f)) {
+                    discard(&old, opts.keep_trials);
                 }
-                if Some(*d) == s.bracket.unstable {
-                    s.beyond = Some(v.clone());
-                }
+            } else {
+                discard(&f, opts.keep_trials);
             }
         }
         bar.set_length(bar.position() + remaining_estimate(&searches, jobs));
@@ -375,15 +380,20 @@ pub fn find(path: &Path, opts: &MarginOptions) -> Result<MarginReport, MarginErr
     let mut rows = Vec::new();
     let trials = searches.iter().map(|s| s.trials).sum();
     for s in &searches {
-        let at_margin = s
+        let kept = s
             .at_margin
-            .clone()
-            .unwrap_or_else(|| nominal.verdict.clone());
+            .as_ref()
+            .filter(|(d, _)| *d == s.bracket.stable)
+            .map(|(_, f)| f);
+        let at_margin = kept.map_or_else(|| nominal.verdict.clone(), |f| f.verdict.clone());
         let confirmation = if opts.confirm {
-            Some(ctx.confirm(s)?)
+            Some(ctx.confirm(s, kept)?)
         } else {
             None
         };
+        if let Some((_, f)) = &s.at_margin {
+            discard(f, opts.keep_trials);
+        }
         rows.push(MarginRow {
             kind: if s.jitter_nominal.is_some() {
                 "jitter"
@@ -414,8 +424,8 @@ pub fn find(path: &Path, opts: &MarginOptions) -> Result<MarginReport, MarginErr
     })
 }
 
-/// One flown trial of a round: its search, its delay (ticks) and its verdict.
-type RoundResult = (usize, u64, Verdict);
+/// One flown trial of a round: its search, its delay (ticks) and the trial.
+type RoundResult = (usize, u64, Flown);
 
 /// What every trial of one search shares.
 struct Context<'a> {
@@ -457,7 +467,6 @@ impl Context<'_> {
         round: &[(usize, u64)],
         searches: &[Search],
         jobs: usize,
-        keep: bool,
         bar: &indicatif::ProgressBar,
     ) -> Result<Vec<RoundResult>, TrialError> {
         let next = AtomicUsize::new(0);
@@ -468,12 +477,9 @@ impl Context<'_> {
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(&(i, d)) = round.get(k) else { break };
                     let s = &searches[i];
-                    let r = self.fly(&s.loops, s.added(d), Mode::InProcess).map(|f| {
-                        if !keep {
-                            trial::remove(&f);
-                        }
-                        (i, d, f.verdict)
-                    });
+                    let r = self
+                        .fly(&s.loops, s.added(d), Mode::InProcess)
+                        .map(|f| (i, d, f));
                     bar.inc(1);
                     if let Ok(mut v) = results.lock() {
                         v.push(r);
@@ -490,20 +496,37 @@ impl Context<'_> {
         Ok(out)
     }
 
-    /// Flies the margin of `s` as a process group and in process, and compares.
-    fn confirm(&self, s: &Search) -> Result<Confirmation, TrialError> {
+    /// Flies the margin of `s` as a process group and compares it with its in-process twin:
+    /// `twin`, the search's own trial at that delay, or (none kept: the margin is no added delay)
+    /// one flown now.
+    fn confirm(&self, s: &Search, twin: Option<&Flown>) -> Result<Confirmation, TrialError> {
         let added = s.added(s.bracket.stable);
         let group = self.fly(&s.loops, added, Mode::Group)?;
-        let twin = self.fly(&s.loops, added, Mode::InProcess)?;
-        let identical =
-            trial::deterministic_bytes(&group.log)? == trial::deterministic_bytes(&twin.log)?;
-        trial::remove(&twin);
+        let identical = match twin {
+            Some(t) => {
+                trial::deterministic_bytes(&group.log)? == trial::deterministic_bytes(&t.log)?
+            }
+            None => {
+                let t = self.fly(&s.loops, added, Mode::InProcess)?;
+                let same =
+                    trial::deterministic_bytes(&group.log)? == trial::deterministic_bytes(&t.log)?;
+                trial::remove(&t);
+                same
+            }
+        };
         Ok(Confirmation {
             verdict: group.verdict,
             identical_to_in_process: identical,
             log: group.log,
             run_id: group.run_id,
         })
+    }
+}
+
+/// Removes a trial's files unless every trial is kept.
+fn discard(f: &Flown, keep: bool) {
+    if !keep {
+        trial::remove(f);
     }
 }
 
