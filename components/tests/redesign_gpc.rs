@@ -2,7 +2,7 @@
 //! computation in the input domain), also when the host applies inputs other than GPC's own and
 //! reports them (`record_applied`: the prediction is from the inputs the plant got), limits are
 //! never exceeded, and the loop tracks a setpoint.
-use aeroloop_components::redesign::{ArxModel, GpcConfig, GpcController};
+use aeroloop_components::redesign::{ArxModel, GpcConfig, GpcController, GPC_MAX_NY};
 use nalgebra::{DMatrix, DVector};
 
 /// Simulates `A y = q⁻ᵈ B u` one sample: `y(t)` from the past `ys`, `us` (index = time).
@@ -329,6 +329,20 @@ fn configs_and_bad_samples() {
     };
     let keys: Vec<_> = bad.validate().into_iter().map(|e| e.key).collect();
     assert_eq!(keys, ["nu", "lambda", "u_max", "du_max", "u_initial"]);
+    // A horizon past the bound is refused by key before anything of its size is allocated.
+    let long = GpcConfig {
+        ny: GPC_MAX_NY + 1,
+        ..GpcConfig::default()
+    };
+    let errors = long.validate();
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert_eq!(errors[0].key, "ny");
+    assert!(GpcConfig {
+        ny: GPC_MAX_NY,
+        ..GpcConfig::default()
+    }
+    .validate()
+    .is_empty());
     let m = ArxModel::from_coefficients(&[-0.8], &[0.5], 0).unwrap();
     let mut gpc = GpcController::new(&GpcConfig::default(), &m).unwrap();
     let u = gpc.step(1.0, 0.0).u;

@@ -17,6 +17,11 @@ use serde::{Deserialize, Serialize};
 fn default_ny() -> usize {
     20
 }
+
+/// The longest output horizon a [`GpcConfig`] takes. Each redesign costs `O(n_u² n_y)` inside a
+/// step (the MIAC controller redesigns as it identifies), so the horizon is bounded where that
+/// stays well inside a frame; published GPC horizons are tens of samples (Clarke et al. 1987).
+pub const GPC_MAX_NY: usize = 200;
 fn default_nu() -> usize {
     10
 }
@@ -34,7 +39,8 @@ fn inf() -> f64 {
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct GpcConfig {
-    /// Output (prediction) horizon `n_y` (default 20): `y(t+1) … y(t+n_y)` are costed.
+    /// Output (prediction) horizon `n_y` (default 20, at most [`GPC_MAX_NY`]): `y(t+1) … y(t+n_y)`
+    /// are costed.
     #[serde(default = "default_ny")]
     pub ny: usize,
     /// Control horizon `n_u` (default 10, `1 ≤ n_u ≤ n_y`): moves `Δu(t) … Δu(t+n_u−1)`.
@@ -76,11 +82,17 @@ impl GpcConfig {
     #[must_use]
     pub fn validate(&self) -> Vec<ConfigError> {
         let mut c = Checks::default();
-        if self.ny == 0 {
-            c.fail("ny", "must be >= 1");
+        if self.ny == 0 || self.ny > GPC_MAX_NY {
+            c.fail(
+                "ny",
+                &format!("must satisfy 1 <= ny <= {GPC_MAX_NY}, got {}", self.ny),
+            );
         }
         if self.nu == 0 || self.nu > self.ny {
-            c.fail("nu", "must satisfy 1 <= nu <= ny");
+            c.fail(
+                "nu",
+                &format!("must satisfy 1 <= nu <= ny, got {}", self.nu),
+            );
         }
         c.non_negative("lambda", self.lambda);
         if self.u_min.is_nan() || self.u_min == f64::INFINITY {

@@ -56,7 +56,7 @@ mod gpc;
 mod rst;
 mod supervisor;
 
-pub use gpc::{GpcConfig, GpcController, GpcOutput};
+pub use gpc::{GpcConfig, GpcController, GpcOutput, GPC_MAX_NY};
 pub use poly::{
     solve_diophantine, DiophantineError, Poly, PolyError, POLY_CAPACITY, POLY_MAX_DEGREE,
     SYLVESTER_MAX_CONDITION,
