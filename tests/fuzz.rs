@@ -153,6 +153,21 @@ fn check(path: &Path, text: &str) -> bool {
     }
 }
 
+/// The fuzzing's configuration: `cases` cases from a fixed seed, so that CI tries the same
+/// inputs on every machine and a failure it reports is reproduced by running the test again; set
+/// `PROPTEST_RNG_SEED` to try others.
+fn fuzz_config(cases: u32) -> ProptestConfig {
+    let mut config = ProptestConfig {
+        cases,
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    };
+    if std::env::var_os("PROPTEST_RNG_SEED").is_none() {
+        config.rng_seed = proptest::test_runner::RngSeed::Fixed(0xae70_100b);
+    }
+    config
+}
+
 #[test]
 fn every_deploy_scenario_passes_the_check_unmutated() {
     for (path, text) in deploy_scenarios() {
@@ -164,12 +179,10 @@ fn every_deploy_scenario_passes_the_check_unmutated() {
 fn mutated_scenarios_are_refused_or_loaded_never_panic() {
     let scenarios = deploy_scenarios();
     const CASES: u32 = 256;
-    let mut runner = proptest::test_runner::TestRunner::new(ProptestConfig {
-        cases: CASES,
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    });
+    let mut runner = proptest::test_runner::TestRunner::new(fuzz_config(CASES));
     let accepted = std::sync::atomic::AtomicUsize::new(0);
+    // The slowest case, said at the end: a check that takes long on some input is a finding.
+    let slowest = std::sync::Mutex::new((std::time::Duration::ZERO, String::new()));
     let strategy = (any::<usize>(), proptest::collection::vec(mutation(), 1..4));
     let result = runner.run(&strategy, |(which, mutations)| {
         let (path, text) = &scenarios[which % scenarios.len()];
@@ -177,8 +190,15 @@ fn mutated_scenarios_are_refused_or_loaded_never_panic() {
         for m in &mutations {
             t = apply(&t, m);
         }
+        let start = std::time::Instant::now();
         if check(path, &t) {
             accepted.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+        let took = start.elapsed();
+        if let Ok(mut s) = slowest.lock() {
+            if took > s.0 {
+                *s = (took, format!("{} with {mutations:?}", path.display()));
+            }
         }
         Ok(())
     });
@@ -189,15 +209,14 @@ fn mutated_scenarios_are_refused_or_loaded_never_panic() {
     // constructors see extreme values too, not only the loader's first check.
     let accepted = accepted.into_inner();
     eprintln!("{accepted} of {CASES} mutated scenarios loaded and built");
+    if let Ok((took, what)) = slowest.into_inner() {
+        eprintln!("slowest check: {took:?}, {what}");
+    }
     assert!(accepted >= 20, "{accepted} of {CASES} accepted");
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: 256,
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(fuzz_config(256))]
 
     #[test]
     fn arbitrary_text_is_refused_never_panics(text in "\\PC{0,400}") {
@@ -266,11 +285,7 @@ fn damaged(bytes: &[u8], d: &Damage) -> Vec<u8> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        cases: 256,
-        failure_persistence: None,
-        ..ProptestConfig::default()
-    })]
+    #![proptest_config(fuzz_config(256))]
 
     #[test]
     fn damaged_logs_are_read_or_refused_never_panic(
