@@ -171,6 +171,29 @@ fn l1_norm_refuses_an_unstable_system() {
     assert!(l1_norm(&a, &one, &one, 1e-6).is_err());
 }
 
+#[test]
+fn l1_norm_of_a_slow_pole_alone_converges_and_beside_a_fast_one_is_refused_not_integrated_for_minutes(
+) {
+    // ẋ = −10⁻⁴ x + u, y = x: ‖G‖_L1 = 1/10⁻⁴, the step scaled to the pole, so few samples.
+    let one = DMatrix::from_element(1, 1, 1.0);
+    let slow = DMatrix::from_element(1, 1, -1e-4);
+    let got = l1_norm(&slow, &one, &one, 1e-3).expect("a slow pole alone");
+    assert!((got.norm - 1e4).abs() < 1e-3 * 1e4, "{}", got.norm);
+    // Beside a pole 10⁸ times faster the step follows the fast one and the horizon the slow
+    // one: some 10⁹ samples, past the budget, so it is refused as not converging.
+    let stiff = DMatrix::from_row_slice(2, 2, &[-1e4, 0.0, 0.0, -1e-4]);
+    let b = DMatrix::from_element(2, 1, 1.0);
+    let c = DMatrix::from_row_slice(1, 2, &[1.0, 1.0]);
+    let err = l1_norm(&stiff, &b, &c, 1e-3).expect_err("too stiff to integrate");
+    assert!(
+        matches!(
+            err,
+            aeroloop_components::adaptive::l1::L1NormError::NoConvergence { .. }
+        ),
+        "{err}"
+    );
+}
+
 // ---------------------------------------------------------------------------------------------
 // The filter.
 

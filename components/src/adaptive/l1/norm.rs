@@ -49,8 +49,11 @@ pub struct L1Norm {
     pub step_s: f64,
 }
 
-/// Most samples of one impulse-response integration before [`L1NormError::NoConvergence`].
-const MAX_SAMPLES: usize = 4_000_000;
+/// Most samples of one [`l1_norm`], over all its step halvings, before
+/// [`L1NormError::NoConvergence`]. `aeroloop check` evaluates the norm at every point of the `ω`
+/// grid, so this bounds what a stiff or barely stable design costs there (about a second at
+/// most per point) instead of letting it integrate for minutes.
+const MAX_SAMPLES: usize = 2_000_000;
 
 /// `‖G‖_L1` of `G(s) = C (sI − A)⁻¹ B` (strictly proper, `A` Hurwitz) to the tolerance `tol`
 /// (absolute, on every entry integral), by integrating the impulse response `g(t) = C e^{At} B`.
@@ -103,6 +106,7 @@ pub fn l1_norm(
     let (p_out, m) = (c.nrows(), b.ncols());
     let mut h = 0.05 / spectral_radius;
     let mut last_estimate = f64::INFINITY;
+    let mut samples = 0usize;
     for _ in 0..12 {
         // Integrate with step h; keep the 2h trapezoid alongside (even samples).
         let phi = (a * h).exp();
@@ -116,10 +120,11 @@ pub fn l1_norm(
         let mut g_prev2 = g_prev.clone();
         let mut k = 0usize;
         let mut next = z.clone();
+        let mut g = g_prev.clone();
         let horizon_done = loop {
             next.gemm(1.0, &phi, &z, 0.0);
             std::mem::swap(&mut z, &mut next);
-            let g = c * &z;
+            g.gemm(1.0, c, &z, 0.0);
             k += 1;
             for (f, (gn, gp)) in fine.iter_mut().zip(g.iter().zip(g_prev.iter())) {
                 *f += 0.5 * h * (gn.abs() + gp.abs());
@@ -143,8 +148,8 @@ pub fn l1_norm(
                     break Some(worst_tail);
                 }
             }
-            g_prev = g;
-            if k >= MAX_SAMPLES {
+            std::mem::swap(&mut g_prev, &mut g);
+            if samples + k >= MAX_SAMPLES {
                 break None;
             }
         };
@@ -154,6 +159,7 @@ pub fn l1_norm(
                 estimate: last_estimate,
             });
         };
+        samples += k;
         let quad = (&fine - &coarse).amax() / 3.0;
         last_estimate = quad + tail;
         if quad <= 0.5 * tol {
