@@ -42,6 +42,15 @@
 //! one voluntary switch per tick would mean the node processes were not counted: the bench says
 //! so.
 //!
+//! **Idle ticks.** Two more modes fly the same flight at a base rate ten times finer with every
+//! divider ten times larger — the same work, nine of ten ticks idle (no node runs, so none is
+//! issued) — pinned and in-process; the bench reports their simulated seconds per wall second
+//! against the plain runs of the same placement and what an idle tick costs (the NCS issue's
+//! "ticks where nothing runs should cost nothing").
+//!
+//! **Batches.** Two more modes issue the ticks in batches of eight (`[scheduler] tick_batch`),
+//! pinned and unpinned, against the same placements one tick at a time.
+//!
 //! Run: `cargo bench --bench lockstep_throughput` (env `AEROLOOP_BENCH_SECONDS`, default 20
 //! simulated seconds per run; `AEROLOOP_BENCH_ROUNDS`, default 3). `cargo test --benches` runs it
 //! the same way. The bench re-executes this binary as the ring's peers
@@ -67,6 +76,11 @@ const RING_WARMUP: u64 = 500;
 const TARGET_HOPS: f64 = 3.0;
 /// The NCS issue's target: link models on every link cost under this share of the throughput.
 const TARGET_NETWORK_SLOWDOWN: f64 = 0.10;
+
+/// How much finer the base rate of the `fine` modes is.
+const FINE: u32 = 10;
+/// The `tick_batch` of the batched modes.
+const BATCH: u32 = 8;
 
 /// A random delay and loss on every data link of scalar-ocm (the modes "with link models").
 const LINK_MODELS: &str = r#"
@@ -101,6 +115,11 @@ struct Mode {
     name: String,
     /// Fly the scenario with [`LINK_MODELS`] on every link.
     network: bool,
+    /// Fly it at a base rate [`FINE`] times finer, every divider × [`FINE`]: the same work, and
+    /// `FINE − 1` of every `FINE` ticks idle (no node runs).
+    fine: bool,
+    /// `[scheduler] tick_batch`: ticks issued at once.
+    batch: u32,
     /// The arguments of `aeroloop run`.
     args: Vec<String>,
     /// The ring beside it, if any.
@@ -112,6 +131,9 @@ struct Run {
     ticks: u64,
     switches: Switches,
     ticks_per_s: f64,
+    /// Simulated seconds flown per wall second (the same as ticks/s ÷ the base rate when every
+    /// tick is issued).
+    sim_s_per_s: f64,
     wall_s: f64,
     interval_ns: Histogram<u64>,
 }
@@ -120,6 +142,7 @@ struct Run {
 #[derive(Default)]
 struct Rows {
     ticks_per_s: Vec<f64>,
+    sim_s_per_s: Vec<f64>,
     wall_s: Vec<f64>,
     interval_ns: Option<Histogram<u64>>,
     wakeups: Vec<PerEvent>,
@@ -178,8 +201,13 @@ fn measure(scenario: &Path, dir: &Path, mode: &Mode, run_id: &str) -> Run {
     );
     let mut reader = LogReader::open(&log).expect("log");
     let mut stamps = Vec::new();
+    let mut sim_ns = Vec::new();
     for e in reader.records() {
-        if let Record::WallClock(w) = e.expect("record").record {
+        let record = e.expect("record").record;
+        if let Record::Tick(t) = &record {
+            sim_ns.push(t.header.sample_time_ns);
+        }
+        if let Record::WallClock(w) = record {
             if w.topic == aeroloop_schemas::Topic::Tick as u16 {
                 // The logger receives ticks in batches of its window: the publish stamp is when
                 // the scheduler released the tick.
@@ -197,11 +225,13 @@ fn measure(scenario: &Path, dir: &Path, mode: &Mode, run_id: &str) -> Run {
     for w in stamps.windows(2) {
         let _ = interval_ns.record(w[1].saturating_sub(w[0]).max(1));
     }
+    assert_eq!(sim_ns.len(), stamps.len(), "a wall-clock record per tick");
     let span_s = (stamps[stamps.len() - 1] - stamps[0]) as f64 * 1e-9;
     Run {
         ticks: stamps.len() as u64,
         switches,
         ticks_per_s: (stamps.len() - 1) as f64 / span_s,
+        sim_s_per_s: (sim_ns[sim_ns.len() - 1] - sim_ns[0]) as f64 * 1e-9 / span_s,
         wall_s,
         interval_ns,
     }
@@ -278,31 +308,73 @@ fn bench() {
         Mode {
             name: format!("multi-process, all nodes pinned to CPU {cpu}"),
             network: false,
+            fine: false,
+            batch: 1,
             args: vec!["--pin-all".into(), cpu.to_string()],
             ring: Some(Placement::OneCore),
         },
         Mode {
             name: "multi-process, unpinned".into(),
             network: false,
+            fine: false,
+            batch: 1,
             args: vec![],
             ring: Some(Placement::Unpinned),
         },
         Mode {
             name: "in-process (one thread)".into(),
             network: false,
+            fine: false,
+            batch: 1,
             args: vec!["--in-process".into()],
             ring: None,
         },
         Mode {
             name: format!("  the same, pinned to CPU {cpu}, link models"),
             network: true,
+            fine: false,
+            batch: 1,
             args: vec!["--pin-all".into(), cpu.to_string()],
             ring: None,
         },
         Mode {
             name: "  the same, in-process, link models".into(),
             network: true,
+            fine: false,
+            batch: 1,
             args: vec!["--in-process".into()],
+            ring: None,
+        },
+        Mode {
+            name: format!("  pinned to CPU {cpu}, base rate ×{FINE}, idle ticks"),
+            network: false,
+            fine: true,
+            batch: 1,
+            args: vec!["--pin-all".into(), cpu.to_string()],
+            ring: None,
+        },
+        Mode {
+            name: format!("  in-process, base rate ×{FINE}, idle ticks"),
+            network: false,
+            fine: true,
+            batch: 1,
+            args: vec!["--in-process".into()],
+            ring: None,
+        },
+        Mode {
+            name: format!("  pinned to CPU {cpu}, tick_batch = {BATCH}"),
+            network: false,
+            fine: false,
+            batch: BATCH,
+            args: vec!["--pin-all".into(), cpu.to_string()],
+            ring: None,
+        },
+        Mode {
+            name: format!("  unpinned, tick_batch = {BATCH}"),
+            network: false,
+            fine: false,
+            batch: BATCH,
+            args: vec![],
             ring: None,
         },
     ];
@@ -313,20 +385,44 @@ fn bench() {
     assert!(text.contains("duration_s = 100.0"));
     let dir = Scratch(std::env::temp_dir().join(format!("aeroloop-bench-{}", std::process::id())));
     std::fs::create_dir_all(&dir.0).expect("bench dir");
-    let scenario = |name: &str, s: f64, network: bool| {
+    assert!(text.contains("base_rate_hz = 1000.0") && text.contains("rate_divider = 10 "));
+    assert!(text.contains("watchdog_ms = 5000\n"));
+    let scenario = |name: &str, s: f64, network: bool, fine: bool, batch: u32| {
         let path = dir.0.join(name);
-        let mut t = text.replace("duration_s = 100.0", &format!("duration_s = {s:?}"));
+        let mut t = text
+            .replace("duration_s = 100.0", &format!("duration_s = {s:?}"))
+            .replace(
+                "watchdog_ms = 5000\n",
+                &format!("watchdog_ms = 5000\ntick_batch = {batch}\n"),
+            );
         if network {
             t.push_str(LINK_MODELS);
+        }
+        if fine {
+            t = t
+                .replace(
+                    "base_rate_hz = 1000.0",
+                    &format!("base_rate_hz = {}.0", 1000 * FINE),
+                )
+                .replace("rate_divider = 10 ", &format!("rate_divider = {} ", 10 * FINE))
+                .replace(
+                    "[nodes.estimator]",
+                    &format!(
+                        "[nodes.plant]\nrate_divider = {FINE}\n[nodes.actuator]\nrate_divider = {FINE}\n[nodes.estimator]"
+                    ),
+                );
         }
         std::fs::write(&path, t).expect("write");
         path
     };
-    let full = scenario("scalar-ocm.toml", seconds, false);
-    let full_net = scenario("scalar-ocm-net.toml", seconds, true);
+    let full = scenario("scalar-ocm.toml", seconds, false, false, 1);
+    let full_net = scenario("scalar-ocm-net.toml", seconds, true, false, 1);
+    let full_fine = scenario("scalar-ocm-fine.toml", seconds, false, true, 1);
+    let full_batch = scenario("scalar-ocm-batch.toml", seconds, false, false, BATCH);
     // One base period: two ticks, everything else a run pays (start-up, join, teardown).
-    let brief = scenario("scalar-ocm-brief.toml", 0.001, false);
-    let brief_net = scenario("scalar-ocm-net-brief.toml", 0.05, true);
+    let brief = scenario("scalar-ocm-brief.toml", 0.001, false, false, 1);
+    let brief_net = scenario("scalar-ocm-net-brief.toml", 0.05, true, false, 1);
+    let brief_fine = scenario("scalar-ocm-fine-brief.toml", 0.001, false, true, 1);
     let ring_iterations = (seconds * 1000.0).round().max(1.0) as u64;
 
     let pid = std::process::id() % 10_000_000;
@@ -334,10 +430,12 @@ fn bench() {
     for round in 0..rounds {
         for (i, (mode, row)) in modes.iter().zip(rows.iter_mut()).enumerate() {
             // Every child its own run id: lockstep `l…`, ring `r…`; baseline `b`, measured `m`.
-            let (brief, full) = if mode.network {
-                (&brief_net, &full_net)
-            } else {
-                (&brief, &full)
+            let (brief, full) = match (mode.network, mode.fine, mode.batch > 1) {
+                (true, _, _) => (&brief_net, &full_net),
+                (false, true, _) => (&brief_fine, &full_fine),
+                // The brief run is two ticks: one batch whatever its width.
+                (false, false, true) => (&brief, &full_batch),
+                (false, false, false) => (&brief, &full),
             };
             let base = measure(brief, &dir.0, mode, &format!("l{pid}-{round}-{i}b"));
             let run = measure(full, &dir.0, mode, &format!("l{pid}-{round}-{i}m"));
@@ -357,6 +455,7 @@ fn bench() {
                 );
             }
             row.ticks_per_s.push(run.ticks_per_s);
+            row.sim_s_per_s.push(run.sim_s_per_s);
             row.wall_s.push(run.wall_s);
             match &mut row.interval_ns {
                 Some(h) => h.add(&run.interval_ns).expect("histograms merge"),
@@ -442,6 +541,51 @@ fn bench() {
             if slowdown < TARGET_NETWORK_SLOWDOWN { "met" } else { "NOT met" }
         );
     }
+
+    // What idle ticks cost: the same flight at a base rate FINE times finer, against the plain
+    // run of the same placement, in simulated seconds per wall second.
+    println!();
+    for (fine, plain) in [(5, 0), (6, 2)] {
+        let (f, p) = (
+            median(rows[fine].sim_s_per_s.clone()),
+            median(rows[plain].sim_s_per_s.clone()),
+        );
+        // Per simulated second the fine run has 1000·(FINE − 1) idle ticks more.
+        let per_idle_ns = (1.0 / f - 1.0 / p) * 1e9 / (1000.0 * f64::from(FINE - 1));
+        println!(
+            "base rate ×{FINE}, {} of {FINE} ticks idle ({}): {:.4} × the simulated seconds per wall second of the plain run, {:+.0} ns per idle tick — target: they cost nothing",
+            FINE - 1,
+            modes[plain].name,
+            f / p,
+            per_idle_ns
+        );
+    }
+
+    // What batches of ticks save: the scheduler is woken once per batch instead of per tick.
+    println!();
+    // A batch's ticks go out together, so the interval between tick stamps is not the period
+    // there: the period is 1 / throughput, shown in raw hops of the ring of the same placement.
+    for (batched, plain) in [(7, 0), (8, 1)] {
+        let (b, p) = (
+            median(rows[batched].ticks_per_s.clone()),
+            median(rows[plain].ticks_per_s.clone()),
+        );
+        let ring = rows[plain].ring.summary().p50_ns as f64;
+        let hops = |ticks_per_s: f64| in_hops(1e9 / ticks_per_s, ring, RING).unwrap_or(f64::NAN);
+        println!(
+            "tick_batch = {BATCH} ({}): {:.4} × the throughput of one tick at a time; mean tick {:.1} µs = {:.2} raw hops (one at a time: {:.1} µs = {:.2})",
+            modes[plain].name,
+            b / p,
+            1e6 / b,
+            hops(b),
+            1e6 / p,
+            hops(p)
+        );
+    }
+    println!(
+        "  (a batch's ticks are published together: the tick p50 of the batched rows above is the \
+         interval between them, not the period)"
+    );
 
     // The bound beside the result.
     let one_core = rows[0].ring.summary().p50_ns as f64;

@@ -48,6 +48,9 @@ enum Cmd {
     /// Remove what dead runs left in /dev/shm and /tmp/iceoryx2 (a run whose launcher was
     /// killed); runs with a live process or iceoryx2 node are left alone.
     Clean(CleanArgs),
+    /// Inject a fault into a running group from outside: a signal to one of its processes
+    /// (kill, term, stop, stop:DURATION — SIGSTOP then SIGCONT —, cont).
+    Inject(InjectArgs),
     /// Find the time-delay margin (and the jitter margin) of a scenario's loop by simulation:
     /// a delay added on chosen links, bisected between stable and unstable, on every core.
     Margin(Box<MarginArgs>),
@@ -238,6 +241,17 @@ struct CleanArgs {
     dry_run: bool,
 }
 
+// The arguments of `aeroloop inject` (a plain comment: a doc comment here would replace the subcommand's).
+#[derive(Debug, Args)]
+struct InjectArgs {
+    /// The run id of the running group (`aeroloop run --run-id`, or the one it printed).
+    run: String,
+    /// Whom: a node (plant, estimator, controller, actuator, logger, scheduler) or `launcher`.
+    node: String,
+    /// The fault: kill, term, stop, stop:DURATION (e.g. stop:300ms, stop:1.5s), cont.
+    fault: String,
+}
+
 // The arguments of `aeroloop margin` (a plain comment: a doc comment here would replace the subcommand's).
 #[derive(Debug, Args)]
 struct MarginArgs {
@@ -335,7 +349,7 @@ fn bad_input(msg: impl std::fmt::Display) -> ExitCode {
 fn is_peer_failure(e: &anyhow::Error) -> bool {
     matches!(
         e.downcast_ref::<NodeError>(),
-        Some(NodeError::PeerFailed { .. })
+        Some(NodeError::PeerFailed { .. } | NodeError::DeclaredFailed { .. })
     )
 }
 
@@ -403,6 +417,7 @@ pub fn main() -> ExitCode {
         Cmd::BenchPeer(args) => bench_peer(&args),
         Cmd::Margin(args) => margin(&args),
         Cmd::Clean(args) => clean(&args),
+        Cmd::Inject(args) => inject(&args),
     }
 }
 
@@ -916,6 +931,55 @@ fn swept_line(s: &aeroloop_runtime::process::sweep::Swept) -> String {
             s.run,
             age.as_secs_f64()
         ),
+    }
+}
+
+/// `aeroloop inject`: signals one process of a running group; exit 2 for a run, node or fault
+/// that is not one, 1 when the signal fails.
+fn inject(args: &InjectArgs) -> ExitCode {
+    use aeroloop_runtime::process::inject::{inject, Injection, Target};
+    let run = match RunId::new(&args.run) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: run id `{}`: {e}", args.run);
+            return ExitCode::from(2);
+        }
+    };
+    let target = match args.node.parse::<Target>() {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let fault = match args.fault.parse::<Injection>() {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    match inject(&run, target, fault) {
+        Ok(done) => {
+            // The monotonic stamps are the clock of the log's wall-clock records.
+            let cont = done
+                .continued_ns
+                .map(|c| format!(", SIGCONT at monotonic {c} ns"))
+                .unwrap_or_default();
+            println!(
+                "injected {} into {target} of run {run} (pid {}) at monotonic {} ns{cont}",
+                args.fault, done.pid, done.sent_ns
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e @ aeroloop_runtime::process::inject::InjectError::Signal { .. }) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
     }
 }
 

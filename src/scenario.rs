@@ -661,6 +661,7 @@ impl Scenario {
             if !node.rate_schedule.is_empty() {
                 t = t.with_rate_schedule(role, node.rate_changes(self.scheduler.base_rate_hz))?;
             }
+            t = t.with_input_timeout(role, node.input_timeout_s.map(|s| (s * 1e9).round() as u64));
         }
         Ok(t)
     }
@@ -682,6 +683,7 @@ impl Scenario {
             faults: self.fault.clone(),
             cpu: cpu.or(node.cpu),
             log_window: self.scheduler.log_window,
+            tick_batch: self.scheduler.tick_batch(),
             log_durability: self.scheduler.log_durability,
             mode,
             frames: self.frame_timing(topology.base_dt_ns()),
@@ -710,6 +712,8 @@ impl Scenario {
                 None => base_dt_ns,
             };
             t.overrun[i] = n.overrun;
+            t.liveness_warn[i] = n.liveness_warn_frames;
+            t.liveness_fatal[i] = n.liveness_fatal_frames;
         }
         t
     }

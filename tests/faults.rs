@@ -106,6 +106,31 @@ fn node_exiting_mid_run_stops_the_group() {
 }
 
 #[test]
+fn a_node_exiting_inside_a_batch_of_ticks_is_named_and_every_frame_before_is_logged() {
+    // Ticks 1992..1999 and 2000..2007 go out in batches of 8: the actuator exits before stepping
+    // frame 2000, the frames after it in its batch are never stepped, and 0..1999 are complete.
+    let (path, dir) = scenario(
+        "fault-batch",
+        "[[fault]]\nnode = \"actuator\"\nkind = \"exit\"\nat_s = 2.0",
+    );
+    let text = std::fs::read_to_string(&path).expect("scenario");
+    assert!(text.contains("watchdog_ms = 5000\n"));
+    std::fs::write(
+        &path,
+        text.replace(
+            "watchdog_ms = 5000\n",
+            "watchdog_ms = 5000\ntick_batch = 8\n",
+        ),
+    )
+    .expect("write");
+    let guard = RunGuard::new("fbatch");
+    let log = dir.join("run.alog");
+    let out = run(&path, &guard.run, &log, &[]);
+    failed_with_readable_log(&out, "actuator", "exit code 1", &log, 2000..2001);
+    assert_clean(&guard.run);
+}
+
+#[test]
 fn node_aborting_mid_run_stops_the_group() {
     fails_cleanly(
         "fault-abort",
@@ -149,9 +174,16 @@ fn node_killed_from_outside_stops_the_group() {
     let guard = RunGuard::new("fkill");
     let log = dir.join("run.alog");
     let child = spawn_ticking(&path, &guard.run, &log, 100_000);
-    let pid = pid_of(&guard.run, "controller").expect("the controller runs");
-    // SAFETY: kill(2) of the controller process found above.
-    assert_eq!(unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) }, 0);
+    assert!(
+        pid_of(&guard.run, "controller").is_some(),
+        "the controller runs"
+    );
+    let inject = aeroloop()
+        .args(["inject", guard.run.as_str(), "controller", "kill"])
+        .output()
+        .expect("aeroloop inject runs");
+    assert!(inject.status.success(), "{}", text(&inject));
+    assert!(text(&inject).contains("injected kill into controller of run"));
     let out = child.wait_with_output().expect("launcher exits");
     failed_with_readable_log(&out, "controller", "killed by signal 9", &log, 1..60_000);
     assert_clean(&guard.run);

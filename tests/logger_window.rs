@@ -1,6 +1,7 @@
 //! The logger outside the lockstep barrier: whatever its window, and however far it lags behind the
 //! loop, a lockstep run writes the same records as the in-process run, and a logger that stops for
-//! a while holds the loop back (the window is back-pressure) without losing a sample.
+//! a while holds the loop back (the window is back-pressure) without losing a sample. The same
+//! holds for ticks issued in batches (`tick_batch`).
 mod common;
 
 use aeroloop_runtime::log::Summary;
@@ -70,4 +71,61 @@ fn a_stopped_logger_holds_the_loop_back_and_loses_nothing() {
     );
     assert!(s.tail.is_clean());
     assert_clean(&guard.run);
+}
+
+#[test]
+fn ticks_issued_in_batches_write_the_in_process_records() {
+    let dir = scratch("tick-batch");
+    let reference = record_bytes(&run_ok(
+        &dir,
+        "in-process",
+        &with_window(3.0, 64),
+        &["--in-process"],
+    ));
+    // One tick at a time, batches of 8 and of the whole window; a batch as wide as a narrow window (every batch
+    // waits for the logger); an odd batch in an odd window.
+    for (window, batch) in [(64, 1), (64, 8), (64, 64), (4, 4), (7, 3)] {
+        let text = with_window(3.0, window).replace(
+            &format!("log_window = {window}\n"),
+            &format!("log_window = {window}\ntick_batch = {batch}\n"),
+        );
+        assert!(text.contains("tick_batch"));
+        let log = run_ok(&dir, &format!("w{window}-b{batch}"), &text, &[]);
+        assert!(
+            record_bytes(&log) == reference,
+            "log_window = {window}, tick_batch = {batch}: the records differ from the in-process run"
+        );
+    }
+    // A batch wider than the window is refused by key.
+    let wide = with_window(3.0, 4).replace("log_window = 4\n", "log_window = 4\ntick_batch = 5\n");
+    let path = write(&dir, "wide.toml", &wide);
+    let out = aeroloop()
+        .arg("check")
+        .arg(&path)
+        .output()
+        .expect("check runs");
+    assert!(!out.status.success());
+    assert!(
+        text(&out).contains("scheduler.tick_batch") && text(&out).contains("<= log_window (4)"),
+        "{}",
+        text(&out)
+    );
+}
+
+#[test]
+fn batches_span_idle_ticks_and_ticks_only_the_network_needs() {
+    // At 10 kHz with every divider ×10 and a random delay on two links: most ticks are idle, and
+    // some are issued only for a delivery or a loss (no node runs in them) — inside batches.
+    let dir = scratch("tick-batch-fine");
+    let text = ten_times_finer(&with_window(2.0, 16)) + TWO_LINK_MODELS;
+    assert!(text.contains("base_rate_hz = 10000.0") && text.contains("rate_divider = 100 "));
+    let reference = record_bytes(&run_ok(&dir, "in-process", &text, &["--in-process"]));
+    let batched = text.replace("log_window = 16\n", "log_window = 16\ntick_batch = 16\n");
+    let log = run_ok(&dir, "batched", &batched, &[]);
+    assert!(
+        record_bytes(&log) == reference,
+        "batched: the records differ from the in-process run"
+    );
+    let s = Summary::from_path(&log).expect("summary");
+    assert!(s.ticks_idle > 10_000, "{} idle", s.ticks_idle);
 }

@@ -19,24 +19,10 @@ fn scenario(seconds: f64, seed: u64, links: &str) -> String {
     )
 }
 
-const NETWORK: &str = r#"
-[[link]]
-topic = "actuator_command"
-consumer = "actuator"
-unknown_delay = { kind = "uniform", min_s = 0.0, max_s = 0.009 }
-loss = { kind = "bernoulli", p = 0.1 }
-
-[[link]]
-topic = "estimate"
-consumer = "controller"
-unknown_delay = { kind = "exponential", mean_s = 0.003 }
-max_delay_s = 0.009
-"#;
-
 #[test]
 fn the_same_seed_gives_the_same_releases_in_every_mode_and_another_seed_others() {
     let dir = scratch("net-modes");
-    let text = scenario(2.0, 11, NETWORK);
+    let text = scenario(2.0, 11, TWO_LINK_MODELS);
     let lockstep = run_ok(&dir, "lockstep", &text, &[]);
     let in_process = run_ok(&dir, "in-process", &text, &["--in-process"]);
     let realtime = run_ok(&dir, "realtime", &text, &["--realtime"]);
@@ -61,7 +47,7 @@ fn the_same_seed_gives_the_same_releases_in_every_mode_and_another_seed_others()
             .count()
     };
     assert!(lost(&lockstep) > 5);
-    let other = run_ok(&dir, "seed-12", &scenario(2.0, 12, NETWORK), &[]);
+    let other = run_ok(&dir, "seed-12", &scenario(2.0, 12, TWO_LINK_MODELS), &[]);
     assert_ne!(link_tables(&other), reference);
 }
 
@@ -355,4 +341,122 @@ loss = { kind = "bernoulli", p = 0.05 }
     // The same flight in one process writes the same records.
     let in_process = run_ok(&dir, "fly-in-process", &text, &["--in-process"]);
     assert!(record_bytes(&log) == record_bytes(&in_process));
+}
+
+/// Per modelled link: ticks, new, lost, held, longest hold — what the summary's network section
+/// says, counted here over every tick.
+type Tally = (u64, u64, u64, u64, u64);
+
+#[test]
+fn ticks_where_nothing_runs_are_not_issued_and_the_log_loses_nothing_by_it() {
+    use aeroloop_runtime::time::{Releases, STEP_ROLES};
+    let dir = scratch("net-idle");
+    let text = ten_times_finer(&scenario(2.0, 5, TWO_LINK_MODELS));
+    let lockstep = run_ok(&dir, "lockstep", &text, &[]);
+    let in_process = run_ok(&dir, "in-process", &text, &["--in-process"]);
+    let realtime = run_ok(&dir, "realtime", &text, &["--realtime"]);
+    assert!(
+        record_bytes(&lockstep) == record_bytes(&in_process),
+        "lockstep multi-process and in-process records differ"
+    );
+    // A log window narrower than the gaps between issued ticks (the logger is then rung for
+    // nearly every tick, and a tick may be past its window) writes the same records.
+    assert!(text.contains(
+        "watchdog_ms = 5000
+"
+    ));
+    let narrow_text = text.replace(
+        "watchdog_ms = 5000
+",
+        "watchdog_ms = 5000
+log_window = 2
+",
+    );
+    let narrow = run_ok(&dir, "narrow", &narrow_text, &[]);
+    assert!(
+        record_bytes(&narrow) == record_bytes(&lockstep),
+        "a log window of 2 changes the records"
+    );
+
+    // Every tick, one by one, from the scenario's own topology and link models: the ones a node
+    // runs in, the network delivers or loses at, and the end are wanted; the rest are idle.
+    let loaded =
+        aeroloop::scenario::load_text(&dir.join("lockstep.toml"), &text).expect("scenario");
+    let topo = loaded.value.topology().expect("topology");
+    let mut releases = Releases::new(&topo).expect("link models");
+    let mut wanted = std::collections::BTreeMap::new();
+    let mut tally: std::collections::BTreeMap<(u16, u16), (Tally, u64)> = Default::default();
+    for k in 0..=topo.last_frame() {
+        let t = releases.tick(&topo, k);
+        let runs = STEP_ROLES.iter().any(|r| t.runs(*r));
+        let mut network = false;
+        for l in t.links().iter().filter(|l| l.modelled()) {
+            let ((ticks, new, lost, held, longest), hold) =
+                tally.entry((l.topic, l.consumer)).or_default();
+            *ticks += 1;
+            match l.status {
+                link_status::NEW => *new += 1,
+                link_status::LOST => *lost += 1,
+                link_status::HELD => *held += 1,
+                _ => {}
+            }
+            if l.status == link_status::HELD || l.status == link_status::LOST {
+                *hold += 1;
+                *longest = (*longest).max(*hold);
+            } else {
+                *hold = 0;
+            }
+            network |= l.status != link_status::HELD;
+        }
+        if runs || network || t.is_end() {
+            let table: Vec<LinkEntry> = t
+                .links()
+                .iter()
+                .map(|l| (l.topic, l.consumer, l.frame, l.status, l.delay_ticks))
+                .collect();
+            wanted.insert(k, table);
+        }
+    }
+    let frames = topo.last_frame() + 1;
+    let idle = frames - wanted.len() as u64;
+    eprintln!(
+        "{frames} frames: {} ticks issued, {idle} idle",
+        wanted.len()
+    );
+    assert!(
+        idle > frames * 3 / 4,
+        "most ticks are idle: {idle} of {frames}"
+    );
+    assert!(
+        wanted.len() as u64 > 2001,
+        "deliveries between node ticks are issued too"
+    );
+    let logged = link_tables(&lockstep);
+    assert!(logged == wanted, "the issued ticks or their tables differ");
+
+    // The summary counts the idle ticks and says what the network did as if every tick had been
+    // logged.
+    let s = Summary::from_path(&lockstep).expect("summary");
+    assert_eq!((s.ticks, s.ticks_idle), (wanted.len() as u64, idle));
+    assert_eq!(s.network.len(), tally.len());
+    for n in &s.network {
+        let topic = Topic::from_name(&n.topic).expect("topic");
+        let consumer = NodeRole::from_name(&n.consumer).expect("consumer");
+        let (counted, _) = tally[&(topic as u16, consumer as u16)];
+        assert_eq!(
+            (n.ticks, n.new, n.lost, n.held, n.longest_hold_ticks),
+            counted,
+            "{} → {}",
+            n.topic,
+            n.consumer
+        );
+    }
+    assert!(s.render_table().contains("idle, not issued"));
+
+    // Real time issues the same ticks with the same tables (it may skip some to catch up).
+    let rt = link_tables(&realtime);
+    assert!(rt.len() > 1000, "real time released {} ticks", rt.len());
+    for (k, table) in &rt {
+        assert_eq!(Some(table), wanted.get(k), "real-time tick {k}");
+    }
 }

@@ -31,7 +31,7 @@
 //!
 //! ```
 //! use aeroloop_components::{FirstOrderActuator, FirstOrderActuatorConfig};
-//! let config = FirstOrderActuatorConfig { epsilon: 0.1, lambda: -1.0, u0: 0.0 };
+//! let config = FirstOrderActuatorConfig { epsilon: 0.1, lambda: -1.0, u0: 0.0, command_timeout: None };
 //! assert!(config.validate().is_empty());
 //! let mut act = FirstOrderActuator::new(&config)?;
 //! let s = act.step(10.0, 1.0); // hold u_c = 1 for 10 s: u = 1 − e^{−1}

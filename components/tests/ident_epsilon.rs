@@ -32,6 +32,7 @@ fn run(est: &mut EpsilonEstimator, seconds: f64, epsilon_of: impl Fn(f64) -> f64
         epsilon: epsilon_of(0.0),
         lambda: -1.0,
         u0: 0.0,
+        command_timeout: None,
     })
     .unwrap();
     let mut eps = epsilon_of(0.0);
@@ -47,6 +48,7 @@ fn run(est: &mut EpsilonEstimator, seconds: f64, epsilon_of: impl Fn(f64) -> f64
                 epsilon: eps,
                 lambda: -1.0,
                 u0: u,
+                command_timeout: None,
             })
             .unwrap();
         }
@@ -115,6 +117,7 @@ fn the_printed_law_diverges_for_a_stable_actuator() {
         epsilon: 0.1,
         lambda: -1.0,
         u0: 0.0,
+        command_timeout: None,
     })
     .unwrap();
     let (mut eps_hat, mut info) = (0.2, 0.1);

@@ -13,6 +13,12 @@ pub trait Channels {
     /// Replaces the channels whose bit is set in `mask` (bit i: channel i) with `from`'s; the
     /// header and everything that is not per channel stay.
     fn splice_channels(&mut self, from: &Self, mask: u64);
+    /// Channel `i`'s value, if the sample type has channels and `i` is within its capacity (fault
+    /// injection writes a non-finite value here).
+    fn channel_mut(&mut self, i: usize) -> Option<&mut f64>;
+    /// Sets the sample's count of used entries as is, unchecked (fault injection writes one past
+    /// the capacity here, which validation refuses).
+    fn set_count_unchecked(&mut self, n: u32);
 }
 
 fn splice<T: Copy>(to: &mut [T], from: &[T], mask: u64) {
@@ -28,6 +34,12 @@ impl Channels for Sensors {
     fn splice_channels(&mut self, from: &Self, mask: u64) {
         splice(&mut self.y, &from.y, mask);
     }
+    fn channel_mut(&mut self, i: usize) -> Option<&mut f64> {
+        self.y.get_mut(i)
+    }
+    fn set_count_unchecked(&mut self, n: u32) {
+        self.len = n;
+    }
 }
 
 impl Channels for Estimate {
@@ -36,12 +48,24 @@ impl Channels for Estimate {
     fn splice_channels(&mut self, from: &Self, mask: u64) {
         splice(&mut self.x, &from.x, mask);
     }
+    fn channel_mut(&mut self, i: usize) -> Option<&mut f64> {
+        self.x.get_mut(i)
+    }
+    fn set_count_unchecked(&mut self, n: u32) {
+        self.len = n;
+    }
 }
 
 impl Channels for ActuatorCommand {
     const CHANNELS: usize = MAX_SURFACES;
     fn splice_channels(&mut self, from: &Self, mask: u64) {
         splice(&mut self.u_c, &from.u_c, mask);
+    }
+    fn channel_mut(&mut self, i: usize) -> Option<&mut f64> {
+        self.u_c.get_mut(i)
+    }
+    fn set_count_unchecked(&mut self, n: u32) {
+        self.len = n;
     }
 }
 
@@ -55,11 +79,23 @@ impl Channels for SurfacePositions {
         let bits = u32::try_from(mask & u64::from(u32::MAX)).unwrap_or(u32::MAX);
         self.saturated = (self.saturated & !bits) | (from.saturated & bits);
     }
+    fn channel_mut(&mut self, i: usize) -> Option<&mut f64> {
+        self.u.get_mut(i)
+    }
+    fn set_count_unchecked(&mut self, n: u32) {
+        self.len = n;
+    }
 }
 
 impl Channels for ControllerTelemetry {
     const CHANNELS: usize = 0;
     fn splice_channels(&mut self, _from: &Self, _mask: u64) {}
+    fn channel_mut(&mut self, _i: usize) -> Option<&mut f64> {
+        None
+    }
+    fn set_count_unchecked(&mut self, n: u32) {
+        self.len = n;
+    }
 }
 
 #[cfg(test)]

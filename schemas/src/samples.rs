@@ -597,6 +597,29 @@ pub mod event_code {
     /// ([`crate::MAX_EVENTS_PER_STEP`]): the last one published says so; `value` is how many
     /// were not published (this notice took the place of one of them).
     pub const EVENTS_DROPPED: u32 = 13;
+    /// A fault response: the actuator's newest command is older than its `command_timeout` (the
+    /// controller lost, stopped, cut off or sending only invalid commands): it moved to the safe
+    /// command; `value` is the newest command's age, seconds.
+    pub const SAFE_STATE: u32 = 14;
+    /// The actuator left its safe state: a fresh command arrived; `value` is how long the safe
+    /// state lasted, seconds.
+    pub const COMMAND_RESTORED: u32 = 15;
+    /// Real time, from the scheduler: a node has missed `liveness_warn_frames` of its frames in a
+    /// row; `value` is how many, the text names the node.
+    pub const NODE_LATE: u32 = 16;
+    /// Real time, from the scheduler: a node that was late reports its frames again; `value` is
+    /// how many it missed.
+    pub const NODE_BACK: u32 = 17;
+    /// Real time, from the scheduler: a node missed `liveness_fatal_frames` of its frames in a
+    /// row and is declared failed (stopped, the group with it); `value` is how many, the text
+    /// names the node.
+    pub const NODE_DECLARED_FAILED: u32 = 18;
+    /// An input the node steps with is older than its `input_timeout_s` (its producer lost or
+    /// stopped): the node flies on with the last one; `value` is its age, seconds, the text
+    /// names the topic.
+    pub const INPUT_STALE: u32 = 19;
+    /// A stale input is fresh again; `value` is how long it was stale, seconds.
+    pub const INPUT_FRESH: u32 = 20;
 }
 
 /// Capacity of an event's text.

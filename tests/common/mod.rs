@@ -100,6 +100,35 @@ pub fn deploy_with_duration(name: &str, duration_s: f64) -> String {
     text.replace(from, &format!("duration_s = {duration_s:?}"))
 }
 
+/// Random delay and loss on two links of scalar-ocm: the command to the actuator (uniform delay
+/// up to 9 ms, 10 % Bernoulli loss) and the estimate to the controller (exponential delay, mean
+/// 3 ms, at most 9 ms).
+pub const TWO_LINK_MODELS: &str = r#"
+[[link]]
+topic = "actuator_command"
+consumer = "actuator"
+unknown_delay = { kind = "uniform", min_s = 0.0, max_s = 0.009 }
+loss = { kind = "bernoulli", p = 0.1 }
+
+[[link]]
+topic = "estimate"
+consumer = "controller"
+unknown_delay = { kind = "exponential", mean_s = 0.003 }
+max_delay_s = 0.009
+"#;
+
+/// `text` (scalar-ocm) at a base rate ten times finer with every divider ten times larger: the
+/// same work, and no node runs in nine of ten ticks.
+pub fn ten_times_finer(text: &str) -> String {
+    assert!(text.contains("base_rate_hz = 1000.0") && text.contains("rate_divider = 10 "));
+    text.replace("base_rate_hz = 1000.0", "base_rate_hz = 10000.0")
+        .replace("rate_divider = 10 ", "rate_divider = 100 ")
+        .replace(
+            "[nodes.estimator]",
+            "[nodes.plant]\nrate_divider = 10\n[nodes.actuator]\nrate_divider = 10\n[nodes.estimator]",
+        )
+}
+
 /// Writes `text` as `<dir>/<name>` and returns the path.
 pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
@@ -193,16 +222,8 @@ pub fn rms(tel: &[(f64, f64, f64)], from: f64, to: f64) -> f64 {
 
 /// The pid of `role`'s process of `run` (`aeroloop node <role> ...`), once it exists.
 pub fn pid_of(run: &RunId, role: &str) -> Option<u32> {
-    processes_of(run).into_iter().find(|pid| {
-        std::fs::read(format!("/proc/{pid}/cmdline"))
-            .map(|c| {
-                c.split(|b| *b == 0)
-                    .collect::<Vec<_>>()
-                    .windows(2)
-                    .any(|w| w[0] == b"node" && w[1] == role.as_bytes())
-            })
-            .unwrap_or(false)
-    })
+    use aeroloop_runtime::process::inject::{process_of, Target};
+    process_of(run, role.parse::<Target>().expect("a node name"))
 }
 
 /// Starts `aeroloop run <scenario> --run-id <run> --log <log>` in the background (stdout and

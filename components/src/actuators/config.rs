@@ -370,6 +370,9 @@ pub struct SurfaceSetConfig {
     /// Scheduled failures, at most `MAX_FAILURES_PER_SURFACE` per surface.
     #[serde(default)]
     pub failures: Vec<FailureConfig>,
+    /// What to do when the command goes stale (default: hold it for ever).
+    #[serde(default)]
+    pub command_timeout: Option<CommandTimeoutConfig>,
 }
 
 impl SurfaceSetConfig {
@@ -425,6 +428,9 @@ impl SurfaceSetConfig {
             "effective_controls",
             "surfaces",
         );
+        if let Some(t) = &self.command_timeout {
+            c.nested("", t.validate(self.virtual_controls.len()));
+        }
         for (i, f) in self.failures.iter().enumerate() {
             c.nested(&format!("failures[{i}]"), f.validate(&self.surfaces));
             let same = self.failures[..=i]
@@ -513,5 +519,48 @@ fn matrix(
         for (j, v) in row.iter().enumerate() {
             c.finite(&format!("{key}[{i}][{j}]"), *v);
         }
+    }
+}
+
+/// What the actuator does when its command goes stale (`command_timeout = { timeout_s, safe_command }`
+/// in `[actuator]`): it holds the last valid command — as every consumer holds a missing or
+/// rejected input — and, once the newest command it has is older than `timeout_s` (the
+/// controller lost, stopped, cut off, or sending only commands that fail validation), moves to
+/// `safe_command` (the trim) until a fresh command arrives. Each switch is an event.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct CommandTimeoutConfig {
+    /// Age of the newest command past which the safe state is commanded, s (> 0; longer than
+    /// the controller's period plus the link's delay, or the safe state comes in normal flight).
+    pub timeout_s: f64,
+    /// The command of the safe state, one value per command entry (per virtual control of a
+    /// surface set, the one surface of a first-order actuator); default: the command held
+    /// before a first command arrives (`u0`, or zeros for a surface set).
+    #[serde(default)]
+    pub safe_command: Option<Vec<f64>>,
+}
+
+impl CommandTimeoutConfig {
+    /// Every problem of this config for a command of `entries` values, keys under
+    /// `command_timeout.`.
+    #[must_use]
+    pub fn validate(&self, entries: usize) -> Vec<ConfigError> {
+        let mut c = Checks::default();
+        c.positive("command_timeout.timeout_s", self.timeout_s);
+        if let Some(safe) = &self.safe_command {
+            if safe.len() != entries {
+                c.fail(
+                    "command_timeout.safe_command",
+                    &format!(
+                        "must hold one value per command entry ({entries}), got {}",
+                        safe.len()
+                    ),
+                );
+            }
+            for (i, v) in safe.iter().enumerate() {
+                c.finite(&format!("command_timeout.safe_command[{i}]"), *v);
+            }
+        }
+        c.finish()
     }
 }

@@ -21,6 +21,9 @@ pub struct FirstOrderActuatorConfig {
     /// Initial position `u(0)`, also the command held until a first command arrives.
     #[serde(default)]
     pub u0: f64,
+    /// What to do when the command goes stale (default: hold it for ever).
+    #[serde(default)]
+    pub command_timeout: Option<super::CommandTimeoutConfig>,
 }
 
 impl FirstOrderActuatorConfig {
@@ -36,6 +39,9 @@ impl FirstOrderActuatorConfig {
             "must be < 0 (u̇ = ελ(u − u_c) is stable only for ελ < 0)",
         );
         c.finite("u0", self.u0);
+        if let Some(t) = &self.command_timeout {
+            c.nested("", t.validate(1));
+        }
         c.finish()
     }
 }
@@ -112,6 +118,7 @@ mod tests {
             epsilon: 0.1,
             lambda: -1.0,
             u0: 0.25,
+            command_timeout: None,
         }
     }
 
@@ -138,6 +145,7 @@ mod tests {
             epsilon: 0.0,
             lambda: 1.0,
             u0: f64::NAN,
+            command_timeout: None,
         };
         let keys: Vec<_> = bad.validate().into_iter().map(|e| e.key).collect();
         assert_eq!(keys, ["epsilon", "lambda", "u0"]);

@@ -73,8 +73,8 @@ mod set;
 mod surface;
 
 pub use config::{
-    max_delay_s, ActuatorModelConfig, FailureConfig, FailureMode, HardOverDirection,
-    SecondOrderSection, SurfaceConfig, SurfaceSetConfig,
+    max_delay_s, ActuatorModelConfig, CommandTimeoutConfig, FailureConfig, FailureMode,
+    HardOverDirection, SecondOrderSection, SurfaceConfig, SurfaceSetConfig,
 };
 pub use first_order::{ActuatorState, FirstOrderActuator, FirstOrderActuatorConfig};
 pub use set::{SurfaceSet, SurfaceSetOutput};
@@ -184,6 +184,7 @@ pub fn f16_split_elevator(model: ActuatorModelConfig) -> SurfaceSetConfig {
             vec![0.0, 0.0, 0.0, 1.0],
         ],
         failures: Vec::new(),
+        command_timeout: None,
     }
 }
 

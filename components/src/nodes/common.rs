@@ -5,12 +5,13 @@
 //! Why one file: each of these was written out once per node kind before; a node kind's own file
 //! now holds only what is particular to it, and imports from here — never from another node's
 //! file — so a new node kind is one new file that reads this one.
+use crate::actuators::CommandTimeoutConfig;
 use crate::adaptive::AdaptiveStatus;
 use crate::config::Checks;
 use crate::sensors::SensorSet;
 use aeroloop_schemas::{
-    event_code, severity, ActuatorCommand, ControllerTelemetry, Estimate, Event, Inputs, NodeRole,
-    Outputs, Sample, Sensors, MAX_STATES,
+    event_code, severity, ActuatorCommand, ControllerTelemetry, Estimate, Event, EventQueue,
+    FrameTime, Inputs, NodeRole, Outputs, Sample, Sensors, MAX_STATES, MAX_SURFACES,
 };
 use serde::{Deserialize, Serialize};
 
@@ -248,4 +249,79 @@ pub(crate) fn publish_telemetry(
 /// `‖v‖₂`, as the telemetry's `u_ad_norm` reports it.
 pub(crate) fn norm(v: &[f64]) -> f64 {
     v.iter().map(|v| v * v).sum::<f64>().sqrt()
+}
+
+/// The actuator's command watch ([`CommandTimeoutConfig`]): the command to latch each frame —
+/// the one released, while it is fresh; the safe command once the newest command is older than
+/// the timeout; back to the released one when a fresh command arrives. Events on each switch.
+///
+/// A command's age is the frame's time less the command's own sample time: a held command (none
+/// arrived, or the one that did failed validation and the last valid one was kept) ages, a
+/// delayed one arrives already aged. Pure: the sample times are the ones in the samples.
+#[derive(Debug, Clone)]
+pub(crate) struct CommandWatch {
+    timeout_s: f64,
+    safe: [f64; MAX_SURFACES],
+    n: usize,
+    /// Sample time of the newest command seen, s (the run's start before any).
+    newest_s: f64,
+    /// Since when the safe state is commanded, s.
+    safe_since: Option<f64>,
+}
+
+impl CommandWatch {
+    /// A watch for a command of `initial.len()` entries (at most [`MAX_SURFACES`]), whose safe
+    /// command is the config's or `initial` (what the actuator holds before a first command).
+    pub(crate) fn new(config: &CommandTimeoutConfig, initial: &[f64]) -> Self {
+        let n = initial.len().min(MAX_SURFACES);
+        let mut safe = [0.0; MAX_SURFACES];
+        let from = config.safe_command.as_deref().unwrap_or(initial);
+        for (s, v) in safe.iter_mut().zip(from).take(n) {
+            *s = *v;
+        }
+        CommandWatch {
+            timeout_s: config.timeout_s,
+            safe,
+            n,
+            newest_s: 0.0,
+            safe_since: None,
+        }
+    }
+
+    /// The command to latch at `time` given the one released (`None` before a first): the
+    /// released values while fresh, the safe ones while stale.
+    pub(crate) fn command<'a>(
+        &'a mut self,
+        time: &FrameTime,
+        released: Option<&'a ActuatorCommand>,
+        events: &mut EventQueue,
+    ) -> Option<&'a [f64]> {
+        if let Some(c) = released {
+            self.newest_s = self.newest_s.max(c.header.sample_time_ns as f64 * 1e-9);
+        }
+        let age = time.t - self.newest_s;
+        if age > self.timeout_s {
+            if self.safe_since.is_none() {
+                self.safe_since = Some(time.t);
+                events.push(node_event(
+                    NodeRole::Actuator,
+                    severity::ERROR,
+                    event_code::SAFE_STATE,
+                    age,
+                    "command stale: safe state",
+                ));
+            }
+            return Some(&self.safe[..self.n]);
+        }
+        if let Some(since) = self.safe_since.take() {
+            events.push(node_event(
+                NodeRole::Actuator,
+                severity::WARNING,
+                event_code::COMMAND_RESTORED,
+                time.t - since,
+                "command fresh again",
+            ));
+        }
+        released.map(ActuatorCommand::values)
+    }
 }

@@ -6,7 +6,9 @@
 //! other (one state `x`, one command `u_c`, one surface `u`); each is a thin adapter of a core in
 //! its family ([`crate::linear::ScalarPlant`], [`crate::adaptive::scalar::ScalarController`],
 //! [`crate::actuators::FirstOrderActuator`]).
-use super::common::{command_non_finite, publish_measured, publish_telemetry, send_command};
+use super::common::{
+    command_non_finite, publish_measured, publish_telemetry, send_command, CommandWatch,
+};
 use crate::actuators::{FirstOrderActuator, FirstOrderActuatorConfig};
 use crate::adaptive::scalar::{EpsilonSource, ScalarController, ScalarControllerConfig};
 use crate::config::InvalidConfig;
@@ -147,16 +149,23 @@ pub struct ActuatorNode {
     core: FirstOrderActuator,
     u_c: f64,
     started: bool,
+    /// The safe state after a stale command (`command_timeout`), if configured.
+    watch: Option<CommandWatch>,
 }
 
 impl ActuatorNode {
     /// An actuator node, or every problem of `config`.
     pub fn new(config: &FirstOrderActuatorConfig) -> Result<Self, InvalidConfig> {
         let core = FirstOrderActuator::new(config)?;
+        let u0 = core.initial_position();
         Ok(ActuatorNode {
-            u_c: core.initial_position(),
+            u_c: u0,
             core,
             started: false,
+            watch: config
+                .command_timeout
+                .as_ref()
+                .map(|t| CommandWatch::new(t, &[u0])),
         })
     }
 }
@@ -174,7 +183,11 @@ impl StepCore for ActuatorNode {
             self.started = true;
             (self.core.position(), 0.0)
         };
-        if let Some(&u_c) = inputs.command.as_ref().and_then(|c| c.values().first()) {
+        let command = match &mut self.watch {
+            Some(w) => w.command(time, inputs.command.as_ref(), &mut outputs.events),
+            None => inputs.command.as_ref().map(|c| c.values()),
+        };
+        if let Some(&u_c) = command.and_then(|c| c.first()) {
             self.u_c = u_c;
         }
         let mut s = SurfacePositions::blank(NodeRole::Actuator);

@@ -1,5 +1,5 @@
 //! A surface set of actuator models ([`crate::actuators::SurfaceSet`]) as the actuator node.
-use super::common::node_event;
+use super::common::{node_event, CommandWatch};
 use crate::actuators::{SurfaceSet, SurfaceSetConfig};
 use crate::config::InvalidConfig;
 use aeroloop_schemas::{
@@ -24,6 +24,8 @@ pub struct SurfaceSetNode {
     v: [f64; MAX_SURFACES],
     n_virtual: usize,
     started: bool,
+    /// The safe state after a stale command (`command_timeout`), if configured.
+    watch: Option<CommandWatch>,
 }
 
 impl SurfaceSetNode {
@@ -35,6 +37,12 @@ impl SurfaceSetNode {
             v: [0.0; MAX_SURFACES],
             n_virtual: config.virtual_controls.len(),
             started: false,
+            watch: config.command_timeout.as_ref().map(|t| {
+                CommandWatch::new(
+                    t,
+                    &[0.0; MAX_SURFACES][..config.virtual_controls.len().min(MAX_SURFACES)],
+                )
+            }),
         })
     }
 }
@@ -77,15 +85,19 @@ impl StepCore for SurfaceSetNode {
                 }
             }
         }
-        if let Some(c) = inputs.command.as_ref() {
-            if c.values().len() == self.n_virtual {
-                self.v[..self.n_virtual].copy_from_slice(c.values());
+        let command = match &mut self.watch {
+            Some(w) => w.command(time, inputs.command.as_ref(), &mut outputs.events),
+            None => inputs.command.as_ref().map(|c| c.values()),
+        };
+        if let Some(c) = command {
+            if c.len() == self.n_virtual {
+                self.v[..self.n_virtual].copy_from_slice(c);
             } else {
                 outputs.events.push(node_event(
                     NodeRole::Actuator,
                     severity::WARNING,
                     event_code::INPUT_REJECTED,
-                    c.values().len() as f64,
+                    c.len() as f64,
                     "command: wrong length",
                 ));
             }

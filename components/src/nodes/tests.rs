@@ -28,6 +28,7 @@ fn actuator_config() -> FirstOrderActuatorConfig {
         epsilon: 0.1,
         lambda: -1.0,
         u0: 0.2,
+        command_timeout: None,
     }
 }
 
@@ -202,5 +203,54 @@ fn nodes_refuse_bad_configs() {
     assert_eq!(
         ControllerNode::new(&bad_ctl).unwrap_err().errors[0].key,
         "gamma"
+    );
+}
+
+#[test]
+fn the_command_watch_holds_then_commands_the_safe_state_then_the_fresh_command() {
+    use super::common::CommandWatch;
+    use crate::actuators::CommandTimeoutConfig;
+    let config = CommandTimeoutConfig {
+        timeout_s: 0.05,
+        safe_command: Some(vec![0.25, -0.5]),
+    };
+    let mut watch = CommandWatch::new(&config, &[0.0, 0.0]);
+    let mut out = Outputs::default();
+    let mut cmd = ActuatorCommand::blank(NodeRole::Controller);
+    cmd.set(&[1.0, 2.0]).expect("two entries");
+    let at = |t: f64| FrameTime {
+        frame: (t * 1000.0).round() as u64,
+        t,
+        dt: 0.001,
+    };
+    // Made at 0.01 s: fresh up to 0.06 s (age 0.05 is not past the timeout).
+    cmd.header.sample_time_ns = 10_000_000;
+    for t in [0.01, 0.03, 0.06] {
+        let got = watch.command(&at(t), Some(&cmd), &mut out.events);
+        assert_eq!(got, Some(&[1.0, 2.0][..]), "t = {t}");
+    }
+    assert!(out.events.as_slice().is_empty());
+    // Held past the timeout: the safe command, one event.
+    for t in [0.061, 0.2] {
+        let got = watch.command(&at(t), Some(&cmd), &mut out.events);
+        assert_eq!(got, Some(&[0.25, -0.5][..]), "t = {t}");
+    }
+    let events = out.events.as_slice();
+    assert_eq!(events.len(), 1);
+    assert_eq!(events[0].code, event_code::SAFE_STATE);
+    assert!((events[0].value - 0.051).abs() < 1e-12);
+    // A fresh command: back to it, and how long the safe state lasted.
+    cmd.header.sample_time_ns = 300_000_000;
+    cmd.set(&[3.0, 4.0]).expect("two entries");
+    let got = watch.command(&at(0.3), Some(&cmd), &mut out.events);
+    assert_eq!(got, Some(&[3.0, 4.0][..]));
+    let events = out.events.as_slice();
+    assert_eq!(events[1].code, event_code::COMMAND_RESTORED);
+    assert!((events[1].value - 0.239).abs() < 1e-12);
+    // No command at all by the timeout: the safe state too.
+    let mut never = CommandWatch::new(&config, &[0.0, 0.0]);
+    assert_eq!(
+        never.command(&at(0.051), None, &mut out.events),
+        Some(&[0.25, -0.5][..])
     );
 }

@@ -27,6 +27,7 @@ pub fn actuator() -> FirstOrderActuatorConfig {
         epsilon: 0.1,
         lambda: -1.0,
         u0: 0.0,
+        command_timeout: None,
     }
 }
 

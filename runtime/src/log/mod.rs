@@ -71,8 +71,9 @@ pub use frame::{Collected, Collecting, FrameLog, Logged, ReceivedAt};
 pub use network::{DelayPercentiles, LinkNetwork};
 pub use reader::{Damage, LogEntry, LogReadError, LogReader, RawEntry, Records, TailState};
 pub use summary::{
-    EventCount, FrameKeeping, Gap, LinkHop, NodeTiming, Percentiles, SourceCount, StreamStats,
-    Summary, SummaryBuilder, TopicCount, Tracking, FIRST_GAPS,
+    gap_cause, EventCount, FaultLine, FrameKeeping, Gap, LinkHop, NodeTiming, Percentiles,
+    SourceCount, StreamStats, Summary, SummaryBuilder, TopicCount, Tracking, FIRST_GAPS,
+    MAX_FAULT_LINES,
 };
 pub use window::{FrameWindow, WindowAt};
 pub use writer::{LogAppendError, LogCreateError, LogError, LogFlushError, LogWriter};

@@ -17,7 +17,8 @@ pub struct LinkNetwork {
     pub topic: String,
     /// The link's consumer.
     pub consumer: String,
-    /// Ticks in the log that carried the link.
+    /// Ticks of the run that carried the link: those in the log and the idle ticks between them
+    /// (never issued; the link held at each).
     pub ticks: u64,
     /// Ticks at which a frame was delivered (new, reordered or duplicate).
     pub delivered: u64,
@@ -81,15 +82,26 @@ struct Acc {
 pub(super) struct NetworkBuilder {
     links: BTreeMap<(u16, u16), Acc>,
     dt_ns: u64,
+    /// Idle ticks before the last tick pushed.
+    idle_so_far: u64,
 }
 
 impl NetworkBuilder {
     /// Accounts for one tick's link table.
     pub(super) fn push(&mut self, tick: &Tick) {
         self.dt_ns = tick.dt_ns;
+        // The idle ticks since the tick before, never issued: at each, every modelled link held
+        // (that is what made them idle), so they are counted as such. `frame − seq` is the
+        // count of idle ticks so far (real-time skips and ticks not logged leave it alone).
+        let idle_so_far = tick.header.frame.saturating_sub(tick.header.seq);
+        let idle = idle_so_far.saturating_sub(self.idle_so_far);
+        self.idle_so_far = idle_so_far;
         for l in tick.links().iter().filter(|l| l.modelled()) {
             let a = self.links.entry((l.topic, l.consumer)).or_default();
-            a.ticks += 1;
+            a.ticks += 1 + idle;
+            a.held += idle;
+            a.hold += idle;
+            a.longest_hold = a.longest_hold.max(a.hold);
             match l.status {
                 link_status::NEW => a.new += 1,
                 link_status::REORDERED => a.reordered += 1,

@@ -6,7 +6,7 @@
 use super::network::{self, LinkNetwork, NetworkBuilder};
 use super::reader::{Damage, LogReadError, LogReader, TailState};
 use aeroloop_schemas::record::{LogHeader, Record};
-use aeroloop_schemas::{event_code, Heartbeat, NodeRole, Topic};
+use aeroloop_schemas::{event_code, severity, Heartbeat, NodeRole, Topic};
 use hdrhistogram::Histogram;
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -37,14 +37,61 @@ pub struct SourceCount {
 }
 
 /// One break in a stream's sequence numbers: `next` followed `after` instead of `after + 1`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct Gap {
     /// The sequence number before the break (`None`: the stream's first sample written is not
     /// its first, 0).
     pub after: Option<u64>,
     /// The sequence number after it.
     pub next: u64,
+    /// Why, as far as the log says (see [`gap_cause`]).
+    pub cause: String,
 }
+
+/// Why a stream's sequence broke, from what the log itself says: a repeat or a step back is the
+/// producer's (a corrupted or stale sample); ticks the scheduler skipped to catch up; samples the
+/// logger could not file (its `log_samples_lost` events name the topic); the start of the stream
+/// not written; otherwise samples never received — a full queue dropped them.
+#[must_use]
+pub fn gap_cause(
+    gap_after: Option<u64>,
+    next: u64,
+    topic: &str,
+    skipped: bool,
+    lost: bool,
+) -> String {
+    match gap_after {
+        None => "the stream's first samples are not in the log".into(),
+        Some(a) if next <= a => "sequence repeated or went back: sent so by the producer".into(),
+        Some(_) if topic == "tick" && skipped => {
+            "ticks the scheduler skipped to catch up (real time)".into()
+        }
+        Some(_) if lost => "the logger could not file them (log_samples_lost)".into(),
+        Some(_) => "never received: a full queue dropped them, or the producer did not send".into(),
+    }
+}
+
+/// One fault or response in the log, in log order ([`Summary::faults`]).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FaultLine {
+    /// Simulated time, s.
+    pub t_s: f64,
+    /// Frame.
+    pub frame: u64,
+    /// Who raised it.
+    pub source: String,
+    /// The event's name.
+    pub name: String,
+    /// `info`, `warning` or `error`.
+    pub severity: String,
+    /// Its value (what it means depends on the event).
+    pub value: f64,
+    /// Its text.
+    pub text: String,
+}
+
+/// How many faults and responses the summary lists; the rest are counted.
+pub const MAX_FAULT_LINES: usize = 200;
 
 /// The samples of one (topic, source) stream and the breaks in its sequence numbers.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -203,6 +250,9 @@ pub struct Summary {
     pub duration_s: f64,
     /// Ticks in the log.
     pub ticks: u64,
+    /// Ticks never issued because nothing would have happened at them: no node ran and no
+    /// modelled link delivered or lost a frame (a base rate finer than every node's).
+    pub ticks_idle: u64,
     /// Sample records (wall-clock records not counted).
     pub sample_records: u64,
     /// Wall-clock records.
@@ -219,6 +269,11 @@ pub struct Summary {
     pub tracking: Tracking,
     /// Events per code.
     pub events: Vec<EventCount>,
+    /// Every fault and response — each event of warning or error severity, and the liveness and
+    /// safe-state returns — in log order, the first [`MAX_FAULT_LINES`].
+    pub faults: Vec<FaultLine>,
+    /// Faults and responses past [`MAX_FAULT_LINES`], counted, not listed.
+    pub faults_not_listed: u64,
     /// How the frames were kept (execution times; in real time jitter and overruns).
     pub frames: FrameKeeping,
     /// What the network did, per link with a model (`[[link]]`), from the ticks' link tables;
@@ -253,6 +308,13 @@ fn event_name(code: u32) -> String {
         event_code::LOG_SAMPLES_LOST => "log_samples_lost".into(),
         event_code::RATE_CHANGED => "rate_changed".into(),
         event_code::EVENTS_DROPPED => "events_dropped".into(),
+        event_code::SAFE_STATE => "safe_state".into(),
+        event_code::COMMAND_RESTORED => "command_restored".into(),
+        event_code::NODE_LATE => "node_late".into(),
+        event_code::NODE_BACK => "node_back".into(),
+        event_code::NODE_DECLARED_FAILED => "node_declared_failed".into(),
+        event_code::INPUT_STALE => "input_stale".into(),
+        event_code::INPUT_FRESH => "input_fresh".into(),
         other => format!("code {other}"),
     }
 }
@@ -273,6 +335,7 @@ pub struct SummaryBuilder {
     header: LogHeader,
     last_tick_ns: i64,
     ticks: u64,
+    ticks_idle: u64,
     sample_records: u64,
     wall_clock_records: u64,
     per_topic: BTreeMap<u16, u64>,
@@ -280,6 +343,10 @@ pub struct SummaryBuilder {
     events_by_source: BTreeMap<u16, u64>,
     streams: BTreeMap<(u16, u16), Stream>,
     events: BTreeMap<u32, u64>,
+    faults: Vec<FaultLine>,
+    faults_not_listed: u64,
+    /// Topics the logger said it could not file samples of.
+    lost_topics: std::collections::BTreeSet<String>,
     telemetry: u64,
     e_entries: u64,
     e_sq: f64,
@@ -328,6 +395,7 @@ impl SummaryBuilder {
             header: header.clone(),
             last_tick_ns: 0,
             ticks: 0,
+            ticks_idle: 0,
             sample_records: 0,
             wall_clock_records: 0,
             per_topic: BTreeMap::new(),
@@ -335,6 +403,9 @@ impl SummaryBuilder {
             events_by_source: BTreeMap::new(),
             streams: BTreeMap::new(),
             events: BTreeMap::new(),
+            faults: Vec::new(),
+            faults_not_listed: 0,
+            lost_topics: std::collections::BTreeSet::new(),
             telemetry: 0,
             e_entries: 0,
             e_sq: 0.0,
@@ -442,6 +513,7 @@ impl SummaryBuilder {
                 s.first_gaps.push(Gap {
                     after: None,
                     next: h.seq,
+                    cause: String::new(),
                 });
             }
         } else if h.seq != s.last.wrapping_add(1) {
@@ -453,6 +525,7 @@ impl SummaryBuilder {
                 s.first_gaps.push(Gap {
                     after: Some(s.last),
                     next: h.seq,
+                    cause: String::new(),
                 });
             }
         }
@@ -461,6 +534,7 @@ impl SummaryBuilder {
         match record {
             Record::Tick(t) => {
                 self.ticks += 1;
+                self.ticks_idle = h.frame.saturating_sub(h.seq);
                 self.last_tick_ns = h.sample_time_ns;
                 self.tick_due = (t.due_ns > 0).then_some(t.due_ns);
                 self.ticks_skipped = t.skipped;
@@ -474,6 +548,29 @@ impl SummaryBuilder {
             Record::Event(ev) => {
                 *self.events_by_source.entry(h.source).or_default() += 1;
                 *self.events.entry(ev.code).or_default() += 1;
+                if ev.code == event_code::LOG_SAMPLES_LOST {
+                    self.lost_topics.insert(ev.text().to_string());
+                }
+                let response = matches!(ev.code, event_code::NODE_BACK);
+                if ev.severity >= severity::WARNING || response {
+                    if self.faults.len() < MAX_FAULT_LINES {
+                        self.faults.push(FaultLine {
+                            t_s: h.sample_time_ns as f64 * 1e-9,
+                            frame: h.frame,
+                            source: source_name(h.source),
+                            name: event_name(ev.code),
+                            severity: match ev.severity {
+                                severity::INFO => "info".into(),
+                                severity::WARNING => "warning".into(),
+                                _ => "error".into(),
+                            },
+                            value: ev.value,
+                            text: ev.text().to_string(),
+                        });
+                    } else {
+                        self.faults_not_listed += 1;
+                    }
+                }
             }
             Record::ControllerTelemetry(t) => {
                 self.telemetry += 1;
@@ -531,6 +628,7 @@ impl SummaryBuilder {
             aeroloop_version: p.aeroloop_version.clone(),
             duration_s: self.last_tick_ns as f64 / 1e9,
             ticks: self.ticks,
+            ticks_idle: self.ticks_idle,
             sample_records: self.sample_records,
             wall_clock_records: self.wall_clock_records,
             samples: Topic::ALL
@@ -553,7 +651,24 @@ impl SummaryBuilder {
                     last_seq: st.last,
                     gaps: st.gaps,
                     missing: st.missing,
-                    first_gaps: st.first_gaps.clone(),
+                    first_gaps: st
+                        .first_gaps
+                        .iter()
+                        .map(|g| {
+                            let topic = topic_name(*t);
+                            let lost = self.lost_topics.contains(&topic);
+                            Gap {
+                                cause: gap_cause(
+                                    g.after,
+                                    g.next,
+                                    &topic,
+                                    self.ticks_skipped > 0,
+                                    lost,
+                                ),
+                                ..g.clone()
+                            }
+                        })
+                        .collect(),
                 })
                 .collect(),
             tracking: Tracking {
@@ -607,6 +722,8 @@ impl SummaryBuilder {
                     count: *n,
                 })
                 .collect(),
+            faults: self.faults.clone(),
+            faults_not_listed: self.faults_not_listed,
             network: self.network.finish(),
             tail,
             damaged,
@@ -683,9 +800,14 @@ impl Summary {
             dash(&self.host),
             dash(&self.aeroloop_version)
         );
+        let idle = if self.ticks_idle > 0 {
+            format!(" (and {} idle, not issued)", self.ticks_idle)
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             o,
-            "duration    {} s, {} ticks, {} sample records, {} wall-clock records",
+            "duration    {} s, {} ticks{idle}, {} sample records, {} wall-clock records",
             human(self.duration_s),
             self.ticks,
             self.sample_records,
@@ -726,6 +848,9 @@ impl Summary {
                     })
                     .collect();
                 let _ = writeln!(o, "    first gaps: {}", list.join(", "));
+                let mut causes: Vec<&str> = s.first_gaps.iter().map(|g| g.cause.as_str()).collect();
+                causes.dedup();
+                let _ = writeln!(o, "    cause: {}", causes.join("; "));
             }
         }
         let empty: Vec<&str> = self
@@ -833,6 +958,53 @@ impl Summary {
                 .map(|s| format!("{} {}", s.source, s.samples))
                 .collect();
             let _ = writeln!(o, "            by source: {}", by.join(", "));
+        }
+        if !self.faults.is_empty() {
+            let _ = writeln!(
+                o,
+                "faults and responses ({}{}):",
+                self.faults.len(),
+                if self.faults_not_listed > 0 {
+                    format!(", and {} more not listed", self.faults_not_listed)
+                } else {
+                    String::new()
+                }
+            );
+            // A run of the same event from the same source is one line with its count.
+            let mut i = 0;
+            while i < self.faults.len() {
+                let f = &self.faults[i];
+                let same = self.faults[i..]
+                    .iter()
+                    .take_while(|g| g.name == f.name && g.source == f.source)
+                    .count();
+                let last = &self.faults[i + same - 1];
+                let span = if same > 1 {
+                    format!(
+                        " … {} s (frame {}), {same} times",
+                        human(last.t_s),
+                        last.frame
+                    )
+                } else {
+                    String::new()
+                };
+                let _ = writeln!(
+                    o,
+                    "  {:>10} s  frame {:<8} {:<10} {:<8} {} = {}{}{span}",
+                    human(f.t_s),
+                    f.frame,
+                    f.source,
+                    f.severity,
+                    f.name,
+                    human(f.value),
+                    if f.text.is_empty() {
+                        String::new()
+                    } else {
+                        format!(" ({})", f.text)
+                    }
+                );
+                i += same;
+            }
         }
         o
     }

@@ -325,7 +325,8 @@ fn summary_numbers() {
         hb.first_gaps,
         vec![Gap {
             after: Some(1),
-            next: 3
+            next: 3,
+            cause: "never received: a full queue dropped them, or the producer did not send".into(),
         }]
     );
     assert!(s
@@ -385,6 +386,7 @@ fn summary_numbers() {
         "0.03 s, 4 ticks",
         "heartbeat/plant",
         "first gaps: 1->3",
+        "    cause: never received",
         "total variation 8",
         "max |u_c| 2",
         "max |e| 3",

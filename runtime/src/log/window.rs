@@ -84,14 +84,14 @@ impl FrameWindow {
     /// Moves the window on to `frame` without writing the frames before it (frames that were
     /// never ticked: the scheduler skipped them). Anything filed for them is counted lost.
     pub fn skip_to(&mut self, frame: u64) {
-        while self.next < frame {
-            let width = self.frames.len() as u64;
-            let slot = &mut self.frames[(self.next % width) as usize];
-            for (topic, n) in slot.discard() {
+        let width = self.frames.len() as u64;
+        // Every slot at most once, however far the jump.
+        for f in self.next..frame.min(self.next.saturating_add(width)) {
+            for (topic, n) in self.frames[(f % width) as usize].discard() {
                 self.lost[topic as usize] += n;
             }
-            self.next += 1;
         }
+        self.next = self.next.max(frame);
     }
 
     /// Samples of `topic` counted lost.
@@ -213,5 +213,14 @@ mod tests {
         w.encode_next(&mut enc);
         assert_eq!(frames(&enc), vec![('t', 1)]);
         assert_eq!(w.lost().collect::<Vec<_>>(), vec![(Topic::Sensors, 2)]);
+    }
+
+    #[test]
+    fn a_jump_far_past_the_window_visits_each_slot_once() {
+        let mut w = FrameWindow::new(2);
+        w.push(sensors(1), 0);
+        w.skip_to(u64::MAX / 2);
+        assert_eq!(w.next(), u64::MAX / 2);
+        assert_eq!(w.lost().collect::<Vec<_>>(), vec![(Topic::Sensors, 1)]);
     }
 }

@@ -6,7 +6,7 @@ use super::inbox::{Inbox, Latch};
 use crate::time::{Link, Topology};
 use aeroloop_schemas::{
     event_code, flags, health, link_status, severity, DataSample, Event, Heartbeat, Latest,
-    LinkRelease, NodeRole, Sample, StepCore, Tick, Topic, VisitMut, HOP_TOPICS, MAX_LINKS,
+    LinkRelease, NodeRole, Sample, StepCore, Tick, Topic, Visit, VisitMut, HOP_TOPICS, MAX_LINKS,
     NO_RELEASE,
 };
 use aeroloop_schemas::{Inputs, Outputs};
@@ -128,6 +128,9 @@ pub struct NodeRunner {
     /// For links whose model applies to some channels only: the sample the link releases
     /// without its model, whose other channels the node is given.
     undelayed: Inputs,
+    /// Per topic, since when (frame time, ns) its latched input is stale
+    /// ([`Topology::input_timeout_ns`]).
+    stale_since: [Option<i64>; Topic::ALL.len()],
 }
 
 impl core::fmt::Debug for NodeRunner {
@@ -180,6 +183,7 @@ impl NodeRunner {
             hop_frames: [u64::MAX; HOP_TOPICS],
             seen: [Seen::NONE; MAX_LINKS],
             undelayed: Inputs::default(),
+            stale_since: [None; Topic::ALL.len()],
         }
     }
 
@@ -421,6 +425,36 @@ impl NodeRunner {
                 "input late: held",
             ));
         }
+        if let Some(timeout) = topology.input_timeout_ns(self.role) {
+            // Each input's age, its own sample time to this frame's: said once when it passes
+            // the timeout (its producer lost or stopped; the node flies on with it), once when a
+            // fresh one comes.
+            let now_ns = topology.time_ns(k);
+            let mut times = SampleTimes::default();
+            let Ok(()) = self.latched.visit(&mut times);
+            for (topic, made_ns) in times.of() {
+                let slot = &mut self.stale_since[topic as usize];
+                let age = now_ns.saturating_sub(made_ns);
+                if age > timeout as i64 && slot.is_none() {
+                    *slot = Some(now_ns);
+                    out.events.push(Event::new(
+                        severity::WARNING,
+                        event_code::INPUT_STALE,
+                        age as f64 * 1e-9,
+                        topic.name(),
+                    ));
+                } else if age <= timeout as i64 {
+                    if let Some(since) = slot.take() {
+                        out.events.push(Event::new(
+                            severity::INFO,
+                            event_code::INPUT_FRESH,
+                            (now_ns - since) as f64 * 1e-9,
+                            topic.name(),
+                        ));
+                    }
+                }
+            }
+        }
         if let Some(late_s) = self.overrun_event.take() {
             out.events.push(Event::new(
                 severity::WARNING,
@@ -520,6 +554,34 @@ impl VisitMut<Latest> for Stamper<'_> {
                 self.time_ns,
                 self.extra_flags,
             );
+        }
+        Ok(())
+    }
+}
+
+/// The sample time of every input present, per topic (a visit of the latched inputs).
+#[derive(Default)]
+struct SampleTimes {
+    times: [Option<i64>; Topic::ALL.len()],
+}
+
+impl SampleTimes {
+    fn of(&self) -> impl Iterator<Item = (Topic, i64)> + '_ {
+        Topic::ALL.into_iter().filter_map(|t| {
+            self.times
+                .get(t as usize)
+                .copied()
+                .flatten()
+                .map(|n| (t, n))
+        })
+    }
+}
+
+impl Visit<Latest> for SampleTimes {
+    type Error = Infallible;
+    fn visit<T: DataSample>(&mut self, slot: &Option<T>) -> Result<(), Infallible> {
+        if let (Some(s), Some(t)) = (slot.as_ref(), self.times.get_mut(T::TOPIC as usize)) {
+            *t = Some(s.header().sample_time_ns);
         }
         Ok(())
     }

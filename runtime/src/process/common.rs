@@ -10,6 +10,7 @@ use super::signals;
 use crate::log::LogError;
 use crate::scenario::{
     CatchUp, FaultKind, FaultSection, LogDurability, OverrunPolicy, RunMode, WaitStrategy,
+    MAX_LOG_WINDOW,
 };
 use crate::time::Topology;
 use crate::transport::{
@@ -38,8 +39,10 @@ pub struct NodeContext {
     pub faults: Vec<FaultSection>,
     /// Pin this process to this CPU.
     pub cpu: Option<usize>,
-    /// How many frames the logger may lag behind the loop (`[scheduler] log_window`).
+    /// How many issued ticks the logger may lag behind the loop (`[scheduler] log_window`).
     pub log_window: u32,
+    /// Lockstep: how many ticks the scheduler issues at once (`[scheduler] tick_batch`).
+    pub tick_batch: u32,
     /// When a logged frame counts as done (`[scheduler] log_durability`).
     pub log_durability: LogDurability,
     /// Lockstep or real time.
@@ -64,6 +67,10 @@ pub struct FrameTiming {
     pub deadline_ns: [u64; NODE_ROLES.len()],
     /// Per role: what to do with a frame that starts after its deadline.
     pub overrun: [OverrunPolicy; NODE_ROLES.len()],
+    /// Per role: warn after this many of its frames missed in a row.
+    pub liveness_warn: [Option<u32>; NODE_ROLES.len()],
+    /// Per role: declare it failed after this many of its frames missed in a row.
+    pub liveness_fatal: [Option<u32>; NODE_ROLES.len()],
 }
 
 impl FrameTiming {
@@ -76,6 +83,8 @@ impl FrameTiming {
             phase_ns: [0; NODE_ROLES.len()],
             deadline_ns: [base_period_ns; NODE_ROLES.len()],
             overrun: [OverrunPolicy::default(); NODE_ROLES.len()],
+            liveness_warn: [None; NODE_ROLES.len()],
+            liveness_fatal: [None; NODE_ROLES.len()],
         }
     }
 }
@@ -109,6 +118,17 @@ impl NodeContext {
 #[must_use]
 pub fn queue_depth(topology: &Topology, log_window: u32) -> QueueDepth {
     QueueDepth::for_frames(log_window, topology.samples_between_steps())
+}
+
+/// The frames the logger's window of `log_window` ticks spans: idle ticks are not issued
+/// ([`crate::time::Releases::issue`]), so `log_window` issued ticks may lie up to
+/// [`Topology::longest_tick_gap`] frames apart; capped at [`MAX_LOG_WINDOW`] frames (or the
+/// window, if wider) so the logger's memory stays bounded — the scheduler then holds a tick
+/// back until it is within the frames. Every process derives it from the same scenario.
+#[must_use]
+pub fn log_window_frames(topology: &Topology, log_window: u32) -> u64 {
+    let window = u64::from(log_window.max(1));
+    (window * topology.longest_tick_gap()).clamp(window, window.max(u64::from(MAX_LOG_WINDOW)))
 }
 
 /// Why a node stopped with an error.
@@ -167,6 +187,17 @@ pub enum NodeError {
         /// The OS error.
         #[source]
         source: std::io::Error,
+    },
+    /// Real time: a node missed `missed` of its frames in a row, its fatal liveness threshold;
+    /// the scheduler stopped it (SIGKILL) and stops.
+    #[error("{peer} missed {missed} of its frames in a row by frame {frame}: declared failed and stopped")]
+    DeclaredFailed {
+        /// The node declared failed.
+        peer: NodeRole,
+        /// Its frames missed.
+        missed: u64,
+        /// The frame at which it was declared failed.
+        frame: u64,
     },
     /// Another node of the group reported failure on its heartbeat.
     #[error("{peer} reported failure{}", frame.map(|k| format!(" in frame {k}")).unwrap_or_default())]
@@ -297,6 +328,16 @@ pub fn inject_faults(
         }
     }
     Ok(())
+}
+
+/// Whether a `[[fault]]` of `role` that ends the process (exit, abort) is due by simulated time
+/// `t`: the lockstep scheduler ends a batch of ticks before it, so the fault finds every frame
+/// before it complete, as without batches.
+#[must_use]
+pub fn exit_due(ctx: &NodeContext, role: NodeRole, t: f64) -> bool {
+    ctx.faults.iter().any(|f| {
+        f.node == role && matches!(f.kind, FaultKind::Exit | FaultKind::Abort) && t >= f.at_s
+    })
 }
 
 /// Sends a heartbeat now (outside a step: starting, finished, failed).

@@ -70,7 +70,10 @@ pub fn run_in_process(
     );
 
     for k in 0..=topology.last_frame() {
-        let tick = releases.tick(topology, k);
+        // An idle tick is not issued, nor logged, as in a process group.
+        let Some(tick) = releases.issue(topology, k) else {
+            continue;
+        };
         frame_log.push_own(tick, monotonic_ns());
         for i in 0..runners.len() {
             let role = runners[i].role();

@@ -11,8 +11,8 @@
 //! every complete frame it holds and flushes, so a failed run leaves a readable log of them.
 use super::clock::monotonic_ns;
 use super::common::{
-    alarm, inject_faults, members, patience, raise_profile, send_heartbeat, start, wait,
-    NodeContext, NodeError,
+    alarm, inject_faults, log_window_frames, members, patience, raise_profile, send_heartbeat,
+    start, wait, NodeContext, NodeError,
 };
 use crate::log::{FrameLog, FrameWindow, LogError, LogWriter, Logged};
 use crate::node::HeartbeatSource;
@@ -115,6 +115,11 @@ impl Logger<'_> {
             t.validate()
                 .map_err(|error| NodeError::BadTick { node: role, error })?;
             progress = true;
+            if self.ticks.is_empty() && t.header.frame > self.window.next() {
+                // Every tick before it is written and the frames between were never issued
+                // (idle, or skipped in real time): nothing of theirs can come.
+                self.window.skip_to(t.header.frame);
+            }
             if realtime {
                 while t.header.frame >= self.window.next() + self.window.width() {
                     if self.ticks.is_empty() {
@@ -157,7 +162,8 @@ impl Logger<'_> {
         }
         while let Some(tick) = self.ticks.front().copied() {
             let k = tick.header.frame;
-            if realtime && k > self.window.next() {
+            if k > self.window.next() {
+                // The frames before it were never issued.
                 self.window.skip_to(k);
             }
             if k != self.window.next()
@@ -279,7 +285,7 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
     let mut logger = Logger {
         ctx,
         writer,
-        window: FrameWindow::new(ctx.log_window as usize),
+        window: FrameWindow::new(log_window_frames(&ctx.topology, ctx.log_window) as usize),
         ticks: VecDeque::with_capacity(ctx.log_window as usize + 2),
         beats: HeartbeatSource::default(),
         enc: RecordEncoder::with_capacity(64 * 1024),
@@ -299,7 +305,9 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
             heartbeats: producers()
                 .map(|r| transport.subscriber(r))
                 .collect::<Result<_, _>>()?,
+            // The scheduler's events too (liveness); its ticks come on their own port.
             events: producers()
+                .chain([NodeRole::Scheduler])
                 .map(|r| transport.subscriber(r))
                 .collect::<Result<_, _>>()?,
             heartbeat: transport.publisher::<Heartbeat>(role)?,
@@ -311,8 +319,20 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
         ports.scheduler.ring()?;
         let mut since = Instant::now();
         let mut started = false;
+        // Lockstep: the logger files samples only when the scheduler rings it — the loop then
+        // waits for it, so every tick whose samples are in the queues is in the queues too (a
+        // sample is filed under a tick it has seen: a damaged frame number cannot move the
+        // window). An alarm ring only looks whether ticks are coming, for the watchdog.
+        let lockstep = ctx.mode == RunMode::Lockstep;
+        let mut rung = true;
         loop {
-            let pass = logger.pass(&ports)?;
+            let pass = if rung || !lockstep {
+                logger.pass(&ports)?
+            } else if ports.ticks.has_pending() {
+                Pass::Progress
+            } else {
+                Pass::Idle
+            };
             if !started && !logger.ticks.is_empty() {
                 ports.heartbeat.update_connections()?;
                 started = true;
@@ -329,10 +349,23 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
             }
             let next = logger.window.next();
             let what = || format!("heartbeats of frame {next}");
-            if let Err(e) = wait(&doorbell, role, since, patience(ctx, started), &what) {
+            let rings = wait(&doorbell, role, since, patience(ctx, started), &what);
+            if let Ok(r) = &rings {
+                rung = r.turns > 0;
+            }
+            if let Err(e) = rings {
                 // Stopping: keep every frame that is complete.
                 if matches!(e, NodeError::Terminated(_)) {
                     logger.pass(&ports)?;
+                    if ctx.mode == RunMode::Realtime {
+                        // Real time: nothing more will come for the frames held (the group is
+                        // stopping); they are written as they are, as the window would have.
+                        while !logger.ticks.is_empty() {
+                            if logger.write_front(monotonic_ns())? {
+                                break;
+                            }
+                        }
+                    }
                     logger.report(&ports)?;
                 }
                 return Err(e);

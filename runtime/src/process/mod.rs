@@ -4,9 +4,11 @@
 //!
 //! What every process shares (context, errors, start-up, waits, heartbeats, fault injection, the
 //! wall clock) lives in [`common`], so no process module imports another; [`signals`] turns
-//! termination requests into a flag the processes poll.
+//! termination requests into a flag the processes poll; [`sweep`] finds a run's processes and
+//! removes what dead runs left, and [`inject`] signals a running group's processes from outside.
 pub mod clock;
 pub mod common;
+pub mod inject;
 pub mod inprocess;
 pub mod launcher;
 pub mod logger;

@@ -11,20 +11,49 @@
 use super::clock::monotonic_ns;
 use super::clock::sleep_until;
 use super::common::{
-    alarm, inject_faults, members, raise_profile, start, wait, NodeContext, NodeError, JOIN_TIMEOUT,
+    alarm, exit_due, inject_faults, log_window_frames, members, raise_profile, start, wait,
+    NodeContext, NodeError, JOIN_TIMEOUT,
 };
 use super::signals;
+use crate::node::HeartbeatSource;
 use crate::scenario::{CatchUp, RunMode};
 use crate::time::{Releases, Topology, STEP_ROLES};
 use crate::transport::{Doorbell, Publisher, Ring, Ringer, Subscriber};
-use aeroloop_schemas::{health, Heartbeat, NodeRole, Tick, Validate, NODE_ROLES};
+use aeroloop_schemas::{
+    event_code, health, severity, Event, Heartbeat, NodeRole, Tick, Validate, NODE_ROLES,
+};
+use std::collections::VecDeque;
 use std::time::{Duration, Instant};
 
-/// Whether tick `k` may be issued with the logger's window of `window` frames, the logger having
-/// written every frame before `next_unlogged`: at most `window` frames are issued and unwritten.
-#[must_use]
-pub fn window_open(k: u64, next_unlogged: u64, window: u32) -> bool {
-    k < next_unlogged.saturating_add(u64::from(window))
+/// The logger's window as the scheduler keeps it: at most `ticks` ticks issued and not yet
+/// written, spanning fewer than `frames` frames (the logger files by frame,
+/// [`log_window_frames`]).
+#[derive(Debug, Clone, Copy)]
+pub struct LogWindow {
+    /// `[scheduler] log_window`.
+    pub ticks: u32,
+    /// The frames the logger's window spans.
+    pub frames: u64,
+}
+
+impl LogWindow {
+    /// Whether tick `k` may be issued, `unwritten` being the frames issued that the logger has
+    /// not written, oldest first. With none, any tick may (the logger, holding nothing, moves its
+    /// window on to it: the frames between were idle).
+    #[must_use]
+    pub fn open(&self, k: u64, unwritten: impl Iterator<Item = u64>) -> bool {
+        let mut unwritten = unwritten.peekable();
+        let Some(&first) = unwritten.peek() else {
+            return true;
+        };
+        unwritten.count() < self.ticks as usize && k < first.saturating_add(self.frames)
+    }
+}
+
+/// The frames issued (`issued`, oldest first) that the reports do not say the logger wrote.
+fn unwritten<'a>(issued: &'a VecDeque<u64>, reports: &Reports) -> impl Iterator<Item = u64> + 'a {
+    let written = reports.next_unlogged();
+    issued.iter().copied().filter(move |f| *f >= written)
 }
 
 /// Progress of the barrier: the last frame each member reported.
@@ -55,7 +84,7 @@ impl Reports {
     /// The step-core nodes scheduled in frame `k` that have not reported it done.
     fn missing(&self, topo: &Topology, k: u64) -> Roles {
         topo.chain(k)
-            .filter(|r| self.done[*r as usize] != Some(k))
+            .filter(|r| self.done[*r as usize].is_none_or(|d| d < k))
             .collect()
     }
 
@@ -117,6 +146,17 @@ struct Scheduler<'a> {
     reports: Reports,
     /// The link models, stepped tick by tick: what each tick releases.
     releases: Releases,
+    /// The frames issued that the logger had not reported written at the last release, oldest
+    /// first: with idle ticks left out, the frames issued are not every frame.
+    unlogged: VecDeque<u64>,
+    /// The logger's window.
+    window: LogWindow,
+    /// The scheduler's own events (liveness), to the logger.
+    events: Publisher<Event>,
+    /// Stamps the scheduler's events.
+    stamps: HeartbeatSource,
+    /// Real time: per role, whether it was warned of as late (and not back since).
+    late: [bool; NODE_ROLES.len()],
 }
 
 impl Scheduler<'_> {
@@ -172,18 +212,27 @@ impl Scheduler<'_> {
         }
     }
 
-    /// Publishes the tick of frame `k`, due at `due_ns`, with `skipped` ticks never released
-    /// before it (both 0 in lockstep).
-    fn release(&mut self, k: u64, due_ns: u64, skipped: u64) -> Result<(), NodeError> {
+    /// Publishes `tick`, due at `due_ns`, with `skipped` ticks never released before it (both 0
+    /// in lockstep), and keeps it among the frames the logger has yet to write.
+    fn release(&mut self, mut tick: Tick, due_ns: u64, skipped: u64) -> Result<(), NodeError> {
+        let k = tick.header.frame;
         // The scheduler's own `[[fault]]`s, due by the simulated time of the tick it is about to
         // issue: an exit or abort before tick k leaves frames 0..k complete.
         let t = self.ctx.topology.time_ns(k) as f64 * 1e-9;
         inject_faults(self.ctx, NodeRole::Scheduler, t, false)?;
-        let mut tick = self.releases.tick(&self.ctx.topology, k);
         tick.due_ns = due_ns;
         tick.skipped = skipped;
         tick.header.publish_ns = monotonic_ns();
         self.ticks.send(&tick)?;
+        let written = self.reports.next_unlogged();
+        while self.unlogged.front().is_some_and(|f| *f < written) {
+            self.unlogged.pop_front();
+        }
+        // The lockstep window keeps at most `log_window` frames here; in real time, which never
+        // waits for the logger, the frames past the capacity are not kept (nothing reads them).
+        if self.unlogged.len() < self.unlogged.capacity() {
+            self.unlogged.push_back(k);
+        }
         super::memory::observe_frame(k);
         Ok(())
     }
@@ -207,36 +256,149 @@ impl Scheduler<'_> {
         Ok(())
     }
 
-    /// Lockstep: tick k goes out when frame k − 1 is done and the logger's window has room.
+    /// Lockstep: tick k goes out when frame k − 1 is done and the logger's window has room; an
+    /// idle tick ([`Releases::issue`]) does not go out. With `tick_batch` B > 1 up to B ticks go
+    /// out at once (as many as the window has room for): the nodes step them in order, the last
+    /// of each frame ringing the first of the next, and the last of the batch rings the
+    /// scheduler — one wake-up of the scheduler per batch instead of per tick.
     fn lockstep(&mut self) -> Result<(), NodeError> {
         let topo = &self.ctx.topology;
-        let window = self.ctx.log_window;
-        let logged = |k: u64| {
-            move |r: &Reports| -> Roles {
-                if window_open(k, r.next_unlogged(), window) {
+        let batch = self.ctx.tick_batch.max(1) as usize;
+        let last = topo.last_frame();
+        let mut k = 0u64;
+        // The tick issued next: made, not yet released (it may wait for the next batch).
+        let mut next: Option<Tick> = None;
+        let mut frames: Vec<u64> = Vec::with_capacity(batch);
+        loop {
+            frames.clear();
+            while frames.len() < batch {
+                while next.is_none() && k <= last {
+                    next = self.releases.issue(topo, k);
+                    k += 1;
+                }
+                let Some(tick) = next else { break };
+                let f = tick.header.frame;
+                let t = topo.time_ns(f) as f64 * 1e-9;
+                if !frames.is_empty() && exit_due(self.ctx, NodeRole::Scheduler, t) {
+                    // The scheduler's own exit fault is due: the frames before it go first.
+                    break;
+                }
+                if !self
+                    .window
+                    .open(f, unwritten(&self.unlogged, &self.reports))
+                {
+                    if !frames.is_empty() {
+                        // The batch so far goes first; this tick opens the next one.
+                        break;
+                    }
+                    self.make_room(f)?;
+                }
+                self.release(tick, 0, 0)?;
+                frames.push(f);
+                next = None;
+            }
+            if frames.is_empty() {
+                break;
+            }
+            // Every tick of the batch is out before the first node is rung: whoever ends a
+            // frame knows the next from its queue. (A tick only the network needed has no node.)
+            if let Some(node) = frames.iter().find_map(|f| topo.chain(*f).next()) {
+                self.ring(node, Ring::Turn)?;
+            }
+            // Frame by frame: a stall is blamed on the first frame left undone.
+            for &f in &frames {
+                self.settle(Some(f), self.ctx.watchdog, &|r| r.missing(topo, f))?;
+            }
+        }
+        self.finish()
+    }
+
+    /// The logger's window is full: it writes what it holds and rings back, until tick `k` fits.
+    fn make_room(&mut self, k: u64) -> Result<(), NodeError> {
+        self.ring(NodeRole::Logger, Ring::Turn)?;
+        let (unlogged, window) = (std::mem::take(&mut self.unlogged), self.window);
+        let settled = self.settle(
+            Some(k.saturating_sub(u64::from(window.ticks))),
+            self.ctx.watchdog,
+            &|r| {
+                if window.open(k, unwritten(&unlogged, r)) {
                     Roles::NONE
                 } else {
                     Roles::only(NodeRole::Logger)
                 }
+            },
+        );
+        self.unlogged = unlogged;
+        settled
+    }
+
+    /// Real time, after releasing tick `k`: each step-core node's frames missed in a row — its
+    /// frames before `k` since the last it reported done — against its liveness thresholds: an
+    /// event when it passes the warning and when it is back, and past the fatal one the node is
+    /// declared failed: stopped with SIGKILL (isolated: a hung process answers nothing else, and
+    /// the launcher then names it) and the scheduler stops. The blame is the node's own
+    /// progress, never a peer's watchdog.
+    fn watch_liveness(&mut self, k: u64) -> Result<(), NodeError> {
+        let topo = &self.ctx.topology;
+        let timing = &self.ctx.frames;
+        for role in STEP_ROLES {
+            let i = role as usize;
+            let (warn, fatal) = (timing.liveness_warn[i], timing.liveness_fatal[i]);
+            if warn.is_none() && fatal.is_none() {
+                continue;
             }
-        };
-        for k in 0..=topo.last_frame() {
-            if !window_open(k, self.reports.next_unlogged(), window) {
-                // The window is full: the logger writes what it holds, then rings back.
-                self.ring(NodeRole::Logger, Ring::Turn)?;
-                self.settle(
-                    Some(k.saturating_sub(u64::from(window))),
-                    self.ctx.watchdog,
-                    &logged(k),
-                )?;
+            // Before its first report the node is joining: frames count from its first one.
+            let Some(done) = self.reports.done[i] else {
+                continue;
+            };
+            let missed = topo.scheduled_between(role, done, k);
+            let t = topo.time_ns(k);
+            if fatal.is_some_and(|f| missed >= u64::from(f)) {
+                let e = Event::new(
+                    severity::ERROR,
+                    event_code::NODE_DECLARED_FAILED,
+                    missed as f64,
+                    role.name(),
+                );
+                self.send_event(e, k, t)?;
+                let target = super::inject::Target::Node(role);
+                if let Some(pid) = super::inject::process_of(&self.ctx.run, target) {
+                    // SAFETY: kill(2) of this run's own node process, found by run id and role.
+                    unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+                }
+                return Err(NodeError::DeclaredFailed {
+                    peer: role,
+                    missed,
+                    frame: k,
+                });
             }
-            self.release(k, 0, 0)?;
-            if let Some(first) = topo.chain(k).next() {
-                self.ring(first, Ring::Turn)?;
+            let is_late = warn.is_some_and(|w| missed >= u64::from(w));
+            if is_late && !self.late[i] {
+                let e = Event::new(
+                    severity::WARNING,
+                    event_code::NODE_LATE,
+                    missed as f64,
+                    role.name(),
+                );
+                self.send_event(e, k, t)?;
+            } else if self.late[i] && missed == 0 {
+                let e = Event::new(severity::INFO, event_code::NODE_BACK, 0.0, role.name());
+                self.send_event(e, k, t)?;
             }
-            self.settle(Some(k), self.ctx.watchdog, &|r| r.missing(topo, k))?;
+            if is_late {
+                self.late[i] = true;
+            } else if missed == 0 {
+                self.late[i] = false;
+            }
         }
-        self.finish()
+        Ok(())
+    }
+
+    fn send_event(&mut self, e: Event, k: u64, time_ns: i64) -> Result<(), NodeError> {
+        let mut e = self.stamps.event(NodeRole::Scheduler, e, k, time_ns);
+        e.header.publish_ns = monotonic_ns();
+        self.events.send(&e)?;
+        Ok(())
     }
 
     /// Real time: tick k goes out at `t0 + k·dt` on CLOCK_MONOTONIC whoever is late. Each node
@@ -256,6 +418,10 @@ impl Scheduler<'_> {
         // (offset in the frame, what to do, whom), sorted by offset; reused frame after frame.
         let mut plan: Vec<(u64, Ring, NodeRole)> = Vec::with_capacity(2 * NODE_ROLES.len());
         while k <= last {
+            let Some(mut tick) = self.releases.issue(topo, k) else {
+                k += 1;
+                continue;
+            };
             let mut due = t0 + k * dt;
             sleep_until(due, timing.spin_ns);
             if signals::termination_requested() {
@@ -263,15 +429,26 @@ impl Scheduler<'_> {
             }
             let now = monotonic_ns();
             if timing.catch_up == CatchUp::SkipToLatest && now >= due + dt {
-                // A whole frame late: release only the latest due tick (never past the end).
+                // A whole frame late: release only the latest due tick (never past the end); an
+                // idle one is not released, and the next goes out when due.
                 let latest = ((now - t0) / dt).min(last);
-                skipped += latest - k;
-                k = latest;
-                due = t0 + k * dt;
+                if latest > k {
+                    skipped += latest - k;
+                    k = latest;
+                    due = t0 + k * dt;
+                    match self.releases.issue(topo, k) {
+                        Some(t) => tick = t,
+                        None => {
+                            k += 1;
+                            continue;
+                        }
+                    }
+                }
             }
             self.drain()?;
             self.check_failed(Some(k))?;
-            self.release(k, due, skipped)?;
+            self.release(tick, due, skipped)?;
+            self.watch_liveness(k)?;
             plan.clear();
             for role in topo.chain(k) {
                 let i = role as usize;
@@ -327,6 +504,14 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
             joined: [false; 6],
         },
         releases: Releases::new(&ctx.topology)?,
+        unlogged: VecDeque::with_capacity(ctx.log_window as usize + 1),
+        window: LogWindow {
+            ticks: ctx.log_window,
+            frames: log_window_frames(&ctx.topology, ctx.log_window),
+        },
+        events: transport.publisher(role)?,
+        stamps: HeartbeatSource::default(),
+        late: [false; NODE_ROLES.len()],
     };
     let _alarm = alarm(ctx, role)?;
     raise_profile(ctx, role)?;
@@ -334,6 +519,7 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
         members().filter(|m| !r.joined[*m as usize]).collect()
     })?;
     s.ticks.update_connections()?;
+    s.events.update_connections()?;
     match ctx.mode {
         RunMode::Lockstep => s.lockstep(),
         RunMode::Realtime => s.realtime(),
@@ -373,13 +559,23 @@ mod tests {
     }
 
     #[test]
-    fn the_window_holds_at_most_its_width_of_unwritten_frames() {
-        // Nothing written yet: ticks 0..W may go out, tick W waits.
-        assert!(window_open(0, 0, 4) && window_open(3, 0, 4));
-        assert!(!window_open(4, 0, 4));
-        // Frames 0..=5 written: ticks up to 9 may go out.
-        assert!(window_open(9, 6, 4) && !window_open(10, 6, 4));
-        // A window of one: the logger writes each frame before the next tick.
-        assert!(window_open(7, 7, 1) && !window_open(8, 7, 1));
+    fn the_window_holds_at_most_its_width_of_unwritten_ticks_within_its_frames() {
+        let w = LogWindow {
+            ticks: 4,
+            frames: 40,
+        };
+        // Nothing unwritten: any tick may go out (the frames before it were idle).
+        assert!(w.open(0, [].into_iter()) && w.open(1000, [].into_iter()));
+        // Three unwritten: a fourth may go out, within the frames.
+        assert!(w.open(30, [0, 10, 20].into_iter()));
+        assert!(!w.open(40, [0, 10, 20].into_iter()), "past the frames");
+        // Four unwritten: full.
+        assert!(!w.open(31, [0, 10, 20, 30].into_iter()));
+        // A window of one: the logger writes each tick before the next.
+        let one = LogWindow {
+            ticks: 1,
+            frames: 10,
+        };
+        assert!(one.open(7, [].into_iter()) && !one.open(8, [7].into_iter()));
     }
 }

@@ -20,15 +20,17 @@ use super::common::{
     NodeContext, NodeError,
 };
 use crate::node::{Inbox, NodeRunner, Produced};
-use crate::scenario::{OverrunPolicy, RunMode};
+use crate::scenario::{Corruption, OverrunPolicy, RunMode};
 use crate::time::{Topology, STEP_ROLES};
 use crate::transport::{
     drain, publish, publishers, subscribers, update_connections, IoError, Publisher, Publishing,
     Ringer, Subscribing, Transport, TransportError,
 };
 use aeroloop_schemas::{
-    health, DataSample, Event, Heartbeat, NodeRole, PerTopic, SampleSink, StepCore, Tick, Validate,
+    health, DataSample, Event, Heartbeat, Latest, NodeRole, PerTopic, SampleSink, StepCore, Tick,
+    Validate, VisitMut,
 };
+use std::collections::VecDeque;
 use std::time::Instant;
 
 /// The ports of a step-core node: subscribers of the topics it consumes, publishers of what it
@@ -40,8 +42,9 @@ struct Ports {
     outputs: PerTopic<Publishing>,
     heartbeat: Publisher<Heartbeat>,
     event: Publisher<Event>,
-    /// The nodes after this one in the data-flow order: the next of the chain (lockstep) or the
-    /// same-tick consumers (real time) among them are rung after a step.
+    /// Every step-core node: the next of the chain (lockstep; the first of the next frame's at a
+    /// frame's end when ticks come in batches) or the same-tick consumers (real time) among them
+    /// are rung after a step.
     next: Vec<Ringer>,
     scheduler: Ringer,
 }
@@ -53,9 +56,10 @@ impl Ports {
         role: NodeRole,
         mode: RunMode,
     ) -> Result<Self, TransportError> {
+        // Every step-core node, itself included: with ticks issued in batches, the last of a
+        // frame rings the first of the next, whichever that is.
         let next = STEP_ROLES
             .into_iter()
-            .filter(|r| *r > role)
             .map(|r| t.ringer(r))
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Ports {
@@ -84,13 +88,15 @@ impl Ports {
     }
 
     /// Publishes a step's outputs, events and heartbeat (the step took `exec_ns`), then rings
-    /// who comes next.
+    /// who comes next; `then` is, in lockstep, the first node of the next frame of the batch
+    /// (`None`: the batch ends with this frame).
     fn publish(
         &self,
         topo: &Topology,
         p: &Produced,
         tick: &Tick,
         exec_ns: u64,
+        then: Option<NodeRole>,
     ) -> Result<(), IoError> {
         let now = monotonic_ns();
         publish(&self.outputs, &p.outputs, now)?;
@@ -106,9 +112,10 @@ impl Ports {
         self.heartbeat.send(&hb)?;
         let k = tick.header.frame;
         match self.mode {
-            RunMode::Lockstep => match topo.next_in_chain(self.role, k) {
-                NodeRole::Scheduler => self.scheduler.ring(),
-                next => self.ring_next(next),
+            RunMode::Lockstep => match (topo.next_in_chain(self.role, k), then) {
+                (NodeRole::Scheduler, None) => self.scheduler.ring(),
+                (NodeRole::Scheduler, Some(first)) => self.ring_next(first),
+                (next, _) => self.ring_next(next),
             },
             RunMode::Realtime => {
                 // Consumers that wait for this frame's output: lag-0 links, running now.
@@ -129,6 +136,43 @@ struct Received<'a>(&'a mut Inbox);
 impl SampleSink for Received<'_> {
     fn put<T: DataSample>(&mut self, sample: T) {
         self.0.put_received(sample, monotonic_ns());
+    }
+}
+
+/// A `corrupt` fault's damage to every data sample of a step's outputs, after the step (so the
+/// core and its state are untouched: what is damaged is what crosses to the consumers and the
+/// log).
+struct Corrupter(Corruption);
+
+impl VisitMut<Latest> for Corrupter {
+    type Error = std::convert::Infallible;
+    fn visit<T: DataSample>(&mut self, slot: &mut Option<T>) -> Result<(), Self::Error> {
+        let Some(s) = slot.as_mut() else {
+            return Ok(());
+        };
+        match self.0 {
+            Corruption::Nan => {
+                if let Some(v) = s.channel_mut(0) {
+                    *v = f64::NAN;
+                }
+            }
+            Corruption::Infinity => {
+                if let Some(v) = s.channel_mut(0) {
+                    *v = f64::INFINITY;
+                }
+            }
+            Corruption::OutOfRange => s.set_count_unchecked(u32::MAX),
+            Corruption::StaleSeq => {
+                let h = s.header_mut();
+                h.seq = h.seq.saturating_sub(1);
+            }
+            Corruption::WrongSchema => s.header_mut().schema_id = u16::MAX,
+            Corruption::WrongFrame => {
+                let h = s.header_mut();
+                h.frame = h.frame.saturating_add(1000);
+            }
+        }
+        Ok(())
     }
 }
 
@@ -209,6 +253,12 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
     let mut started = false;
     // Lockstep: turns given and not yet taken (one per frame this node is scheduled in).
     let mut turns: u64 = 0;
+    // Lockstep: this node's frames after the pending one, in order (ticks come in batches of up
+    // to `tick_batch`), and the frames of every tick after the pending one (whoever ends a frame
+    // rings the first node of the next).
+    let batch = ctx.tick_batch.max(1) as usize;
+    let mut queued: VecDeque<Pending> = VecDeque::with_capacity(batch);
+    let mut upcoming: VecDeque<u64> = VecDeque::with_capacity(batch);
     let result = (|| loop {
         // Every tick in the queue, in order: a node asleep while its own frame and newer ones
         // went out must still see its frame (the newest tick alone may not be one of its own).
@@ -219,18 +269,34 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
             // Ticks are flowing: the watchdog measures from the newest one, scheduled here or not.
             since = Instant::now();
             newest = Some(t);
-            if t.runs(role) && last_scheduled.is_none_or(|f| t.header.frame > f) {
+            let own = t.runs(role) && last_scheduled.is_none_or(|f| t.header.frame > f);
+            if ctx.mode == RunMode::Lockstep
+                && pending.is_some_and(|p| t.header.frame > p.tick.header.frame)
+            {
+                // A tick after a frame this node has yet to step: ticks come in batches, and
+                // whoever ends a frame rings the first node of the next.
+                upcoming.push_back(t.header.frame);
+            }
+            if own {
                 // Frames of this node's rate group whose ticks it never saw (they were dropped
                 // from a full queue): never stepped.
                 if let Some(f) = last_scheduled {
                     runner.note_skipped(topo.scheduled_between(role, f, t.header.frame));
                 }
-                // A frame still pending is over now: it is resolved before the new one; one that
-                // was already overtaken is skipped (catch-up goes to the newest).
-                if let Some(p) = pending.replace(Pending {
+                let p = Pending {
                     tick: t,
                     received_ns,
-                }) {
+                };
+                if ctx.mode == RunMode::Lockstep {
+                    // Lockstep: every frame of a batch in order, each on its turn.
+                    if pending.is_none() {
+                        pending = Some(p);
+                    } else {
+                        queued.push_back(p);
+                    }
+                } else if let Some(p) = pending.replace(p) {
+                    // A frame still pending is over now: it is resolved before the new one;
+                    // one that was already overtaken is skipped (catch-up goes to the newest).
                     if overtaken.replace(p).is_some() {
                         runner.note_skipped(1);
                     }
@@ -271,7 +337,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
             if action == Action::Wait {
                 None
             } else {
-                pending = None;
+                pending = queued.pop_front();
                 Some((p, action))
             }
         } else {
@@ -315,7 +381,20 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                 busy_until = ended;
                 super::memory::observe_frame(tick.header.frame);
                 if let Some(p) = produced {
-                    ports.publish(topo, p, &tick, ended.saturating_sub(begun))?;
+                    let t = tick.header.sample_time_ns as f64 * 1e-9;
+                    let mut p = *p;
+                    for c in ctx.faults.iter().filter(|f| f.node == role) {
+                        if let Some(how) = c.corruption_at(t) {
+                            let Ok(()) = p.outputs.visit_mut(&mut Corrupter(how));
+                        }
+                    }
+                    let p = &p;
+                    let k = tick.header.frame;
+                    while upcoming.front().is_some_and(|f| *f <= k) {
+                        upcoming.pop_front();
+                    }
+                    let then = upcoming.iter().find_map(|f| topo.chain(*f).next());
+                    ports.publish(topo, p, &tick, ended.saturating_sub(begun), then)?;
                 } else if ctx.mode == RunMode::Realtime {
                     // Nothing published for the frame: say so to the scheduler all the same.
                     let hb = runner.heartbeat(health::RUNNING, tick.header.frame);

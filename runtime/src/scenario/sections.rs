@@ -115,6 +115,10 @@ fn default_log_window() -> u32 {
     DEFAULT_LOG_WINDOW
 }
 
+/// The lockstep batch of ticks when a scenario sets none (measured: 1.5× the throughput of one
+/// tick at a time on the bench's scalar-ocm).
+pub const DEFAULT_TICK_BATCH: u32 = 8;
+
 /// `[scheduler]`: the base tick and the lockstep watchdog.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -125,10 +129,21 @@ pub struct SchedulerSection {
     /// default 5000, > 0.
     #[serde(default = "default_watchdog_ms")]
     pub watchdog_ms: u64,
-    /// How many frames the logger may lag behind the loop: in lockstep the scheduler issues tick
-    /// k only once the logger has written frame k − `log_window`; default 64, 1..=4096.
+    /// How many ticks the logger may lag behind the loop: in lockstep the scheduler issues a tick
+    /// only while fewer than `log_window` issued ticks are unwritten (idle ticks are not issued);
+    /// default 64, 1..=4096.
     #[serde(default = "default_log_window")]
     pub log_window: u32,
+    /// Lockstep: how many ticks the scheduler issues at once, 1..=`log_window` (default
+    /// [`DEFAULT_TICK_BATCH`] or the window, if narrower: [`SchedulerSection::tick_batch`]). The
+    /// nodes step them in order, the last node of a frame ringing the first of the next, so the
+    /// scheduler wakes once per batch instead of once per tick; the records are the same.
+    #[serde(
+        default,
+        rename = "tick_batch",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub tick_batch_set: Option<u32>,
     /// When a logged frame counts as done: `flushed` (default) or `synced`.
     #[serde(default)]
     pub log_durability: LogDurability,
@@ -142,6 +157,13 @@ pub struct SchedulerSection {
 }
 
 impl SchedulerSection {
+    /// The lockstep batch of ticks: as set, or [`DEFAULT_TICK_BATCH`] within the window.
+    #[must_use]
+    pub fn tick_batch(&self) -> u32 {
+        self.tick_batch_set
+            .unwrap_or(DEFAULT_TICK_BATCH.min(self.log_window.max(1)))
+    }
+
     /// Semantic checks; keys are reported under `prefix` (e.g. `"scheduler"`).
     #[must_use]
     pub fn validate(&self, prefix: &str) -> Vec<ValueError> {
@@ -171,6 +193,18 @@ impl SchedulerSection {
                 join(prefix, "log_window"),
                 format!(
                     "must be >= 1 and <= {MAX_LOG_WINDOW} frames, got {}",
+                    self.log_window
+                ),
+            ));
+        }
+        if let Some(b) = self
+            .tick_batch_set
+            .filter(|b| *b == 0 || *b > self.log_window.max(1))
+        {
+            out.push(ValueError::new(
+                join(prefix, "tick_batch"),
+                format!(
+                    "must be >= 1 and <= log_window ({}), got {b}",
                     self.log_window
                 ),
             ));
@@ -258,6 +292,17 @@ pub struct NodeSection {
     pub mlockall: bool,
     /// How the node waits for its turn; default `block`.
     pub wait: WaitStrategy,
+    /// Real time: warn (an event of the scheduler) when the node has missed this many of its
+    /// frames in a row (scheduled, not reported done); default none.
+    pub liveness_warn_frames: Option<u32>,
+    /// Real time: declare the node failed when it has missed this many of its frames in a row —
+    /// the scheduler stops it (SIGKILL: a hung process answers nothing else) and the group stops
+    /// with it named; default none (the watchdog's time limit only).
+    pub liveness_fatal_frames: Option<u32>,
+    /// Say so (`input_stale`, then `input_fresh`) when an input the node steps with is older
+    /// than this, s — its producer lost or stopped: the node flies on with the last one it had
+    /// (the controller on the last estimate); default none.
+    pub input_timeout_s: Option<f64>,
 }
 
 impl Default for NodeSection {
@@ -272,6 +317,9 @@ impl Default for NodeSection {
             priority: None,
             mlockall: false,
             wait: WaitStrategy::default(),
+            liveness_warn_frames: None,
+            liveness_fatal_frames: None,
+            input_timeout_s: None,
         }
     }
 }
@@ -297,6 +345,34 @@ impl NodeSection {
         }
         if self.budget_us == Some(0) {
             out.push(ValueError::new(join(prefix, "budget_us"), "must be > 0"));
+        }
+        for (key, v) in [
+            ("liveness_warn_frames", self.liveness_warn_frames),
+            ("liveness_fatal_frames", self.liveness_fatal_frames),
+        ] {
+            if v == Some(0) {
+                out.push(ValueError::new(
+                    join(prefix, key),
+                    "must be >= 1 frame, got 0",
+                ));
+            }
+        }
+        if let Some(t) = self
+            .input_timeout_s
+            .filter(|t| !(t.is_finite() && *t > 0.0))
+        {
+            out.push(ValueError::new(
+                join(prefix, "input_timeout_s"),
+                format!("must be finite and > 0, got {t}"),
+            ));
+        }
+        if let (Some(w), Some(f)) = (self.liveness_warn_frames, self.liveness_fatal_frames) {
+            if w >= f {
+                out.push(ValueError::new(
+                    join(prefix, "liveness_warn_frames"),
+                    format!("must be less than liveness_fatal_frames ({f}), got {w}"),
+                ));
+            }
         }
         out
     }
@@ -538,6 +614,27 @@ pub enum FaultKind {
     /// From `at_s` on, every step of the node takes `compute_us` longer (busy, on the CPU): a
     /// node slower than its frame.
     Slow,
+    /// From `at_s` until `until_s` (default: the end), every data sample the node publishes is
+    /// corrupted as `corrupt` says, after its step (multi-process runs: the shell does it).
+    Corrupt,
+}
+
+/// How a `corrupt` fault damages a node's outputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Corruption {
+    /// The first channel's value (a measurement, an estimate, a command, a position) is NaN.
+    Nan,
+    /// The first channel's value is +∞.
+    Infinity,
+    /// The count of used entries is past the sample's capacity.
+    OutOfRange,
+    /// The sequence number is the previous sample's again.
+    StaleSeq,
+    /// The header names a schema that does not exist.
+    WrongSchema,
+    /// The header's frame is 1000 frames ahead of the one stepped.
+    WrongFrame,
 }
 
 /// `[[fault]]`: a fault injected into one node (for integration tests of supervision).
@@ -554,6 +651,22 @@ pub struct FaultSection {
     /// `slow`: the extra compute time per step, µs (required, > 0; only for `slow`).
     #[serde(default)]
     pub compute_us: Option<u64>,
+    /// `corrupt`: how the outputs are damaged (required; only for `corrupt`).
+    #[serde(default)]
+    pub corrupt: Option<Corruption>,
+    /// `corrupt`: when the damage stops, s (excluded; > `at_s`); default the end of the run.
+    #[serde(default)]
+    pub until_s: Option<f64>,
+}
+
+impl FaultSection {
+    /// Whether this is a `corrupt` fault in force at simulated time `t`: its corruption.
+    #[must_use]
+    pub fn corruption_at(&self, t: f64) -> Option<Corruption> {
+        (self.kind == FaultKind::Corrupt && t >= self.at_s && self.until_s.is_none_or(|u| t < u))
+            .then_some(self.corrupt)
+            .flatten()
+    }
 }
 
 impl FaultSection {
@@ -577,6 +690,30 @@ impl FaultSection {
                 join(prefix, "compute_us"),
                 "only a slow fault takes compute_us",
             )),
+        }
+        match (self.kind, self.corrupt) {
+            (FaultKind::Corrupt, None) => out.push(ValueError::new(
+                join(prefix, "corrupt"),
+                "a corrupt fault needs corrupt = nan, infinity, out_of_range, stale_seq, wrong_schema or wrong_frame",
+            )),
+            (FaultKind::Corrupt, Some(_)) | (_, None) => {}
+            (_, Some(_)) => out.push(ValueError::new(
+                join(prefix, "corrupt"),
+                "only a corrupt fault takes corrupt",
+            )),
+        }
+        if let Some(u) = self.until_s {
+            if self.kind != FaultKind::Corrupt {
+                out.push(ValueError::new(
+                    join(prefix, "until_s"),
+                    "only a corrupt fault takes until_s",
+                ));
+            } else if !(u.is_finite() && u > self.at_s) {
+                out.push(ValueError::new(
+                    join(prefix, "until_s"),
+                    format!("must be finite and > at_s ({}), got {u}", self.at_s),
+                ));
+            }
         }
         out
     }

@@ -142,12 +142,16 @@ fn a_valid_file_loads_with_defaults() {
                 kind: FaultKind::Exit,
                 at_s: 3.5,
                 compute_us: None,
+                corrupt: None,
+                until_s: None,
             },
             FaultSection {
                 node: NodeRole::Plant,
                 kind: FaultKind::FailAtStart,
                 at_s: 0.0,
                 compute_us: None,
+                corrupt: None,
+                until_s: None,
             },
         ]
     );
@@ -338,6 +342,7 @@ fn section_validation() {
         base_rate_hz: 0.0,
         watchdog_ms: 0,
         log_window: 0,
+        tick_batch_set: None,
         log_durability: LogDurability::Flushed,
         spin_us: 0,
         catch_up: CatchUp::SkipToLatest,
@@ -348,13 +353,21 @@ fn section_validation() {
         base_rate_hz: 1000.0,
         watchdog_ms: 1,
         log_window: MAX_LOG_WINDOW + 1,
+        tick_batch_set: Some(0),
         log_durability: LogDurability::Synced,
         spin_us: 1000,
         catch_up: CatchUp::SkipToLatest,
     };
     let errors = too_wide.validate("scheduler");
     let keys: Vec<&str> = errors.iter().map(|e| e.key.as_str()).collect();
-    assert_eq!(keys, ["scheduler.spin_us", "scheduler.log_window"]);
+    assert_eq!(
+        keys,
+        [
+            "scheduler.spin_us",
+            "scheduler.log_window",
+            "scheduler.tick_batch"
+        ]
+    );
     assert!(
         errors[0].reason.contains("base period (1000 µs)"),
         "{}",
@@ -375,12 +388,16 @@ fn section_validation() {
         kind: FaultKind::Abort,
         at_s: -1.0,
         compute_us: None,
+        corrupt: None,
+        until_s: None,
     };
     let slow = |compute_us| FaultSection {
         node: NodeRole::Controller,
         kind: FaultKind::Slow,
         at_s: 1.0,
         compute_us,
+        corrupt: None,
+        until_s: None,
     };
     let keys: Vec<String> = FaultSection::validate_all(
         &[

@@ -8,6 +8,15 @@
 //! topology's release (the newest frame by `k − lag`). So every mode releases the same frames
 //! from (seed, link, frame), and no process that carries samples computes any.
 //!
+//! A tick nobody needs is not issued ([`Releases::issue`]): one where no step-core node runs, that
+//! is not the end, and at which no modelled link delivered or lost a frame. With a base rate finer
+//! than every node's (finer delays for `aeroloop margin` and the link models), most ticks are
+//! such, and they then cost a model step, not a publish, a wake-up and a log record. Nothing is
+//! lost by it: no node would have stepped, every modelled link would have said "held" — which the
+//! log's network section adds back from the gap ([`Tick::header`]'s `seq` counts issued ticks and
+//! real-time skips, not idle ones, so `frame − seq` is the idle count) — and every mode leaves out
+//! the same ticks.
+//!
 //! Design decision: the releases are computed where the ticks are made and sent in the tick,
 //! rather than by each consumer from the same models. Consumers could compute them too — the
 //! models are pure — but then every process would have to step every model on every tick, even
@@ -15,7 +24,7 @@
 //! says what the network did, which is also what the log records.
 use super::network::{LinkBuildError, LinkModel};
 use super::Topology;
-use aeroloop_schemas::{LinkRelease, Tick, LINK_MODELLED};
+use aeroloop_schemas::{link_status, LinkRelease, Tick, LINK_MODELLED};
 
 /// The link models of a run, stepped tick by tick: see the module doc.
 ///
@@ -28,6 +37,8 @@ pub struct Releases {
     models: Vec<Option<LinkModel>>,
     /// The next tick the models have not been stepped through.
     next: u64,
+    /// Ticks [`Releases::issue`] found idle so far.
+    idle: u64,
 }
 
 impl Releases {
@@ -43,7 +54,34 @@ impl Releases {
                     .transpose()
             })
             .collect::<Result<_, _>>()?;
-        Ok(Releases { models, next: 0 })
+        Ok(Releases {
+            models,
+            next: 0,
+            idle: 0,
+        })
+    }
+
+    /// The tick of frame `k` if it is needed, `None` for an idle one (see the module doc): its
+    /// `seq` is `k` less the idle ticks before it. Same call contract as [`Releases::tick`].
+    pub fn issue(&mut self, topology: &Topology, k: u64) -> Option<Tick> {
+        let nobody = topology.chain(k).next().is_none() && k != topology.last_frame();
+        if nobody && !self.any() {
+            // Without models only the nodes make a tick needed: an idle one is not even built.
+            self.next = k + 1;
+            self.idle += 1;
+            return None;
+        }
+        let mut t = self.tick(topology, k);
+        let quiet = t
+            .links()
+            .iter()
+            .all(|l| !l.modelled() || l.status == link_status::HELD);
+        if nobody && quiet {
+            self.idle += 1;
+            return None;
+        }
+        t.header.seq = k - self.idle;
+        Some(t)
     }
 
     /// Whether any link has a model.
@@ -170,6 +208,56 @@ mod tests {
                 s.link(Topic::Sensors, NodeRole::Estimator)
             );
         }
+    }
+
+    #[test]
+    fn an_idle_tick_is_not_issued_and_the_seq_counts_only_the_issued_and_skipped() {
+        // Every node every 10th tick: without models, ticks 1..9 of each 10 are idle.
+        let plain = topology([10; 6]);
+        let mut r = Releases::new(&plain).unwrap();
+        let issued: Vec<(u64, u64)> = (0..=plain.last_frame())
+            .filter_map(|k| r.issue(&plain, k))
+            .map(|t| (t.header.frame, t.header.seq))
+            .collect();
+        assert_eq!(issued.len(), 101);
+        assert!(issued
+            .iter()
+            .enumerate()
+            .all(|(i, &(f, seq))| f == 10 * i as u64 && seq == i as u64));
+        // A delay that delivers between the nodes' ticks makes those ticks needed, with the
+        // same tables as stepping every tick; a lost frame too.
+        let mut spec = LinkSpec::ideal(Topic::Estimate, NodeRole::Controller);
+        spec.known_delay_s = 0.003;
+        let mut lossy = LinkSpec::ideal(Topic::ActuatorCommand, NodeRole::Actuator);
+        lossy.loss = LossSpec::Bernoulli { p: 0.5 };
+        let topo = plain
+            .clone()
+            .with_network(vec![plan(&spec), plan(&lossy)], 9)
+            .unwrap();
+        let (mut every, mut needed) =
+            (Releases::new(&topo).unwrap(), Releases::new(&topo).unwrap());
+        let mut idle = 0;
+        for k in 0..=topo.last_frame() {
+            let all = every.tick(&topo, k);
+            let wanted = k % 10 == 0
+                || all
+                    .links()
+                    .iter()
+                    .any(|l| l.modelled() && l.status != link_status::HELD);
+            match needed.issue(&topo, k) {
+                Some(t) => {
+                    assert!(wanted, "tick {k} issued");
+                    assert_eq!((t.links, t.header.seq), (all.links, k - idle));
+                }
+                None => {
+                    assert!(!wanted, "tick {k} not issued");
+                    idle += 1;
+                }
+            }
+        }
+        // The estimate of frame 10j arrives at 10j + 3, issued; the commands, lost or not, are
+        // released at 10j itself (lag 0): 8 of every 10 ticks idle.
+        assert_eq!(idle, 800);
     }
 
     #[test]

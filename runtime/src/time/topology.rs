@@ -157,6 +157,8 @@ pub struct Topology {
     network: Vec<Option<Network>>,
     /// `[run] seed`: with a link's index it keys the link's random numbers.
     seed: u64,
+    /// Per role, `input_timeout_s` in ns: an input older than this is stale (evented).
+    input_timeout_ns: [Option<u64>; NODE_ROLES.len()],
 }
 
 /// The links of the loop plant → estimator → controller → actuator → plant, plus the estimator's
@@ -250,6 +252,7 @@ impl Topology {
             last_frame: frames as u64,
             network: vec![None; n],
             seed: 0,
+            input_timeout_ns: [None; NODE_ROLES.len()],
         })
     }
 
@@ -326,6 +329,33 @@ impl Topology {
             .iter()
             .map(|c| c.divider)
             .fold(self.dividers[role as usize], u32::min)
+    }
+
+    /// `self` with `role`'s input timeout ([`Topology::input_timeout_ns`]).
+    #[must_use]
+    pub fn with_input_timeout(mut self, role: NodeRole, timeout_ns: Option<u64>) -> Self {
+        self.input_timeout_ns[role as usize] = timeout_ns;
+        self
+    }
+
+    /// How old an input of `role`'s may be (its sample time to the frame's) before the node
+    /// says it is stale (`[nodes.<role>] input_timeout_s`); `None`: never.
+    #[must_use]
+    pub fn input_timeout_ns(&self, role: NodeRole) -> Option<u64> {
+        self.input_timeout_ns[role as usize]
+    }
+
+    /// The most frames from one issued tick to the next: some step-core node runs at least
+    /// every this many frames (the smallest of the nodes' largest dividers), so no more ticks in
+    /// a row are idle ([`Releases::issue`](super::Releases::issue)).
+    #[must_use]
+    pub fn longest_tick_gap(&self) -> u64 {
+        STEP_ROLES
+            .into_iter()
+            .map(|r| u64::from(self.max_divider(r)))
+            .min()
+            .unwrap_or(1)
+            .max(1)
     }
 
     /// Whether `k` is a frame of `role`'s rate group (not counting the end tick).

@@ -49,6 +49,13 @@ pub struct Subscriber<T: Sample + ZeroCopySend + 'static> {
 }
 
 impl<T: Sample + ZeroCopySend + 'static> Subscriber<T> {
+    /// Whether a sample is pending, without taking it (a connection failure counts as one: the
+    /// next [`Subscriber::receive`] reports it).
+    #[must_use]
+    pub fn has_pending(&self) -> bool {
+        self.port.has_samples().unwrap_or(true)
+    }
+
     /// Takes the oldest pending sample, if any.
     pub fn receive(&self) -> Result<Option<T>, IoError> {
         match self.port.receive() {

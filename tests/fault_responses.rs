@@ -1,0 +1,532 @@
+//! Fault responses of the running group: what takes over when a part of the loop is lost, after
+//! how many frames, what reaches the plant meanwhile, and what the log says of it.
+mod common;
+
+use aeroloop_runtime::log::{LogReader, Summary};
+use aeroloop_schemas::record::Record;
+use aeroloop_schemas::{event_code, link_status, NodeRole, Topic};
+use common::*;
+use std::path::Path;
+
+/// The events of `code` from `source`: (frame, value, text).
+fn events_of(log: &Path, source: NodeRole, code: u32) -> Vec<(u64, f64, String)> {
+    let mut reader = LogReader::open(log).expect("log");
+    let mut out = Vec::new();
+    for e in reader.records() {
+        if let Record::Event(ev) = e.expect("record").record {
+            if ev.code == code && ev.header.source == source as u16 {
+                out.push((ev.header.frame, ev.value, ev.text().to_string()));
+            }
+        }
+    }
+    out
+}
+
+/// The frames of the actuator's events of `code`, with their values.
+fn actuator_events(log: &Path, code: u32) -> Vec<(u64, f64)> {
+    events_of(log, NodeRole::Actuator, code)
+        .into_iter()
+        .map(|(k, v, _)| (k, v))
+        .collect()
+}
+
+/// Surface 0's position, frame by frame.
+fn positions(log: &Path) -> Vec<(u64, f64)> {
+    let mut reader = LogReader::open(log).expect("log");
+    let mut out = Vec::new();
+    for e in reader.records() {
+        if let Record::SurfacePositions(s) = e.expect("record").record {
+            out.push((s.header.frame, s.u[0]));
+        }
+    }
+    out
+}
+
+#[test]
+fn a_stale_command_holds_then_moves_the_actuator_to_its_safe_state_and_back() {
+    // The controller → actuator link is cut from 5 s to 6 s: the actuator holds the last command,
+    // and 50 ms after it was made moves to the safe command 0.25, until fresh commands arrive.
+    let dir = scratch("safe-state");
+    let text = deploy_with_duration("scalar-ocm.toml", 8.0);
+    assert!(text.contains("u0 = 0.0\n"));
+    let text = text.replace(
+        "u0 = 0.0\n",
+        "u0 = 0.0\ncommand_timeout = { timeout_s = 0.05, safe_command = [0.25] }\n",
+    ) + r#"
+[[link]]
+topic = "actuator_command"
+consumer = "actuator"
+cut = [{ from_s = 5.0, until_s = 6.0 }]
+"#;
+    let lockstep = run_ok(&dir, "lockstep", &text, &[]);
+    let in_process = run_ok(&dir, "in-process", &text, &["--in-process"]);
+    assert!(
+        record_bytes(&lockstep) == record_bytes(&in_process),
+        "the response is deterministic: multi-process and in-process records differ"
+    );
+
+    // When the response is due, from the link table alone: the newest command the actuator had
+    // at each tick (the controller runs every 10th tick, 1 ms a tick).
+    let link = link_of(&lockstep, Topic::ActuatorCommand, NodeRole::Actuator);
+    let mut newest: Option<u64> = None;
+    let mut due = None;
+    let mut back = None;
+    for (k, l) in &link {
+        if let Some(f) = l.released() {
+            newest = Some(newest.map_or(f, |n| n.max(f)));
+        }
+        let age_ms = k - newest.unwrap_or(0);
+        if due.is_none() && age_ms > 50 {
+            due = Some(*k);
+        }
+        if due.is_some() && back.is_none() && age_ms <= 50 && l.status == link_status::NEW {
+            back = Some(*k);
+        }
+    }
+    let (due, back) = (due.expect("the safe state is due"), back.expect("restored"));
+    // The last command before the cut is frame 4990: stale past 5040 ms; the first after it
+    // is frame 6000.
+    assert_eq!((due, back), (5041, 6000));
+    let safe = actuator_events(&lockstep, event_code::SAFE_STATE);
+    let restored = actuator_events(&lockstep, event_code::COMMAND_RESTORED);
+    assert_eq!(safe.len(), 1, "{safe:?}");
+    assert_eq!(restored.len(), 1, "{restored:?}");
+    assert_eq!(
+        safe[0].0, due,
+        "safe state at the frame the command went stale"
+    );
+    assert!((safe[0].1 - 0.051).abs() < 1e-9, "its age: {}", safe[0].1);
+    assert_eq!(restored[0].0, back);
+    assert!((restored[0].1 - (back - due) as f64 * 1e-3).abs() < 1e-9);
+
+    // In between the actuator flies to 0.25 exactly as its model says (u̇ = ελ(u − u_c), exact
+    // under a held command: ελ = −0.1), and no non-finite value ever reaches the plant.
+    let u = positions(&lockstep);
+    assert!(u.iter().all(|(_, x)| x.is_finite()));
+    let decay = (-0.1f64 * 0.001).exp();
+    for w in u.windows(2) {
+        let ((_, before), (k, now)) = (w[0], w[1]);
+        if k > due && k <= back {
+            let want = 0.25 + (before - 0.25) * decay;
+            assert!(
+                (now - want).abs() < 1e-12,
+                "frame {k}: {now} against {want}"
+            );
+        }
+    }
+    // The summary lists the response, when and by whom, in its faults and responses.
+    let s = Summary::from_path(&lockstep).expect("summary");
+    let listed: Vec<(u64, &str, &str)> = s
+        .faults
+        .iter()
+        .filter(|f| f.name == "safe_state" || f.name == "command_restored")
+        .map(|f| (f.frame, f.source.as_str(), f.name.as_str()))
+        .collect();
+    assert_eq!(
+        listed,
+        [
+            (due, "actuator", "safe_state"),
+            (back, "actuator", "command_restored")
+        ]
+    );
+    let table = s.render_table();
+    assert!(
+        table.contains("faults and responses") && table.contains("safe_state = 0.051"),
+        "{table}"
+    );
+}
+
+#[test]
+fn a_command_timeout_liveness_thresholds_and_a_corrupt_fault_are_checked_by_key() {
+    let dir = scratch("safe-state-bad");
+    let scenario = deploy_with_duration("scalar-ocm.toml", 1.0)
+        .replace(
+            "u0 = 0.0\n",
+            "u0 = 0.0\ncommand_timeout = { timeout_s = -1.0, safe_command = [0.0, 1.0] }\n",
+        )
+        .replace(
+            "[nodes.controller]\n",
+            "[nodes.controller]\nliveness_warn_frames = 5\nliveness_fatal_frames = 5\ninput_timeout_s = -1.0\n",
+        )
+        + "\n[[fault]]\nnode = \"controller\"\nkind = \"corrupt\"\nat_s = 2.0\nuntil_s = 1.0\n";
+    let path = write(&dir, "bad.toml", &scenario);
+    let out = aeroloop()
+        .arg("check")
+        .arg(&path)
+        .output()
+        .expect("check runs");
+    assert!(!out.status.success());
+    let said = text(&out);
+    assert!(
+        said.contains("actuator.command_timeout.timeout_s")
+            && said.contains("actuator.command_timeout.safe_command")
+            && said.contains("nodes.controller.liveness_warn_frames")
+            && said.contains("must be less than liveness_fatal_frames (5)")
+            && said.contains("nodes.controller.input_timeout_s")
+            && said.contains("fault[0].corrupt")
+            && said.contains("fault[0].until_s"),
+        "{said}"
+    );
+}
+
+/// The tick records' due times (real time), frame → CLOCK_MONOTONIC ns.
+fn due_times(log: &Path) -> Vec<(u64, u64)> {
+    let mut reader = LogReader::open(log).expect("log");
+    let mut out = Vec::new();
+    for e in reader.records() {
+        if let Record::Tick(t) = e.expect("record").record {
+            out.push((t.header.frame, t.due_ns));
+        }
+    }
+    out
+}
+
+/// The number after `word` in `text` (`at monotonic N ns`).
+fn number_after(text: &str, word: &str) -> u64 {
+    let at = text
+        .find(word)
+        .unwrap_or_else(|| panic!("`{word}` in {text}"))
+        + word.len();
+    text[at..]
+        .split_whitespace()
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("a number after `{word}` in {text}"))
+}
+
+#[test]
+fn a_controller_stopped_from_outside_in_real_time_sends_the_actuator_to_its_safe_state_and_back() {
+    // Real time, 1 kHz: `aeroloop inject RUN controller stop:300ms` hangs the controller; the
+    // actuator flies on at its deadlines with the held command, moves to the safe state 50 ms after
+    // the newest command was made, and back once the controller goes on.
+    let dir = scratch("safe-state-rt");
+    let scenario = deploy_with_duration("scalar-ocm.toml", 4.0)
+        .replace("seed = 1\n", "seed = 1\nmode = \"realtime\"\n")
+        .replace(
+            "u0 = 0.0\n",
+            "u0 = 0.0\ncommand_timeout = { timeout_s = 0.05, safe_command = [0.25] }\n",
+        );
+    assert!(scenario.contains("mode = \"realtime\"") && scenario.contains("command_timeout"));
+    let path = write(&dir, "scenario.toml", &scenario);
+    let guard = RunGuard::new("srt");
+    let log = dir.join("run.alog");
+    // Past about 1 s of flight.
+    let child = spawn_ticking(&path, &guard.run, &log, 500_000);
+    let inject = aeroloop()
+        .args(["inject", guard.run.as_str(), "controller", "stop:300ms"])
+        .output()
+        .expect("aeroloop inject runs");
+    assert!(inject.status.success(), "{}", text(&inject));
+    let said = text(&inject);
+    let (stopped_ns, continued_ns) = (
+        number_after(&said, "at monotonic"),
+        number_after(&said, "SIGCONT at monotonic"),
+    );
+    let out = child.wait_with_output().expect("launcher exits");
+    assert!(out.status.success(), "the group flies on: {}", text(&out));
+    assert_clean(&guard.run);
+
+    let due = due_times(&log);
+    let frame_at = |ns: u64| {
+        due.iter()
+            .take_while(|(_, d)| *d <= ns)
+            .last()
+            .map(|(k, _)| *k)
+            .expect("a tick before")
+    };
+    let (stop_frame, cont_frame) = (frame_at(stopped_ns), frame_at(continued_ns));
+    let safe = actuator_events(&log, event_code::SAFE_STATE);
+    let restored = actuator_events(&log, event_code::COMMAND_RESTORED);
+    // One of each from the stop (another only if the machine stalled the controller 50 ms).
+    assert!(
+        !safe.is_empty() && !restored.is_empty(),
+        "{safe:?} {restored:?}"
+    );
+    let (safe_frame, age) = safe[0];
+    let restored_frame = restored[0].0;
+    // The newest command the actuator had when it went safe: past the timeout (by how much
+    // depends on the machine's scheduling, which is measured, not asserted: see the figure).
+    assert!(age > 0.05, "age {age}");
+    // In order: the stop, the safe state, the SIGCONT, the fresh command.
+    assert!(
+        stop_frame < safe_frame && safe_frame < cont_frame && cont_frame <= restored_frame,
+        "stop at frame {stop_frame}, safe state at {safe_frame}, SIGCONT at {cont_frame}, \
+         restored at {restored_frame}"
+    );
+    let u = positions(&log);
+    assert!(
+        u.iter().all(|(_, x)| x.is_finite()),
+        "no non-finite position"
+    );
+    eprintln!(
+        "real time: SIGSTOP at frame {stop_frame}, safe state at {safe_frame} ({} frames later, \
+         command {:.1} ms old), SIGCONT at {cont_frame}, fresh command at {restored_frame} ({} \
+         frames later)",
+        safe_frame - stop_frame,
+        age * 1e3,
+        restored_frame - cont_frame
+    );
+}
+
+#[test]
+fn inject_refuses_a_run_node_or_fault_that_is_not_one() {
+    let cases: [(&[&str], &str); 4] = [
+        (
+            &["no-such-run", "controller", "kill"],
+            "no process of run `no-such-run`",
+        ),
+        (&["no-such-run", "pilot", "kill"], "unknown node `pilot`"),
+        (
+            &["no-such-run", "controller", "stop:fast"],
+            "`fast` is not a duration",
+        ),
+        (&["Bad Id", "controller", "kill"], "run id `Bad Id`"),
+    ];
+    for (args, said) in cases {
+        let out = aeroloop()
+            .arg("inject")
+            .args(args)
+            .output()
+            .expect("aeroloop inject runs");
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", text(&out));
+        assert!(text(&out).contains(said), "{args:?}: {}", text(&out));
+    }
+}
+
+/// scalar-ocm in real time for `seconds`, with the actuator's command timeout of 50 ms and the
+/// controller's liveness thresholds (its frames are every 10 ms).
+fn watched_realtime(seconds: f64, warn: u32, fatal: u32) -> String {
+    let text = deploy_with_duration("scalar-ocm.toml", seconds)
+        .replace("seed = 1\n", "seed = 1\nmode = \"realtime\"\n")
+        .replace(
+            "u0 = 0.0\n",
+            "u0 = 0.0\ncommand_timeout = { timeout_s = 0.05, safe_command = [0.25] }\n",
+        )
+        .replace(
+            "[nodes.controller]\n",
+            &format!(
+                "[nodes.controller]\nliveness_warn_frames = {warn}\nliveness_fatal_frames = {fatal}\n"
+            ),
+        );
+    assert!(text.contains("liveness_fatal_frames") && text.contains("command_timeout"));
+    text
+}
+
+#[test]
+fn a_late_controller_is_warned_of_and_a_hung_one_declared_failed_and_named() {
+    // Stopped for 300 ms (30 of its frames): warned of at 5, back after, the run goes on.
+    let dir = scratch("liveness");
+    let path = write(&dir, "late.toml", &watched_realtime(4.0, 5, 100));
+    let guard = RunGuard::new("live");
+    let log = dir.join("late.alog");
+    let child = spawn_ticking(&path, &guard.run, &log, 500_000);
+    let inject = aeroloop()
+        .args(["inject", guard.run.as_str(), "controller", "stop:300ms"])
+        .output()
+        .expect("aeroloop inject runs");
+    assert!(inject.status.success(), "{}", text(&inject));
+    let out = child.wait_with_output().expect("launcher exits");
+    assert!(
+        out.status.success(),
+        "a late node is not failed: {}",
+        text(&out)
+    );
+    assert_clean(&guard.run);
+    let late = events_of(&log, NodeRole::Scheduler, event_code::NODE_LATE);
+    let back = events_of(&log, NodeRole::Scheduler, event_code::NODE_BACK);
+    assert!(!late.is_empty() && !back.is_empty(), "{late:?} {back:?}");
+    assert_eq!(late[0].2, "controller");
+    assert!(late[0].1 >= 5.0, "warned at {} frames", late[0].1);
+    assert!(
+        back[0].0 > late[0].0,
+        "back after the warning: {back:?} {late:?}"
+    );
+    assert!(events_of(&log, NodeRole::Scheduler, event_code::NODE_DECLARED_FAILED).is_empty());
+
+    // Stopped for good: warned of, the actuator safe at 50 ms, declared failed at 20 frames
+    // (200 ms), killed, and the group stops with the controller named.
+    let path = write(&dir, "hung.toml", &watched_realtime(10.0, 5, 20));
+    let guard = RunGuard::new("hung");
+    let log = dir.join("hung.alog");
+    let child = spawn_ticking(&path, &guard.run, &log, 500_000);
+    let inject = aeroloop()
+        .args(["inject", guard.run.as_str(), "controller", "stop"])
+        .output()
+        .expect("aeroloop inject runs");
+    assert!(inject.status.success(), "{}", text(&inject));
+    let started = std::time::Instant::now();
+    let out = child.wait_with_output().expect("launcher exits");
+    let said = text(&out);
+    assert_eq!(out.status.code(), Some(1), "{said}");
+    assert!(
+        said.contains("node controller failed (killed by signal 9")
+            && said.contains("controller missed")
+            && said.contains("of its frames in a row"),
+        "{said}"
+    );
+    assert_clean(&guard.run);
+    let late = events_of(&log, NodeRole::Scheduler, event_code::NODE_LATE);
+    let failed = events_of(&log, NodeRole::Scheduler, event_code::NODE_DECLARED_FAILED);
+    let safe = actuator_events(&log, event_code::SAFE_STATE);
+    assert_eq!(failed.len(), 1, "{said}");
+    assert!(!late.is_empty() && !safe.is_empty(), "{said}");
+    // Declared failed by its frames (at 20, or more if ticks were skipped to catch up), not by
+    // a watchdog's time; in order: warned (5 frames), safe (the command 50 ms old), failed.
+    assert!(
+        failed[0].1 >= 20.0 && failed[0].2 == "controller",
+        "{failed:?}"
+    );
+    assert!(late[0].0 < failed[0].0 && safe[0].0 < failed[0].0);
+    // The summary's faults and responses say it in order, with who raised what.
+    let s = Summary::from_path(&log).expect("summary");
+    let order: Vec<(&str, &str)> = s
+        .faults
+        .iter()
+        .filter(|f| ["node_late", "safe_state", "node_declared_failed"].contains(&f.name.as_str()))
+        .map(|f| (f.source.as_str(), f.name.as_str()))
+        .collect();
+    assert_eq!(
+        order.last(),
+        Some(&("scheduler", "node_declared_failed")),
+        "{order:?}"
+    );
+    assert!(
+        order.contains(&("actuator", "safe_state")) && order.contains(&("scheduler", "node_late"))
+    );
+    assert!(positions(&log).iter().all(|(_, x)| x.is_finite()));
+    eprintln!(
+        "hung controller: warned at frame {}, safe state at {}, declared failed at {} ({} ms \
+         after the warning), group stopped in {:.2} s",
+        late[0].0,
+        safe[0].0,
+        failed[0].0,
+        failed[0].0 - late[0].0,
+        started.elapsed().as_secs_f64()
+    );
+}
+
+#[test]
+fn corrupt_commands_never_reach_the_plant_and_the_actuator_goes_safe_then_back() {
+    // The controller's outputs damaged from 2.0 s to 2.2 s, each way the issue names. What the
+    // actuator cannot use it holds (rejected, or never released at its frame), then flies to
+    // its safe state; a stale sequence number is no reason to refuse a command, and shows as a
+    // break in the stream. Lockstep runs with the fault are the same twice.
+    let dir = scratch("corrupt");
+    for how in [
+        "nan",
+        "infinity",
+        "out_of_range",
+        "wrong_schema",
+        "wrong_frame",
+        "stale_seq",
+    ] {
+        let scenario = deploy_with_duration("scalar-ocm.toml", 3.0).replace(
+            "u0 = 0.0\n",
+            "u0 = 0.0\ncommand_timeout = { timeout_s = 0.05, safe_command = [0.25] }\n",
+        ) + &format!(
+            "\n[[fault]]\nnode = \"controller\"\nkind = \"corrupt\"\ncorrupt = \"{how}\"\nat_s = 2.0\nuntil_s = 2.2\n"
+        );
+        let log = run_ok(&dir, how, &scenario, &[]);
+        let again = run_ok(&dir, &format!("{how}-again"), &scenario, &[]);
+        assert!(
+            record_bytes(&log) == record_bytes(&again),
+            "{how}: two lockstep runs with the fault differ"
+        );
+        let u = positions(&log);
+        assert!(
+            u.iter().all(|(_, x)| x.is_finite()),
+            "{how}: a non-finite position"
+        );
+        let safe = actuator_events(&log, event_code::SAFE_STATE);
+        let restored = actuator_events(&log, event_code::COMMAND_RESTORED);
+        let s = Summary::from_path(&log).expect("summary");
+        if how == "stale_seq" {
+            assert!(safe.is_empty(), "{how}: {safe:?}");
+            let stream = s
+                .streams
+                .iter()
+                .find(|st| st.topic == "actuator_command" && st.source == "controller")
+                .expect("the command stream");
+            // The command of frame 2000 is the controller's 201st (seq 200), sent as 199 again:
+            // a repeat where the damage starts, a jump where it ends.
+            assert_eq!(stream.gaps, 2, "{how}: {stream:?}");
+            let first = &stream.first_gaps[0];
+            assert_eq!(
+                (first.after, first.next),
+                (Some(199), 199),
+                "{how}: {stream:?}"
+            );
+            assert!(
+                first.cause.starts_with("sequence repeated"),
+                "{how}: {stream:?}"
+            );
+            continue;
+        }
+        // The last good command is frame 1990: stale past 2040 ms; good ones again from 2200.
+        assert_eq!(safe.len(), 1, "{how}: {safe:?}");
+        assert_eq!(safe[0].0, 2041, "{how}");
+        assert_eq!(restored.len(), 1, "{how}: {restored:?}");
+        assert_eq!(restored[0].0, 2200, "{how}");
+        if how != "wrong_frame" {
+            let rejected = actuator_events(&log, event_code::INPUT_REJECTED);
+            assert!(
+                rejected.iter().any(|(k, _)| (2000..2200).contains(k)),
+                "{how}: the actuator rejected the damaged commands: {rejected:?}"
+            );
+        }
+        eprintln!(
+            "{how}: safe at {}, back at {}; events {:?}",
+            safe[0].0,
+            restored[0].0,
+            s.events
+                .iter()
+                .map(|e| (&e.name, e.count))
+                .collect::<Vec<_>>()
+        );
+    }
+}
+
+#[test]
+fn an_estimator_lost_to_the_controller_is_said_and_the_controller_flies_on_the_last_estimate() {
+    // The estimate → controller link cut from 3 s to 4 s: the controller (every 10 ms) flies on
+    // the estimate of frame 2990 and says so once it is older than 50 ms, and again when a
+    // fresh one comes. Deterministic: multi-process and in-process records are the same.
+    let dir = scratch("input-stale");
+    let scenario = deploy_with_duration("scalar-ocm.toml", 6.0).replace(
+        "[nodes.controller]\n",
+        "[nodes.controller]\ninput_timeout_s = 0.05\n",
+    ) + r#"
+[[link]]
+topic = "estimate"
+consumer = "controller"
+cut = [{ from_s = 3.0, until_s = 4.0 }]
+"#;
+    assert!(scenario.contains("input_timeout_s = 0.05"));
+    let lockstep = run_ok(&dir, "lockstep", &scenario, &[]);
+    let in_process = run_ok(&dir, "in-process", &scenario, &["--in-process"]);
+    assert!(
+        record_bytes(&lockstep) == record_bytes(&in_process),
+        "multi-process and in-process records differ"
+    );
+    let stale = events_of(&lockstep, NodeRole::Controller, event_code::INPUT_STALE);
+    let fresh = events_of(&lockstep, NodeRole::Controller, event_code::INPUT_FRESH);
+    assert_eq!(stale.len(), 1, "{stale:?}");
+    assert_eq!(fresh.len(), 1, "{fresh:?}");
+    // Its first step with the estimate more than 50 ms old: frame 3050 (60 ms).
+    assert_eq!((stale[0].0, stale[0].2.as_str()), (3050, "estimate"));
+    assert!((stale[0].1 - 0.06).abs() < 1e-9, "{stale:?}");
+    assert_eq!(fresh[0].0, 4000);
+    assert!((fresh[0].1 - 0.95).abs() < 1e-9, "{fresh:?}");
+    // It kept flying: a finite command every 10 ms throughout, the run's tracking bounded.
+    let u = commands(&lockstep);
+    assert_eq!(u.len(), 601);
+    assert!(u.iter().all(|x| x.is_finite()));
+    let s = Summary::from_path(&lockstep).expect("summary");
+    assert!(
+        s.faults
+            .iter()
+            .any(|f| f.name == "input_stale" && f.source == "controller" && f.frame == 3050),
+        "{:?}",
+        s.faults
+    );
+}
