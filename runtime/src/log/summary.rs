@@ -90,7 +90,9 @@ pub struct FaultLine {
     pub text: String,
 }
 
-/// How many faults and responses the summary lists; the rest are counted.
+/// How many faults and responses the summary lists: the first half and the last half of them
+/// (how it began and how it ended — a group stopped by a declared failure after a storm of
+/// warnings still shows the failure); those between are counted.
 pub const MAX_FAULT_LINES: usize = 200;
 
 /// The samples of one (topic, source) stream and the breaks in its sequence numbers.
@@ -270,9 +272,11 @@ pub struct Summary {
     /// Events per code.
     pub events: Vec<EventCount>,
     /// Every fault and response — each event of warning or error severity, and the liveness and
-    /// safe-state returns — in log order, the first [`MAX_FAULT_LINES`].
+    /// safe-state returns — in log order, at most [`MAX_FAULT_LINES`]: the first half and the
+    /// last half of them.
     pub faults: Vec<FaultLine>,
-    /// Faults and responses past [`MAX_FAULT_LINES`], counted, not listed.
+    /// Faults and responses between the two halves, counted, not listed: they were after
+    /// `faults[MAX_FAULT_LINES / 2 - 1]`.
     pub faults_not_listed: u64,
     /// How the frames were kept (execution times; in real time jitter and overruns).
     pub frames: FrameKeeping,
@@ -343,7 +347,9 @@ pub struct SummaryBuilder {
     events_by_source: BTreeMap<u16, u64>,
     streams: BTreeMap<(u16, u16), Stream>,
     events: BTreeMap<u32, u64>,
+    /// The first half of the faults and responses, then the newest of the rest.
     faults: Vec<FaultLine>,
+    faults_tail: std::collections::VecDeque<FaultLine>,
     faults_not_listed: u64,
     /// Topics the logger said it could not file samples of.
     lost_topics: std::collections::BTreeSet<String>,
@@ -404,6 +410,7 @@ impl SummaryBuilder {
             streams: BTreeMap::new(),
             events: BTreeMap::new(),
             faults: Vec::new(),
+            faults_tail: std::collections::VecDeque::new(),
             faults_not_listed: 0,
             lost_topics: std::collections::BTreeSet::new(),
             telemetry: 0,
@@ -553,22 +560,27 @@ impl SummaryBuilder {
                 }
                 let response = matches!(ev.code, event_code::NODE_BACK);
                 if ev.severity >= severity::WARNING || response {
-                    if self.faults.len() < MAX_FAULT_LINES {
-                        self.faults.push(FaultLine {
-                            t_s: h.sample_time_ns as f64 * 1e-9,
-                            frame: h.frame,
-                            source: source_name(h.source),
-                            name: event_name(ev.code),
-                            severity: match ev.severity {
-                                severity::INFO => "info".into(),
-                                severity::WARNING => "warning".into(),
-                                _ => "error".into(),
-                            },
-                            value: ev.value,
-                            text: ev.text().to_string(),
-                        });
+                    let line = FaultLine {
+                        t_s: h.sample_time_ns as f64 * 1e-9,
+                        frame: h.frame,
+                        source: source_name(h.source),
+                        name: event_name(ev.code),
+                        severity: match ev.severity {
+                            severity::INFO => "info".into(),
+                            severity::WARNING => "warning".into(),
+                            _ => "error".into(),
+                        },
+                        value: ev.value,
+                        text: ev.text().to_string(),
+                    };
+                    if self.faults.len() < MAX_FAULT_LINES / 2 {
+                        self.faults.push(line);
                     } else {
-                        self.faults_not_listed += 1;
+                        if self.faults_tail.len() == MAX_FAULT_LINES / 2 {
+                            self.faults_tail.pop_front();
+                            self.faults_not_listed += 1;
+                        }
+                        self.faults_tail.push_back(line);
                     }
                 }
             }
@@ -722,7 +734,12 @@ impl SummaryBuilder {
                     count: *n,
                 })
                 .collect(),
-            faults: self.faults.clone(),
+            faults: self
+                .faults
+                .iter()
+                .chain(&self.faults_tail)
+                .cloned()
+                .collect(),
             faults_not_listed: self.faults_not_listed,
             network: self.network.finish(),
             tail,
@@ -970,11 +987,17 @@ impl Summary {
                     String::new()
                 }
             );
-            // A run of the same event from the same source is one line with its count.
+            // A run of the same event from the same source is one line with its count; the
+            // lines not listed stand between the first half and the last.
+            let gap = (self.faults_not_listed > 0).then_some(MAX_FAULT_LINES / 2);
             let mut i = 0;
             while i < self.faults.len() {
+                if gap == Some(i) {
+                    let _ = writeln!(o, "  … {} not listed …", self.faults_not_listed);
+                }
+                let end = gap.filter(|g| i < *g).unwrap_or(self.faults.len());
                 let f = &self.faults[i];
-                let same = self.faults[i..]
+                let same = self.faults[i..end]
                     .iter()
                     .take_while(|g| g.name == f.name && g.source == f.source)
                     .count();

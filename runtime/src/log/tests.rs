@@ -418,6 +418,53 @@ fn empty_log_summarises_to_nothing() {
 }
 
 #[test]
+fn past_the_cap_the_faults_listed_are_the_first_half_and_the_last_half() {
+    // 500 warnings, then the error that ended the run: the first 100 and the last 100 are
+    // listed, the 300 between counted, and the error is the last line.
+    let dir = tmp();
+    let path = dir.path().join("storm.alog");
+    let mut w = LogWriter::create(&path, &header("s", 0)).unwrap();
+    let mut enc = RecordEncoder::default();
+    for f in 0..=500u64 {
+        enc.clear();
+        let (sev, code) = if f < 500 {
+            (severity::WARNING, event_code::INPUT_LOST)
+        } else {
+            (severity::ERROR, event_code::NODE_DECLARED_FAILED)
+        };
+        let mut ev = Event::new(sev, code, f as f64, "");
+        ev.header = Event::blank(if f < 500 {
+            NodeRole::Actuator
+        } else {
+            NodeRole::Scheduler
+        })
+        .header;
+        enc.push_sample(&stamp(ev, f, f, DT, f), f);
+        w.append(enc.bytes()).unwrap();
+    }
+    w.finish().unwrap();
+    let s = Summary::from_path(&path).unwrap();
+    assert_eq!(s.faults.len(), MAX_FAULT_LINES);
+    assert_eq!(s.faults_not_listed, 501 - MAX_FAULT_LINES as u64);
+    let frames: Vec<u64> = s.faults.iter().map(|l| l.frame).collect();
+    let half = MAX_FAULT_LINES as u64 / 2;
+    let want: Vec<u64> = (0..half).chain(501 - half..=500).collect();
+    assert_eq!(frames, want);
+    assert_eq!(
+        s.faults.last().map(|l| l.name.as_str()),
+        Some("node_declared_failed")
+    );
+    // The table says where the lines left out were, and does not run a count across them.
+    let table = s.render_table();
+    assert!(table.contains("and 301 more not listed"), "{table}");
+    assert!(table.contains("… 301 not listed …"), "{table}");
+    assert!(
+        table.contains("input_lost = 0 … 0.99 s (frame 99), 100 times"),
+        "{table}"
+    );
+}
+
+#[test]
 fn early_window_rms_only_counts_the_first_ten_seconds() {
     let mut b = SummaryBuilder::new(&header("x", 0));
     for (t_s, e) in [(0i64, 3.0), (9, 4.0), (10, 100.0)] {
