@@ -142,7 +142,12 @@ impl Scenario {
         );
         let schedules_ok = schedule_errors.is_empty();
         out.extend(schedule_errors);
-        out.extend(FaultSection::validate_all(&self.fault, "fault"));
+        out.extend(FaultSection::validate_all(
+            &self.fault,
+            "fault",
+            self.scheduler.base_rate_hz,
+            self.run.duration_s,
+        ));
         let plant = match &self.plant {
             PlantConfig::Scalar(p) => p.validate(),
             PlantConfig::Linear(p) => p.validate(),

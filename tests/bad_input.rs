@@ -575,3 +575,48 @@ fn rate_schedule_to_a_period_the_design_refuses() {
         "names the period and the check: {err}"
     );
 }
+
+#[test]
+fn a_gpc_horizon_past_its_bound() {
+    // Once accepted, and `check` died allocating 8 TB for it.
+    let text = std::fs::read_to_string(root().join("deploy/linear-miac-gpc.toml")).expect("deploy");
+    let bad = text.replacen("ny = 20,", "ny = 999999999999,", 1);
+    refused(
+        "gpc-ny",
+        &bad,
+        line_of(&bad, "design = "),
+        "controller.design.ny",
+    );
+}
+
+#[test]
+fn a_fault_after_the_run_or_given_both_by_time_and_frame() {
+    // A fault that would never happen is refused, not silently ignored; so is an ambiguous one.
+    let fault = |start: &str| {
+        format!(
+            "{}\n[[fault]]\nnode = \"plant\"\nkind = \"exit\"\n{start}\n",
+            ocm()
+        )
+    };
+    let t = fault("at_frame = 99999999");
+    refused(
+        "fault-frame",
+        &t,
+        line_of(&t, "at_frame"),
+        "fault[0].at_frame",
+    );
+    let t = fault("at_s = 9999.0");
+    refused(
+        "fault-late",
+        &t,
+        line_of(&t, "at_s = 9999"),
+        "fault[0].at_s",
+    );
+    let t = fault("at_s = 1.0\nat_frame = 5");
+    refused(
+        "fault-both",
+        &t,
+        line_of(&t, "at_frame"),
+        "fault[0].at_frame",
+    );
+}

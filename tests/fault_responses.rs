@@ -410,21 +410,30 @@ fn corrupt_commands_never_reach_the_plant_and_the_actuator_goes_safe_then_back()
     // The controller's outputs damaged from 2.0 s to 2.2 s, each way the issue names. What the
     // actuator cannot use it holds (rejected, or never released at its frame), then flies to
     // its safe state; a stale sequence number is no reason to refuse a command, and shows as a
-    // break in the stream. Lockstep runs with the fault are the same twice.
+    // break in the stream. Lockstep runs with the fault are the same twice. Every other kind
+    // is given at its frame (`at_frame = 2000`) rather than its time: the same start.
     let dir = scratch("corrupt");
-    for how in [
+    for (i, how) in [
         "nan",
         "infinity",
         "out_of_range",
         "wrong_schema",
         "wrong_frame",
         "stale_seq",
-    ] {
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let start = if i % 2 == 0 {
+            "at_frame = 2000"
+        } else {
+            "at_s = 2.0"
+        };
         let scenario = deploy_with_duration("scalar-ocm.toml", 3.0).replace(
             "u0 = 0.0\n",
             "u0 = 0.0\ncommand_timeout = { timeout_s = 0.05, safe_command = [0.25] }\n",
         ) + &format!(
-            "\n[[fault]]\nnode = \"controller\"\nkind = \"corrupt\"\ncorrupt = \"{how}\"\nat_s = 2.0\nuntil_s = 2.2\n"
+            "\n[[fault]]\nnode = \"controller\"\nkind = \"corrupt\"\ncorrupt = \"{how}\"\n{start}\nuntil_s = 2.2\n"
         );
         let log = run_ok(&dir, how, &scenario, &[]);
         let again = run_ok(&dir, &format!("{how}-again"), &scenario, &[]);

@@ -109,9 +109,10 @@ fn node_exiting_mid_run_stops_the_group() {
 fn a_node_exiting_inside_a_batch_of_ticks_is_named_and_every_frame_before_is_logged() {
     // Ticks 1992..1999 and 2000..2007 go out in batches of 8: the actuator exits before stepping
     // frame 2000, the frames after it in its batch are never stepped, and 0..1999 are complete.
+    // The fault is given at its frame.
     let (path, dir) = scenario(
         "fault-batch",
-        "[[fault]]\nnode = \"actuator\"\nkind = \"exit\"\nat_s = 2.0",
+        "[[fault]]\nnode = \"actuator\"\nkind = \"exit\"\nat_frame = 2000",
     );
     let text = std::fs::read_to_string(&path).expect("scenario");
     assert!(text.contains("watchdog_ms = 5000\n"));
@@ -156,11 +157,11 @@ fn the_scheduler_failing_at_start_up_or_mid_run_stops_the_group_with_the_cause_n
         "{}",
         text(&out)
     );
-    // The scheduler exits before issuing tick 1500: every earlier frame is complete, and the
-    // logger, stopped by SIGTERM, writes all of them.
+    // The scheduler exits before issuing tick 1500 (given at its frame): every earlier frame is
+    // complete, and the logger, stopped by SIGTERM, writes all of them.
     fails_cleanly(
         "fault-sched-exit",
-        "[[fault]]\nnode = \"scheduler\"\nkind = \"exit\"\nat_s = 1.5",
+        "[[fault]]\nnode = \"scheduler\"\nkind = \"exit\"\nat_frame = 1500",
         "scheduler",
         "exit code 1",
         1500..1501,

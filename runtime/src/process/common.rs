@@ -294,10 +294,11 @@ pub fn pin(role: NodeRole, cpu: usize) -> Result<(), NodeError> {
     }
 }
 
-/// Applies a scheduled fault of `role` due at simulated time `t` (seconds).
+/// Applies a scheduled fault of `role` due by frame `k`, at simulated time `t` (seconds).
 pub fn inject_faults(
     ctx: &NodeContext,
     role: NodeRole,
+    k: u64,
     t: f64,
     at_start: bool,
 ) -> Result<(), NodeError> {
@@ -309,15 +310,15 @@ pub fn inject_faults(
                     kind: f.kind,
                 });
             }
-            FaultKind::Exit if !at_start && t >= f.at_s => {
+            FaultKind::Exit if !at_start && f.due(k, t) => {
                 eprintln!("aeroloop {role}: injected fault: exiting at t = {t} s");
                 std::process::exit(1);
             }
-            FaultKind::Abort if !at_start && t >= f.at_s => {
+            FaultKind::Abort if !at_start && f.due(k, t) => {
                 eprintln!("aeroloop {role}: injected fault: aborting at t = {t} s");
                 std::process::abort();
             }
-            FaultKind::Slow if !at_start && t >= f.at_s => {
+            FaultKind::Slow if !at_start && f.due(k, t) => {
                 let until =
                     super::clock::monotonic_ns() + f.compute_us.unwrap_or(0).saturating_mul(1000);
                 while super::clock::monotonic_ns() < until {
@@ -330,13 +331,13 @@ pub fn inject_faults(
     Ok(())
 }
 
-/// Whether a `[[fault]]` of `role` that ends the process (exit, abort) is due by simulated time
-/// `t`: the lockstep scheduler ends a batch of ticks before it, so the fault finds every frame
-/// before it complete, as without batches.
+/// Whether a `[[fault]]` of `role` that ends the process (exit, abort) is due by frame `k`, at
+/// simulated time `t`: the lockstep scheduler ends a batch of ticks before it, so the fault
+/// finds every frame before it complete, as without batches.
 #[must_use]
-pub fn exit_due(ctx: &NodeContext, role: NodeRole, t: f64) -> bool {
+pub fn exit_due(ctx: &NodeContext, role: NodeRole, k: u64, t: f64) -> bool {
     ctx.faults.iter().any(|f| {
-        f.node == role && matches!(f.kind, FaultKind::Exit | FaultKind::Abort) && t >= f.at_s
+        f.node == role && matches!(f.kind, FaultKind::Exit | FaultKind::Abort) && f.due(k, t)
     })
 }
 

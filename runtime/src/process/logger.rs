@@ -192,6 +192,7 @@ impl Logger<'_> {
         inject_faults(
             self.ctx,
             role,
+            k,
             tick.header.sample_time_ns as f64 * 1e-9,
             false,
         )?;
@@ -280,7 +281,7 @@ impl Logger<'_> {
 pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<(), NodeError> {
     let role = NodeRole::Logger;
     let transport = start(ctx, role)?;
-    inject_faults(ctx, role, 0.0, true)?;
+    inject_faults(ctx, role, 0, 0.0, true)?;
     let writer = LogWriter::create(path, header).map_err(LogError::from)?;
     let mut logger = Logger {
         ctx,

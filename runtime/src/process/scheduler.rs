@@ -219,7 +219,7 @@ impl Scheduler<'_> {
         // The scheduler's own `[[fault]]`s, due by the simulated time of the tick it is about to
         // issue: an exit or abort before tick k leaves frames 0..k complete.
         let t = self.ctx.topology.time_ns(k) as f64 * 1e-9;
-        inject_faults(self.ctx, NodeRole::Scheduler, t, false)?;
+        inject_faults(self.ctx, NodeRole::Scheduler, k, t, false)?;
         tick.due_ns = due_ns;
         tick.skipped = skipped;
         tick.header.publish_ns = monotonic_ns();
@@ -279,7 +279,7 @@ impl Scheduler<'_> {
                 let Some(tick) = next else { break };
                 let f = tick.header.frame;
                 let t = topo.time_ns(f) as f64 * 1e-9;
-                if !frames.is_empty() && exit_due(self.ctx, NodeRole::Scheduler, t) {
+                if !frames.is_empty() && exit_due(self.ctx, NodeRole::Scheduler, f, t) {
                     // The scheduler's own exit fault is due: the frames before it go first.
                     break;
                 }
@@ -487,7 +487,7 @@ impl Scheduler<'_> {
 pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
     let role = NodeRole::Scheduler;
     let transport = start(ctx, role)?;
-    inject_faults(ctx, role, 0.0, true)?;
+    inject_faults(ctx, role, 0, 0.0, true)?;
     let mut s = Scheduler {
         ctx,
         doorbell: transport.doorbell(role)?,

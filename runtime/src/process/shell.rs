@@ -225,7 +225,7 @@ fn decide(
 pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), NodeError> {
     let role = core.role();
     let transport = start(ctx, role)?;
-    inject_faults(ctx, role, 0.0, true)?;
+    inject_faults(ctx, role, 0, 0.0, true)?;
     let topo = &ctx.topology;
     let doorbell = transport.doorbell(role)?;
     let _alarm = alarm(ctx, role)?;
@@ -348,7 +348,13 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
             {
                 // The step's time includes an injected slow fault: it is the node's compute.
                 let begun = monotonic_ns();
-                inject_faults(ctx, role, tick.header.sample_time_ns as f64 * 1e-9, false)?;
+                inject_faults(
+                    ctx,
+                    role,
+                    tick.header.frame,
+                    tick.header.sample_time_ns as f64 * 1e-9,
+                    false,
+                )?;
                 since = Instant::now();
                 turns = turns.saturating_sub(1);
                 if tick.header.publish_ns != 0 {
@@ -384,7 +390,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                     let t = tick.header.sample_time_ns as f64 * 1e-9;
                     let mut p = *p;
                     for c in ctx.faults.iter().filter(|f| f.node == role) {
-                        if let Some(how) = c.corruption_at(t) {
+                        if let Some(how) = c.corruption_at(tick.header.frame, t) {
                             let Ok(()) = p.outputs.visit_mut(&mut Corrupter(how));
                         }
                     }

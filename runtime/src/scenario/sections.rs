@@ -645,9 +645,13 @@ pub struct FaultSection {
     pub node: NodeRole,
     /// How it fails.
     pub kind: FaultKind,
-    /// Simulated time of the fault, seconds; default 0, finite and ≥ 0.
+    /// Simulated time of the fault, seconds; default 0, finite and ≥ 0, within the run.
     #[serde(default)]
     pub at_s: f64,
+    /// The base tick of the fault instead of `at_s` (not both): exact whatever the rates, for
+    /// faults at a fixed frame of a deterministic lockstep run; within the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at_frame: Option<u64>,
     /// `slow`: the extra compute time per step, µs (required, > 0; only for `slow`).
     #[serde(default)]
     pub compute_us: Option<u64>,
@@ -660,25 +664,62 @@ pub struct FaultSection {
 }
 
 impl FaultSection {
-    /// Whether this is a `corrupt` fault in force at simulated time `t`: its corruption.
+    /// Whether the fault has begun by frame `k`, at simulated time `t` (s): from `at_frame` if
+    /// it is given, else from `at_s`.
     #[must_use]
-    pub fn corruption_at(&self, t: f64) -> Option<Corruption> {
-        (self.kind == FaultKind::Corrupt && t >= self.at_s && self.until_s.is_none_or(|u| t < u))
+    pub fn due(&self, k: u64, t: f64) -> bool {
+        self.at_frame.map_or(t >= self.at_s, |f| k >= f)
+    }
+
+    /// Whether this is a `corrupt` fault in force at frame `k`, simulated time `t`: its
+    /// corruption.
+    #[must_use]
+    pub fn corruption_at(&self, k: u64, t: f64) -> Option<Corruption> {
+        (self.kind == FaultKind::Corrupt && self.due(k, t) && self.until_s.is_none_or(|u| t < u))
             .then_some(self.corrupt)
             .flatten()
     }
 }
 
 impl FaultSection {
-    /// Semantic checks; keys are reported under `prefix` (e.g. `"fault[0]"`).
+    /// Semantic checks against a run of `duration_s` at `base_rate_hz` (a fault after its end
+    /// would never happen, silently; not checked against a duration or rate that is itself
+    /// refused); keys are reported under `prefix` (e.g. `"fault[0]"`).
     #[must_use]
-    pub fn validate(&self, prefix: &str) -> Vec<ValueError> {
+    pub fn validate(&self, prefix: &str, base_rate_hz: f64, duration_s: f64) -> Vec<ValueError> {
         let mut out = Vec::new();
         if !(self.at_s.is_finite() && self.at_s >= 0.0) {
             out.push(ValueError::new(
                 join(prefix, "at_s"),
                 format!("must be finite and >= 0, got {}", self.at_s),
             ));
+        } else if duration_s > 0.0 && self.at_s > duration_s {
+            out.push(ValueError::new(
+                join(prefix, "at_s"),
+                format!(
+                    "must be within the run (duration_s = {duration_s}), got {}",
+                    self.at_s
+                ),
+            ));
+        }
+        // The fault's start in seconds, for the checks below.
+        let mut start_s = self.at_s;
+        if let Some(f) = self.at_frame {
+            let last = (duration_s * base_rate_hz).round();
+            if self.at_s != 0.0 {
+                out.push(ValueError::new(
+                    join(prefix, "at_frame"),
+                    format!("give at_s or at_frame, not both (at_s = {})", self.at_s),
+                ));
+            } else if last.is_finite() && last > 0.0 && f as f64 > last {
+                out.push(ValueError::new(
+                    join(prefix, "at_frame"),
+                    format!("must be within the run (its last frame is {last}), got {f}"),
+                ));
+            }
+            if base_rate_hz > 0.0 {
+                start_s = f as f64 / base_rate_hz;
+            }
         }
         match (self.kind, self.compute_us) {
             (FaultKind::Slow, None | Some(0)) => out.push(ValueError::new(
@@ -708,10 +749,10 @@ impl FaultSection {
                     join(prefix, "until_s"),
                     "only a corrupt fault takes until_s",
                 ));
-            } else if !(u.is_finite() && u > self.at_s) {
+            } else if !(u.is_finite() && u > start_s) {
                 out.push(ValueError::new(
                     join(prefix, "until_s"),
-                    format!("must be finite and > at_s ({}), got {u}", self.at_s),
+                    format!("must be finite and after the fault's start ({start_s} s), got {u}"),
                 ));
             }
         }
@@ -721,11 +762,16 @@ impl FaultSection {
     /// Checks every fault of a `[[fault]]` array whose key is `prefix` (e.g. `"fault"`), naming
     /// each as `fault[i]`.
     #[must_use]
-    pub fn validate_all(faults: &[FaultSection], prefix: &str) -> Vec<ValueError> {
+    pub fn validate_all(
+        faults: &[FaultSection],
+        prefix: &str,
+        base_rate_hz: f64,
+        duration_s: f64,
+    ) -> Vec<ValueError> {
         faults
             .iter()
             .enumerate()
-            .flat_map(|(i, f)| f.validate(&format!("{prefix}[{i}]")))
+            .flat_map(|(i, f)| f.validate(&format!("{prefix}[{i}]"), base_rate_hz, duration_s))
             .collect()
     }
 }

@@ -47,7 +47,12 @@ fn validate(s: &Scenario) -> Vec<ValueError> {
             format!("must be >= 0, got {}", s.controller.gamma),
         ));
     }
-    out.extend(FaultSection::validate_all(&s.fault, "fault"));
+    out.extend(FaultSection::validate_all(
+        &s.fault,
+        "fault",
+        s.scheduler.base_rate_hz,
+        s.run.duration_s,
+    ));
     let topology = Topology::new(
         s.scheduler.base_rate_hz,
         [1; 6],
@@ -144,6 +149,7 @@ fn a_valid_file_loads_with_defaults() {
                 compute_us: None,
                 corrupt: None,
                 until_s: None,
+                at_frame: None,
             },
             FaultSection {
                 node: NodeRole::Plant,
@@ -152,6 +158,7 @@ fn a_valid_file_loads_with_defaults() {
                 compute_us: None,
                 corrupt: None,
                 until_s: None,
+                at_frame: None,
             },
         ]
     );
@@ -390,6 +397,7 @@ fn section_validation() {
         compute_us: None,
         corrupt: None,
         until_s: None,
+        at_frame: None,
     };
     let slow = |compute_us| FaultSection {
         node: NodeRole::Controller,
@@ -398,6 +406,7 @@ fn section_validation() {
         compute_us,
         corrupt: None,
         until_s: None,
+        at_frame: None,
     };
     let keys: Vec<String> = FaultSection::validate_all(
         &[
@@ -409,8 +418,38 @@ fn section_validation() {
                 compute_us: Some(5),
                 ..fault
             },
+            // At a frame: not beside at_s, within the run (10 s at 1 kHz: frames 0..=10000),
+            // and a corruption's end after it; at_s within the run too.
+            FaultSection {
+                at_frame: Some(20),
+                ..slow(Some(5))
+            },
+            FaultSection {
+                at_s: 0.0,
+                at_frame: Some(10_001),
+                ..slow(Some(5))
+            },
+            FaultSection {
+                kind: FaultKind::Corrupt,
+                at_s: 0.0,
+                at_frame: Some(2000),
+                corrupt: Some(Corruption::Nan),
+                until_s: Some(1.5),
+                ..fault
+            },
+            FaultSection {
+                at_s: 10.5,
+                ..fault
+            },
+            FaultSection {
+                at_s: 0.0,
+                at_frame: Some(10_000),
+                ..slow(Some(5))
+            },
         ],
         "fault",
+        1000.0,
+        10.0,
     )
     .into_iter()
     .map(|e| e.key)
@@ -422,7 +461,11 @@ fn section_validation() {
             "fault[1].compute_us",
             "fault[2].compute_us",
             "fault[4].at_s",
-            "fault[4].compute_us"
+            "fault[4].compute_us",
+            "fault[5].at_frame",
+            "fault[6].at_frame",
+            "fault[7].until_s",
+            "fault[8].at_s",
         ]
     );
     let mut nodes = NodesSection::default();
