@@ -84,6 +84,15 @@ fn anti_windup_stays_bounded_where_plain_mrac_winds_up() {
     assert!(aw.tail_max_e < 0.05 && aw.tail_delta_u == 0.0, "{aw:?}");
     // Plain MRAC: the gains wind up (until the command trips adaptation off) and the plant escapes.
     assert_eq!(plain.adaptation_off, 1);
+    // ... and the summary lists the trip among the faults and responses, said by the controller.
+    let summary = aeroloop_runtime::log::Summary::from_path(&plain_log).expect("summary");
+    let trips: Vec<&str> = summary
+        .faults
+        .iter()
+        .filter(|f| f.name == "adaptation_off")
+        .map(|f| f.source.as_str())
+        .collect();
+    assert_eq!(trips, ["controller"], "{:?}", summary.faults);
     assert!(
         plain.max_gain > 25.0 * ideal && plain.max_gain > 25.0 * aw.max_gain,
         "plain ‖K‖ {}",
