@@ -58,12 +58,8 @@ topic = "actuator_command"
 consumer = "actuator"
 cut = [{ from_s = 5.0, until_s = 6.0 }]
 "#;
-    let lockstep = run_ok(&dir, "lockstep", &text, &[]);
-    let in_process = run_ok(&dir, "in-process", &text, &["--in-process"]);
-    assert!(
-        record_bytes(&lockstep) == record_bytes(&in_process),
-        "the response is deterministic: multi-process and in-process records differ"
-    );
+    // The response is deterministic: multi-process and in-process records are the same.
+    let lockstep = run_ok_both_modes(&dir, "lockstep", &text);
 
     // When the response is due, from the link table alone: the newest command the actuator had
     // at each tick (the controller runs every 10th tick, 1 ms a tick).
@@ -150,13 +146,7 @@ fn a_command_timeout_liveness_thresholds_and_a_corrupt_fault_are_checked_by_key(
         )
         + "\n[[fault]]\nnode = \"controller\"\nkind = \"corrupt\"\nat_s = 2.0\nuntil_s = 1.0\n";
     let path = write(&dir, "bad.toml", &scenario);
-    let out = aeroloop()
-        .arg("check")
-        .arg(&path)
-        .output()
-        .expect("check runs");
-    assert!(!out.status.success());
-    let said = text(&out);
+    let said = check_refused(&path);
     assert!(
         said.contains("actuator.command_timeout.timeout_s")
             && said.contains("actuator.command_timeout.safe_command")
@@ -511,12 +501,7 @@ consumer = "controller"
 cut = [{ from_s = 3.0, until_s = 4.0 }]
 "#;
     assert!(scenario.contains("input_timeout_s = 0.05"));
-    let lockstep = run_ok(&dir, "lockstep", &scenario, &[]);
-    let in_process = run_ok(&dir, "in-process", &scenario, &["--in-process"]);
-    assert!(
-        record_bytes(&lockstep) == record_bytes(&in_process),
-        "multi-process and in-process records differ"
-    );
+    let lockstep = run_ok_both_modes(&dir, "lockstep", &scenario);
     let stale = events_of(&lockstep, NodeRole::Controller, event_code::INPUT_STALE);
     let fresh = events_of(&lockstep, NodeRole::Controller, event_code::INPUT_FRESH);
     assert_eq!(stale.len(), 1, "{stale:?}");

@@ -99,16 +99,10 @@ fn ticks_issued_in_batches_write_the_in_process_records() {
     // A batch wider than the window is refused by key.
     let wide = with_window(3.0, 4).replace("log_window = 4\n", "log_window = 4\ntick_batch = 5\n");
     let path = write(&dir, "wide.toml", &wide);
-    let out = aeroloop()
-        .arg("check")
-        .arg(&path)
-        .output()
-        .expect("check runs");
-    assert!(!out.status.success());
+    let said = check_refused(&path);
     assert!(
-        text(&out).contains("scheduler.tick_batch") && text(&out).contains("<= log_window (4)"),
-        "{}",
-        text(&out)
+        said.contains("scheduler.tick_batch") && said.contains("<= log_window (4)"),
+        "{said}"
     );
 }
 

@@ -158,6 +158,38 @@ pub fn run_ok(dir: &Path, name: &str, scenario_text: &str, extra: &[&str]) -> Pa
     log
 }
 
+/// Flies `scenario_text` multi-process in lockstep (`<name>.alog`) and in process
+/// (`<name>-in-process.alog`), asserts their records are the same, and returns the lockstep log.
+pub fn run_ok_both_modes(dir: &Path, name: &str, scenario_text: &str) -> PathBuf {
+    let lockstep = run_ok(dir, name, scenario_text, &[]);
+    let in_process = run_ok(
+        dir,
+        &format!("{name}-in-process"),
+        scenario_text,
+        &["--in-process"],
+    );
+    assert!(
+        record_bytes(&lockstep) == record_bytes(&in_process),
+        "{name}: multi-process and in-process records differ"
+    );
+    lockstep
+}
+
+/// Runs `aeroloop check` on `scenario`, asserts it refuses it, and returns what it said.
+pub fn check_refused(scenario: &Path) -> String {
+    let out = aeroloop()
+        .arg("check")
+        .arg(scenario)
+        .output()
+        .expect("check runs");
+    assert!(
+        !out.status.success(),
+        "check accepted {}",
+        scenario.display()
+    );
+    text(&out)
+}
+
 /// The log's deterministic record bytes: every record but the wall-clock ones.
 pub fn record_bytes(log: &Path) -> Vec<u8> {
     aeroloop_runtime::log::LogReader::open(log)
