@@ -4,7 +4,7 @@ use crate::run::{self, NodeOptions, RunOptions};
 use crate::scenario;
 use aeroloop_runtime::log::{export_csv, ExportOptions, Summary};
 use aeroloop_runtime::process::launcher::{GroupOutcome, SECONDARY_FAILURE_EXIT};
-use aeroloop_runtime::process::{profile, NodeError};
+use aeroloop_runtime::process::{profile, NodeError, INCARNATION_ENV};
 use aeroloop_runtime::transport::RunId;
 use aeroloop_schemas::NodeRole;
 use clap::{Args, Parser, Subcommand};
@@ -574,12 +574,25 @@ fn node(args: NodeArgs) -> ExitCode {
             ));
         }
     }
+    // Set by the launcher on a restarted node only.
+    let incarnation = match std::env::var(INCARNATION_ENV) {
+        Err(_) => 0,
+        Ok(v) => match v.parse::<u32>() {
+            Ok(n) => n,
+            Err(_) => {
+                return bad_input(format!(
+                    "aeroloop node {role}: {INCARNATION_ENV} = {v:?} is not a restart count"
+                ))
+            }
+        },
+    };
     let opts = NodeOptions {
         role,
         run_id,
         log: args.log,
         cpu: args.cpu,
         realtime: args.realtime,
+        incarnation,
     };
     match run::node(&loaded, &opts) {
         Ok(()) => ExitCode::SUCCESS,

@@ -4,7 +4,7 @@ use crate::scenario::Scenario;
 use crate::wiring;
 use aeroloop_runtime::log::{LogWriter, Summary};
 use aeroloop_runtime::process::common::{queue_depth, wall_now_ns};
-use aeroloop_runtime::process::launcher::{self, GroupOutcome};
+use aeroloop_runtime::process::launcher::{self, GroupOutcome, Member};
 use aeroloop_runtime::process::memory::ProcessMemory;
 use aeroloop_runtime::process::{inprocess, logger, scheduler, shell};
 use aeroloop_runtime::scenario::Loaded;
@@ -174,7 +174,11 @@ pub fn run(loaded: &Loaded<Scenario>, opts: &RunOptions) -> anyhow::Result<RunRe
             cmd.stdin(Stdio::null())
                 .stdout(Stdio::null())
                 .stderr(Stdio::inherit());
-            (*role, cmd)
+            Member {
+                role: *role,
+                command: cmd,
+                restart: s.nodes.get(*role).restart_policy(),
+            }
         })
         .collect();
     let depth = queue_depth(&topo, s.scheduler.log_window);
@@ -201,12 +205,15 @@ pub struct NodeOptions {
     pub cpu: Option<usize>,
     /// Real time whatever `[run] mode` says.
     pub realtime: bool,
+    /// How many times this node has been restarted (0: its first start).
+    pub incarnation: u32,
 }
 
 /// Runs one node process of a group.
 pub fn node(loaded: &Loaded<Scenario>, opts: &NodeOptions) -> anyhow::Result<()> {
     let s = &loaded.value;
-    let ctx = s.node_context(&opts.run_id, opts.role, opts.cpu, s.mode(opts.realtime))?;
+    let mut ctx = s.node_context(&opts.run_id, opts.role, opts.cpu, s.mode(opts.realtime))?;
+    ctx.incarnation = opts.incarnation;
     match opts.role {
         NodeRole::Scheduler => scheduler::run_scheduler(&ctx)?,
         NodeRole::Logger => {
@@ -240,6 +247,10 @@ pub fn report_json(result: &RunResult) -> anyhow::Result<String> {
                     "stopped_by_launcher": n.stopped_by_launcher,
                     "usage": n.usage,
                     "memory": n.memory,
+                    "restarts": n.restarts.iter().map(|r| serde_json::json!({
+                        "exit": r.exit.to_string(),
+                        "respawned_after_ms": r.after.as_secs_f64() * 1e3,
+                    })).collect::<Vec<_>>(),
                 })
             })
             .collect();
@@ -293,6 +304,15 @@ pub fn report(result: &RunResult) -> String {
                 n.exit,
                 note
             ));
+            for (i, r) in n.restarts.iter().enumerate() {
+                out.push_str(&format!(
+                    "  {:<11} restart {}: the process before ended ({}), its successor spawned {:.0} ms later\n",
+                    "",
+                    i + 1,
+                    r.exit,
+                    r.after.as_secs_f64() * 1e3
+                ));
+            }
         }
         out.push_str(&format!(
             "  cleanup: {} dead node(s), {} shared-memory file(s), root dir removed: {}\n",

@@ -131,6 +131,14 @@ impl Scenario {
         out.extend(self.run.validate("run"));
         out.extend(self.scheduler.validate("scheduler"));
         out.extend(self.nodes.validate("nodes"));
+        out.extend(self.nodes.validate_responses("nodes", self.run.mode));
+        if self.nodes.controller.backup_law && matches!(self.controller, ControllerConfig::Miac(_))
+        {
+            out.push(ValueError::new(
+                "nodes.controller.backup_law",
+                "a MIAC controller has no fixed baseline to fall back to (its law is the identified model's design)",
+            ));
+        }
         out.extend(
             self.nodes
                 .validate_timing("nodes", self.scheduler.base_rate_hz),
@@ -682,7 +690,14 @@ impl Scenario {
     ) -> anyhow::Result<NodeContext> {
         let topology = self.topology()?;
         let node = self.nodes.get(role);
+        let mut restarts = [false; NODE_ROLES.len()];
+        for r in NODE_ROLES {
+            restarts[r as usize] = self.nodes.get(r).restart_policy().is_some();
+        }
         Ok(NodeContext {
+            restarts,
+            incarnation: 0,
+            backup_law: node.backup_law,
             run: run.clone(),
             watchdog: Duration::from_millis(self.scheduler.watchdog_ms),
             faults: self.fault.clone(),

@@ -91,6 +91,13 @@ impl StepCore for RateScheduled {
         }
         core.step(time, inputs, outputs);
     }
+
+    /// Every rate group's core falls back: the switch to a later group keeps the backup law.
+    fn fall_back(&mut self) -> bool {
+        self.groups
+            .iter_mut()
+            .fold(true, |all, (_, _, core)| core.fall_back() && all)
+    }
 }
 
 /// The core of `role` for the period `s` gives it from the start.

@@ -620,3 +620,78 @@ fn a_fault_after_the_run_or_given_both_by_time_and_frame() {
         "fault[0].at_frame",
     );
 }
+
+#[test]
+fn a_restart_that_cannot_be_or_a_budget_that_is_not_one() {
+    // Each refused by key at its line, with why — before any process starts.
+    let realtime = ocm().replace("seed = 1\n", "seed = 1\nmode = \"realtime\"\n");
+    let with = |base: &str, section: &str, lines: &str| {
+        base.replace(
+            &format!("[{section}]\n"),
+            &format!("[{section}]\n{lines}\n"),
+        )
+    };
+    let cases: Vec<(&str, String, &str, &str, &str)> = vec![
+        (
+            "restart-plant",
+            format!("{realtime}\n[nodes.plant]\non_failure = \"restart\"\n"),
+            "on_failure",
+            "nodes.plant.on_failure",
+            "the plant is the aircraft",
+        ),
+        (
+            "restart-lockstep",
+            with(&ocm(), "nodes.controller", "on_failure = \"restart\""),
+            "on_failure",
+            "nodes.controller.on_failure",
+            "needs [run] mode = \"realtime\"",
+        ),
+        (
+            "backup-no-restart",
+            with(&realtime, "nodes.controller", "backup_law = true"),
+            "backup_law",
+            "nodes.controller.backup_law",
+            "with on_failure = \"restart\"",
+        ),
+        (
+            "restart-max-zero",
+            with(
+                &realtime,
+                "nodes.controller",
+                "on_failure = \"restart\"\nrestart_max = 0",
+            ),
+            "restart_max",
+            "nodes.controller.restart_max",
+            "must be >= 1 restart",
+        ),
+        (
+            "restart-window",
+            with(
+                &realtime,
+                "nodes.controller",
+                "on_failure = \"restart\"\nrestart_window_s = -1.0",
+            ),
+            "restart_window_s",
+            "nodes.controller.restart_window_s",
+            "must be finite, > 0",
+        ),
+    ];
+    for (name, text, line, key, why) in cases {
+        refused(name, &text, line_of(&text, line), key);
+        let dir = scratch(&format!("bad-{name}-why"));
+        let said = check_refused(&write(&dir, "s.toml", &text));
+        assert!(said.contains(why), "{name}: {said}");
+    }
+    // A MIAC controller has no fixed baseline to fly once restarted.
+    let miac = std::fs::read_to_string(root().join("deploy/linear-miac-gpc.toml"))
+        .expect("deploy")
+        .replacen("[run]\n", "[run]\nmode = \"realtime\"\n", 1);
+    let miac = format!("{miac}\n[nodes.controller]\non_failure = \"restart\"\nbackup_law = true\n");
+    assert_eq!(miac.matches("[nodes.controller]").count(), 1, "one section");
+    refused(
+        "backup-miac",
+        &miac,
+        line_of(&miac, "backup_law"),
+        "nodes.controller.backup_law",
+    );
+}

@@ -2,25 +2,10 @@
 //! how many frames, what reaches the plant meanwhile, and what the log says of it.
 mod common;
 
-use aeroloop_runtime::log::{LogReader, Summary};
-use aeroloop_schemas::record::Record;
+use aeroloop_runtime::log::Summary;
 use aeroloop_schemas::{event_code, link_status, NodeRole, Topic};
 use common::*;
 use std::path::Path;
-
-/// The events of `code` from `source`: (frame, value, text).
-fn events_of(log: &Path, source: NodeRole, code: u32) -> Vec<(u64, f64, String)> {
-    let mut reader = LogReader::open(log).expect("log");
-    let mut out = Vec::new();
-    for e in reader.records() {
-        if let Record::Event(ev) = e.expect("record").record {
-            if ev.code == code && ev.header.source == source as u16 {
-                out.push((ev.header.frame, ev.value, ev.text().to_string()));
-            }
-        }
-    }
-    out
-}
 
 /// The frames of the actuator's events of `code`, with their values.
 fn actuator_events(log: &Path, code: u32) -> Vec<(u64, f64)> {
@@ -28,18 +13,6 @@ fn actuator_events(log: &Path, code: u32) -> Vec<(u64, f64)> {
         .into_iter()
         .map(|(k, v, _)| (k, v))
         .collect()
-}
-
-/// Surface 0's position, frame by frame.
-fn positions(log: &Path) -> Vec<(u64, f64)> {
-    let mut reader = LogReader::open(log).expect("log");
-    let mut out = Vec::new();
-    for e in reader.records() {
-        if let Record::SurfacePositions(s) = e.expect("record").record {
-            out.push((s.header.frame, s.u[0]));
-        }
-    }
-    out
 }
 
 #[test]
@@ -157,18 +130,6 @@ fn a_command_timeout_liveness_thresholds_and_a_corrupt_fault_are_checked_by_key(
             && said.contains("fault[0].until_s"),
         "{said}"
     );
-}
-
-/// The tick records' due times (real time), frame → CLOCK_MONOTONIC ns.
-fn due_times(log: &Path) -> Vec<(u64, u64)> {
-    let mut reader = LogReader::open(log).expect("log");
-    let mut out = Vec::new();
-    for e in reader.records() {
-        if let Record::Tick(t) = e.expect("record").record {
-            out.push((t.header.frame, t.due_ns));
-        }
-    }
-    out
 }
 
 /// The number after `word` in `text` (`at monotonic N ns`).

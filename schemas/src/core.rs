@@ -28,4 +28,10 @@ pub trait StepCore: Send {
     fn role(&self) -> NodeRole;
     /// Advances the core by one frame.
     fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs);
+    /// Switches to the core's backup law — for a controller, its fixed baseline with adaptation
+    /// off for good — before its first step (a restarted controller, `backup_law`). Returns
+    /// whether the core has one; by default it has none.
+    fn fall_back(&mut self) -> bool {
+        false
+    }
 }

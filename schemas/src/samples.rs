@@ -487,8 +487,11 @@ pub struct Heartbeat {
     pub header: Header,
     /// Health state, see [`health`].
     pub state: u16,
+    /// How many times the sending node's process has been restarted (0: its first start): a
+    /// restarted node is told from the one it replaced by this, not by its state.
+    pub incarnation: u16,
     /// Padding, always 0.
-    pub _pad: [u16; 3],
+    pub _pad: [u16; 2],
     /// The last frame this node completed.
     pub frame_done: u64,
     /// Steps taken so far.
@@ -515,7 +518,7 @@ pub struct Heartbeat {
     #[serde(with = "crate::trimmed")]
     pub hop_ns: [u64; HOP_TOPICS],
 }
-sample!(Heartbeat, Topic::Heartbeat, 3, |hb| Measured {
+sample!(Heartbeat, Topic::Heartbeat, 4, |hb| Measured {
     exec_ns: core::mem::take(&mut hb.exec_ns),
     hop_ns: core::mem::take(&mut hb.hop_ns),
 });
@@ -620,6 +623,13 @@ pub mod event_code {
     pub const INPUT_STALE: u32 = 19;
     /// A stale input is fresh again; `value` is how long it was stale, seconds.
     pub const INPUT_FRESH: u32 = 20;
+    /// A fault response, from the restarted node at its first step: the launcher started it
+    /// again after it failed (`[nodes.<role>] on_failure = "restart"`); it rejoined at this
+    /// frame, cold (its core built afresh); `value` is the restart count, the text says how.
+    pub const NODE_RESTARTED: u32 = 21;
+    /// A fault response, from a restarted controller at its first step: it flies its backup
+    /// law — the fixed baseline, adaptation off (`[nodes.controller] backup_law`).
+    pub const BACKUP_LAW: u32 = 22;
 }
 
 /// Capacity of an event's text.

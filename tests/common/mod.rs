@@ -2,7 +2,10 @@
 //! guard that kills whatever is left of a run and removes its shared memory even when a test fails.
 #![allow(dead_code)] // each test binary uses a different subset of these helpers
 
+use aeroloop_runtime::log::LogReader;
 use aeroloop_runtime::transport::{cleanup_run, leftovers, RunId};
+use aeroloop_schemas::record::Record;
+use aeroloop_schemas::NodeRole;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -337,4 +340,42 @@ pub fn link_of(
             _ => None,
         })
         .collect()
+}
+
+/// The events of `code` from `source`: (frame, value, text).
+pub fn events_of(log: &Path, source: NodeRole, code: u32) -> Vec<(u64, f64, String)> {
+    let mut reader = LogReader::open(log).expect("log");
+    let mut out = Vec::new();
+    for e in reader.records() {
+        if let Record::Event(ev) = e.expect("record").record {
+            if ev.code == code && ev.header.source == source as u16 {
+                out.push((ev.header.frame, ev.value, ev.text().to_string()));
+            }
+        }
+    }
+    out
+}
+
+/// Surface 0's position, frame by frame.
+pub fn positions(log: &Path) -> Vec<(u64, f64)> {
+    let mut reader = LogReader::open(log).expect("log");
+    let mut out = Vec::new();
+    for e in reader.records() {
+        if let Record::SurfacePositions(s) = e.expect("record").record {
+            out.push((s.header.frame, s.u[0]));
+        }
+    }
+    out
+}
+
+/// The tick records' due times (real time), frame → CLOCK_MONOTONIC ns.
+pub fn due_times(log: &Path) -> Vec<(u64, u64)> {
+    let mut reader = LogReader::open(log).expect("log");
+    let mut out = Vec::new();
+    for e in reader.records() {
+        if let Record::Tick(t) = e.expect("record").record {
+            out.push((t.header.frame, t.due_ns));
+        }
+    }
+    out
 }

@@ -708,6 +708,14 @@ impl StateLoopController {
         self.augmentation.as_ref().map(|a| &a.law)
     }
 
+    /// Adaptation off for good: the baseline alone flies (the backup law of a restarted
+    /// controller); without an augmentation it already does.
+    pub fn switch_off_adaptation(&mut self) {
+        if let Some(aug) = &mut self.augmentation {
+            aug.law.switch_off();
+        }
+    }
+
     /// Back to the state after `new`.
     pub fn reset(&mut self) {
         self.reference.reset();

@@ -163,4 +163,10 @@ impl StepCore for AntiWindupNode {
             status.active,
         );
     }
+
+    /// The backup law: the baseline, adaptation off for good.
+    fn fall_back(&mut self) -> bool {
+        self.core.switch_off();
+        true
+    }
 }

@@ -265,4 +265,10 @@ impl StepCore for InnerLoopNode {
             self.was_active,
         );
     }
+
+    /// The backup law: the baseline, adaptation off for good.
+    fn fall_back(&mut self) -> bool {
+        self.core.switch_off_adaptation();
+        true
+    }
 }

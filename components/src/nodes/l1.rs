@@ -172,4 +172,10 @@ impl StepCore for L1Node {
             out.status.active,
         );
     }
+
+    /// The backup law: the baseline, adaptation off for good.
+    fn fall_back(&mut self) -> bool {
+        self.core.switch_off();
+        true
+    }
 }

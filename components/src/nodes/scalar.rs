@@ -134,7 +134,20 @@ impl StepCore for ControllerNode {
         tel.len = 1;
         tel.x_m[0] = out.x_m;
         tel.e[0] = out.e;
-        publish_telemetry(outputs, tel, &[out.r], out.theta_norm, out.u_ad_norm, true);
+        publish_telemetry(
+            outputs,
+            tel,
+            &[out.r],
+            out.theta_norm,
+            out.u_ad_norm,
+            self.core.is_adapting(),
+        );
+    }
+
+    /// The backup law: the baseline, adaptation off for good.
+    fn fall_back(&mut self) -> bool {
+        self.core.switch_off_adaptation();
+        true
     }
 }
 

@@ -226,4 +226,10 @@ impl StepCore for StateLoopNode {
             self.was_active,
         );
     }
+
+    /// The backup law: the baseline, adaptation off for good.
+    fn fall_back(&mut self) -> bool {
+        self.core.switch_off_adaptation();
+        true
+    }
 }

@@ -51,7 +51,9 @@ pub struct Gap {
 /// Why a stream's sequence broke, from what the log itself says: a repeat or a step back is the
 /// producer's (a corrupted or stale sample); ticks the scheduler skipped to catch up; samples the
 /// logger could not file (its `log_samples_lost` events name the topic); the start of the stream
-/// not written; otherwise samples never received — a full queue dropped them.
+/// not written; a sequence that starts again at 0 from a producer that says it was restarted
+/// (`restarted`: a `node_restarted` event of it); otherwise samples never received — a full queue
+/// dropped them.
 #[must_use]
 pub fn gap_cause(
     gap_after: Option<u64>,
@@ -59,9 +61,13 @@ pub fn gap_cause(
     topic: &str,
     skipped: bool,
     lost: bool,
+    restarted: bool,
 ) -> String {
     match gap_after {
         None => "the stream's first samples are not in the log".into(),
+        Some(_) if next == 0 && restarted => {
+            "the producer was restarted (node_restarted): its sequence starts again".into()
+        }
         Some(a) if next <= a => "sequence repeated or went back: sent so by the producer".into(),
         Some(_) if topic == "tick" && skipped => {
             "ticks the scheduler skipped to catch up (real time)".into()
@@ -319,6 +325,8 @@ fn event_name(code: u32) -> String {
         event_code::NODE_DECLARED_FAILED => "node_declared_failed".into(),
         event_code::INPUT_STALE => "input_stale".into(),
         event_code::INPUT_FRESH => "input_fresh".into(),
+        event_code::NODE_RESTARTED => "node_restarted".into(),
+        event_code::BACKUP_LAW => "backup_law".into(),
         other => format!("code {other}"),
     }
 }
@@ -353,6 +361,8 @@ pub struct SummaryBuilder {
     faults_not_listed: u64,
     /// Topics the logger said it could not file samples of.
     lost_topics: std::collections::BTreeSet<String>,
+    /// Sources that said they were restarted (`node_restarted`).
+    restarted: std::collections::BTreeSet<u16>,
     telemetry: u64,
     e_entries: u64,
     e_sq: f64,
@@ -413,6 +423,7 @@ impl SummaryBuilder {
             faults_tail: std::collections::VecDeque::new(),
             faults_not_listed: 0,
             lost_topics: std::collections::BTreeSet::new(),
+            restarted: std::collections::BTreeSet::new(),
             telemetry: 0,
             e_entries: 0,
             e_sq: 0.0,
@@ -558,6 +569,9 @@ impl SummaryBuilder {
                 if ev.code == event_code::LOG_SAMPLES_LOST {
                     self.lost_topics.insert(ev.text().to_string());
                 }
+                if ev.code == event_code::NODE_RESTARTED {
+                    self.restarted.insert(h.source);
+                }
                 let response = matches!(ev.code, event_code::NODE_BACK);
                 if ev.severity >= severity::WARNING || response {
                     let line = FaultLine {
@@ -676,6 +690,7 @@ impl SummaryBuilder {
                                     &topic,
                                     self.ticks_skipped > 0,
                                     lost,
+                                    self.restarted.contains(s),
                                 ),
                                 ..g.clone()
                             }

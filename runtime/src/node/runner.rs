@@ -131,6 +131,11 @@ pub struct NodeRunner {
     /// Per topic, since when (frame time, ns) its latched input is stale
     /// ([`Topology::input_timeout_ns`]).
     stale_since: [Option<i64>; Topic::ALL.len()],
+    /// A restarted node: its restart count and whether it flies its backup law, said with the
+    /// first step's events.
+    restart_event: Option<(u32, bool)>,
+    /// Its restart count, carried by every heartbeat ([`Heartbeat::incarnation`]).
+    incarnation: u16,
 }
 
 impl core::fmt::Debug for NodeRunner {
@@ -184,7 +189,21 @@ impl NodeRunner {
             seen: [Seen::NONE; MAX_LINKS],
             undelayed: Inputs::default(),
             stale_since: [None; Topic::ALL.len()],
+            restart_event: None,
+            incarnation: 0,
         }
+    }
+
+    /// This node was restarted (`incarnation` times, ≥ 1) and rejoins cold — its core built
+    /// afresh, at whatever frame it gets first; with `backup_law` the core falls back to its
+    /// backup law ([`StepCore::fall_back`]). Both are said with the first step's events
+    /// ([`event_code::NODE_RESTARTED`], [`event_code::BACKUP_LAW`]). Returns whether the core
+    /// flies a backup law.
+    pub fn restarted(&mut self, incarnation: u32, backup_law: bool) -> bool {
+        let backup = backup_law && self.core.fall_back();
+        self.restart_event = Some((incarnation, backup));
+        self.incarnation = u16::try_from(incarnation).unwrap_or(u16::MAX);
+        backup
     }
 
     /// What the node has counted so far.
@@ -227,10 +246,23 @@ impl NodeRunner {
         self.heartbeat(health::STARTING, u64::MAX)
     }
 
+    /// A restarted node's announcement that it has rejoined, at the first tick it received
+    /// (`tick`): stamped for that tick's frame (the logger files it there; frame 0 is long
+    /// written), carrying its incarnation, no frame done yet.
+    #[must_use]
+    pub fn rejoining_heartbeat(&mut self, tick: &Tick) -> Heartbeat {
+        let mut hb = self.starting_heartbeat();
+        hb.header.frame = tick.header.frame;
+        hb.header.sample_time_ns = tick.header.sample_time_ns;
+        hb
+    }
+
     /// A heartbeat in `state` reporting `frame_done`.
     #[must_use]
     pub fn heartbeat(&mut self, state: u16, frame_done: u64) -> Heartbeat {
-        heartbeat_of(self.role, &mut self.seq, state, frame_done, &self.counts, 0)
+        let mut hb = heartbeat_of(self.role, &mut self.seq, state, frame_done, &self.counts, 0);
+        hb.incarnation = self.incarnation;
+        hb
     }
 
     /// This node's links, with their index in the topology's link table.
@@ -455,6 +487,22 @@ impl NodeRunner {
                 }
             }
         }
+        if let Some((n, backup)) = self.restart_event.take() {
+            out.events.push(Event::new(
+                severity::WARNING,
+                event_code::NODE_RESTARTED,
+                f64::from(n),
+                "restarted: cold, rejoined",
+            ));
+            if backup {
+                out.events.push(Event::new(
+                    severity::WARNING,
+                    event_code::BACKUP_LAW,
+                    0.0,
+                    "backup law: baseline only",
+                ));
+            }
+        }
         if let Some(late_s) = self.overrun_event.take() {
             out.events.push(Event::new(
                 severity::WARNING,
@@ -492,6 +540,7 @@ impl NodeRunner {
         };
         let mut hb = heartbeat_of(role, seq, state, k, &self.counts, t_ns);
         hb.hop_ns = core::mem::take(&mut self.hops);
+        hb.incarnation = self.incarnation;
         self.produced.heartbeat = hb;
         Some(&self.produced)
     }
@@ -520,7 +569,9 @@ impl NodeRunner {
         } else {
             health::RUNNING
         };
-        self.produced.heartbeat = heartbeat_of(role, seq, state, k, &self.counts, t_ns);
+        let mut hb = heartbeat_of(role, seq, state, k, &self.counts, t_ns);
+        hb.incarnation = self.incarnation;
+        self.produced.heartbeat = hb;
         Some(&self.produced)
     }
 }
@@ -709,6 +760,67 @@ mod tests {
                 out.command = Some(c);
             }
         }
+    }
+
+    /// A controller with a backup law: says whether it flies it in its command.
+    struct WithBackup {
+        backup: bool,
+    }
+    impl StepCore for WithBackup {
+        fn role(&self) -> NodeRole {
+            NodeRole::Controller
+        }
+        fn step(&mut self, _t: &FrameTime, _inputs: &Inputs, out: &mut Outputs) {
+            let mut c = ActuatorCommand::blank(NodeRole::Controller);
+            let _ = c.set(&[if self.backup { 1.0 } else { 0.0 }]);
+            out.command = Some(c);
+        }
+        fn fall_back(&mut self) -> bool {
+            self.backup = true;
+            true
+        }
+    }
+
+    #[test]
+    fn a_restarted_node_says_so_at_its_first_step_only_and_falls_back_when_asked() {
+        let topo = Topology::new(1000.0, [1, 1, 1, 1, 1, 1], standard_links(), 1.0).unwrap();
+        let codes = |p: &Produced| -> Vec<u32> {
+            p.outputs.events.as_slice().iter().map(|e| e.code).collect()
+        };
+        // Restarted twice, on its backup law: both said at the first step, its heartbeats
+        // carry the incarnation, the core flies the backup law.
+        let mut r = NodeRunner::new(Box::new(WithBackup { backup: false }));
+        assert!(r.restarted(2, true));
+        assert_eq!(r.starting_heartbeat().incarnation, 2);
+        let rejoin = r.rejoining_heartbeat(&topo.tick(40));
+        assert_eq!((rejoin.header.frame, rejoin.frame_done), (40, u64::MAX));
+        let p = r.step(&topo, &topo.tick(41), &Inbox::default()).unwrap();
+        assert_eq!(
+            codes(p),
+            [event_code::NODE_RESTARTED, event_code::BACKUP_LAW]
+        );
+        assert_eq!(p.outputs.events.as_slice()[0].value, 2.0);
+        assert_eq!(
+            (p.heartbeat.incarnation, p.outputs.command.unwrap().u_c[0]),
+            (2, 1.0)
+        );
+        let p = r.step(&topo, &topo.tick(42), &Inbox::default()).unwrap();
+        assert!(codes(p).is_empty(), "said once");
+        // Restarted on the same law: the restart said, no backup law, the core as it was.
+        let mut r = NodeRunner::new(Box::new(WithBackup { backup: false }));
+        assert!(!r.restarted(1, false));
+        let p = r.step(&topo, &topo.tick(0), &Inbox::default()).unwrap();
+        assert_eq!(codes(p), [event_code::NODE_RESTARTED]);
+        assert_eq!(p.outputs.command.unwrap().u_c[0], 0.0);
+        // A core without a backup law cannot fly one: no backup event.
+        let mut r = NodeRunner::new(Box::new(Sometimes));
+        assert!(!r.restarted(1, true));
+        let p = r.step(&topo, &topo.tick(0), &Inbox::default()).unwrap();
+        assert_eq!(codes(p), [event_code::NODE_RESTARTED]);
+        // A first start says nothing, and its heartbeats are incarnation 0.
+        let mut r = NodeRunner::new(Box::new(Sometimes));
+        let p = r.step(&topo, &topo.tick(0), &Inbox::default()).unwrap();
+        assert!(codes(p).is_empty() && p.heartbeat.incarnation == 0);
     }
 
     #[test]

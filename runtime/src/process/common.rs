@@ -51,6 +51,35 @@ pub struct NodeContext {
     pub frames: FrameTiming,
     /// This process's flight-computer profile.
     pub profile: Profile,
+    /// Per role (by role id): the launcher restarts it when it fails (`on_failure =
+    /// "restart"`), so its failure does not stop the group — the scheduler declares it failed,
+    /// stops it and waits for it to rejoin; the launcher decides when the budget is spent.
+    pub restarts: [bool; NODE_ROLES.len()],
+    /// How many times this process's node has been restarted before it (0: the first start);
+    /// set by the launcher ([`INCARNATION_ENV`]).
+    pub incarnation: u32,
+    /// This node, once restarted, flies its core's backup law (`[nodes.controller] backup_law`).
+    pub backup_law: bool,
+}
+
+/// The environment variable the launcher sets on a restarted node: how many times the node has
+/// been restarted (1 for the first restart). The scheduler reads it of a process too
+/// ([`incarnation_of`]), so that it stops the incarnation it declared failed and never its
+/// successor.
+pub const INCARNATION_ENV: &str = "AEROLOOP_INCARNATION";
+
+/// The incarnation of process `pid` ([`INCARNATION_ENV`] in its environment; 0 without it), or
+/// `None` when its environment cannot be read (it is gone).
+#[must_use]
+pub fn incarnation_of(pid: u32) -> Option<u32> {
+    let env = std::fs::read(format!("/proc/{pid}/environ")).ok()?;
+    let key = format!("{INCARNATION_ENV}=");
+    Some(
+        env.split(|b| *b == 0)
+            .find_map(|kv| kv.strip_prefix(key.as_bytes()))
+            .and_then(|v| std::str::from_utf8(v).ok()?.parse().ok())
+            .unwrap_or(0),
+    )
 }
 
 /// When each node is released and due within a base frame, and what the real-time scheduler does

@@ -144,18 +144,28 @@ pub enum InjectError {
 /// command line is `aeroloop node <role> ...` (or, for the launcher, `aeroloop run ...`).
 #[must_use]
 pub fn process_of(run: &RunId, target: Target) -> Option<u32> {
-    processes_of(run).into_iter().find(|pid| {
-        let Ok(cmd) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
-            return false;
-        };
-        let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
-        match target {
-            Target::Node(role) => args
-                .windows(2)
-                .any(|w| w[0] == b"node" && w[1] == role.name().as_bytes()),
-            Target::Launcher => args.get(1).is_some_and(|a| *a == b"run"),
-        }
-    })
+    processes_for(run, target).into_iter().next()
+}
+
+/// Every live process of `target` in `run` (a restarted node's successor may be starting while
+/// the process it replaces is not reaped yet).
+#[must_use]
+pub fn processes_for(run: &RunId, target: Target) -> Vec<u32> {
+    processes_of(run)
+        .into_iter()
+        .filter(|pid| {
+            let Ok(cmd) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
+                return false;
+            };
+            let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
+            match target {
+                Target::Node(role) => args
+                    .windows(2)
+                    .any(|w| w[0] == b"node" && w[1] == role.name().as_bytes()),
+                Target::Launcher => args.get(1).is_some_and(|a| *a == b"run"),
+            }
+        })
+        .collect()
 }
 
 /// What was done, when (CLOCK_MONOTONIC, the clock of the log's stamps).

@@ -5,15 +5,25 @@
 //! running. A child that exits with an error (or is killed by a signal) stops the group: the others
 //! get SIGTERM (the logger flushes every completed frame), and SIGKILL after [`STOP_GRACE`].
 //!
+//! A node with a restart policy (`[nodes.<role>] on_failure = "restart"`, real time) is started
+//! again instead: after its backoff, with its restart count in [`INCARNATION_ENV`], the dead
+//! process's iceoryx2 ports removed first; past its budget (`restart_max` within
+//! `restart_window_s`) its failure stops the group as any other. Dead nodes' stale resources are
+//! also removed every [`CLEAN_DEAD_EVERY`] while the group runs.
+//!
 //! Each child is reaped with `wait4`, which gives what the kernel counted for it — peak resident
 //! set size, context switches (wake-ups), CPU time — and each writes its steady-state allocation
 //! count to a file the launcher names ([`super::memory`]); both go into its [`NodeReport`].
+use super::common::INCARNATION_ENV;
 use super::memory::{ProcessMemory, REPORT_ENV};
 use super::signals;
+use crate::scenario::RestartPolicy;
 use crate::transport::{
-    cleanup_run, quiet_iceoryx2, CleanupReport, QueueDepth, RunId, TransportBuilder,
+    cleanup_run, quiet_iceoryx2, remove_dead_nodes, CleanupReport, QueueDepth, RunId,
+    TransportBuilder,
 };
 use aeroloop_schemas::{NodeRole, Tick};
+use std::collections::VecDeque;
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::process::{Child, Command, ExitStatus};
 use std::time::{Duration, Instant};
@@ -22,6 +32,8 @@ use std::time::{Duration, Instant};
 pub const STOP_GRACE: Duration = Duration::from_secs(3);
 /// How often the launcher looks at its children.
 pub const SUPERVISE_EVERY: Duration = Duration::from_millis(20);
+/// How often the launcher removes dead iceoryx2 nodes' stale resources while the group runs.
+pub const CLEAN_DEAD_EVERY: Duration = Duration::from_secs(1);
 
 /// The exit code of a node that stops because another node of the group failed (the scheduler
 /// seeing a FAILED heartbeat): a secondary failure, which the launcher never blames while the
@@ -165,6 +177,97 @@ pub struct NodeReport {
     pub usage: Option<ProcessUsage>,
     /// What it allocated in its steady state (a node that did not finish writes nothing).
     pub memory: Option<ProcessMemory>,
+    /// How each process it replaced ended, oldest first, with how long after that end its
+    /// successor was spawned (`on_failure = "restart"`; empty when it was never restarted).
+    pub restarts: Vec<Restart>,
+}
+
+/// One restart of a node.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Restart {
+    /// How the process it replaced ended.
+    pub exit: NodeExit,
+    /// From the launcher seeing that end to spawning the successor (the backoff and the
+    /// dead-node cleanup).
+    pub after: Duration,
+}
+
+/// One node to launch: its role, its prepared command (the launcher adds its environment) and,
+/// when it is restarted on failure, its restart budget.
+#[derive(Debug)]
+pub struct Member {
+    /// Role.
+    pub role: NodeRole,
+    /// The `aeroloop node <role> ...` command.
+    pub command: Command,
+    /// Restart on failure, within this budget (`None`: its failure stops the group).
+    pub restart: Option<RestartPolicy>,
+}
+
+/// What the launcher keeps of one member while the group runs.
+struct Slot {
+    role: NodeRole,
+    command: Command,
+    /// Its restart budget, when it restarts on failure.
+    budget: Option<RestartBudget>,
+    child: Child,
+    exit: Option<NodeExit>,
+    usage: Option<ProcessUsage>,
+    stopped: bool,
+    /// A restart due at this time (the process is reaped, its successor not spawned yet), and
+    /// when the end was seen.
+    pending: Option<(Instant, Instant, NodeExit)>,
+    restarts: Vec<Restart>,
+}
+
+/// A node's restart budget as it is spent: the restarts within the policy's window.
+#[derive(Debug, Clone)]
+pub struct RestartBudget {
+    policy: RestartPolicy,
+    /// When the restarts in the window happened, oldest first.
+    recent: VecDeque<Instant>,
+}
+
+impl RestartBudget {
+    /// A budget of `policy`, none spent.
+    #[must_use]
+    pub fn new(policy: RestartPolicy) -> Self {
+        RestartBudget {
+            policy,
+            recent: VecDeque::new(),
+        }
+    }
+
+    /// A failure at `now`: the backoff before its restart, or `None` when `max` restarts
+    /// happened within the window before it (spent: not again).
+    pub fn spend(&mut self, now: Instant) -> Option<Duration> {
+        let window = self.policy.window;
+        while self
+            .recent
+            .front()
+            .is_some_and(|t| now.duration_since(*t) > window)
+        {
+            self.recent.pop_front();
+        }
+        if self.recent.len() >= self.policy.max as usize {
+            return None;
+        }
+        let backoff = self.policy.backoff_before(self.recent.len() as u32);
+        self.recent.push_back(now);
+        Some(backoff)
+    }
+
+    /// The restarts within the window so far.
+    #[must_use]
+    pub fn in_window(&self) -> usize {
+        self.recent.len()
+    }
+
+    /// The policy.
+    #[must_use]
+    pub fn policy(&self) -> RestartPolicy {
+        self.policy
+    }
 }
 
 /// What a run of the group came to.
@@ -210,14 +313,39 @@ pub enum LaunchError {
     Signals(#[source] std::io::Error),
 }
 
-/// Starts `nodes` (role and fully prepared command each), supervises them to the end, reaps them
-/// and cleans the run's resources. `progress` is called with the newest frame ticked; `depth` is
-/// the run's queue depths (the launcher watches the tick topic, whose service every process must
-/// open alike).
+/// Arms a child's death signal: the kernel signals it when the launcher dies, and a child whose
+/// launcher died between fork and prctl exits at once.
+fn arm_death_signal(cmd: &mut Command) {
+    // The launcher's pid, read before fork: the child compares it with its parent after arming
+    // the death signal.
+    let launcher = std::process::id();
+    // SAFETY: prctl and getppid are async-signal-safe and touch no memory of the parent; prctl
+    // only asks the kernel to signal this child when the launcher dies.
+    unsafe {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            // The launcher may have died between fork and prctl, before the death signal was
+            // armed: the child would then run orphaned. Its parent is no longer the launcher.
+            if libc::getppid() as u32 != launcher {
+                return Err(std::io::Error::other(
+                    "the launcher exited while starting this node",
+                ));
+            }
+            Ok(())
+        });
+    }
+}
+
+/// Starts `nodes`, supervises them to the end (restarting those with a restart policy when they
+/// fail, within their budget), reaps them and cleans the run's resources. `progress` is called
+/// with the newest frame ticked; `depth` is the run's queue depths (the launcher watches the tick
+/// topic, whose service every process must open alike).
 pub fn launch(
     run: &RunId,
     depth: QueueDepth,
-    nodes: Vec<(NodeRole, Command)>,
+    nodes: Vec<Member>,
     mut progress: impl FnMut(u64),
 ) -> Result<GroupOutcome, LaunchError> {
     signals::install().map_err(LaunchError::Signals)?;
@@ -232,7 +360,7 @@ pub fn launch(
         .as_ref()
         .and_then(|t| t.subscriber::<Tick>(NodeRole::Scheduler).ok());
 
-    let mut children: Vec<(NodeRole, Child)> = Vec::new();
+    let mut slots: Vec<Slot> = Vec::new();
     let mut spawn_error = None;
     // Where each child writes its memory report (removed after the run).
     let reports = std::env::temp_dir().join(format!("aeroloop-{}-memory", run.as_str()));
@@ -243,30 +371,26 @@ pub fn launch(
             reports.display()
         );
     }
-    for (role, mut cmd) in nodes {
-        cmd.env(REPORT_ENV, report_of(role));
-        // The launcher's pid, read before fork: the child compares it with its parent after
-        // arming the death signal.
-        let launcher = std::process::id();
-        // SAFETY: prctl and getppid are async-signal-safe and touch no memory of the parent;
-        // prctl only asks the kernel to signal this child when the launcher dies.
-        unsafe {
-            cmd.pre_exec(move || {
-                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                // The launcher may have died between fork and prctl, before the death signal was
-                // armed: the child would then run orphaned. Its parent is no longer the launcher.
-                if libc::getppid() as u32 != launcher {
-                    return Err(std::io::Error::other(
-                        "the launcher exited while starting this node",
-                    ));
-                }
-                Ok(())
-            });
-        }
-        match cmd.spawn() {
-            Ok(child) => children.push((role, child)),
+    for Member {
+        role,
+        mut command,
+        restart,
+    } in nodes
+    {
+        command.env(REPORT_ENV, report_of(role));
+        arm_death_signal(&mut command);
+        match command.spawn() {
+            Ok(child) => slots.push(Slot {
+                role,
+                command,
+                budget: restart.map(RestartBudget::new),
+                child,
+                exit: None,
+                usage: None,
+                stopped: false,
+                pending: None,
+                restarts: Vec::new(),
+            }),
             Err(source) => {
                 spawn_error = Some(LaunchError::Spawn { role, source });
                 break;
@@ -274,9 +398,6 @@ pub fn launch(
         }
     }
 
-    let mut exits: Vec<Option<NodeExit>> = vec![None; children.len()];
-    let mut usages: Vec<Option<ProcessUsage>> = vec![None; children.len()];
-    let mut stopped = vec![false; children.len()];
     let mut blame = Blame::default();
     let mut interrupted = false;
     let mut stop_at: Option<Instant> = if spawn_error.is_some() {
@@ -285,21 +406,66 @@ pub fn launch(
         None
     };
     let mut last_frame_seen = None;
+    let mut cleaned_dead = Instant::now();
     loop {
         // Looked at before the children: a Ctrl-C reaches the whole process group, and a node that
         // exits on it must not be blamed as the group's first failure.
         if signals::termination_requested() {
             interrupted = true;
         }
-        for (i, (role, child)) in children.iter_mut().enumerate() {
-            if exits[i].is_none() {
-                if let Some((status, usage)) = try_reap(child) {
-                    let exit = NodeExit::of(status);
-                    blame.observe(*role, &exit, stopped[i], interrupted);
-                    exits[i] = Some(exit);
-                    usages[i] = Some(usage);
+        let now = Instant::now();
+        for slot in &mut slots {
+            if slot.exit.is_some() {
+                continue;
+            }
+            if let Some((due, seen, exit)) = slot.pending.take() {
+                if stop_at.is_some() || interrupted {
+                    // The group is stopping: the restart is off, the last end stands.
+                    slot.exit = Some(exit);
+                } else if now >= due {
+                    if let Err(e) = respawn(run, slot, seen, &exit) {
+                        eprintln!("aeroloop: node {} could not be restarted: {e}", slot.role);
+                        blame.observe(slot.role, &exit, false, interrupted);
+                        slot.exit = Some(exit);
+                    }
+                } else {
+                    slot.pending = Some((due, seen, exit));
+                }
+                continue;
+            }
+            let Some((status, usage)) = try_reap(&slot.child) else {
+                continue;
+            };
+            let exit = NodeExit::of(status);
+            slot.usage = Some(usage);
+            let restartable = !exit.success() && !slot.stopped && !interrupted && stop_at.is_none();
+            if let Some(budget) = slot.budget.as_mut().filter(|_| restartable) {
+                let policy = budget.policy();
+                match budget.spend(now) {
+                    Some(backoff) => {
+                        eprintln!(
+                            "aeroloop: node {} failed ({exit}): restarting it in {} ms ({} of {} within {} s)",
+                            slot.role,
+                            backoff.as_millis(),
+                            budget.in_window(),
+                            policy.max,
+                            policy.window.as_secs_f64(),
+                        );
+                        // Its ports go now: survivors' next send or receive sees it gone.
+                        remove_dead_nodes(run);
+                        slot.pending = Some((now + backoff, now, exit));
+                        continue;
+                    }
+                    None => eprintln!(
+                        "aeroloop: node {} failed ({exit}) again: restarted {} times within {} s, its restart_max — not again",
+                        slot.role,
+                        policy.max,
+                        policy.window.as_secs_f64()
+                    ),
                 }
             }
+            blame.observe(slot.role, &exit, slot.stopped, interrupted);
+            slot.exit = Some(exit);
         }
         let first_failure = blame.blamed();
         if let Some(sub) = &ticks {
@@ -308,7 +474,7 @@ pub fn launch(
                 progress(t.header.frame);
             }
         }
-        if exits.iter().all(Option::is_some) {
+        if slots.iter().all(|s| s.exit.is_some()) {
             break;
         }
         if stop_at.is_none() && (first_failure.is_some() || interrupted) {
@@ -320,15 +486,18 @@ pub fn launch(
             } else {
                 libc::SIGKILL
             };
-            for (i, (_, child)) in children.iter().enumerate() {
-                if exits[i].is_none() && (!stopped[i] || signal == libc::SIGKILL) {
+            for slot in &mut slots {
+                if slot.exit.is_none() && (!slot.stopped || signal == libc::SIGKILL) {
                     // SAFETY: kill(2) on our own, not yet reaped child: the pid cannot be reused.
                     unsafe {
-                        libc::kill(child.id() as libc::pid_t, signal);
+                        libc::kill(slot.child.id() as libc::pid_t, signal);
                     }
-                    stopped[i] = true;
+                    slot.stopped = true;
                 }
             }
+        } else if cleaned_dead.elapsed() >= CLEAN_DEAD_EVERY {
+            remove_dead_nodes(run);
+            cleaned_dead = Instant::now();
         }
         std::thread::sleep(SUPERVISE_EVERY);
     }
@@ -339,13 +508,10 @@ pub fn launch(
         let _ = std::fs::remove_dir_all(&reports);
         return Err(e);
     }
-    let nodes = children
-        .iter()
-        .zip(exits)
-        .zip(stopped)
-        .zip(usages)
-        .map(|((((role, child), exit), stopped_by_launcher), usage)| {
-            let path = report_of(*role);
+    let nodes = slots
+        .into_iter()
+        .map(|slot| {
+            let path = report_of(slot.role);
             let memory = match ProcessMemory::read(&path) {
                 Ok(m) => Some(m),
                 // A node that failed or was stopped writes none.
@@ -356,12 +522,13 @@ pub fn launch(
                 }
             };
             NodeReport {
-                role: *role,
-                pid: child.id(),
-                exit: exit.unwrap_or(NodeExit::Code(-1)),
-                stopped_by_launcher,
-                usage,
+                role: slot.role,
+                pid: slot.child.id(),
+                exit: slot.exit.unwrap_or(NodeExit::Code(-1)),
+                stopped_by_launcher: slot.stopped,
+                usage: slot.usage,
                 memory,
+                restarts: slot.restarts,
             }
         })
         .collect();
@@ -376,9 +543,55 @@ pub fn launch(
     })
 }
 
+/// Spawns the successor of `slot`'s failed process (which ended with `exit`, seen at `seen`):
+/// the dead process's ports removed first, its restart count in [`INCARNATION_ENV`].
+fn respawn(run: &RunId, slot: &mut Slot, seen: Instant, exit: &NodeExit) -> std::io::Result<()> {
+    remove_dead_nodes(run);
+    let n = slot.restarts.len() + 1;
+    slot.command.env(INCARNATION_ENV, n.to_string());
+    slot.child = slot.command.spawn()?;
+    slot.usage = None;
+    slot.restarts.push(Restart {
+        exit: exit.clone(),
+        after: seen.elapsed(),
+    });
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_restart_budget_doubles_its_backoff_and_is_spent_within_its_window_only() {
+        let policy = RestartPolicy {
+            max: 3,
+            window: Duration::from_secs(10),
+            backoff: Duration::from_millis(50),
+        };
+        let mut b = RestartBudget::new(policy);
+        let t0 = Instant::now();
+        let at = |s: u64| t0 + Duration::from_secs(s);
+        // Three failures within the window: 50, 100, 200 ms; the fourth is refused.
+        assert_eq!(b.spend(at(0)), Some(Duration::from_millis(50)));
+        assert_eq!(b.spend(at(1)), Some(Duration::from_millis(100)));
+        assert_eq!(b.spend(at(2)), Some(Duration::from_millis(200)));
+        assert_eq!(b.spend(at(3)), None);
+        assert_eq!(b.in_window(), 3);
+        // Past the window of the first (more than 10 s after it), one restart is free again,
+        // with the backoff of the second in the window.
+        assert_eq!(b.spend(at(11)), Some(Duration::from_millis(200)));
+        assert_eq!(b.spend(at(11)), None);
+        // Long after: the window is empty, the backoff is back to its start.
+        assert_eq!(b.spend(at(100)), Some(Duration::from_millis(50)));
+        // The backoff never exceeds the window.
+        let long = RestartPolicy {
+            max: 40,
+            window: Duration::from_secs(1),
+            backoff: Duration::from_millis(300),
+        };
+        assert_eq!(long.backoff_before(30), Duration::from_secs(1));
+    }
 
     #[test]
     fn a_secondary_failure_is_blamed_only_until_the_primary_is_seen() {

@@ -11,8 +11,8 @@
 use super::clock::monotonic_ns;
 use super::clock::sleep_until;
 use super::common::{
-    alarm, exit_due, inject_faults, log_window_frames, members, raise_profile, start, wait,
-    NodeContext, NodeError, JOIN_TIMEOUT,
+    alarm, exit_due, incarnation_of, inject_faults, log_window_frames, members, raise_profile,
+    start, wait, NodeContext, NodeError, JOIN_TIMEOUT,
 };
 use super::signals;
 use crate::node::HeartbeatSource;
@@ -62,6 +62,8 @@ struct Reports {
     done: [Option<u64>; NODE_ROLES.len()],
     state: [u16; NODE_ROLES.len()],
     joined: [bool; NODE_ROLES.len()],
+    /// The newest incarnation heard from per role ([`Heartbeat::incarnation`]).
+    incarnation: [u16; NODE_ROLES.len()],
 }
 
 impl Reports {
@@ -73,6 +75,16 @@ impl Reports {
             return false;
         }
         let i = from as usize;
+        if hb.incarnation < self.incarnation[i] {
+            // From the process a restart replaced, still in the queue: it says nothing of the
+            // node now.
+            return true;
+        }
+        if hb.incarnation > self.incarnation[i] {
+            // A restarted node rejoins: its frames count from its first report, as at the start.
+            self.incarnation[i] = hb.incarnation;
+            self.done[i] = None;
+        }
         self.joined[i] = true;
         self.state[i] = hb.state;
         if hb.frame_done != u64::MAX {
@@ -93,8 +105,9 @@ impl Reports {
         self.done[NodeRole::Logger as usize].map_or(0, |d| d + 1)
     }
 
-    fn failed(&self) -> Option<NodeRole> {
-        members().find(|r| self.state[*r as usize] == health::FAILED)
+    /// A node that reported failure and is not restarted by the launcher (`restarts`, per role).
+    fn failed(&self, restarts: &[bool; NODE_ROLES.len()]) -> Option<NodeRole> {
+        members().find(|r| self.state[*r as usize] == health::FAILED && !restarts[*r as usize])
     }
 }
 
@@ -183,7 +196,7 @@ impl Scheduler<'_> {
 
     /// Fails fast when a node has reported failure.
     fn check_failed(&self, frame: Option<u64>) -> Result<(), NodeError> {
-        match self.reports.failed() {
+        match self.reports.failed(&self.ctx.restarts) {
             Some(peer) => Err(NodeError::PeerFailed { peer, frame }),
             None => Ok(()),
         }
@@ -362,9 +375,20 @@ impl Scheduler<'_> {
                 );
                 self.send_event(e, k, t)?;
                 let target = super::inject::Target::Node(role);
-                if let Some(pid) = super::inject::process_of(&self.ctx.run, target) {
-                    // SAFETY: kill(2) of this run's own node process, found by run id and role.
-                    unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+                // The incarnation that went silent, never a successor already starting.
+                let silent = u32::from(self.reports.incarnation[i]);
+                for pid in super::inject::processes_for(&self.ctx.run, target) {
+                    if incarnation_of(pid).is_some_and(|n| n <= silent) {
+                        // SAFETY: kill(2) of this run's own node process, found by run id and
+                        // role.
+                        unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+                    }
+                }
+                if self.ctx.restarts[i] {
+                    // The launcher restarts it (or stops the group when its budget is spent);
+                    // its successor's frames count from its first report.
+                    self.reports.done[i] = None;
+                    continue;
                 }
                 return Err(NodeError::DeclaredFailed {
                     peer: role,
@@ -502,6 +526,7 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
             done: [None; 6],
             state: [health::STARTING; 6],
             joined: [false; 6],
+            incarnation: [0; 6],
         },
         releases: Releases::new(&ctx.topology)?,
         unlogged: VecDeque::with_capacity(ctx.log_window as usize + 1),
@@ -537,6 +562,7 @@ mod tests {
             done: [None; 6],
             state: [health::STARTING; 6],
             joined: [false; 6],
+            incarnation: [0; 6],
         };
         let mut hb = Heartbeat::blank(NodeRole::Plant);
         hb.header.schema_id = Topic::Heartbeat as u16;
@@ -556,6 +582,44 @@ mod tests {
         hb.header.source = 200;
         assert!(!r.take(NodeRole::Logger, &hb));
         assert!(!r.joined[NodeRole::Logger as usize]);
+    }
+
+    #[test]
+    fn a_restarted_nodes_frames_count_from_its_first_report_and_its_predecessors_are_ignored() {
+        use aeroloop_schemas::{Sample, Topic};
+        let mut r = Reports {
+            done: [None; 6],
+            state: [health::STARTING; 6],
+            joined: [false; 6],
+            incarnation: [0; 6],
+        };
+        let beat = |incarnation: u16, state: u16, frame_done: u64| {
+            let mut hb = Heartbeat::blank(NodeRole::Controller);
+            hb.header.schema_id = Topic::Heartbeat as u16;
+            hb.header.schema_version = Heartbeat::VERSION;
+            hb.header.flags = aeroloop_schemas::flags::VALID;
+            hb.state = state;
+            hb.frame_done = frame_done;
+            hb.incarnation = incarnation;
+            hb
+        };
+        let c = NodeRole::Controller as usize;
+        assert!(r.take(NodeRole::Controller, &beat(0, health::RUNNING, 130)));
+        assert_eq!(r.done[c], Some(130));
+        // Its successor announces itself: no frame done yet, so liveness waits for its first.
+        assert!(r.take(NodeRole::Controller, &beat(1, health::STARTING, u64::MAX)));
+        assert_eq!((r.done[c], r.incarnation[c]), (None, 1));
+        // A heartbeat of the killed process still queued says nothing of the node now.
+        assert!(r.take(NodeRole::Controller, &beat(0, health::FAILED, 140)));
+        assert_eq!((r.done[c], r.state[c]), (None, health::STARTING));
+        assert!(r.take(NodeRole::Controller, &beat(1, health::RUNNING, 150)));
+        assert_eq!(r.done[c], Some(150));
+        // A failed node stops the group unless the launcher restarts it.
+        assert!(r.take(NodeRole::Controller, &beat(1, health::FAILED, 150)));
+        let mut restarts = [false; 6];
+        assert_eq!(r.failed(&restarts), Some(NodeRole::Controller));
+        restarts[c] = true;
+        assert_eq!(r.failed(&restarts), None);
     }
 
     #[test]

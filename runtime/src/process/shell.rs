@@ -23,8 +23,8 @@ use crate::node::{Inbox, NodeRunner, Produced};
 use crate::scenario::{Corruption, OverrunPolicy, RunMode};
 use crate::time::{Topology, STEP_ROLES};
 use crate::transport::{
-    drain, publish, publishers, subscribers, update_connections, IoError, Publisher, Publishing,
-    Ringer, Subscribing, Transport, TransportError,
+    drain, publish, publishers, remove_dead_nodes, subscribers, update_connections, IoError,
+    Publisher, Publishing, Ringer, Subscribing, Transport, TransportError,
 };
 use aeroloop_schemas::{
     health, DataSample, Event, Heartbeat, Latest, NodeRole, PerTopic, SampleSink, StepCore, Tick,
@@ -225,6 +225,11 @@ fn decide(
 pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), NodeError> {
     let role = core.role();
     let transport = start(ctx, role)?;
+    if ctx.incarnation > 0 {
+        // Restarted: the process it replaces left its ports behind (its publisher slots stay
+        // taken until its stale resources are removed).
+        remove_dead_nodes(&ctx.run);
+    }
     inject_faults(ctx, role, 0, 0.0, true)?;
     let topo = &ctx.topology;
     let doorbell = transport.doorbell(role)?;
@@ -233,15 +238,28 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
     let ticks = transport.subscriber::<Tick>(NodeRole::Scheduler)?;
     let ports = Ports::new(&transport, topo, role, ctx.mode)?;
     let mut runner = NodeRunner::new(core);
+    if ctx.incarnation > 0 {
+        let backup = runner.restarted(ctx.incarnation, ctx.backup_law);
+        eprintln!(
+            "aeroloop {role}: restarted ({}), rejoining cold{}",
+            ctx.incarnation,
+            if backup { " on its backup law" } else { "" }
+        );
+    }
     let mut inbox = Inbox::for_node(topo, role);
     let deadline_off = ctx.frames.deadline_ns[role as usize];
     let overrun_policy = ctx.frames.overrun[role as usize];
 
     // Join: announce readiness until the first tick arrives (the scheduler may subscribe late, and
-    // iceoryx2 connects a late subscriber only when the publisher updates its connections).
-    send_heartbeat(&ports.heartbeat, runner.starting_heartbeat())?;
-    ports.scheduler.ring()?;
-    let mut newest: Option<Tick> = None;
+    // iceoryx2 connects a late subscriber only when the publisher updates its connections). A
+    // restarted node joins a group that is ticking already: it announces itself at the first
+    // tick it receives.
+    if ctx.incarnation == 0 {
+        send_heartbeat(&ports.heartbeat, runner.starting_heartbeat())?;
+        ports.scheduler.ring()?;
+    }
+    // The first tick received: the node has joined (a restarted one announces itself there).
+    let mut first_tick: Option<Tick> = None;
     let mut pending: Option<Pending> = None;
     // Real time: the frame that was pending when a newer one became due (resolved first).
     let mut overtaken: Option<Pending> = None;
@@ -268,7 +286,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                 .map_err(|error| NodeError::BadTick { node: role, error })?;
             // Ticks are flowing: the watchdog measures from the newest one, scheduled here or not.
             since = Instant::now();
-            newest = Some(t);
+            first_tick.get_or_insert(t);
             let own = t.runs(role) && last_scheduled.is_none_or(|f| t.header.frame > f);
             if ctx.mode == RunMode::Lockstep
                 && pending.is_some_and(|p| t.header.frame > p.tick.header.frame)
@@ -304,9 +322,15 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                 last_scheduled = Some(t.header.frame);
             }
         }
-        if !started && newest.is_some() {
-            ports.update_connections()?;
-            started = true;
+        if !started {
+            if let Some(first) = first_tick {
+                ports.update_connections()?;
+                started = true;
+                if ctx.incarnation > 0 {
+                    // Stamped for the first tick received: every step's heartbeat comes after.
+                    send_heartbeat(&ports.heartbeat, runner.rejoining_heartbeat(&first))?;
+                }
+            }
         }
         drain(&ports.inputs, &mut Received(&mut inbox))?;
         let job = if let Some(old) = overtaken.take() {

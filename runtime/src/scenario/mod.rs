@@ -41,7 +41,8 @@ pub use crate::time::network::LinkSpec;
 pub use links::validate_links;
 pub use load::{load, load_str, Loaded, LocatedValueError, ScenarioLoadError, ValueError};
 pub use sections::{
-    CatchUp, Corruption, FaultKind, FaultSection, LogDurability, NodeSection, NodesSection,
-    OverrunPolicy, RateStep, RunMode, RunSection, SchedulerSection, WaitStrategy,
-    DEFAULT_LOG_WINDOW, DEFAULT_TICK_BATCH, MAX_BASE_RATE_HZ, MAX_LOG_WINDOW, MAX_PRIORITY,
+    CatchUp, Corruption, FailureResponse, FaultKind, FaultSection, LogDurability, NodeSection,
+    NodesSection, OverrunPolicy, RateStep, RestartPolicy, RunMode, RunSection, SchedulerSection,
+    WaitStrategy, DEFAULT_LOG_WINDOW, DEFAULT_TICK_BATCH, MAX_BASE_RATE_HZ, MAX_LOG_WINDOW,
+    MAX_PRIORITY, MAX_RESTART_BACKOFF_MS, MAX_RESTART_WINDOW_S, RESTARTABLE_ROLES,
 };

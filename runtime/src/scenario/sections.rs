@@ -227,6 +227,57 @@ pub enum OverrunPolicy {
     Fault,
 }
 
+/// What the group does when a node fails (exits with an error, is killed, or is declared failed
+/// by its liveness): `[nodes.<role>] on_failure`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FailureResponse {
+    /// The group stops, the node named.
+    #[default]
+    Stop,
+    /// The launcher starts the node again (`restart_max` times within `restart_window_s`, after
+    /// `restart_backoff_ms`, doubled per restart in the window); it rejoins at the current frame,
+    /// cold, with an event. Real time only; past the budget the group stops.
+    Restart,
+}
+
+/// A node's restart budget (`[nodes.<role>] restart_max, restart_window_s, restart_backoff_ms`),
+/// like cFS HS's restart count and dora's restart policy.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RestartPolicy {
+    /// At most this many restarts within `window`.
+    pub max: u32,
+    /// The window the restarts are counted over.
+    pub window: std::time::Duration,
+    /// The wait before the first restart in the window; doubled for each further one.
+    pub backoff: std::time::Duration,
+}
+
+impl RestartPolicy {
+    /// The wait before restart number `n` of the window (0-based): `backoff · 2ⁿ`, capped at the
+    /// window.
+    #[must_use]
+    pub fn backoff_before(&self, n: u32) -> std::time::Duration {
+        self.backoff
+            .saturating_mul(1u32 << n.min(16))
+            .min(self.window)
+    }
+}
+
+/// The longest restart window, s (a day).
+pub const MAX_RESTART_WINDOW_S: f64 = 86_400.0;
+
+/// The longest wait before a restart, ms (a minute).
+pub const MAX_RESTART_BACKOFF_MS: u64 = 60_000;
+
+/// The roles a restart may be asked for: the plant is the aircraft (lost, the group stops, as for
+/// the scheduler), and the logger's restart (a new segment of the log) is not built yet.
+pub const RESTARTABLE_ROLES: [NodeRole; 3] = [
+    NodeRole::Estimator,
+    NodeRole::Controller,
+    NodeRole::Actuator,
+];
+
 /// How a node waits for its turn.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -303,6 +354,18 @@ pub struct NodeSection {
     /// than this, s — its producer lost or stopped: the node flies on with the last one it had
     /// (the controller on the last estimate); default none.
     pub input_timeout_s: Option<f64>,
+    /// What the group does when the node fails; default `stop`.
+    pub on_failure: FailureResponse,
+    /// `on_failure = "restart"`: at most this many restarts within `restart_window_s`; default 3.
+    pub restart_max: u32,
+    /// `on_failure = "restart"`: the window restarts are counted over, s; default 60.
+    pub restart_window_s: f64,
+    /// `on_failure = "restart"`: the wait before the first restart in the window, ms, doubled
+    /// for each further one; default 100.
+    pub restart_backoff_ms: u64,
+    /// The controller only: once restarted, fly the backup law — the fixed baseline, adaptation
+    /// off (said by a `backup_law` event); default false (the same law, cold).
+    pub backup_law: bool,
 }
 
 impl Default for NodeSection {
@@ -320,6 +383,11 @@ impl Default for NodeSection {
             liveness_warn_frames: None,
             liveness_fatal_frames: None,
             input_timeout_s: None,
+            on_failure: FailureResponse::default(),
+            restart_max: 3,
+            restart_window_s: 60.0,
+            restart_backoff_ms: 100,
+            backup_law: false,
         }
     }
 }
@@ -374,7 +442,46 @@ impl NodeSection {
                 ));
             }
         }
+        if self.restart_max == 0 {
+            out.push(ValueError::new(
+                join(prefix, "restart_max"),
+                "must be >= 1 restart, got 0 (on_failure = \"stop\" restarts none)",
+            ));
+        }
+        if !(self.restart_window_s.is_finite() && self.restart_window_s > 0.0)
+            || self.restart_window_s > MAX_RESTART_WINDOW_S
+        {
+            out.push(ValueError::new(
+                join(prefix, "restart_window_s"),
+                format!(
+                    "must be finite, > 0 and at most {MAX_RESTART_WINDOW_S} s, got {}",
+                    self.restart_window_s
+                ),
+            ));
+        }
+        if self.restart_backoff_ms > MAX_RESTART_BACKOFF_MS {
+            out.push(ValueError::new(
+                join(prefix, "restart_backoff_ms"),
+                format!(
+                    "must be at most {MAX_RESTART_BACKOFF_MS} ms, got {}",
+                    self.restart_backoff_ms
+                ),
+            ));
+        }
         out
+    }
+
+    /// The node's restart budget, when `on_failure = "restart"` (valid only for a section
+    /// [`NodeSection::validate`] accepts).
+    #[must_use]
+    pub fn restart_policy(&self) -> Option<RestartPolicy> {
+        (self.on_failure == FailureResponse::Restart).then(|| RestartPolicy {
+            max: self.restart_max,
+            window: std::time::Duration::from_secs_f64(
+                self.restart_window_s.clamp(1e-3, MAX_RESTART_WINDOW_S),
+            ),
+            backoff: std::time::Duration::from_millis(self.restart_backoff_ms),
+        })
     }
 
     /// Checks the node's rate schedule against the run (`base_rate_hz`, `duration_s`): times
@@ -532,6 +639,48 @@ impl NodesSection {
                     .validate_schedule(&join(prefix, r.name()), base_rate_hz, duration_s)
             })
             .collect()
+    }
+
+    /// Every node's failure response against the run's `mode`: a restart only for the
+    /// [`RESTARTABLE_ROLES`] and only in real time (in lockstep a lost node stops the run
+    /// cleanly: a restart there would break its determinism); `backup_law` only for a controller
+    /// that restarts.
+    #[must_use]
+    pub fn validate_responses(&self, prefix: &str, mode: RunMode) -> Vec<ValueError> {
+        let mut out = Vec::new();
+        for role in aeroloop_schemas::NODE_ROLES {
+            let n = self.get(role);
+            let key = |k: &str| join(&join(prefix, role.name()), k);
+            if n.on_failure == FailureResponse::Restart {
+                if !RESTARTABLE_ROLES.contains(&role) {
+                    let why = match role {
+                        NodeRole::Plant => "the plant is the aircraft: lost, the group stops",
+                        NodeRole::Scheduler => "the scheduler owns time: lost, the group stops",
+                        _ => "the logger's restart (a new segment of the log) is not built yet",
+                    };
+                    out.push(ValueError::new(
+                        key("on_failure"),
+                        format!(
+                            "\"restart\" is for the estimator, controller and actuator only: {why}"
+                        ),
+                    ));
+                } else if mode != RunMode::Realtime {
+                    out.push(ValueError::new(
+                        key("on_failure"),
+                        "\"restart\" needs [run] mode = \"realtime\": in lockstep a lost node stops the run cleanly",
+                    ));
+                }
+            }
+            if n.backup_law
+                && (role != NodeRole::Controller || n.on_failure != FailureResponse::Restart)
+            {
+                out.push(ValueError::new(
+                    key("backup_law"),
+                    "is for a controller with on_failure = \"restart\" (the law a restarted controller flies)",
+                ));
+            }
+        }
+        out
     }
 
     /// The settings of `role`, to change.

@@ -27,8 +27,8 @@ pub use attach::{quiet_iceoryx2, Transport, TransportBuilder};
 pub use error::{IoError, TransportError};
 pub use ports::{Doorbell, Publisher, Ring, Ringer, Rings, Subscriber};
 pub use run::{
-    cleanup_run, has_live_node, leftovers, newest_change_age, run_config, runs_present,
-    CleanupReport, RunId, RunIdError,
+    cleanup_run, has_live_node, leftovers, newest_change_age, remove_dead_nodes, run_config,
+    runs_present, CleanupReport, RunId, RunIdError,
 };
 pub use service::{FastIpc, QueueDepth, Svc};
 pub use sets::{

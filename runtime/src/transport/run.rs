@@ -99,21 +99,35 @@ pub struct CleanupReport {
 /// then whatever is left under the run's prefix in `/dev/shm` and the run's root directory. Call it
 /// only when no process of the run is alive.
 pub fn cleanup_run(run: &RunId) -> CleanupReport {
-    let mut report = CleanupReport::default();
-    if let Ok(cfg) = run_config(run) {
-        let _ = Node::<Svc>::list(&cfg, |state| {
-            if let NodeState::Dead(dead) = state {
-                if dead.try_remove_stale_resources().is_ok() {
-                    report.dead_nodes += 1;
-                }
-            }
-            CallbackProgression::Continue
-        });
-    }
+    let mut report = CleanupReport {
+        dead_nodes: remove_dead_nodes(run),
+        ..CleanupReport::default()
+    };
     let prefix = run.file_prefix();
     report.shm_files = remove_prefixed("/dev/shm", &prefix);
     report.root_dir_removed = std::fs::remove_dir_all(run.root_dir()).is_ok();
     report
+}
+
+/// Removes the stale resources of `run`'s dead iceoryx2 nodes (a killed process's ports, which
+/// keep their slots taken: a restarted publisher could not be made) while the rest of the run
+/// goes on; returns how many dead nodes were cleaned. iceoryx2 does this by itself only when a
+/// node is made or dropped, never on send or receive, so the launcher calls it after reaping a
+/// node and periodically, and a restarted node before it makes its ports.
+pub fn remove_dead_nodes(run: &RunId) -> usize {
+    let Ok(cfg) = run_config(run) else {
+        return 0;
+    };
+    let mut removed = 0;
+    let _ = Node::<Svc>::list(&cfg, |state| {
+        if let NodeState::Dead(dead) = state {
+            if dead.try_remove_stale_resources().is_ok() {
+                removed += 1;
+            }
+        }
+        CallbackProgression::Continue
+    });
+    removed
 }
 
 fn remove_prefixed(dir: &str, prefix: &str) -> usize {

@@ -298,6 +298,12 @@ impl AntiWindupMrac {
         self.safeguard.is_tripped()
     }
 
+    /// Adaptation off for good (the trip latched, the gains back at their initial values): the
+    /// fixed-gain loop — the backup law of a restarted controller.
+    pub fn switch_off(&mut self) {
+        self.trip();
+    }
+
     /// Back to the initial state, trip cleared.
     pub fn reset(&mut self) {
         self.reference.reset();

@@ -334,6 +334,13 @@ impl L1Controller {
         (w + t + self.kx.norm_squared() + self.kz.norm_squared()).sqrt()
     }
 
+    /// Adaptation off for good (the trip latched): the estimates stay at their initial values
+    /// and `u_ad = 0` — the backup law of a restarted controller.
+    pub fn switch_off(&mut self) {
+        self.safeguard.trip();
+        self.u_ad.fill(0.0);
+    }
+
     /// Back to the initial estimates (module docs).
     pub fn reset(&mut self) {
         self.started = false;

@@ -214,6 +214,12 @@ impl AdaptiveLaw {
         self.safeguard.is_tripped()
     }
 
+    /// Adaptation off for good (the trip latched, `u_ad = 0`): what is left is the baseline —
+    /// the backup law of a restarted controller.
+    pub fn switch_off(&mut self) {
+        let _ = self.trip();
+    }
+
     /// Back to `Θ₀`, trip cleared.
     pub fn reset(&mut self) {
         self.theta.copy_from(&self.theta0);

@@ -57,6 +57,8 @@ pub struct ScalarController {
     c_e: f64,
     c_theta: f64,
     theta: [f64; MAX_BASIS],
+    /// Whether `Θ` adapts (false: the nominal gains alone, `Θ = 0` — the backup law).
+    adapting: bool,
     /// Remembered by `command` for `advance`: `Φ`, `e`, `t`.
     phi: [f64; MAX_BASIS],
     e: f64,
@@ -83,6 +85,7 @@ impl ScalarController {
             c_e: 0.0,
             c_theta: 0.0,
             theta: [0.0; MAX_BASIS],
+            adapting: true,
             phi: [0.0; MAX_BASIS],
             e: 0.0,
             t: 0.0,
@@ -138,6 +141,19 @@ impl ScalarController {
         &self.theta[..self.n]
     }
 
+    /// Adaptation off for good: `Θ = 0` from now on, the nominal command alone (the backup law
+    /// of a restarted controller).
+    pub fn switch_off_adaptation(&mut self) {
+        self.adapting = false;
+        self.theta = [0.0; MAX_BASIS];
+    }
+
+    /// Whether `Θ` adapts.
+    #[must_use]
+    pub fn is_adapting(&self) -> bool {
+        self.adapting
+    }
+
     /// Back to `Θ = 0`, `x_m = x_m0`.
     pub fn reset(&mut self) {
         self.theta = [0.0; MAX_BASIS];
@@ -178,9 +194,11 @@ impl ScalarController {
     /// of the last [`ScalarController::command`] over `dt`. Called again without a new command,
     /// it goes on from where it stopped with `e` and `Φ` held.
     pub fn advance(&mut self, dt: f64) {
-        let s = self.c_e * self.e - self.c_theta * self.phi_dot_theta();
-        for i in 0..self.n {
-            self.theta[i] -= dt * self.phi[i] * s;
+        if self.adapting {
+            let s = self.c_e * self.e - self.c_theta * self.phi_dot_theta();
+            for i in 0..self.n {
+                self.theta[i] -= dt * self.phi[i] * s;
+            }
         }
         self.model.advance(self.t, dt);
         self.t += dt;

@@ -272,3 +272,35 @@ fn config_parses_from_toml() {
     ))
     .is_err());
 }
+
+#[test]
+fn switched_off_the_command_is_the_nominal_law_and_the_weights_stay_zero() {
+    // The backup law of a restarted controller: after adaptation is switched off the command is
+    // the nominal slow-actuator law u_c = −49 x + 10 r (the study's gains, above) however large
+    // the error, while the same controller adapting moves its weights.
+    let (mut on, mut off) = (
+        ScalarController::new(&study()).unwrap(),
+        ScalarController::new(&study()).unwrap(),
+    );
+    off.switch_off_adaptation();
+    assert!(on.is_adapting() && !off.is_adapting());
+    let dt = 1e-3;
+    for k in 0..2000 {
+        let t = k as f64 * dt;
+        let x = 0.5 + 0.3 * (3.0 * t).sin();
+        let _ = on.step(t, dt, x);
+        let out = off.step(t, dt, x);
+        let r = ReferenceConfig::default().at(t);
+        assert!(
+            (out.u_c - (-49.0 * x + 10.0 * r)).abs() < 1e-9,
+            "t = {t}: {} vs the nominal law",
+            out.u_c
+        );
+    }
+    assert!(off.weights().iter().all(|w| *w == 0.0));
+    assert!(
+        on.weights().iter().any(|w| w.abs() > 1e-3),
+        "{:?}",
+        on.weights()
+    );
+}
