@@ -4,10 +4,10 @@ use crate::scenario::Scenario;
 use crate::wiring;
 use aeroloop_runtime::log::{LogWriter, Summary};
 use aeroloop_runtime::process::common::{queue_depth, wall_now_ns};
-use aeroloop_runtime::process::launcher::{self, GroupOutcome, Member};
+use aeroloop_runtime::process::launcher::{self, GroupOutcome, Member, SchedulerWatch};
 use aeroloop_runtime::process::memory::ProcessMemory;
 use aeroloop_runtime::process::{inprocess, logger, scheduler, shell};
-use aeroloop_runtime::scenario::Loaded;
+use aeroloop_runtime::scenario::{Loaded, RunMode};
 use aeroloop_runtime::transport::RunId;
 use aeroloop_schemas::record::{schema_descriptions, LogHeader, Provenance, FORMAT_VERSION};
 use aeroloop_schemas::NodeRole;
@@ -182,7 +182,19 @@ pub fn run(loaded: &Loaded<Scenario>, opts: &RunOptions) -> anyhow::Result<RunRe
         })
         .collect();
     let depth = queue_depth(&topo, s.scheduler.log_window);
-    let outcome = launcher::launch(&run, depth, nodes, |k| bar.set_position(k + 1))?;
+    // Real time: the launcher watches the scheduler's own liveness from its ticks.
+    let watched = s.nodes.get(NodeRole::Scheduler);
+    let scheduler_watch = (s.mode(opts.realtime) == RunMode::Realtime
+        && (watched.liveness_warn_frames.is_some() || watched.liveness_fatal_frames.is_some()))
+    .then(|| SchedulerWatch {
+        period: std::time::Duration::from_nanos(topo.base_dt_ns()),
+        tick_gap_frames: topo.longest_tick_gap(),
+        warn_frames: watched.liveness_warn_frames,
+        fatal_frames: watched.liveness_fatal_frames,
+    });
+    let outcome = launcher::launch(&run, depth, nodes, scheduler_watch, |k| {
+        bar.set_position(k + 1)
+    })?;
     bar.finish_and_clear();
     Ok(RunResult {
         log,

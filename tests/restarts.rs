@@ -378,3 +378,51 @@ fn fifty_kill_restart_cycles_leak_no_process_descriptor_or_shared_memory() {
         cycles + 1
     );
 }
+
+#[test]
+fn a_hung_scheduler_is_declared_failed_by_the_launcher_and_blamed_not_a_node() {
+    // The scheduler SIGSTOPped for good: the launcher, which sees every tick, declares it failed
+    // at 50 frames without one (50 ms at 1 kHz) and stops the group — long before the nodes'
+    // watchdogs (5 s) would blame whichever of them gave up first.
+    let dir = scratch("scheduler-hung");
+    let scenario = deploy_with_duration("scalar-ocm.toml", 6.0)
+        .replace("seed = 1\n", "seed = 1\nmode = \"realtime\"\n")
+        .replace(
+            "[nodes.estimator]\n",
+            "[nodes.scheduler]\nliveness_warn_frames = 10\nliveness_fatal_frames = 50\n\n[nodes.estimator]\n",
+        );
+    assert!(scenario.contains("[nodes.scheduler]"));
+    let path = write(&dir, "scenario.toml", &scenario);
+    let guard = RunGuard::new("schh");
+    let log = dir.join("run.alog");
+    let child = spawn_ticking(&path, &guard.run, &log, 300_000);
+    let out = aeroloop()
+        .args(["inject", guard.run.as_str(), "scheduler", "stop"])
+        .output()
+        .expect("aeroloop inject runs");
+    assert!(out.status.success(), "{}", text(&out));
+    let stopped = Instant::now();
+    let out = child.wait_with_output().expect("launcher exits");
+    let down = stopped.elapsed();
+    let said = text(&out);
+    assert_eq!(out.status.code(), Some(1), "{said}");
+    assert!(
+        said.contains("aeroloop: the scheduler issued no tick for")
+            && said.contains("(liveness_fatal_frames = 50): declared failed and stopped")
+            && said.contains("node scheduler failed (killed by signal 9)"),
+        "{said}"
+    );
+    assert!(
+        !said.contains("no progress for"),
+        "no node's watchdog fired: {said}"
+    );
+    assert_clean(&guard.run);
+    // The log up to the stall is whole: every frame ticked before it is there, the tail clean.
+    let s = Summary::from_path(&log).expect("summary");
+    assert!(s.ticks > 200, "{} ticks", s.ticks);
+    assert!(s.damaged.is_empty(), "{:?}", s.damaged);
+    eprintln!(
+        "hung scheduler: the group was down {:.0} ms after SIGSTOP",
+        down.as_secs_f64() * 1e3
+    );
+}

@@ -11,6 +11,11 @@
 //! `restart_window_s`) its failure stops the group as any other. Dead nodes' stale resources are
 //! also removed every [`CLEAN_DEAD_EVERY`] while the group runs.
 //!
+//! The scheduler's own liveness is watched here, in real time ([`SchedulerWatch`]): the launcher
+//! sees every tick, and a scheduler that issues none for its `liveness_fatal_frames` is declared
+//! failed, stopped with SIGKILL and blamed — before the nodes' watchdogs fire, which would
+//! otherwise blame the first node whose patience ran out.
+//!
 //! Each child is reaped with `wait4`, which gives what the kernel counted for it — peak resident
 //! set size, context switches (wake-ups), CPU time — and each writes its steady-state allocation
 //! count to a file the launcher names ([`super::memory`]); both go into its [`NodeReport`].
@@ -204,6 +209,70 @@ pub struct Member {
     pub restart: Option<RestartPolicy>,
 }
 
+/// Real time: the scheduler's liveness as the launcher watches it, from the ticks it sees
+/// (`[nodes.scheduler] liveness_warn_frames, liveness_fatal_frames`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SchedulerWatch {
+    /// The base period.
+    pub period: Duration,
+    /// The most frames between two issued ticks (idle ticks are not issued,
+    /// `Topology::longest_tick_gap`): frames within it are not missed.
+    pub tick_gap_frames: u64,
+    /// Warn after this many frames missed.
+    pub warn_frames: Option<u32>,
+    /// Declare the scheduler failed after this many frames missed.
+    pub fatal_frames: Option<u32>,
+}
+
+impl SchedulerWatch {
+    /// The frames missed when the newest tick, of frame `last`, was due `since` ago: the frames
+    /// due since, beyond the longest gap to the next issued tick.
+    #[must_use]
+    pub fn missed(&self, since: Duration) -> u64 {
+        let due = (since.as_nanos() / self.period.as_nanos().max(1)) as u64;
+        due.saturating_sub(self.tick_gap_frames)
+    }
+}
+
+/// What the launcher knows of the scheduler's ticks (real time).
+#[derive(Debug, Default)]
+struct TickWatch {
+    /// When the newest tick was due (CLOCK_MONOTONIC ns).
+    due_ns: Option<u64>,
+    /// The run's end tick has been seen: no tick follows.
+    ended: bool,
+    warned: bool,
+}
+
+impl TickWatch {
+    fn saw(&mut self, t: &Tick) {
+        self.due_ns = Some(t.due_ns);
+        self.ended |= t.is_end();
+        if self.warned {
+            eprintln!(
+                "aeroloop: the scheduler ticks again (frame {})",
+                t.header.frame
+            );
+            self.warned = false;
+        }
+    }
+
+    /// Looks at the scheduler's liveness now: `Some(missed)` when it is to be declared failed.
+    fn check(&mut self, watch: &SchedulerWatch) -> Option<u64> {
+        let due = self.due_ns.filter(|_| !self.ended)?;
+        let since = Duration::from_nanos(super::clock::monotonic_ns().saturating_sub(due));
+        let missed = watch.missed(since);
+        if watch.fatal_frames.is_some_and(|f| missed >= u64::from(f)) {
+            return Some(missed);
+        }
+        if watch.warn_frames.is_some_and(|w| missed >= u64::from(w)) && !self.warned {
+            eprintln!("aeroloop: warning: the scheduler has issued no tick for {missed} frames");
+            self.warned = true;
+        }
+        None
+    }
+}
+
 /// What the launcher keeps of one member while the group runs.
 struct Slot {
     role: NodeRole,
@@ -346,6 +415,7 @@ pub fn launch(
     run: &RunId,
     depth: QueueDepth,
     nodes: Vec<Member>,
+    scheduler_watch: Option<SchedulerWatch>,
     mut progress: impl FnMut(u64),
 ) -> Result<GroupOutcome, LaunchError> {
     signals::install().map_err(LaunchError::Signals)?;
@@ -406,6 +476,7 @@ pub fn launch(
         None
     };
     let mut last_frame_seen = None;
+    let mut ticking = TickWatch::default();
     let mut cleaned_dead = Instant::now();
     loop {
         // Looked at before the children: a Ctrl-C reaches the whole process group, and a node that
@@ -467,16 +538,40 @@ pub fn launch(
             blame.observe(slot.role, &exit, slot.stopped, interrupted);
             slot.exit = Some(exit);
         }
-        let first_failure = blame.blamed();
         if let Some(sub) = &ticks {
             while let Ok(Some(t)) = sub.receive() {
                 last_frame_seen = Some(t.header.frame);
+                ticking.saw(&t);
                 progress(t.header.frame);
+            }
+        }
+        if let Some(watch) = scheduler_watch.filter(|_| stop_at.is_none() && !interrupted) {
+            if let Some(missed) = ticking.check(&watch) {
+                if let Some(s) = slots
+                    .iter_mut()
+                    .find(|s| s.role == NodeRole::Scheduler && s.exit.is_none())
+                {
+                    eprintln!(
+                        "aeroloop: the scheduler issued no tick for {missed} frames (liveness_fatal_frames = {}): declared failed and stopped",
+                        watch.fatal_frames.unwrap_or(0)
+                    );
+                    // SAFETY: kill(2) on our own, not yet reaped child: the pid cannot be reused.
+                    unsafe {
+                        libc::kill(s.child.id() as libc::pid_t, libc::SIGKILL);
+                    }
+                    blame.observe(
+                        NodeRole::Scheduler,
+                        &NodeExit::Signal(libc::SIGKILL),
+                        false,
+                        false,
+                    );
+                }
             }
         }
         if slots.iter().all(|s| s.exit.is_some()) {
             break;
         }
+        let first_failure = blame.blamed();
         if stop_at.is_none() && (first_failure.is_some() || interrupted) {
             stop_at = Some(Instant::now());
         }
@@ -561,6 +656,25 @@ fn respawn(run: &RunId, slot: &mut Slot, seen: Instant, exit: &NodeExit) -> std:
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_scheduler_misses_the_frames_due_beyond_the_longest_gap_between_its_ticks() {
+        let watch = SchedulerWatch {
+            period: Duration::from_millis(1),
+            tick_gap_frames: 10,
+            warn_frames: Some(5),
+            fatal_frames: Some(50),
+        };
+        // Idle ticks are not issued: ten frames without a tick are not yet late.
+        assert_eq!(watch.missed(Duration::from_micros(9_900)), 0);
+        assert_eq!(watch.missed(Duration::from_millis(10)), 0);
+        assert_eq!(watch.missed(Duration::from_millis(60)), 50);
+        let every_tick = SchedulerWatch {
+            tick_gap_frames: 1,
+            ..watch
+        };
+        assert_eq!(every_tick.missed(Duration::from_millis(51)), 50);
+    }
 
     #[test]
     fn a_restart_budget_doubles_its_backoff_and_is_spent_within_its_window_only() {
