@@ -2,7 +2,7 @@
 //! `aeroloop node` (one process of a group, started by the launcher).
 use crate::scenario::Scenario;
 use crate::wiring;
-use aeroloop_runtime::log::{LogWriter, Summary};
+use aeroloop_runtime::log::{segment_path, LogWriter, Summary};
 use aeroloop_runtime::process::common::{queue_depth, wall_now_ns};
 use aeroloop_runtime::process::launcher::{self, GroupOutcome, Member, SchedulerWatch};
 use aeroloop_runtime::process::memory::ProcessMemory;
@@ -86,7 +86,7 @@ fn progress_bar(enabled: bool, frames: u64) -> indicatif::ProgressBar {
     bar
 }
 
-/// Makes `log` ready for a run: removes a log an earlier run left there (it must not pass for
+/// Makes `log` ready for a run: removes a log (and its segments) an earlier run left there (it must not pass for
 /// this run's if the logger fails before creating its file) and checks the path can be written,
 /// so a bad path is refused with its reason before any process starts.
 pub fn prepare_log(log: &Path) -> anyhow::Result<()> {
@@ -94,6 +94,19 @@ pub fn prepare_log(log: &Path) -> anyhow::Result<()> {
         Ok(()) => {}
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
         Err(e) => return Err(e).with_context(|| format!("replacing the log {}", log.display())),
+    }
+    // The segments a restarted logger of an earlier run wrote beside it: read after the log,
+    // they would pass for this run's (the reader refuses another run's, but names it an error).
+    for n in 1.. {
+        let segment = segment_path(log, n);
+        match std::fs::remove_file(&segment) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => break,
+            Err(e) => {
+                return Err(e)
+                    .with_context(|| format!("removing the log segment {}", segment.display()))
+            }
+        }
     }
     if let Some(dir) = log.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir)

@@ -426,3 +426,81 @@ fn a_hung_scheduler_is_declared_failed_by_the_launcher_and_blamed_not_a_node() {
         down.as_secs_f64() * 1e3
     );
 }
+
+#[test]
+fn a_lost_logger_is_restarted_in_real_time_and_writes_a_new_segment_of_the_same_log() {
+    let dir = scratch("restart-logger");
+    let log = dir.join("run.alog");
+    let scenario = restarting(4.0, &["logger"], 3, 10.0, false);
+    let path = write(&dir, "scenario.toml", &scenario);
+    // A segment left beside the log by an earlier run is removed before this one starts.
+    let stale = aeroloop_runtime::log::segment_path(&log, 1);
+    std::fs::write(&stale, b"an earlier run's segment").expect("write");
+    let guard = RunGuard::new("rstg");
+    let child = spawn_ticking(&path, &guard.run, &log, 500_000);
+    assert!(
+        std::fs::metadata(&stale).map_or(true, |m| m.len() > 100),
+        "the stale segment was removed at start"
+    );
+    let old = pid_of(&guard.run, "logger").expect("the logger runs");
+    let killed_ns = kill(&guard.run, "logger");
+    successor(&guard.run, "logger", old);
+    let out = child.wait_with_output().expect("launcher exits");
+    let said = text(&out);
+    // The loop flew on: the run completes, the end frame is in the log.
+    assert!(out.status.success(), "{said}");
+    assert!(said.contains("aeroloop: node logger failed (killed by signal 9): restarting it"));
+    assert_clean(&guard.run);
+    assert!(stale.exists(), "the restarted logger's segment");
+
+    let s = Summary::from_path(&log).expect("the log and its segment read as one run");
+    assert_eq!(s.segments.len(), 2, "{:?}", s.segments);
+    let (first, second) = (&s.segments[0], &s.segments[1]);
+    let (end0, start1) = (
+        first.last_frame.expect("ticks in the first"),
+        second.first_frame.expect("ticks in the second"),
+    );
+    assert_eq!(first.first_frame, Some(0));
+    assert_eq!(second.last_frame, Some(4000), "the end frame is logged");
+    assert!(end0 < start1, "{end0} then {start1}");
+    let ticks = s
+        .streams
+        .iter()
+        .find(|st| st.topic == "tick")
+        .expect("ticks");
+    assert!(
+        ticks.first_gaps.iter().any(|g| g.after == Some(end0)
+            && g.next == start1
+            && g.cause.contains("between log segments")),
+        "{:?}",
+        ticks.first_gaps
+    );
+    // Every tick missing from the log is accounted for: the break, or skipped in real time.
+    assert!(
+        ticks
+            .first_gaps
+            .iter()
+            .all(|g| g.cause.contains("between log segments")
+                || g.cause.contains("skipped to catch up")),
+        "{:?}",
+        ticks.first_gaps
+    );
+    let restarted = events(&log, NodeRole::Logger, event_code::NODE_RESTARTED);
+    assert_eq!(restarted.len(), 1);
+    assert_eq!(restarted[0].0, start1, "said in the segment's first frame");
+    // The records of both segments come out of one reader, in frame order.
+    let frames: Vec<u64> = due_times(&log).iter().map(|(k, _)| *k).collect();
+    assert!(frames.windows(2).all(|w| w[0] < w[1]));
+    assert!(frames.contains(&end0) && frames.contains(&start1));
+    let due = due_times(&log);
+    let killed = due
+        .iter()
+        .take_while(|(_, d)| *d <= killed_ns)
+        .last()
+        .map_or(0, |(k, _)| *k);
+    eprintln!(
+        "logger SIGKILLed near frame {killed}: first segment ends at frame {end0}, the restarted \
+         logger's segment starts at {start1} ({} frames not logged)",
+        start1 - end0 - 1
+    );
+}

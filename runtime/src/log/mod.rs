@@ -69,11 +69,14 @@ mod tests;
 pub use export::{export_csv, ExportError, ExportOptions, ExportStats, ExportedFile};
 pub use frame::{Collected, Collecting, FrameLog, Logged, ReceivedAt};
 pub use network::{DelayPercentiles, LinkNetwork};
-pub use reader::{Damage, LogEntry, LogReadError, LogReader, RawEntry, Records, TailState};
+pub use reader::{
+    segment_path, Damage, LogEntry, LogReadError, LogReader, RawEntry, Records, SegmentEnd,
+    TailState,
+};
 pub use summary::{
     gap_cause, EventCount, FaultLine, FrameKeeping, Gap, LinkHop, NodeTiming, Percentiles,
-    SourceCount, StreamStats, Summary, SummaryBuilder, TopicCount, Tracking, FIRST_GAPS,
-    MAX_FAULT_LINES,
+    SegmentSummary, SourceCount, StreamStats, Summary, SummaryBuilder, TopicCount, Tracking,
+    FIRST_GAPS, MAX_FAULT_LINES, SEGMENT_BREAK,
 };
 pub use window::{FrameWindow, WindowAt};
 pub use writer::{LogAppendError, LogCreateError, LogError, LogFlushError, LogWriter};

@@ -16,6 +16,12 @@
 //!   does not understand (a newer writer) is skipped by [`LogReader::records`] and listed in
 //!   [`LogReader::damaged`]; [`LogReader::next_raw`] still yields it.
 //!
+//! - **Segments**: a log restarted mid-run (its logger lost and restarted in real time) goes on
+//!   in `<log>.seg1`, `<log>.seg2`, … ([`segment_path`]), each a log of its own with the run's
+//!   header. The reader reads them after the log as one run: a segment's end (clean, or torn
+//!   where its logger was lost) is listed in [`LogReader::segments`], a segment of another run
+//!   is refused.
+//!
 //! Nothing is skipped silently: the summary and the export carry the tail state and the damage list.
 use aeroloop_schemas::record::{
     decode_file_header, decode_record, split_record, LogHeader, RawRecord, Record, RecordError,
@@ -54,6 +60,20 @@ pub enum LogReadError {
         path: PathBuf,
         /// What is wrong with it.
         source: RecordError,
+    },
+    /// A segment after the log belongs to another run.
+    #[error(
+        "{path} is not a segment of the log {log}: it is of run {found}, the log of run {expected}"
+    )]
+    ForeignSegment {
+        /// The segment file.
+        path: PathBuf,
+        /// The log.
+        log: PathBuf,
+        /// The segment's run.
+        found: String,
+        /// The log's run.
+        expected: String,
     },
     /// Reading failed with an I/O error (not an end of file, which is a torn tail).
     #[error("cannot read the log {path} at byte {offset}: {source}")]
@@ -108,9 +128,32 @@ impl core::fmt::Display for TailState {
     }
 }
 
+/// The file of segment `n` of the log at `path`: the log itself for 0, `<path>.seg<n>` after it
+/// (what a restarted logger writes).
+#[must_use]
+pub fn segment_path(path: &Path, n: u32) -> PathBuf {
+    if n == 0 {
+        return path.to_path_buf();
+    }
+    let mut name = path.as_os_str().to_owned();
+    name.push(format!(".seg{n}"));
+    PathBuf::from(name)
+}
+
+/// How one segment of a log ended (every segment but the last: see [`LogReader::segments`]).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct SegmentEnd {
+    /// The segment's file.
+    pub path: PathBuf,
+    /// How it ends: torn where its logger was lost while writing, or clean.
+    pub tail: TailState,
+}
+
 /// Bytes in the middle of the log that were skipped.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct Damage {
+    /// The segment they are in (0: the log itself, [`segment_path`]).
+    pub segment: u32,
     /// Offset of the first skipped byte.
     pub offset: u64,
     /// How many bytes were skipped (up to the next intact record).
@@ -122,7 +165,9 @@ pub struct Damage {
 /// One decoded record and where it starts in the file.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LogEntry {
-    /// Offset of the record's frame in the file.
+    /// The segment it is in (0: the log itself, [`segment_path`]).
+    pub segment: u32,
+    /// Offset of the record's frame in the segment's file.
     pub offset: u64,
     /// The record.
     pub record: Record,
@@ -172,6 +217,11 @@ fn intact_at(buf: &[u8], at: usize) -> Option<usize> {
 #[derive(Debug)]
 pub struct LogReader {
     path: PathBuf,
+    /// The segment being read ([`segment_path`]) and its file.
+    segment: u32,
+    current: PathBuf,
+    /// How the segments before it ended.
+    ended: Vec<SegmentEnd>,
     header: LogHeader,
     input: BufReader<File>,
     file_len: u64,
@@ -196,56 +246,106 @@ fn read_full(input: &mut impl Read, buf: &mut [u8]) -> io::Result<usize> {
     Ok(got)
 }
 
+/// Opens the log file at `path` and decodes its header: the header, the file positioned after
+/// it, the file's length and the header's length.
+fn open_file(path: &Path) -> Result<(LogHeader, BufReader<File>, u64, u64), LogReadError> {
+    let file = File::open(path).map_err(|source| LogReadError::Open {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let file_len = file.metadata().map(|m| m.len()).unwrap_or(0);
+    let mut input = BufReader::with_capacity(64 * 1024, file);
+    let read_err = |source| LogReadError::Read {
+        path: path.to_path_buf(),
+        offset: 0,
+        source,
+    };
+    let mut head = vec![0u8; 16];
+    let got = read_full(&mut input, &mut head).map_err(read_err)?;
+    let n = got.min(MAGIC.len());
+    if head[..n] != MAGIC[..n] || got == 0 {
+        return Err(LogReadError::BadMagic {
+            path: path.to_path_buf(),
+        });
+    }
+    let header_err = |source| LogReadError::Header {
+        path: path.to_path_buf(),
+        source,
+    };
+    if got < 16 {
+        return Err(header_err(RecordError::Truncated {
+            needed: 16,
+            available: got,
+        }));
+    }
+    let len = u32::from_le_bytes([head[8], head[9], head[10], head[11]]) as usize;
+    if len > MAX_HEADER_LEN {
+        return Err(header_err(RecordError::TooLong(len)));
+    }
+    head.resize(16 + len, 0);
+    let got = read_full(&mut input, &mut head[16..]).map_err(read_err)?;
+    head.truncate(16 + got);
+    let (header, used) = decode_file_header(&head).map_err(header_err)?;
+    Ok((header, input, file_len, used as u64))
+}
+
 impl LogReader {
     /// Opens the log at `path` and decodes its header.
     pub fn open(path: &Path) -> Result<LogReader, LogReadError> {
-        let file = File::open(path).map_err(|source| LogReadError::Open {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let file_len = file.metadata().map(|m| m.len()).unwrap_or(0);
-        let mut input = BufReader::with_capacity(64 * 1024, file);
-        let read_err = |source| LogReadError::Read {
-            path: path.to_path_buf(),
-            offset: 0,
-            source,
-        };
-        let mut head = vec![0u8; 16];
-        let got = read_full(&mut input, &mut head).map_err(read_err)?;
-        let n = got.min(MAGIC.len());
-        if head[..n] != MAGIC[..n] || got == 0 {
-            return Err(LogReadError::BadMagic {
-                path: path.to_path_buf(),
-            });
-        }
-        let header_err = |source| LogReadError::Header {
-            path: path.to_path_buf(),
-            source,
-        };
-        if got < 16 {
-            return Err(header_err(RecordError::Truncated {
-                needed: 16,
-                available: got,
-            }));
-        }
-        let len = u32::from_le_bytes([head[8], head[9], head[10], head[11]]) as usize;
-        if len > MAX_HEADER_LEN {
-            return Err(header_err(RecordError::TooLong(len)));
-        }
-        head.resize(16 + len, 0);
-        let got = read_full(&mut input, &mut head[16..]).map_err(read_err)?;
-        head.truncate(16 + got);
-        let (header, used) = decode_file_header(&head).map_err(header_err)?;
+        let (header, input, file_len, used) = open_file(path)?;
         Ok(LogReader {
             path: path.to_path_buf(),
+            segment: 0,
+            current: path.to_path_buf(),
+            ended: Vec::new(),
             header,
             input,
             file_len,
-            offset: used as u64,
+            offset: used,
             buf: Vec::with_capacity(RECORD_PREFIX + MAX_RECORD_PAYLOAD),
             tail: None,
             damaged: Vec::new(),
         })
+    }
+
+    /// The segments read to their end before the one being read, with how each ended; empty for
+    /// a log of one segment (as every lockstep log).
+    #[must_use]
+    pub fn segments(&self) -> &[SegmentEnd] {
+        &self.ended
+    }
+
+    /// The segment being read (0: the log itself).
+    #[must_use]
+    pub fn segment(&self) -> u32 {
+        self.segment
+    }
+
+    /// At the end of a segment (`self.tail` set): goes on with the next one, if there is one.
+    fn next_segment(&mut self) -> Result<bool, LogReadError> {
+        let next = segment_path(&self.path, self.segment + 1);
+        if !next.exists() {
+            return Ok(false);
+        }
+        let (header, input, file_len, used) = open_file(&next)?;
+        if header.provenance.run_id != self.header.provenance.run_id {
+            return Err(LogReadError::ForeignSegment {
+                path: next,
+                log: self.path.clone(),
+                found: header.provenance.run_id,
+                expected: self.header.provenance.run_id.clone(),
+            });
+        }
+        let tail = self.tail.take().unwrap_or(TailState::Clean);
+        self.ended.push(SegmentEnd {
+            path: std::mem::replace(&mut self.current, next),
+            tail,
+        });
+        self.segment += 1;
+        self.input = input;
+        self.file_len = file_len;
+        self.offset = used;
+        Ok(true)
     }
 
     /// The log's header.
@@ -275,7 +375,7 @@ impl LogReader {
     /// Reads the next frame into `buf`, starting at `self.offset` (not advanced here).
     fn read_frame(&mut self) -> Result<Frame, LogReadError> {
         let io_err = |this: &Self, source| LogReadError::Read {
-            path: this.path.clone(),
+            path: this.current.clone(),
             offset: this.offset,
             source,
         };
@@ -315,7 +415,7 @@ impl LogReader {
             .seek(SeekFrom::Start(at))
             .map(|_| ())
             .map_err(|source| LogReadError::Read {
-                path: self.path.clone(),
+                path: self.current.clone(),
                 offset: at,
                 source,
             })
@@ -333,7 +433,7 @@ impl LogReader {
             chunk.resize(RESYNC_CHUNK + 2 * frame, 0);
             let got =
                 read_full(&mut self.input, &mut chunk).map_err(|source| LogReadError::Read {
-                    path: self.path.clone(),
+                    path: self.current.clone(),
                     offset: start,
                     source,
                 })?;
@@ -363,48 +463,55 @@ impl LogReader {
     }
 
     /// The next intact record, undecoded; `Ok(None)` at the end of the readable log (then
-    /// [`LogReader::tail`] says how it ends).
+    /// [`LogReader::tail`] says how it ends). The end of a segment is not the end of the log
+    /// when another segment follows.
     pub fn next_raw(&mut self) -> Result<Option<RawEntry<'_>>, LogReadError> {
-        if self.tail.is_some() {
-            return Ok(None);
-        }
-        match self.read_frame()? {
-            Frame::End => {
-                self.tail = Some(TailState::Clean);
+        loop {
+            if self.tail.is_some() {
+                if self.next_segment()? {
+                    continue;
+                }
                 return Ok(None);
             }
-            Frame::Intact => {}
-            Frame::Bad { error } => {
-                let bad_at = self.offset;
-                let Some(at) = self.resync(bad_at + 1)? else {
-                    self.torn(bad_at, &error);
-                    return Ok(None);
-                };
-                self.damaged.push(Damage {
-                    offset: bad_at,
-                    skipped_bytes: at - bad_at,
-                    reason: format!("{error}; the next intact record is at byte {at}"),
-                });
-                self.offset = at;
-                self.seek_to(at)?;
-                if !matches!(self.read_frame()?, Frame::Intact) {
-                    // resync checked this record; reading it again cannot fail but by I/O.
-                    self.torn(at, &error);
-                    return Ok(None);
+            match self.read_frame()? {
+                Frame::End => {
+                    self.tail = Some(TailState::Clean);
+                    continue;
+                }
+                Frame::Intact => {}
+                Frame::Bad { error } => {
+                    let bad_at = self.offset;
+                    let Some(at) = self.resync(bad_at + 1)? else {
+                        self.torn(bad_at, &error);
+                        continue;
+                    };
+                    self.damaged.push(Damage {
+                        segment: self.segment,
+                        offset: bad_at,
+                        skipped_bytes: at - bad_at,
+                        reason: format!("{error}; the next intact record is at byte {at}"),
+                    });
+                    self.offset = at;
+                    self.seek_to(at)?;
+                    if !matches!(self.read_frame()?, Frame::Intact) {
+                        // resync checked this record; reading it again cannot fail but by I/O.
+                        self.torn(at, &error);
+                        continue;
+                    }
                 }
             }
-        }
-        let offset = self.offset;
-        self.offset += self.buf.len() as u64;
-        let framed = &self.buf[..];
-        // read_frame checked this frame; split it again to borrow the payload.
-        match split_record(framed) {
-            Ok(raw) => Ok(Some(RawEntry {
-                offset,
-                raw,
-                framed,
-            })),
-            Err(_) => Ok(None),
+            let offset = self.offset;
+            self.offset += self.buf.len() as u64;
+            let framed = &self.buf[..];
+            // read_frame checked this frame; split it again to borrow the payload.
+            return match split_record(framed) {
+                Ok(raw) => Ok(Some(RawEntry {
+                    offset,
+                    raw,
+                    framed,
+                })),
+                Err(_) => Ok(None),
+            };
         }
     }
 
@@ -464,8 +571,15 @@ impl Iterator for Records<'_> {
                 Ok(Some(e)) => (e.offset, e.framed.len() as u64, decode_record(&e.raw)),
             };
             match decoded {
-                Ok(record) => return Some(Ok(LogEntry { offset, record })),
+                Ok(record) => {
+                    return Some(Ok(LogEntry {
+                        segment: self.reader.segment,
+                        offset,
+                        record,
+                    }))
+                }
                 Err(err) => self.reader.damaged.push(Damage {
+                    segment: self.reader.segment,
                     offset,
                     skipped_bytes: framed_len,
                     reason: err.to_string(),

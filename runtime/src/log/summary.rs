@@ -48,6 +48,10 @@ pub struct Gap {
     pub cause: String,
 }
 
+/// The cause of a stream's break between two segments of the log.
+pub const SEGMENT_BREAK: &str =
+    "not logged: between log segments (the logger was lost and restarted)";
+
 /// Why a stream's sequence broke, from what the log itself says: a repeat or a step back is the
 /// producer's (a corrupted or stale sample); ticks the scheduler skipped to catch up; samples the
 /// logger could not file (its `log_samples_lost` events name the topic); the start of the stream
@@ -293,6 +297,22 @@ pub struct Summary {
     pub tail: TailState,
     /// Records skipped in the middle of the log.
     pub damaged: Vec<Damage>,
+    /// The log's segments, in order (one unless its logger was restarted mid-run:
+    /// [`crate::log::segment_path`]); empty when the summary was not built from a file.
+    pub segments: Vec<SegmentSummary>,
+}
+
+/// One segment of a log: its file, the frames of its first and last tick, how it ends.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SegmentSummary {
+    /// The segment's file.
+    pub path: String,
+    /// The frame of its first tick record.
+    pub first_frame: Option<u64>,
+    /// The frame of its last tick record.
+    pub last_frame: Option<u64>,
+    /// How it ends (torn where its logger was lost while writing, or clean).
+    pub tail: TailState,
 }
 
 fn source_name(id: u16) -> String {
@@ -339,6 +359,8 @@ struct Stream {
     gaps: u64,
     missing: u64,
     first_gaps: Vec<Gap>,
+    /// The log segment of its last sample.
+    segment: u32,
 }
 
 /// Builds a [`Summary`] one record at a time.
@@ -361,6 +383,8 @@ pub struct SummaryBuilder {
     faults_not_listed: u64,
     /// Topics the logger said it could not file samples of.
     lost_topics: std::collections::BTreeSet<String>,
+    /// The log segment the records pushed now come from ([`SummaryBuilder::segment`]).
+    segment: u32,
     /// Sources that said they were restarted (`node_restarted`).
     restarted: std::collections::BTreeSet<u16>,
     telemetry: u64,
@@ -424,6 +448,7 @@ impl SummaryBuilder {
             faults_not_listed: 0,
             lost_topics: std::collections::BTreeSet::new(),
             restarted: std::collections::BTreeSet::new(),
+            segment: 0,
             telemetry: 0,
             e_entries: 0,
             e_sq: 0.0,
@@ -540,13 +565,20 @@ impl SummaryBuilder {
                 s.missing += h.seq - s.last - 1;
             }
             if s.first_gaps.len() < FIRST_GAPS {
+                // A break across segments is the logger's restart, whatever else happened.
+                let cause = if s.segment == self.segment {
+                    String::new()
+                } else {
+                    SEGMENT_BREAK.to_string()
+                };
                 s.first_gaps.push(Gap {
                     after: Some(s.last),
                     next: h.seq,
-                    cause: String::new(),
+                    cause,
                 });
             }
         }
+        s.segment = self.segment;
         s.samples += 1;
         s.last = h.seq;
         match record {
@@ -632,6 +664,12 @@ impl SummaryBuilder {
         }
     }
 
+    /// The records pushed from now on come from segment `n` of the log (a restarted logger's:
+    /// [`crate::log::segment_path`]); a stream's break across segments is put down to it.
+    pub fn segment(&mut self, n: u32) {
+        self.segment = n;
+    }
+
     /// The summary, given how the log ended and what was skipped in it.
     #[must_use]
     pub fn finish(self, tail: TailState, damaged: Vec<Damage>) -> Summary {
@@ -683,6 +721,9 @@ impl SummaryBuilder {
                         .map(|g| {
                             let topic = topic_name(*t);
                             let lost = self.lost_topics.contains(&topic);
+                            if !g.cause.is_empty() {
+                                return g.clone();
+                            }
                             Gap {
                                 cause: gap_cause(
                                     g.after,
@@ -759,6 +800,7 @@ impl SummaryBuilder {
             network: self.network.finish(),
             tail,
             damaged,
+            segments: Vec::new(),
         }
     }
 }
@@ -794,11 +836,47 @@ impl Summary {
         frame: u64,
     ) -> Result<Summary, LogReadError> {
         let mut b = SummaryBuilder::new(reader.header()).timing_from(frame);
+        // Per segment, the frames of its first and last tick.
+        let mut ticks: Vec<(Option<u64>, Option<u64>)> = vec![(None, None)];
         for entry in reader.records() {
-            b.push(&entry?.record);
+            let entry = entry?;
+            b.segment(entry.segment);
+            if let Record::Tick(t) = &entry.record {
+                let i = entry.segment as usize;
+                if ticks.len() <= i {
+                    ticks.resize(i + 1, (None, None));
+                }
+                let seg = &mut ticks[i];
+                seg.0.get_or_insert(t.header.frame);
+                seg.1 = Some(t.header.frame);
+            }
+            b.push(&entry.record);
         }
         let tail = reader.tail().cloned().unwrap_or(TailState::Clean);
-        Ok(b.finish(tail, reader.damaged().to_vec()))
+        let mut s = b.finish(tail.clone(), reader.damaged().to_vec());
+        let ends = reader
+            .segments()
+            .iter()
+            .map(|e| (e.path.display().to_string(), e.tail.clone()))
+            .chain([(
+                crate::log::segment_path(reader.path(), reader.segment())
+                    .display()
+                    .to_string(),
+                tail,
+            )]);
+        s.segments = ends
+            .enumerate()
+            .map(|(i, (path, tail))| {
+                let (first_frame, last_frame) = ticks.get(i).copied().unwrap_or((None, None));
+                SegmentSummary {
+                    path,
+                    first_frame,
+                    last_frame,
+                    tail,
+                }
+            })
+            .collect();
+        Ok(s)
     }
 
     /// Opens the log at `path` and summarises it.
@@ -846,12 +924,36 @@ impl Summary {
             self.wall_clock_records
         );
         let _ = writeln!(o, "tail        {}", self.tail);
+        if self.segments.len() > 1 {
+            let _ = writeln!(
+                o,
+                "segments    {} (the logger was restarted; frames between them not logged)",
+                self.segments.len()
+            );
+            let frame = |f: Option<u64>| f.map_or("-".to_string(), |f| f.to_string());
+            for (i, seg) in self.segments.iter().enumerate() {
+                let _ = writeln!(
+                    o,
+                    "            {i}: {} frames {}..{}, tail {}",
+                    seg.path,
+                    frame(seg.first_frame),
+                    frame(seg.last_frame),
+                    seg.tail
+                );
+            }
+        }
         let _ = writeln!(o, "damaged     {} places skipped", self.damaged.len());
         for d in &self.damaged {
             let _ = writeln!(
                 o,
                 "            {} bytes at byte {}: {}",
-                d.skipped_bytes, d.offset, d.reason
+                d.skipped_bytes,
+                if d.segment > 0 {
+                    format!("{} of segment {}", d.offset, d.segment)
+                } else {
+                    d.offset.to_string()
+                },
+                d.reason
             );
         }
         let _ = writeln!(o);

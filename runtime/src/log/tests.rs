@@ -669,3 +669,63 @@ fn a_sound_record_of_unknown_kind_is_skipped_and_reported() {
         .unwrap();
     assert!(det.starts_with(&frame));
 }
+
+#[test]
+fn segments_after_the_log_are_read_as_one_run_and_another_runs_segment_is_refused() {
+    let dir = tmp();
+    let path = dir.path().join("run.alog");
+    write_log(&path, "a", 1_000);
+    // A restarted logger's segment, torn where it was lost, then the last segment.
+    let seg1 = super::segment_path(&path, 1);
+    assert_eq!(seg1, dir.path().join("run.alog.seg1"));
+    let mut bytes = write_log(&seg1, "a", 2_000);
+    bytes.truncate(bytes.len() - 3);
+    std::fs::write(&seg1, &bytes).unwrap();
+    write_log(&super::segment_path(&path, 2), "a", 3_000);
+    let mut r = LogReader::open(&path).unwrap();
+    let entries = r.records().collect::<Result<Vec<_>, _>>().unwrap();
+    let per_segment = |n: u32| entries.iter().filter(|e| e.segment == n).count();
+    // Whole, torn in its last record (a wall-clock one), whole: 42, 41, 42 records.
+    assert_eq!(
+        (per_segment(0), per_segment(1), per_segment(2)),
+        (42, 41, 42)
+    );
+    assert_eq!(r.tail(), Some(&TailState::Clean));
+    let ends: Vec<_> = r.segments().iter().map(|e| e.tail.is_clean()).collect();
+    assert_eq!(ends, [true, false], "the first clean, the second torn");
+    assert!(r.damaged().is_empty(), "a torn segment end is not damage");
+    // The summary: three segments with their frames, a stream's break across them put down to
+    // the restart (the plant's heartbeats restart their sequence in each file: 4 -> 0).
+    let s = Summary::from_path(&path).unwrap();
+    assert_eq!(s.segments.len(), 3);
+    assert_eq!(
+        (s.segments[1].first_frame, s.segments[1].last_frame),
+        (Some(0), Some(3))
+    );
+    let hb = s
+        .streams
+        .iter()
+        .find(|st| st.topic == "heartbeat" && st.source == "plant")
+        .unwrap();
+    assert!(
+        hb.first_gaps
+            .iter()
+            .any(|g| g.cause == super::SEGMENT_BREAK),
+        "{:?}",
+        hb.first_gaps
+    );
+    assert!(s.render_table().contains("segments    3"));
+    // A segment of another run is not read as this one's.
+    write_log(&super::segment_path(&path, 3), "b", 4_000);
+    let mut r = LogReader::open(&path).unwrap();
+    let err = r
+        .records()
+        .find_map(Result::err)
+        .expect("the foreign segment is refused");
+    assert!(
+        err.to_string()
+            .contains("run.alog.seg3 is not a segment of the log")
+            && err.to_string().contains("of run b, the log of run a"),
+        "{err}"
+    );
+}

@@ -693,22 +693,35 @@ fn heartbeat_of(
 pub struct HeartbeatSource {
     seq: Sequences,
     counts: Counters,
+    /// Carried by every heartbeat ([`Heartbeat::incarnation`]).
+    incarnation: u16,
 }
 
 impl HeartbeatSource {
+    /// A source whose heartbeats say the process was restarted `incarnation` times.
+    #[must_use]
+    pub fn restarted(incarnation: u32) -> Self {
+        HeartbeatSource {
+            incarnation: u16::try_from(incarnation).unwrap_or(u16::MAX),
+            ..HeartbeatSource::default()
+        }
+    }
+
     /// A heartbeat of `role` in `state` for `frame_done` (u64::MAX before the first frame).
     pub fn beat(&mut self, role: NodeRole, state: u16, frame_done: u64, time_ns: i64) -> Heartbeat {
         if frame_done != u64::MAX {
             self.counts.steps += 1;
         }
-        heartbeat_of(
+        let mut hb = heartbeat_of(
             role,
             &mut self.seq,
             state,
             frame_done,
             &self.counts,
             time_ns,
-        )
+        );
+        hb.incarnation = self.incarnation;
+        hb
     }
 
     /// An event of `role`, stamped for `frame` with this source's event sequence.

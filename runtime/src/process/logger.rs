@@ -9,15 +9,22 @@
 //! and rings the scheduler — so a frame acknowledged to the scheduler survives a SIGKILL of the
 //! logger. Whenever it stops — at the end, on SIGTERM from the launcher, on an error — it writes
 //! every complete frame it holds and flushes, so a failed run leaves a readable log of them.
+//!
+//! A logger restarted in real time (`[nodes.logger] on_failure = "restart"`) writes a new segment
+//! of the same log ([`segment_path`]) from the first tick it receives, and says
+//! `node_restarted` in its first frame; the frames while no logger ran are not in the log, and
+//! the reader reads the segments as one run.
 use super::clock::monotonic_ns;
 use super::common::{
     alarm, inject_faults, log_window_frames, members, patience, raise_profile, send_heartbeat,
     start, wait, NodeContext, NodeError,
 };
-use crate::log::{FrameLog, FrameWindow, LogError, LogWriter, Logged};
+use crate::log::{segment_path, FrameLog, FrameWindow, LogError, LogWriter, Logged};
 use crate::node::HeartbeatSource;
 use crate::scenario::{LogDurability, RunMode};
-use crate::transport::{drain, subscribers, IoError, Publisher, Ringer, Subscriber, Subscribing};
+use crate::transport::{
+    drain, remove_dead_nodes, subscribers, IoError, Publisher, Ringer, Subscriber, Subscribing,
+};
 use aeroloop_schemas::record::{LogHeader, RecordEncoder};
 use aeroloop_schemas::{
     event_code, health, severity, Event, Heartbeat, NodeRole, PerTopic, Tick, Topic, Validate,
@@ -87,6 +94,8 @@ struct Logger<'a> {
     lost_logged: [u64; Topic::ALL.len() + 1],
     /// Records the encoder could not encode, already written to the log as an event.
     unencoded_logged: u64,
+    /// A restarted logger: its restart count, said in the first frame it writes.
+    restart_event: Option<u32>,
 }
 
 /// What one pass over the queues came to.
@@ -211,6 +220,16 @@ impl Logger<'_> {
                 self.window.push_own(e, now);
             }
         }
+        if let Some(n) = self.restart_event.take() {
+            let e = Event::new(
+                severity::WARNING,
+                event_code::NODE_RESTARTED,
+                f64::from(n),
+                "restarted: new log segment",
+            );
+            let e = self.beats.event(role, e, k, tick.header.sample_time_ns);
+            self.window.push_own(e, now);
+        }
         // Records of earlier frames the encoder could not encode are said in this one.
         let unencoded = self.enc.unencoded();
         if unencoded > self.unencoded_logged {
@@ -282,18 +301,24 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
     let role = NodeRole::Logger;
     let transport = start(ctx, role)?;
     inject_faults(ctx, role, 0, 0.0, true)?;
-    let writer = LogWriter::create(path, header).map_err(LogError::from)?;
+    if ctx.incarnation > 0 {
+        // Restarted: the process it replaces left its ports behind.
+        remove_dead_nodes(&ctx.run);
+    }
+    let path = segment_path(path, ctx.incarnation);
+    let writer = LogWriter::create(&path, header).map_err(LogError::from)?;
     let mut logger = Logger {
         ctx,
         writer,
         window: FrameWindow::new(log_window_frames(&ctx.topology, ctx.log_window) as usize),
         ticks: VecDeque::with_capacity(ctx.log_window as usize + 2),
-        beats: HeartbeatSource::default(),
+        beats: HeartbeatSource::restarted(ctx.incarnation),
         enc: RecordEncoder::with_capacity(64 * 1024),
         unreported: None,
         latest_done: [None; NODE_ROLES.len()],
         lost_logged: [0; Topic::ALL.len() + 1],
         unencoded_logged: 0,
+        restart_event: (ctx.incarnation > 0).then_some(ctx.incarnation),
     };
     let result = (|| {
         let doorbell = transport.doorbell(role)?;
@@ -315,7 +340,10 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
             scheduler: transport.ringer(NodeRole::Scheduler)?,
         };
         let starting = logger.beats.beat(role, health::STARTING, u64::MAX, 0);
-        logger.window.push_own(starting, monotonic_ns());
+        if ctx.incarnation == 0 {
+            // Frame 0's: a restarted logger's segment starts at the first tick it receives.
+            logger.window.push_own(starting, monotonic_ns());
+        }
         send_heartbeat(&ports.heartbeat, starting)?;
         ports.scheduler.ring()?;
         let mut since = Instant::now();

@@ -271,11 +271,12 @@ pub const MAX_RESTART_WINDOW_S: f64 = 86_400.0;
 pub const MAX_RESTART_BACKOFF_MS: u64 = 60_000;
 
 /// The roles a restart may be asked for: the plant is the aircraft (lost, the group stops, as for
-/// the scheduler), and the logger's restart (a new segment of the log) is not built yet.
-pub const RESTARTABLE_ROLES: [NodeRole; 3] = [
+/// the scheduler). A restarted logger writes a new segment of the same log.
+pub const RESTARTABLE_ROLES: [NodeRole; 4] = [
     NodeRole::Estimator,
     NodeRole::Controller,
     NodeRole::Actuator,
+    NodeRole::Logger,
 ];
 
 /// How a node waits for its turn.
@@ -653,15 +654,15 @@ impl NodesSection {
             let key = |k: &str| join(&join(prefix, role.name()), k);
             if n.on_failure == FailureResponse::Restart {
                 if !RESTARTABLE_ROLES.contains(&role) {
-                    let why = match role {
-                        NodeRole::Plant => "the plant is the aircraft: lost, the group stops",
-                        NodeRole::Scheduler => "the scheduler owns time: lost, the group stops",
-                        _ => "the logger's restart (a new segment of the log) is not built yet",
+                    let why = if role == NodeRole::Plant {
+                        "the plant is the aircraft: lost, the group stops"
+                    } else {
+                        "the scheduler owns time: lost, the group stops"
                     };
                     out.push(ValueError::new(
                         key("on_failure"),
                         format!(
-                            "\"restart\" is for the estimator, controller and actuator only: {why}"
+                            "\"restart\" is for the estimator, controller, actuator and logger only: {why}"
                         ),
                     ));
                 } else if mode != RunMode::Realtime {
