@@ -246,9 +246,11 @@ struct CleanArgs {
 struct InjectArgs {
     /// The run id of the running group (`aeroloop run --run-id`, or the one it printed).
     run: String,
-    /// Whom: a node (plant, estimator, controller, actuator, logger, scheduler) or `launcher`.
+    /// Whom: a node (plant, estimator, controller, actuator, logger, scheduler), `launcher`, or a
+    /// link TOPIC:CONSUMER (e.g. actuator_command:actuator).
     node: String,
-    /// The fault: kill, term, stop, stop:DURATION (e.g. stop:300ms, stop:1.5s), cont.
+    /// The fault: kill, term, stop, stop:DURATION (e.g. stop:300ms, stop:1.5s), cont; for a link
+    /// cut:DURATION.
     fault: String,
 }
 
@@ -979,9 +981,16 @@ fn inject(args: &InjectArgs) -> ExitCode {
                 .continued_ns
                 .map(|c| format!(", SIGCONT at monotonic {c} ns"))
                 .unwrap_or_default();
+            let pid = done
+                .pid
+                .map_or_else(|| "by its scheduler".to_string(), |p| format!("pid {p}"));
+            let recorded = match &done.recorded {
+                Ok(k) => format!("recorded in the log at frame {k}"),
+                Err(why) => format!("not recorded in the log: {why}"),
+            };
             println!(
-                "injected {} into {target} of run {run} (pid {}) at monotonic {} ns{cont}",
-                args.fault, done.pid, done.sent_ns
+                "injected {} into {target} of run {run} ({pid}) at monotonic {} ns{cont}; {recorded}",
+                args.fault, done.sent_ns
             );
             ExitCode::SUCCESS
         }

@@ -221,7 +221,7 @@ fn a_controller_stopped_from_outside_in_real_time_sends_the_actuator_to_its_safe
 
 #[test]
 fn inject_refuses_a_run_node_or_fault_that_is_not_one() {
-    let cases: [(&[&str], &str); 4] = [
+    let cases: [(&[&str], &str); 9] = [
         (
             &["no-such-run", "controller", "kill"],
             "no process of run `no-such-run`",
@@ -232,6 +232,26 @@ fn inject_refuses_a_run_node_or_fault_that_is_not_one() {
             "`fast` is not a duration",
         ),
         (&["Bad Id", "controller", "kill"], "run id `Bad Id`"),
+        (
+            &["no-such-run", "sensors:pilot", "cut:1s"],
+            "link `sensors:pilot`: unknown consumer `pilot`",
+        ),
+        (
+            &["no-such-run", "sensor:estimator", "cut:1s"],
+            "link `sensor:estimator`: unknown topic `sensor`",
+        ),
+        (
+            &["no-such-run", "sensors:estimator", "kill"],
+            "`kill` cannot be injected into sensors:estimator",
+        ),
+        (
+            &["no-such-run", "controller", "cut:1s"],
+            "`cut:1000ms` cannot be injected into controller",
+        ),
+        (
+            &["no-such-run", "sensors:estimator", "cut:1s"],
+            "no process of run `no-such-run`",
+        ),
     ];
     for (args, said) in cases {
         let out = aeroloop()
@@ -483,5 +503,85 @@ cut = [{ from_s = 3.0, until_s = 4.0 }]
             .any(|f| f.name == "input_stale" && f.source == "controller" && f.frame == 3050),
         "{:?}",
         s.faults
+    );
+}
+
+#[test]
+fn a_link_cut_from_outside_is_recorded_and_the_actuator_goes_safe_then_back() {
+    // Real time, 1 kHz: `aeroloop inject RUN actuator_command:actuator cut:200ms` — the
+    // scheduler records it and its ticks release nothing on that link for 200 frames; the
+    // actuator holds, goes safe once the newest command is 50 ms old, and comes back after. A
+    // signal injected after it is recorded too, before it is sent.
+    let dir = scratch("inject-cut");
+    let scenario = deploy_with_duration("scalar-ocm.toml", 4.0)
+        .replace("seed = 1\n", "seed = 1\nmode = \"realtime\"\n")
+        .replace(
+            "u0 = 0.0\n",
+            "u0 = 0.0\ncommand_timeout = { timeout_s = 0.05, safe_command = [0.25] }\n",
+        );
+    let path = write(&dir, "scenario.toml", &scenario);
+    let guard = RunGuard::new("icut");
+    let log = dir.join("run.alog");
+    let child = spawn_ticking(&path, &guard.run, &log, 500_000);
+    let inject = |target: &str, fault: &str| {
+        let out = aeroloop()
+            .args(["inject", guard.run.as_str(), target, fault])
+            .output()
+            .expect("aeroloop inject runs");
+        assert!(out.status.success(), "{}", text(&out));
+        let said = text(&out);
+        assert!(said.contains("recorded in the log at frame"), "{said}");
+        number_after(&said, "recorded in the log at frame")
+    };
+    let cut_at = inject("actuator_command:actuator", "cut:200ms");
+    let stop_at = inject("controller", "stop:20ms");
+    let out = child.wait_with_output().expect("launcher exits");
+    assert!(out.status.success(), "{}", text(&out));
+    assert_clean(&guard.run);
+
+    let injected = events_of(&log, NodeRole::Scheduler, event_code::FAULT_INJECTED);
+    assert_eq!(
+        injected,
+        [
+            (cut_at, 0.2, "cut actuator_command:actuator".to_string()),
+            (stop_at, 0.02, "stop:20ms controller".to_string())
+        ]
+    );
+    // The link releases nothing from the cut's first frame for 200 frames, then again.
+    let link = link_of(&log, Topic::ActuatorCommand, NodeRole::Actuator);
+    let during: Vec<_> = link
+        .iter()
+        .filter(|(k, _)| (cut_at..cut_at + 200).contains(k))
+        .collect();
+    assert!(during.len() > 150, "{} ticks in the cut", during.len());
+    assert!(during.iter().all(|(_, l)| l.released().is_none()
+        && [link_status::LOST, link_status::HELD].contains(&l.status)));
+    assert!(link
+        .iter()
+        .any(|(k, l)| *k >= cut_at + 200 && l.released().is_some()));
+    let safe = actuator_events(&log, event_code::SAFE_STATE);
+    let restored = actuator_events(&log, event_code::COMMAND_RESTORED);
+    assert!(
+        !safe.is_empty() && !restored.is_empty(),
+        "{safe:?} {restored:?}"
+    );
+    assert!(
+        cut_at < safe[0].0 && safe[0].0 < cut_at + 200 && cut_at + 200 <= restored[0].0,
+        "cut at {cut_at}, safe at {}, restored at {}",
+        safe[0].0,
+        restored[0].0
+    );
+    assert!(positions(&log).iter().all(|(_, u)| u.is_finite()));
+    let s = Summary::from_path(&log).expect("summary");
+    assert!(s
+        .faults
+        .iter()
+        .any(|f| f.name == "fault_injected" && f.source == "scheduler"));
+    eprintln!(
+        "link cut injected at frame {cut_at}: actuator safe at {} (+{}), restored at {} (+{})",
+        safe[0].0,
+        safe[0].0 - cut_at,
+        restored[0].0,
+        restored[0].0 - cut_at
     );
 }

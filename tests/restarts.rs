@@ -468,13 +468,23 @@ fn a_lost_logger_is_restarted_in_real_time_and_writes_a_new_segment_of_the_same_
         .iter()
         .find(|st| st.topic == "tick")
         .expect("ticks");
-    assert!(
-        ticks.first_gaps.iter().any(|g| g.after == Some(end0)
-            && g.next == start1
-            && g.cause.contains("between log segments")),
-        "{:?}",
-        ticks.first_gaps
-    );
+    // The break between the segments, where the first gaps list it (a loaded machine may fill
+    // the list with real-time skips before it), is put down to the restart.
+    if let Some(g) = ticks.first_gaps.iter().find(|g| g.after == Some(end0)) {
+        assert_eq!(g.next, start1);
+        assert!(g.cause.contains("between log segments"), "{g:?}");
+    }
+    // The tick records on either side of the break come from the two files.
+    let mut reader = LogReader::open(&log).expect("log");
+    let segment_of = |frame: u64, reader: &mut LogReader| {
+        reader
+            .records()
+            .map(|e| e.expect("record"))
+            .find(|e| matches!(e.record, Record::Tick(t) if t.header.frame == frame))
+            .map(|e| e.segment)
+    };
+    assert_eq!(segment_of(end0, &mut reader), Some(0));
+    assert_eq!(segment_of(start1, &mut reader), Some(1));
     // Every tick missing from the log is accounted for: the break, or skipped in real time.
     assert!(
         ticks

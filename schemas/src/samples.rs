@@ -630,6 +630,10 @@ pub mod event_code {
     /// A fault response, from a restarted controller at its first step: it flies its backup
     /// law — the fixed baseline, adaptation off (`[nodes.controller] backup_law`).
     pub const BACKUP_LAW: u32 = 22;
+    /// From the scheduler: an operator injected a fault from outside (`aeroloop inject`),
+    /// recorded at the frame about to be released; the text says what (`kill controller`,
+    /// `cut actuator_command:actuator`), `value` for how long, seconds (0: no duration).
+    pub const FAULT_INJECTED: u32 = 23;
 }
 
 /// Capacity of an event's text.

@@ -347,6 +347,7 @@ fn event_name(code: u32) -> String {
         event_code::INPUT_FRESH => "input_fresh".into(),
         event_code::NODE_RESTARTED => "node_restarted".into(),
         event_code::BACKUP_LAW => "backup_law".into(),
+        event_code::FAULT_INJECTED => "fault_injected".into(),
         other => format!("code {other}"),
     }
 }

@@ -18,7 +18,7 @@ use super::signals;
 use crate::node::HeartbeatSource;
 use crate::scenario::{CatchUp, RunMode};
 use crate::time::{Releases, Topology, STEP_ROLES};
-use crate::transport::{Doorbell, Publisher, Ring, Ringer, Subscriber};
+use crate::transport::{CommandServer, Doorbell, Publisher, Ring, Ringer, Subscriber};
 use aeroloop_schemas::{
     event_code, health, severity, Event, Heartbeat, NodeRole, Tick, Validate, NODE_ROLES,
 };
@@ -170,6 +170,9 @@ struct Scheduler<'a> {
     stamps: HeartbeatSource,
     /// Real time: per role, whether it was warned of as late (and not back since).
     late: [bool; NODE_ROLES.len()],
+    /// The run's command channel (`aeroloop inject`); `None` when it could not be opened (the
+    /// run goes on without it, said at start).
+    commands: Option<CommandServer>,
 }
 
 impl Scheduler<'_> {
@@ -306,6 +309,8 @@ impl Scheduler<'_> {
                     }
                     self.make_room(f)?;
                 }
+                let mut tick = tick;
+                self.serve_commands(&mut tick)?;
                 self.release(tick, 0, 0)?;
                 frames.push(f);
                 next = None;
@@ -418,6 +423,64 @@ impl Scheduler<'_> {
         Ok(())
     }
 
+    /// Answers the operator's requests that came in (`aeroloop inject`), about to release `tick`:
+    /// each is recorded as a `fault_injected` event of this frame — a signal the operator is
+    /// about to send, or a link cut, which starts with this tick — and answered with the frame,
+    /// or refused with why.
+    fn serve_commands(&mut self, tick: &mut Tick) -> Result<(), NodeError> {
+        let Some(server) = self.commands.take() else {
+            return Ok(());
+        };
+        let ctx = self.ctx;
+        let topo = &ctx.topology;
+        let k = tick.header.frame;
+        let mut recorded: Vec<Event> = Vec::new();
+        let served = server.serve(|request| {
+            let mut answer = *request;
+            answer.header.frame = k;
+            let text = request.text();
+            let cut = text.strip_prefix("cut ").map(|link| {
+                let found = link.split_once(':').and_then(|(topic, consumer)| {
+                    topo.links()
+                        .iter()
+                        .position(|l| l.topic.name() == topic && l.consumer.name() == consumer)
+                });
+                (link, found)
+            });
+            let ok = match cut {
+                Some((link, None)) => {
+                    answer.text = Event::new(0, 0, 0.0, &format!("no link {link}")).text;
+                    false
+                }
+                Some((_, Some(i))) => {
+                    let dt = topo.base_dt_ns() as f64 * 1e-9;
+                    let frames = (request.value / dt).ceil().max(1.0) as u64;
+                    self.releases.cut(i, k, k.saturating_add(frames));
+                    true
+                }
+                None => true,
+            };
+            answer.value = if ok { 1.0 } else { 0.0 };
+            if ok {
+                recorded.push(Event::new(
+                    severity::WARNING,
+                    event_code::FAULT_INJECTED,
+                    request.value,
+                    text,
+                ));
+            }
+            answer
+        });
+        self.commands = Some(server);
+        served?;
+        self.releases.apply_cuts(tick);
+        let t = topo.time_ns(k);
+        for e in recorded {
+            self.send_event(e, k, t)?;
+        }
+        Ok(())
+    }
+
     fn send_event(&mut self, e: Event, k: u64, time_ns: i64) -> Result<(), NodeError> {
         let mut e = self.stamps.event(NodeRole::Scheduler, e, k, time_ns);
         e.header.publish_ns = monotonic_ns();
@@ -471,6 +534,7 @@ impl Scheduler<'_> {
             }
             self.drain()?;
             self.check_failed(Some(k))?;
+            self.serve_commands(&mut tick)?;
             self.release(tick, due, skipped)?;
             self.watch_liveness(k)?;
             plan.clear();
@@ -537,6 +601,13 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
         events: transport.publisher(role)?,
         stamps: HeartbeatSource::default(),
         late: [false; NODE_ROLES.len()],
+        commands: match transport.command_server() {
+            Ok(s) => Some(s),
+            Err(e) => {
+                eprintln!("aeroloop scheduler: warning: {e}: aeroloop inject cannot record or cut links in this run");
+                None
+            }
+        },
     };
     let _alarm = alarm(ctx, role)?;
     raise_profile(ctx, role)?;

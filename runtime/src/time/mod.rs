@@ -7,7 +7,7 @@ pub mod network;
 mod releases;
 mod topology;
 
-pub use releases::Releases;
+pub use releases::{Releases, MAX_INJECTED_CUTS};
 pub use topology::{
     standard_links, Link, RateChange, Topology, TopologyError, MAX_FRAMES, MAX_HISTORY, STEP_ROLES,
 };

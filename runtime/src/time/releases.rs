@@ -17,6 +17,11 @@
 //! real-time skips, not idle ones, so `frame − seq` is the idle count) — and every mode leaves out
 //! the same ticks.
 //!
+//! A link may also be cut while the run goes on ([`Releases::cut`], `aeroloop inject RUN
+//! TOPIC:CONSUMER cut:DURATION`): for the cut's frames the tick says the link lost its frame,
+//! modelled or not, and its consumer holds the last one it had — the model, if any, is stepped on
+//! underneath, so the network's course after the cut is as it would have been.
+//!
 //! Design decision: the releases are computed where the ticks are made and sent in the tick,
 //! rather than by each consumer from the same models. Consumers could compute them too — the
 //! models are pure — but then every process would have to step every model on every tick, even
@@ -24,7 +29,10 @@
 //! says what the network did, which is also what the log records.
 use super::network::{LinkBuildError, LinkModel};
 use super::Topology;
-use aeroloop_schemas::{link_status, LinkRelease, Tick, LINK_MODELLED};
+use aeroloop_schemas::{link_status, LinkRelease, Tick, LINK_MODELLED, NO_RELEASE};
+
+/// The most cuts injected while running that are kept at once (the oldest gives way).
+pub const MAX_INJECTED_CUTS: usize = 8;
 
 /// The link models of a run, stepped tick by tick: see the module doc.
 ///
@@ -39,6 +47,8 @@ pub struct Releases {
     next: u64,
     /// Ticks [`Releases::issue`] found idle so far.
     idle: u64,
+    /// Cuts injected while running: (link index, first frame, first frame after).
+    cuts: Vec<(usize, u64, u64)>,
 }
 
 impl Releases {
@@ -58,7 +68,47 @@ impl Releases {
             models,
             next: 0,
             idle: 0,
+            cuts: Vec::with_capacity(MAX_INJECTED_CUTS),
         })
+    }
+
+    /// Cuts link `link` (its index in the topology's link table) for the frames `from..until`:
+    /// each of their ticks says it lost its frame ([`Releases::apply_cuts`]). Cuts that have
+    /// ended are forgotten; past [`MAX_INJECTED_CUTS`] at once the oldest gives way. Never
+    /// allocates.
+    pub fn cut(&mut self, link: usize, from: u64, until: u64) {
+        let now = self.next;
+        self.cuts.retain(|&(_, _, u)| u > now);
+        if self.cuts.len() == MAX_INJECTED_CUTS {
+            self.cuts.remove(0);
+        }
+        self.cuts.push((link, from, until));
+    }
+
+    /// Marks in `t` every link cut at its frame as releasing nothing ([`Releases::cut`]): lost
+    /// where a new frame was due, held otherwise; ticks
+    /// from [`Releases::tick`] have it done already.
+    pub fn apply_cuts(&self, t: &mut Tick) {
+        let k = t.header.frame;
+        for &(i, from, until) in &self.cuts {
+            if from <= k && k < until {
+                if let Some(l) = t.links.get_mut(i) {
+                    // Lost where a new frame was due, held between (as a modelled cut says).
+                    let status = if l.status == link_status::NEW {
+                        link_status::LOST
+                    } else {
+                        link_status::HELD
+                    };
+                    *l = LinkRelease {
+                        status,
+                        link_flags: LINK_MODELLED,
+                        frame: NO_RELEASE,
+                        delay_ticks: 0,
+                        ..*l
+                    };
+                }
+            }
+        }
     }
 
     /// The tick of frame `k` if it is needed, `None` for an idle one (see the module doc): its
@@ -97,6 +147,7 @@ impl Releases {
         let mut t = topology.tick(k);
         if !self.any() {
             self.next = k + 1;
+            self.apply_cuts(&mut t);
             return t;
         }
         debug_assert!(k >= self.next, "ticks are issued in order");
@@ -125,6 +176,7 @@ impl Releases {
             }
             self.next = at + 1;
         }
+        self.apply_cuts(&mut t);
         t
     }
 }
@@ -172,6 +224,54 @@ mod tests {
                     x.topic,
                     x.consumer
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn a_cut_link_releases_nothing_for_its_frames_lost_where_a_frame_was_due() {
+        // The controller at 100 Hz: its command is new every 10th tick, held between.
+        let topo = topology([1, 1, 1, 10, 1, 1]);
+        let i = topo
+            .links()
+            .iter()
+            .position(|l| l.topic == Topic::ActuatorCommand && l.consumer == NodeRole::Actuator)
+            .unwrap();
+        for with_model in [false, true] {
+            let topo = if with_model {
+                let spec = LinkSpec::ideal(Topic::Sensors, NodeRole::Estimator);
+                topo.clone().with_network(vec![plan(&spec)], 1).unwrap()
+            } else {
+                topo.clone()
+            };
+            let (mut cut, mut plain) =
+                (Releases::new(&topo).unwrap(), Releases::new(&topo).unwrap());
+            for k in 0..40u64 {
+                if k == 12 {
+                    cut.cut(i, 12, 32);
+                }
+                let (a, b) = (cut.tick(&topo, k), plain.tick(&topo, k));
+                if (12..32).contains(&k) {
+                    let l = a.links[i];
+                    assert_eq!(l.released(), None, "tick {k}");
+                    let due = b.links[i].status == link_status::NEW;
+                    assert_eq!(
+                        l.status,
+                        if due {
+                            link_status::LOST
+                        } else {
+                            link_status::HELD
+                        },
+                        "tick {k}"
+                    );
+                    assert!(l.modelled());
+                    // Every other link is as it was.
+                    for j in (0..topo.links().len()).filter(|j| *j != i) {
+                        assert_eq!(a.links[j], b.links[j]);
+                    }
+                } else {
+                    assert_eq!(a, b, "tick {k}: outside the cut nothing changes");
+                }
             }
         }
     }

@@ -1,11 +1,12 @@
 //! One process's attachment to a run ([`Transport`], made by [`TransportBuilder`]): an iceoryx2
 //! node, and the one place every port of the run is built, so that every service gets the same
 //! quality of service and a name that carries the run id (`aeroloop/<run id>/<topic>`).
+use super::command::{CommandClient, CommandServer};
 use super::error::TransportError;
 use super::ports::{Doorbell, Publisher, Ringer, Subscriber};
 use super::run::{run_config, RunId};
 use super::service::{QueueDepth, Svc};
-use aeroloop_schemas::{NodeRole, Sample, Topic};
+use aeroloop_schemas::{Event, NodeRole, Sample, Topic};
 use iceoryx2::node::{Node, NodeBuilder};
 use iceoryx2::prelude::{NodeName, ServiceName};
 use iceoryx2::signal_handling_mode::SignalHandlingMode;
@@ -15,6 +16,10 @@ use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 pub fn quiet_iceoryx2() {
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
 }
+
+/// The run's command channel's service: an [`Event`] each way.
+type CommandFactory =
+    iceoryx2::service::port_factory::request_response::PortFactory<Svc, Event, (), Event, ()>;
 
 /// One process's attachment to a run: an iceoryx2 node and the builder of every port.
 pub struct Transport {
@@ -163,6 +168,50 @@ impl Transport {
                 source,
             })?;
         Ok(Subscriber { port, service })
+    }
+
+    fn command_service(&self) -> Result<(CommandFactory, String), TransportError> {
+        let service = format!("aeroloop/{}/command", self.run);
+        let name = service_name(&service)?;
+        let factory = self
+            .node
+            .service_builder(&name)
+            .request_response::<Event, Event>()
+            .max_servers(1)
+            .max_clients(4)
+            .max_nodes(16)
+            .open_or_create()
+            .map_err(|source| TransportError::RequestResponse {
+                service: service.clone(),
+                source,
+            })?;
+        Ok((factory, service))
+    }
+
+    /// The scheduler's end of the run's command channel ([`CommandServer`]).
+    pub fn command_server(&self) -> Result<CommandServer, TransportError> {
+        let (f, service) = self.command_service()?;
+        let port = f
+            .server_builder()
+            .create()
+            .map_err(|source| TransportError::Server {
+                service: service.clone(),
+                source,
+            })?;
+        Ok(CommandServer { port, service })
+    }
+
+    /// An operator's end of the run's command channel ([`CommandClient`]).
+    pub fn command_client(&self) -> Result<CommandClient, TransportError> {
+        let (f, service) = self.command_service()?;
+        let port = f
+            .client_builder()
+            .create()
+            .map_err(|source| TransportError::Client {
+                service: service.clone(),
+                source,
+            })?;
+        Ok(CommandClient { port, service })
     }
 
     fn doorbell_service(

@@ -12,6 +12,9 @@ use iceoryx2::port::{ReceiveError, SendError};
 use iceoryx2::prelude::SemanticStringError;
 use iceoryx2::service::builder::event::EventOpenOrCreateError;
 use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
+use iceoryx2::service::builder::request_response::RequestResponseOpenOrCreateError;
+use iceoryx2::service::port_factory::client::ClientCreateError;
+use iceoryx2::service::port_factory::server::ServerCreateError;
 use iceoryx2::service::service_name::ServiceNameError;
 
 /// Why a transport or one of its ports could not be made.
@@ -72,6 +75,33 @@ pub enum TransportError {
         /// iceoryx2's reason.
         #[source]
         source: EventOpenOrCreateError,
+    },
+    /// A request-response service (the run's command channel) could not be opened or created.
+    #[error("opening service {service}")]
+    RequestResponse {
+        /// Service name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: RequestResponseOpenOrCreateError,
+    },
+    /// The command channel's server (the scheduler's end) could not be created.
+    #[error("creating server on {service}")]
+    Server {
+        /// Service name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: ServerCreateError,
+    },
+    /// The command channel's client (an operator's end) could not be created.
+    #[error("creating client on {service}")]
+    Client {
+        /// Service name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: ClientCreateError,
     },
     /// A publisher could not be created.
     #[error("creating publisher on {service}")]

@@ -13,9 +13,11 @@
 //!
 //! This is the only room of the crate that names iceoryx2 types. Rooms: the service variant
 //! (`service`), a run's identity and cleanup (`run`), the attachment that builds ports (`attach`),
-//! the ports (`ports`) and the ports by data topic (`sets`), the alarm thread (`alarm`), and the errors (`error`).
+//! the ports (`ports`) and the ports by data topic (`sets`), the alarm thread (`alarm`), the run's
+//! command channel to the scheduler (`command`), and the errors (`error`).
 mod alarm;
 mod attach;
+mod command;
 mod error;
 mod ports;
 mod run;
@@ -24,6 +26,7 @@ mod sets;
 
 pub use alarm::Alarm;
 pub use attach::{quiet_iceoryx2, Transport, TransportBuilder};
+pub use command::{CommandClient, CommandError, CommandServer};
 pub use error::{IoError, TransportError};
 pub use ports::{Doorbell, Publisher, Ring, Ringer, Rings, Subscriber};
 pub use run::{
