@@ -634,6 +634,9 @@ pub mod event_code {
     /// recorded at the frame about to be released; the text says what (`kill controller`,
     /// `cut actuator_command:actuator`), `value` for how long, seconds (0: no duration).
     pub const FAULT_INJECTED: u32 = 23;
+    /// Real time, from the logger: frames before this one could not be written to the log (the
+    /// disk full, a write error) and are not in it; `value` is how many. The loop flew on.
+    pub const LOG_FRAMES_NOT_WRITTEN: u32 = 24;
 }
 
 /// Capacity of an event's text.

@@ -56,8 +56,9 @@ pub const SEGMENT_BREAK: &str =
 /// producer's (a corrupted or stale sample); ticks the scheduler skipped to catch up; samples the
 /// logger could not file (its `log_samples_lost` events name the topic); the start of the stream
 /// not written; a sequence that starts again at 0 from a producer that says it was restarted
-/// (`restarted`: a `node_restarted` event of it); otherwise samples never received — a full queue
-/// dropped them.
+/// (`restarted`: a `node_restarted` event of it); frames the logger could not write (`unwritten`:
+/// a `log_frames_not_written` event, the disk full); otherwise samples never received — a full
+/// queue dropped them.
 #[must_use]
 pub fn gap_cause(
     gap_after: Option<u64>,
@@ -66,6 +67,7 @@ pub fn gap_cause(
     skipped: bool,
     lost: bool,
     restarted: bool,
+    unwritten: bool,
 ) -> String {
     match gap_after {
         None => "the stream's first samples are not in the log".into(),
@@ -73,6 +75,9 @@ pub fn gap_cause(
             "the producer was restarted (node_restarted): its sequence starts again".into()
         }
         Some(a) if next <= a => "sequence repeated or went back: sent so by the producer".into(),
+        Some(_) if unwritten => {
+            "not written: the log could not be written then (log_frames_not_written)".into()
+        }
         Some(_) if topic == "tick" && skipped => {
             "ticks the scheduler skipped to catch up (real time)".into()
         }
@@ -348,6 +353,7 @@ fn event_name(code: u32) -> String {
         event_code::NODE_RESTARTED => "node_restarted".into(),
         event_code::BACKUP_LAW => "backup_law".into(),
         event_code::FAULT_INJECTED => "fault_injected".into(),
+        event_code::LOG_FRAMES_NOT_WRITTEN => "log_frames_not_written".into(),
         other => format!("code {other}"),
     }
 }
@@ -733,6 +739,8 @@ impl SummaryBuilder {
                                     self.ticks_skipped > 0,
                                     lost,
                                     self.restarted.contains(s),
+                                    self.events
+                                        .contains_key(&event_code::LOG_FRAMES_NOT_WRITTEN),
                                 ),
                                 ..g.clone()
                             }

@@ -14,6 +14,11 @@
 //! of the same log ([`segment_path`]) from the first tick it receives, and says
 //! `node_restarted` in its first frame; the frames while no logger ran are not in the log, and
 //! the reader reads the segments as one run.
+//!
+//! A log that cannot be written (the disk full) stops a lockstep run, the cause named. In real
+//! time the loop flies on: the frames that cannot be written are counted and dropped whole (a
+//! frame is appended entirely or not at all), what is buffered is retried, and the first frame
+//! written again says how many were not (`log_frames_not_written`).
 use super::clock::monotonic_ns;
 use super::common::{
     alarm, inject_faults, log_window_frames, members, patience, raise_profile, send_heartbeat,
@@ -96,6 +101,10 @@ struct Logger<'a> {
     unencoded_logged: u64,
     /// A restarted logger: its restart count, said in the first frame it writes.
     restart_event: Option<u32>,
+    /// Real time: frames that could not be written (the disk full), and how many of them a
+    /// written frame has said so far.
+    not_written: u64,
+    not_written_said: u64,
 }
 
 /// What one pass over the queues came to.
@@ -230,6 +239,16 @@ impl Logger<'_> {
             let e = self.beats.event(role, e, k, tick.header.sample_time_ns);
             self.window.push_own(e, now);
         }
+        if self.not_written > self.not_written_said {
+            let e = Event::new(
+                severity::ERROR,
+                event_code::LOG_FRAMES_NOT_WRITTEN,
+                (self.not_written - self.not_written_said) as f64,
+                "log not writable: frames lost",
+            );
+            let e = self.beats.event(role, e, k, tick.header.sample_time_ns);
+            self.window.push_own(e, now);
+        }
         // Records of earlier frames the encoder could not encode are said in this one.
         let unencoded = self.enc.unencoded();
         if unencoded > self.unencoded_logged {
@@ -257,9 +276,25 @@ impl Logger<'_> {
                 self.enc.unencoded() - self.unencoded_logged
             );
         }
-        self.writer
-            .append(self.enc.bytes())
-            .map_err(LogError::from)?;
+        let said = self.not_written;
+        match self.writer.append(self.enc.bytes()) {
+            Ok(()) => self.not_written_said = said,
+            Err(e) if self.ctx.mode == RunMode::Realtime => {
+                // The loop does not wait for the log: this frame is not in it, and is said by
+                // the next one written.
+                if self.not_written == self.not_written_said {
+                    let mut why = e.to_string();
+                    let mut source = std::error::Error::source(&e);
+                    while let Some(s) = source {
+                        why = format!("{why}: {s}");
+                        source = s.source();
+                    }
+                    eprintln!("aeroloop logger: {why}: frames are dropped until it can be written");
+                }
+                self.not_written += 1;
+            }
+            Err(e) => return Err(LogError::from(e).into()),
+        }
         self.enc.clear();
         self.unreported = Some(hb);
         Ok(tick.is_end())
@@ -269,11 +304,16 @@ impl Logger<'_> {
     /// `log_durability = "synced"`), then reports the newest done and rings the scheduler.
     fn report(&mut self, p: &Ports) -> Result<(), NodeError> {
         if let Some(hb) = self.unreported.take() {
-            match self.ctx.log_durability {
+            let flushed = match self.ctx.log_durability {
                 LogDurability::Flushed => self.writer.flush(),
                 LogDurability::Synced => self.writer.sync(),
+            };
+            match flushed {
+                Ok(()) => {}
+                // Real time: what is buffered stays buffered and is retried with the next frame.
+                Err(_) if self.ctx.mode == RunMode::Realtime => {}
+                Err(e) => return Err(LogError::from(e).into()),
             }
-            .map_err(LogError::from)?;
             send_heartbeat(&p.heartbeat, hb)?;
             p.scheduler.ring()?;
         }
@@ -319,6 +359,8 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
         lost_logged: [0; Topic::ALL.len() + 1],
         unencoded_logged: 0,
         restart_event: (ctx.incarnation > 0).then_some(ctx.incarnation),
+        not_written: 0,
+        not_written_said: 0,
     };
     let result = (|| {
         let doorbell = transport.doorbell(role)?;
