@@ -310,7 +310,11 @@ impl Scheduler<'_> {
                     self.make_room(f)?;
                 }
                 let mut tick = tick;
-                self.serve_commands(&mut tick)?;
+                if frames.is_empty() {
+                    // Once a batch: an operator's request is rare, a batch's ticks many (the
+                    // batch's later ticks are made after it, with any cut it started).
+                    self.serve_commands(&mut tick)?;
+                }
                 self.release(tick, 0, 0)?;
                 frames.push(f);
                 next = None;
