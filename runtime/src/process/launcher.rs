@@ -494,7 +494,7 @@ pub fn launch(
                     // The group is stopping: the restart is off, the last end stands.
                     slot.exit = Some(exit);
                 } else if now >= due {
-                    if let Err(e) = respawn(run, slot, seen, &exit) {
+                    if let Err(e) = respawn(slot, seen, &exit) {
                         eprintln!("aeroloop: node {} could not be restarted: {e}", slot.role);
                         blame.observe(slot.role, &exit, false, interrupted);
                         slot.exit = Some(exit);
@@ -522,7 +522,8 @@ pub fn launch(
                             policy.max,
                             policy.window.as_secs_f64(),
                         );
-                        // Its ports go now: survivors' next send or receive sees it gone.
+                        // Its ports go now, before its successor makes its own (a publisher slot
+                        // stays taken until then): survivors' next send or receive sees it gone.
                         remove_dead_nodes(run);
                         slot.pending = Some((now + backoff, now, exit));
                         continue;
@@ -638,10 +639,9 @@ pub fn launch(
     })
 }
 
-/// Spawns the successor of `slot`'s failed process (which ended with `exit`, seen at `seen`):
-/// the dead process's ports removed first, its restart count in [`INCARNATION_ENV`].
-fn respawn(run: &RunId, slot: &mut Slot, seen: Instant, exit: &NodeExit) -> std::io::Result<()> {
-    remove_dead_nodes(run);
+/// Spawns the successor of `slot`'s failed process (which ended with `exit`, seen at `seen`;
+/// its ports were removed when it was reaped), its restart count in [`INCARNATION_ENV`].
+fn respawn(slot: &mut Slot, seen: Instant, exit: &NodeExit) -> std::io::Result<()> {
     let n = slot.restarts.len() + 1;
     slot.command.env(INCARNATION_ENV, n.to_string());
     slot.child = slot.command.spawn()?;

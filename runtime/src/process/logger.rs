@@ -27,9 +27,7 @@ use super::common::{
 use crate::log::{segment_path, FrameLog, FrameWindow, LogError, LogWriter, Logged};
 use crate::node::HeartbeatSource;
 use crate::scenario::{LogDurability, RunMode};
-use crate::transport::{
-    drain, remove_dead_nodes, subscribers, IoError, Publisher, Ringer, Subscriber, Subscribing,
-};
+use crate::transport::{drain, subscribers, IoError, Publisher, Ringer, Subscriber, Subscribing};
 use aeroloop_schemas::record::{LogHeader, RecordEncoder};
 use aeroloop_schemas::{
     event_code, health, severity, Event, Heartbeat, NodeRole, PerTopic, Tick, Topic, Validate,
@@ -341,10 +339,6 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
     let role = NodeRole::Logger;
     let transport = start(ctx, role)?;
     inject_faults(ctx, role, 0, 0.0, true)?;
-    if ctx.incarnation > 0 {
-        // Restarted: the process it replaces left its ports behind.
-        remove_dead_nodes(&ctx.run);
-    }
     let path = segment_path(path, ctx.incarnation);
     let writer = LogWriter::create(&path, header).map_err(LogError::from)?;
     let mut logger = Logger {

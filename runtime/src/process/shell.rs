@@ -23,8 +23,8 @@ use crate::node::{Inbox, NodeRunner, Produced};
 use crate::scenario::{Corruption, OverrunPolicy, RunMode};
 use crate::time::{Topology, STEP_ROLES};
 use crate::transport::{
-    drain, publish, publishers, remove_dead_nodes, subscribers, update_connections, IoError,
-    Publisher, Publishing, Ringer, Subscribing, Transport, TransportError,
+    drain, publish, publishers, subscribers, update_connections, IoError, Publisher, Publishing,
+    Ringer, Subscribing, Transport, TransportError,
 };
 use aeroloop_schemas::{
     health, DataSample, Event, Heartbeat, Latest, NodeRole, PerTopic, SampleSink, StepCore, Tick,
@@ -225,11 +225,6 @@ fn decide(
 pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), NodeError> {
     let role = core.role();
     let transport = start(ctx, role)?;
-    if ctx.incarnation > 0 {
-        // Restarted: the process it replaces left its ports behind (its publisher slots stay
-        // taken until its stale resources are removed).
-        remove_dead_nodes(&ctx.run);
-    }
     inject_faults(ctx, role, 0, 0.0, true)?;
     let topo = &ctx.topology;
     let doorbell = transport.doorbell(role)?;

@@ -113,7 +113,7 @@ pub fn cleanup_run(run: &RunId) -> CleanupReport {
 /// keep their slots taken: a restarted publisher could not be made) while the rest of the run
 /// goes on; returns how many dead nodes were cleaned. iceoryx2 does this by itself only when a
 /// node is made or dropped, never on send or receive, so the launcher calls it after reaping a
-/// node and periodically, and a restarted node before it makes its ports.
+/// node (before its successor is started) and periodically.
 pub fn remove_dead_nodes(run: &RunId) -> usize {
     let Ok(cfg) = run_config(run) else {
         return 0;
