@@ -49,7 +49,8 @@ enum Cmd {
     /// killed); runs with a live process or iceoryx2 node are left alone.
     Clean(CleanArgs),
     /// Inject a fault into a running group from outside: a signal to one of its processes
-    /// (kill, term, stop, stop:DURATION — SIGSTOP then SIGCONT —, cont).
+    /// (kill, term, stop, stop:DURATION — SIGSTOP then SIGCONT —, cont), a corruption of a
+    /// node's outputs or a link cut; each recorded in the run's log.
     Inject(InjectArgs),
     /// Find the time-delay margin (and the jitter margin) of a scenario's loop by simulation:
     /// a delay added on chosen links, bisected between stable and unstable, on every core.
@@ -249,7 +250,9 @@ struct InjectArgs {
     /// Whom: a node (plant, estimator, controller, actuator, logger, scheduler), `launcher`, or a
     /// link TOPIC:CONSUMER (e.g. actuator_command:actuator).
     node: String,
-    /// The fault: kill, term, stop, stop:DURATION (e.g. stop:300ms, stop:1.5s), cont; for a link
+    /// The fault: kill, term, stop, stop:DURATION (e.g. stop:300ms, stop:1.5s), cont; for a node
+    /// that publishes data, corrupt:HOW[:DURATION] (HOW: nan, infinity, out_of_range, stale_seq,
+    /// wrong_schema, wrong_frame; without a duration to the end of the run); for a link
     /// cut:DURATION.
     fault: String,
 }
@@ -949,8 +952,8 @@ fn swept_line(s: &aeroloop_runtime::process::sweep::Swept) -> String {
     }
 }
 
-/// `aeroloop inject`: signals one process of a running group; exit 2 for a run, node or fault
-/// that is not one, 1 when the signal fails.
+/// `aeroloop inject`: a fault into a running group; exit 2 for a run, node or fault that is not
+/// one (or one the scheduler would not do), 1 when the signal fails.
 fn inject(args: &InjectArgs) -> ExitCode {
     use aeroloop_runtime::process::inject::{inject, Injection, Target};
     let run = match RunId::new(&args.run) {

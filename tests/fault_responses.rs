@@ -15,6 +15,19 @@ fn actuator_events(log: &Path, code: u32) -> Vec<(u64, f64)> {
         .collect()
 }
 
+/// scalar-ocm in real time for `seconds`, with the actuator's command timeout of 50 ms (safe
+/// command 0.25).
+fn realtime_with_command_timeout(seconds: f64) -> String {
+    let scenario = deploy_with_duration("scalar-ocm.toml", seconds)
+        .replace("seed = 1\n", "seed = 1\nmode = \"realtime\"\n")
+        .replace(
+            "u0 = 0.0\n",
+            "u0 = 0.0\ncommand_timeout = { timeout_s = 0.05, safe_command = [0.25] }\n",
+        );
+    assert!(scenario.contains("mode = \"realtime\"") && scenario.contains("command_timeout"));
+    scenario
+}
+
 #[test]
 fn a_stale_command_holds_then_moves_the_actuator_to_its_safe_state_and_back() {
     // The controller → actuator link is cut from 5 s to 6 s: the actuator holds the last command,
@@ -133,42 +146,19 @@ fn a_command_timeout_liveness_thresholds_and_a_corrupt_fault_are_checked_by_key(
 }
 
 /// The number after `word` in `text` (`at monotonic N ns`).
-fn number_after(text: &str, word: &str) -> u64 {
-    let at = text
-        .find(word)
-        .unwrap_or_else(|| panic!("`{word}` in {text}"))
-        + word.len();
-    text[at..]
-        .split_whitespace()
-        .next()
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("a number after `{word}` in {text}"))
-}
-
 #[test]
 fn a_controller_stopped_from_outside_in_real_time_sends_the_actuator_to_its_safe_state_and_back() {
     // Real time, 1 kHz: `aeroloop inject RUN controller stop:300ms` hangs the controller; the
     // actuator flies on at its deadlines with the held command, moves to the safe state 50 ms after
     // the newest command was made, and back once the controller goes on.
     let dir = scratch("safe-state-rt");
-    let scenario = deploy_with_duration("scalar-ocm.toml", 4.0)
-        .replace("seed = 1\n", "seed = 1\nmode = \"realtime\"\n")
-        .replace(
-            "u0 = 0.0\n",
-            "u0 = 0.0\ncommand_timeout = { timeout_s = 0.05, safe_command = [0.25] }\n",
-        );
-    assert!(scenario.contains("mode = \"realtime\"") && scenario.contains("command_timeout"));
+    let scenario = realtime_with_command_timeout(4.0);
     let path = write(&dir, "scenario.toml", &scenario);
     let guard = RunGuard::new("srt");
     let log = dir.join("run.alog");
     // Past about 1 s of flight.
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
-    let inject = aeroloop()
-        .args(["inject", guard.run.as_str(), "controller", "stop:300ms"])
-        .output()
-        .expect("aeroloop inject runs");
-    assert!(inject.status.success(), "{}", text(&inject));
-    let said = text(&inject);
+    let said = inject_ok(&guard.run, "controller", "stop:300ms");
     let (stopped_ns, continued_ns) = (
         number_after(&said, "at monotonic"),
         number_after(&said, "SIGCONT at monotonic"),
@@ -221,7 +211,7 @@ fn a_controller_stopped_from_outside_in_real_time_sends_the_actuator_to_its_safe
 
 #[test]
 fn inject_refuses_a_run_node_or_fault_that_is_not_one() {
-    let cases: [(&[&str], &str); 9] = [
+    let cases: [(&[&str], &str); 13] = [
         (
             &["no-such-run", "controller", "kill"],
             "no process of run `no-such-run`",
@@ -250,6 +240,23 @@ fn inject_refuses_a_run_node_or_fault_that_is_not_one() {
         ),
         (
             &["no-such-run", "sensors:estimator", "cut:1s"],
+            "no process of run `no-such-run`",
+        ),
+        (
+            &["no-such-run", "controller", "corrupt:garbage:1s"],
+            "unknown fault `corrupt:garbage:1s`",
+        ),
+        (
+            &["no-such-run", "controller", "corrupt:nan:soon"],
+            "`soon` is not a duration",
+        ),
+        // Only a node that publishes data samples has them corrupted.
+        (
+            &["no-such-run", "logger", "corrupt:nan"],
+            "`corrupt:nan` cannot be injected into logger",
+        ),
+        (
+            &["no-such-run", "controller", "corrupt:nan:200ms"],
             "no process of run `no-such-run`",
         ),
     ];
@@ -291,11 +298,7 @@ fn a_late_controller_is_warned_of_and_a_hung_one_declared_failed_and_named() {
     let guard = RunGuard::new("live");
     let log = dir.join("late.alog");
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
-    let inject = aeroloop()
-        .args(["inject", guard.run.as_str(), "controller", "stop:300ms"])
-        .output()
-        .expect("aeroloop inject runs");
-    assert!(inject.status.success(), "{}", text(&inject));
+    inject_ok(&guard.run, "controller", "stop:300ms");
     let out = child.wait_with_output().expect("launcher exits");
     assert!(
         out.status.success(),
@@ -513,25 +516,16 @@ fn a_link_cut_from_outside_is_recorded_and_the_actuator_goes_safe_then_back() {
     // actuator holds, goes safe once the newest command is 50 ms old, and comes back after. A
     // signal injected after it is recorded too, before it is sent.
     let dir = scratch("inject-cut");
-    let scenario = deploy_with_duration("scalar-ocm.toml", 4.0)
-        .replace("seed = 1\n", "seed = 1\nmode = \"realtime\"\n")
-        .replace(
-            "u0 = 0.0\n",
-            "u0 = 0.0\ncommand_timeout = { timeout_s = 0.05, safe_command = [0.25] }\n",
-        );
+    let scenario = realtime_with_command_timeout(4.0);
     let path = write(&dir, "scenario.toml", &scenario);
     let guard = RunGuard::new("icut");
     let log = dir.join("run.alog");
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
     let inject = |target: &str, fault: &str| {
-        let out = aeroloop()
-            .args(["inject", guard.run.as_str(), target, fault])
-            .output()
-            .expect("aeroloop inject runs");
-        assert!(out.status.success(), "{}", text(&out));
-        let said = text(&out);
-        assert!(said.contains("recorded in the log at frame"), "{said}");
-        number_after(&said, "recorded in the log at frame")
+        number_after(
+            &inject_ok(&guard.run, target, fault),
+            "recorded in the log at frame",
+        )
     };
     let cut_at = inject("actuator_command:actuator", "cut:200ms");
     let stop_at = inject("controller", "stop:20ms");
@@ -544,7 +538,7 @@ fn a_link_cut_from_outside_is_recorded_and_the_actuator_goes_safe_then_back() {
         injected,
         [
             (cut_at, 0.2, "cut actuator_command:actuator".to_string()),
-            (stop_at, 0.02, "stop:20ms controller".to_string())
+            (stop_at, 0.02, "stop controller".to_string())
         ]
     );
     // The link releases nothing from the cut's first frame for 200 frames, then again.
@@ -583,5 +577,141 @@ fn a_link_cut_from_outside_is_recorded_and_the_actuator_goes_safe_then_back() {
         safe[0].0 - cut_at,
         restored[0].0,
         restored[0].0 - cut_at
+    );
+}
+
+#[test]
+fn a_corruption_injected_from_outside_never_reaches_the_plant_and_the_actuator_goes_safe_then_back()
+{
+    // Real time, 1 kHz: `aeroloop inject RUN controller corrupt:HOW:200ms` — the scheduler
+    // records it and its ticks carry it to the controller's shell for 200 frames, which damages
+    // every command it publishes; the actuator refuses them, holds, goes safe once its newest
+    // good command is 50 ms old, and comes back after. Then a corruption of the estimator's
+    // estimate, to the end of the run (no duration): the controller refuses those and flies on
+    // the last good estimate, saying so.
+    let dir = scratch("inject-corrupt");
+    let scenario = realtime_with_command_timeout(4.0).replace(
+        "[nodes.controller]\n",
+        "[nodes.controller]\ninput_timeout_s = 0.05\n",
+    );
+    assert!(scenario.contains("input_timeout_s = 0.05") && scenario.contains("command_timeout"));
+    let path = write(&dir, "scenario.toml", &scenario);
+    let guard = RunGuard::new("icor");
+    let log = dir.join("run.alog");
+    let child = spawn_ticking(&path, &guard.run, &log, 500_000);
+    let inject = |target: &str, fault: &str| {
+        let said = inject_ok(&guard.run, target, fault);
+        assert!(said.contains("by its scheduler"), "{said}");
+        number_after(&said, "recorded in the log at frame")
+    };
+    let nan_at = inject("controller", "corrupt:nan:200ms");
+    std::thread::sleep(std::time::Duration::from_millis(600));
+    let estimate_at = inject("estimator", "corrupt:wrong_schema");
+    let out = child.wait_with_output().expect("launcher exits");
+    assert!(out.status.success(), "{}", text(&out));
+    assert_clean(&guard.run);
+
+    let injected = events_of(&log, NodeRole::Scheduler, event_code::FAULT_INJECTED);
+    assert_eq!(
+        injected,
+        [
+            (nan_at, 0.2, "corrupt:nan controller".to_string()),
+            (
+                estimate_at,
+                0.0,
+                "corrupt:wrong_schema estimator".to_string()
+            )
+        ]
+    );
+    // The ticks carried the orders: the controller's for exactly the 200 frames from its
+    // first, the estimator's from its first to the end.
+    let ticks = ticks_of(&log);
+    for (k, t) in &ticks {
+        let controller = if (nan_at..nan_at + 200).contains(k) {
+            aeroloop_schemas::corruption::NAN
+        } else {
+            0
+        };
+        let estimator = if *k >= estimate_at {
+            aeroloop_schemas::corruption::WRONG_SCHEMA
+        } else {
+            0
+        };
+        assert_eq!(
+            (
+                t.corruption(NodeRole::Controller),
+                t.corruption(NodeRole::Estimator)
+            ),
+            (controller, estimator),
+            "tick {k}"
+        );
+    }
+    // The commands the controller published in those frames were NaN (in the log as sent).
+    let u = commands_by_frame(&log);
+    assert!(u
+        .iter()
+        .filter(|(k, _)| (nan_at..nan_at + 200).contains(k))
+        .all(|(_, x)| x.is_nan()));
+    assert!(u
+        .iter()
+        .filter(|(k, _)| *k < nan_at)
+        .all(|(_, x)| x.is_finite()));
+    let rejected = actuator_events(&log, event_code::INPUT_REJECTED);
+    assert!(
+        rejected
+            .iter()
+            .any(|(k, _)| (nan_at..nan_at + 200).contains(k)),
+        "the actuator refused the damaged commands: {rejected:?}"
+    );
+    let safe = actuator_events(&log, event_code::SAFE_STATE);
+    let restored = actuator_events(&log, event_code::COMMAND_RESTORED);
+    assert!(
+        !safe.is_empty() && !restored.is_empty(),
+        "{safe:?} {restored:?}"
+    );
+    assert!(
+        nan_at < safe[0].0 && safe[0].0 < nan_at + 200 && nan_at + 200 <= restored[0].0,
+        "corrupt at {nan_at}, safe at {}, restored at {}",
+        safe[0].0,
+        restored[0].0
+    );
+    // The damaged estimates are refused by the controller, which says its input went stale.
+    let refused = events_of(&log, NodeRole::Controller, event_code::INPUT_REJECTED);
+    assert!(
+        refused.iter().any(|(k, _, _)| *k >= estimate_at),
+        "the controller refused the damaged estimates: {refused:?}"
+    );
+    let stale = events_of(&log, NodeRole::Controller, event_code::INPUT_STALE);
+    assert!(
+        stale
+            .iter()
+            .any(|(k, _, what)| *k > estimate_at && what == "estimate"),
+        "{stale:?}"
+    );
+    // Nothing non-finite reached the plant, and the log accounts for both.
+    assert!(positions(&log).iter().all(|(_, x)| x.is_finite()));
+    let s = Summary::from_path(&log).expect("summary");
+    // (Its list of faults keeps the first and last hundred: the refusals fill it; the counts
+    // are whole.)
+    let counted = |name: &str| {
+        s.events
+            .iter()
+            .filter(|e| e.name == name)
+            .map(|e| e.count)
+            .sum::<u64>()
+    };
+    assert_eq!(counted("fault_injected"), 2);
+    assert!(counted("input_rejected") > 0 && counted("safe_state") > 0);
+    eprintln!(
+        "corruption injected at frame {nan_at}: actuator safe at {} (+{}), restored at {} (+{}); \
+         estimate corrupted from {estimate_at}: stale at {}",
+        safe[0].0,
+        safe[0].0 - nan_at,
+        restored[0].0,
+        restored[0].0 - nan_at,
+        stale
+            .iter()
+            .find(|(k, ..)| *k > estimate_at)
+            .map_or(0, |s| s.0)
     );
 }

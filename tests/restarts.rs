@@ -30,18 +30,7 @@ fn frame_at(due: &[(u64, u64)], ns: u64) -> u64 {
 
 /// `aeroloop inject RUN NODE kill`; returns when the signal was sent (CLOCK_MONOTONIC ns).
 fn kill(run: &aeroloop_runtime::transport::RunId, node: &str) -> u64 {
-    let out = aeroloop()
-        .args(["inject", run.as_str(), node, "kill"])
-        .output()
-        .expect("aeroloop inject runs");
-    assert!(out.status.success(), "{}", text(&out));
-    let said = text(&out);
-    let at = said.find("at monotonic ").expect("the time it was sent") + "at monotonic ".len();
-    said[at..]
-        .split_whitespace()
-        .next()
-        .and_then(|n| n.parse().ok())
-        .expect("a number")
+    number_after(&inject_ok(run, node, "kill"), "at monotonic")
 }
 
 /// Waits until `role` of `run` is a live process other than `old`; returns its pid.

@@ -20,9 +20,10 @@ use serde::{Deserialize, Serialize};
 
 /// The first bytes of every aeroloop log.
 pub const MAGIC: [u8; 8] = *b"AEROLOG\0";
-/// Version of this file format. 5: heartbeats carry their sender's incarnation (a log of 4 is
-/// refused by version rather than misread).
-pub const FORMAT_VERSION: u32 = 5;
+/// Version of this file format. 5: heartbeats carry their sender's incarnation; 6: ticks carry
+/// the corruption injected into each node (an older log is refused by version rather than
+/// misread).
+pub const FORMAT_VERSION: u32 = 6;
 /// Record kind of a [`WallClockStamp`].
 pub const WALL_CLOCK_KIND: u16 = 0x100;
 /// Bytes of a record's frame before the payload.

@@ -156,6 +156,27 @@ impl LinkRelease {
 /// Tick flag: this is the last tick of the run; nodes finish after it.
 pub const TICK_END: u32 = 1 << 0;
 
+/// The codes of [`Tick::corrupt`]: how a node's published samples are damaged (the runtime's
+/// `Corruption` names them).
+pub mod corruption {
+    /// No damage.
+    pub const NONE: u8 = 0;
+    /// The first channel's value is NaN.
+    pub const NAN: u8 = 1;
+    /// The first channel's value is +∞.
+    pub const INFINITY: u8 = 2;
+    /// The count of used entries is past the capacity.
+    pub const OUT_OF_RANGE: u8 = 3;
+    /// The sequence number is the previous sample's again.
+    pub const STALE_SEQ: u8 = 4;
+    /// The header names a schema that does not exist.
+    pub const WRONG_SCHEMA: u8 = 5;
+    /// The header's frame is 1000 frames ahead.
+    pub const WRONG_FRAME: u8 = 6;
+    /// The largest code.
+    pub const MAX: u8 = WRONG_FRAME;
+}
+
 /// The scheduler's base frame: which nodes run and, per link, which upstream sample each
 /// consumer sees.
 #[repr(C)]
@@ -172,8 +193,10 @@ pub struct Tick {
     pub tick_flags: u32,
     /// Entries used in `links`.
     pub link_count: u32,
-    /// Padding, always 0.
-    pub _pad: u32,
+    /// Corruption an operator injected into a node's outputs this tick (`aeroloop inject RUN
+    /// NODE corrupt:HOW:DURATION`): four bits per [`NodeRole`] at bit `4 · role`, 0 for none,
+    /// else a [`corruption`] code ([`Tick::corruption`]). The shell damages what it publishes.
+    pub corrupt: u32,
     /// Real time: CLOCK_MONOTONIC when the tick was due (`t0 + frame·dt`), ns; 0 in lockstep,
     /// where there are no deadlines.
     pub due_ns: u64,
@@ -184,7 +207,7 @@ pub struct Tick {
     #[serde(with = "crate::trimmed")]
     pub links: [LinkRelease; MAX_LINKS],
 }
-sample!(Tick, Topic::Tick, 3);
+sample!(Tick, Topic::Tick, 4);
 
 impl Tick {
     /// Whether `role` runs this tick.
@@ -218,6 +241,18 @@ impl Tick {
     #[must_use]
     pub fn is_end(&self) -> bool {
         self.tick_flags & TICK_END != 0
+    }
+
+    /// The [`corruption`] code injected into `role`'s outputs this tick (0: none).
+    #[must_use]
+    pub fn corruption(&self, role: NodeRole) -> u8 {
+        ((self.corrupt >> (4 * role as u32)) & 0xf) as u8
+    }
+
+    /// Sets the [`corruption`] code of `role`'s outputs this tick (only the low four bits count).
+    pub fn set_corruption(&mut self, role: NodeRole, code: u8) {
+        let shift = 4 * role as u32;
+        self.corrupt = (self.corrupt & !(0xf << shift)) | (u32::from(code & 0xf) << shift);
     }
 }
 

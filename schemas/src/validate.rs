@@ -149,6 +149,17 @@ impl Validate for Tick {
                 });
             }
         }
+        for role in crate::NODE_ROLES {
+            let code = self.corruption(role);
+            if code > crate::corruption::MAX {
+                return Err(SampleError::OutOfRange {
+                    topic: Topic::Tick,
+                    field: "corrupt",
+                    index: role as usize,
+                    value: f64::from(code),
+                });
+            }
+        }
         if self.dt_ns == 0 {
             return Err(SampleError::OutOfRange {
                 topic: Topic::Tick,

@@ -368,14 +368,60 @@ pub fn positions(log: &Path) -> Vec<(u64, f64)> {
     out
 }
 
-/// The tick records' due times (real time), frame → CLOCK_MONOTONIC ns.
-pub fn due_times(log: &Path) -> Vec<(u64, u64)> {
+/// The tick records, by frame.
+pub fn ticks_of(log: &Path) -> Vec<(u64, aeroloop_schemas::Tick)> {
     let mut reader = LogReader::open(log).expect("log");
     let mut out = Vec::new();
     for e in reader.records() {
         if let Record::Tick(t) = e.expect("record").record {
-            out.push((t.header.frame, t.due_ns));
+            out.push((t.header.frame, t));
         }
     }
     out
+}
+
+/// The tick records' due times (real time), frame → CLOCK_MONOTONIC ns.
+pub fn due_times(log: &Path) -> Vec<(u64, u64)> {
+    ticks_of(log)
+        .into_iter()
+        .map(|(k, t)| (k, t.due_ns))
+        .collect()
+}
+
+/// The controller's first command value, by the frame it was published for (as logged, damaged
+/// or not).
+pub fn commands_by_frame(log: &Path) -> Vec<(u64, f64)> {
+    let mut reader = LogReader::open(log).expect("log");
+    let mut out = Vec::new();
+    for e in reader.records() {
+        if let Record::ActuatorCommand(c) = e.expect("record").record {
+            if let Some(u) = c.u_c.first() {
+                out.push((c.header.frame, *u));
+            }
+        }
+    }
+    out
+}
+
+/// `aeroloop inject RUN TARGET FAULT`, which must succeed: what it said.
+pub fn inject_ok(run: &RunId, target: &str, fault: &str) -> String {
+    let out = aeroloop()
+        .args(["inject", run.as_str(), target, fault])
+        .output()
+        .expect("aeroloop inject runs");
+    assert!(out.status.success(), "{}", text(&out));
+    text(&out)
+}
+
+/// The number after the first `word` in `text` (a frame, a monotonic stamp).
+pub fn number_after(text: &str, word: &str) -> u64 {
+    let at = text
+        .find(word)
+        .unwrap_or_else(|| panic!("`{word}` in {text}"))
+        + word.len();
+    text[at..]
+        .split_whitespace()
+        .next()
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("a number after `{word}` in {text}"))
 }

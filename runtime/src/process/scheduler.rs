@@ -16,7 +16,7 @@ use super::common::{
 };
 use super::signals;
 use crate::node::HeartbeatSource;
-use crate::scenario::{CatchUp, RunMode};
+use crate::scenario::{CatchUp, Injection, RunMode, Target};
 use crate::time::{Releases, Topology, STEP_ROLES};
 use crate::transport::{CommandServer, Doorbell, Publisher, Ring, Ringer, Subscriber};
 use aeroloop_schemas::{
@@ -67,6 +67,16 @@ struct Reports {
 }
 
 impl Reports {
+    /// Nothing heard from anyone yet: every node starting, no frame done.
+    fn new() -> Self {
+        Reports {
+            done: [None; NODE_ROLES.len()],
+            state: [health::STARTING; NODE_ROLES.len()],
+            joined: [false; NODE_ROLES.len()],
+            incarnation: [0; NODE_ROLES.len()],
+        }
+    }
+
     /// Takes a heartbeat that arrived on `from`'s port: the sender is the port's, never the
     /// sample's own `source` field. A heartbeat that fails validation or names another sender is
     /// not taken (and said so): a node that sends only such is seen to make no progress.
@@ -173,7 +183,13 @@ struct Scheduler<'a> {
     /// The run's command channel (`aeroloop inject`); `None` when it could not be opened (the
     /// run goes on without it, said at start).
     commands: Option<CommandServer>,
+    /// Corruptions injected from outside: (node, tick code, first frame, end frame excluded),
+    /// at most [`MAX_INJECTED_CORRUPTIONS`]; every tick released in their frames carries them.
+    corruptions: Vec<(NodeRole, u8, u64, u64)>,
 }
+
+/// The most corruptions injected from outside in force at once (the oldest gives way).
+const MAX_INJECTED_CORRUPTIONS: usize = 8;
 
 impl Scheduler<'_> {
     fn ring(&self, role: NodeRole, kind: Ring) -> Result<(), NodeError> {
@@ -238,6 +254,11 @@ impl Scheduler<'_> {
         inject_faults(self.ctx, NodeRole::Scheduler, k, t, false)?;
         tick.due_ns = due_ns;
         tick.skipped = skipped;
+        for &(role, code, from, until) in &self.corruptions {
+            if from <= k && k < until {
+                tick.set_corruption(role, code);
+            }
+        }
         tick.header.publish_ns = monotonic_ns();
         self.ticks.send(&tick)?;
         let written = self.reports.next_unlogged();
@@ -383,7 +404,7 @@ impl Scheduler<'_> {
                     role.name(),
                 );
                 self.send_event(e, k, t)?;
-                let target = super::inject::Target::Node(role);
+                let target = Target::Node(role);
                 // The incarnation that went silent, never a successor already starting.
                 let silent = u32::from(self.reports.incarnation[i]);
                 for pid in super::inject::processes_for(&self.ctx.run, target) {
@@ -429,58 +450,71 @@ impl Scheduler<'_> {
 
     /// Answers the operator's requests that came in (`aeroloop inject`), about to release `tick`:
     /// each is recorded as a `fault_injected` event of this frame — a signal the operator is
-    /// about to send, or a link cut, which starts with this tick — and answered with the frame,
-    /// or refused with why.
+    /// about to send, or a link cut or a corruption, which starts with this tick — and answered
+    /// with the frame, or refused with why.
     fn serve_commands(&mut self, tick: &mut Tick) -> Result<(), NodeError> {
         let Some(server) = self.commands.take() else {
             return Ok(());
         };
-        let ctx = self.ctx;
-        let topo = &ctx.topology;
         let k = tick.header.frame;
         let mut recorded: Vec<Event> = Vec::new();
         let served = server.serve(|request| {
             let mut answer = *request;
             answer.header.frame = k;
-            let text = request.text();
-            let cut = text.strip_prefix("cut ").map(|link| {
-                let found = link.split_once(':').and_then(|(topic, consumer)| {
-                    topo.links()
-                        .iter()
-                        .position(|l| l.topic.name() == topic && l.consumer.name() == consumer)
-                });
-                (link, found)
-            });
-            let ok = match cut {
-                Some((link, None)) => {
-                    answer.text = Event::new(0, 0, 0.0, &format!("no link {link}")).text;
-                    false
-                }
-                Some((_, Some(i))) => {
-                    let dt = topo.base_dt_ns() as f64 * 1e-9;
-                    let frames = (request.value / dt).ceil().max(1.0) as u64;
-                    self.releases.cut(i, k, k.saturating_add(frames));
-                    true
-                }
-                None => true,
-            };
-            answer.value = if ok { 1.0 } else { 0.0 };
-            if ok {
-                recorded.push(Event::new(
+            let done = Injection::from_request(request.text(), request.value)
+                .and_then(|(fault, target)| self.carry_out(fault, target, k));
+            answer.value = if done.is_ok() { 1.0 } else { 0.0 };
+            match done {
+                Ok(()) => recorded.push(Event::new(
                     severity::WARNING,
                     event_code::FAULT_INJECTED,
                     request.value,
-                    text,
-                ));
+                    request.text(),
+                )),
+                Err(why) => answer.text = Event::new(0, 0, 0.0, &why).text,
             }
             answer
         });
         self.commands = Some(server);
         served?;
         self.releases.apply_cuts(tick);
-        let t = topo.time_ns(k);
+        let t = self.ctx.topology.time_ns(k);
         for e in recorded {
             self.send_event(e, k, t)?;
+        }
+        Ok(())
+    }
+
+    /// What the scheduler itself does for an injected fault from frame `k` on: a link cut (its
+    /// ticks release nothing on the link) or a corruption (its ticks tell the node's shell);
+    /// a signal is the operator's to send. `Err`: why it cannot be done.
+    fn carry_out(&mut self, fault: Injection, target: Target, k: u64) -> Result<(), String> {
+        let topo = &self.ctx.topology;
+        // The frames a duration lasts, at least one; none given: to the end of the run.
+        let frames = |d: Option<Duration>| {
+            d.map_or(u64::MAX, |d| {
+                let dt = topo.base_dt_ns() as f64 * 1e-9;
+                (d.as_secs_f64() / dt).ceil().max(1.0) as u64
+            })
+        };
+        match (fault, target) {
+            (Injection::Cut(d), Target::Link(topic, consumer)) => {
+                let i = topo
+                    .links()
+                    .iter()
+                    .position(|l| l.topic == topic && l.consumer == consumer)
+                    .ok_or_else(|| format!("no link {target}"))?;
+                self.releases.cut(i, k, k.saturating_add(frames(Some(d))));
+            }
+            (Injection::Corrupt(how, d), Target::Node(role)) => {
+                self.corruptions.retain(|c| c.3 > k);
+                if self.corruptions.len() == MAX_INJECTED_CORRUPTIONS {
+                    self.corruptions.remove(0);
+                }
+                let until = k.saturating_add(frames(d));
+                self.corruptions.push((role, how.code(), k, until));
+            }
+            _ => {}
         }
         Ok(())
     }
@@ -590,12 +624,7 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
         ringers: members()
             .map(|r| transport.ringer(r))
             .collect::<Result<_, _>>()?,
-        reports: Reports {
-            done: [None; 6],
-            state: [health::STARTING; 6],
-            joined: [false; 6],
-            incarnation: [0; 6],
-        },
+        reports: Reports::new(),
         releases: Releases::new(&ctx.topology)?,
         unlogged: VecDeque::with_capacity(ctx.log_window as usize + 1),
         window: LogWindow {
@@ -605,6 +634,7 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
         events: transport.publisher(role)?,
         stamps: HeartbeatSource::default(),
         late: [false; NODE_ROLES.len()],
+        corruptions: Vec::with_capacity(MAX_INJECTED_CORRUPTIONS),
         commands: match transport.command_server() {
             Ok(s) => Some(s),
             Err(e) => {
@@ -633,12 +663,7 @@ mod tests {
     #[test]
     fn a_heartbeats_sender_is_its_port_and_a_bad_one_is_not_taken() {
         use aeroloop_schemas::{Sample, Topic};
-        let mut r = Reports {
-            done: [None; 6],
-            state: [health::STARTING; 6],
-            joined: [false; 6],
-            incarnation: [0; 6],
-        };
+        let mut r = Reports::new();
         let mut hb = Heartbeat::blank(NodeRole::Plant);
         hb.header.schema_id = Topic::Heartbeat as u16;
         hb.header.schema_version = Heartbeat::VERSION;
@@ -662,12 +687,7 @@ mod tests {
     #[test]
     fn a_restarted_nodes_frames_count_from_its_first_report_and_its_predecessors_are_ignored() {
         use aeroloop_schemas::{Sample, Topic};
-        let mut r = Reports {
-            done: [None; 6],
-            state: [health::STARTING; 6],
-            joined: [false; 6],
-            incarnation: [0; 6],
-        };
+        let mut r = Reports::new();
         let beat = |incarnation: u16, state: u16, frame_done: u64| {
             let mut hb = Heartbeat::blank(NodeRole::Controller);
             hb.header.schema_id = Topic::Heartbeat as u16;

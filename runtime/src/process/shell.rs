@@ -413,6 +413,10 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                             let Ok(()) = p.outputs.visit_mut(&mut Corrupter(how));
                         }
                     }
+                    // One injected from outside (`aeroloop inject`), which the tick carries.
+                    if let Some(how) = Corruption::from_code(tick.corruption(role)) {
+                        let Ok(()) = p.outputs.visit_mut(&mut Corrupter(how));
+                    }
                     let p = &p;
                     let k = tick.header.frame;
                     while upcoming.front().is_some_and(|f| *f <= k) {

@@ -30,7 +30,10 @@
 //!
 //! Rooms: [`load`](load()) (syntax, structure, values located in the file), the runtime's own
 //! sections (`[run]`, `[scheduler]`, `[nodes.<role>]`, `[[fault]]`) and `[[link]]`
-//! ([`LinkSpec`], checked by [`validate_links`]).
+//! ([`LinkSpec`], checked by [`validate_links`]), and the faults an operator injects into a
+//! running group ([`Injection`], [`Target`]: the command line's words and the scheduler's
+//! request).
+mod injection;
 mod links;
 mod load;
 mod sections;
@@ -38,6 +41,7 @@ mod sections;
 mod tests;
 
 pub use crate::time::network::LinkSpec;
+pub use injection::{Injection, InjectionParseError, Target};
 pub use links::validate_links;
 pub use load::{load, load_str, Loaded, LocatedValueError, ScenarioLoadError, ValueError};
 pub use sections::{

@@ -5,7 +5,7 @@
 //! file. The binary composes these with the components' configs into its scenario type.
 use super::ValueError;
 use crate::time::RateChange;
-use aeroloop_schemas::NodeRole;
+use aeroloop_schemas::{corruption, NodeRole};
 use serde::{Deserialize, Serialize};
 
 pub(crate) fn join(prefix: &str, field: &str) -> String {
@@ -785,6 +785,56 @@ pub enum Corruption {
     WrongSchema,
     /// The header's frame is 1000 frames ahead of the one stepped.
     WrongFrame,
+}
+
+impl Corruption {
+    /// Every kind, in the order of their tick codes.
+    pub const ALL: [Corruption; 6] = [
+        Corruption::Nan,
+        Corruption::Infinity,
+        Corruption::OutOfRange,
+        Corruption::StaleSeq,
+        Corruption::WrongSchema,
+        Corruption::WrongFrame,
+    ];
+
+    /// Its name, as a scenario's `corrupt` key and `aeroloop inject` write it.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Corruption::Nan => "nan",
+            Corruption::Infinity => "infinity",
+            Corruption::OutOfRange => "out_of_range",
+            Corruption::StaleSeq => "stale_seq",
+            Corruption::WrongSchema => "wrong_schema",
+            Corruption::WrongFrame => "wrong_frame",
+        }
+    }
+
+    /// The kind of `name` ([`Corruption::name`]).
+    #[must_use]
+    pub fn from_name(name: &str) -> Option<Corruption> {
+        Corruption::ALL.into_iter().find(|c| c.name() == name)
+    }
+
+    /// Its code in a tick ([`aeroloop_schemas::corruption`]).
+    #[must_use]
+    pub fn code(self) -> u8 {
+        match self {
+            Corruption::Nan => corruption::NAN,
+            Corruption::Infinity => corruption::INFINITY,
+            Corruption::OutOfRange => corruption::OUT_OF_RANGE,
+            Corruption::StaleSeq => corruption::STALE_SEQ,
+            Corruption::WrongSchema => corruption::WRONG_SCHEMA,
+            Corruption::WrongFrame => corruption::WRONG_FRAME,
+        }
+    }
+
+    /// The kind of a tick's code; `None` for none (0) or a code no kind has.
+    #[must_use]
+    pub fn from_code(code: u8) -> Option<Corruption> {
+        Corruption::ALL.into_iter().find(|c| c.code() == code)
+    }
 }
 
 /// `[[fault]]`: a fault injected into one node (for integration tests of supervision).

@@ -1,0 +1,341 @@
+//! What an operator can inject into a running group (`aeroloop inject RUN TARGET FAULT`), and the
+//! form the request takes on the run's command channel: the words of the command line, parsed in
+//! one place for the command and for the scheduler that records and carries out the request.
+//!
+//! Why here, beside `[[fault]]`: an injected corruption is the scenario's `corrupt` fault given
+//! from outside, with the same [`Corruption`] kinds; the command line and the scheduler must read
+//! them alike. On the channel a request is an event whose text is `WORD TARGET` (`stop
+//! controller`, `cut actuator_command:actuator`, `corrupt:nan controller`) and whose value is the
+//! duration in seconds (0: none) — the event's text is too short to carry both.
+use super::Corruption;
+use aeroloop_schemas::{NodeRole, Topic, NODE_ROLES};
+use std::time::Duration;
+
+/// A fault an operator can inject.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Injection {
+    /// SIGKILL: the process dies at once, without a word.
+    Kill,
+    /// SIGTERM: the process is asked to stop.
+    Term,
+    /// SIGSTOP — the process hangs — then, after the duration if one is given, SIGCONT.
+    Stop(Option<Duration>),
+    /// SIGCONT: a stopped process goes on.
+    Cont,
+    /// A link (`TOPIC:CONSUMER`) releases nothing for the duration: the consumer holds.
+    Cut(Duration),
+    /// Every data sample the node publishes is damaged, for the duration (else to the end of the
+    /// run): the scheduler's ticks tell the node's shell, as a `corrupt` fault would.
+    Corrupt(Corruption, Option<Duration>),
+}
+
+impl Injection {
+    /// The request's word ([`Injection::request`]): the fault without its duration.
+    fn word(&self) -> String {
+        match self {
+            Injection::Kill => "kill".into(),
+            Injection::Term => "term".into(),
+            Injection::Stop(_) => "stop".into(),
+            Injection::Cont => "cont".into(),
+            Injection::Cut(_) => "cut".into(),
+            Injection::Corrupt(how, _) => format!("corrupt:{}", how.name()),
+        }
+    }
+
+    /// Its duration, if it has one.
+    #[must_use]
+    pub fn duration(&self) -> Option<Duration> {
+        match *self {
+            Injection::Stop(d) | Injection::Corrupt(_, d) => d,
+            Injection::Cut(d) => Some(d),
+            Injection::Kill | Injection::Term | Injection::Cont => None,
+        }
+    }
+
+    /// The request told to the scheduler for this fault into `target`: its text (`WORD TARGET`)
+    /// and its value (the duration, s; 0 for none).
+    #[must_use]
+    pub fn request(&self, target: Target) -> (String, f64) {
+        (
+            format!("{} {target}", self.word()),
+            self.duration().map_or(0.0, |d| d.as_secs_f64()),
+        )
+    }
+
+    /// The fault and its target of a request's text and value ([`Injection::request`]).
+    pub fn from_request(text: &str, seconds: f64) -> Result<(Injection, Target), String> {
+        let (word, target) = text
+            .split_once(' ')
+            .ok_or_else(|| format!("`{text}` is not WORD TARGET"))?;
+        let target: Target = target.parse()?;
+        let duration = (seconds.is_finite() && seconds > 0.0 && seconds < MAX_SECONDS)
+            .then(|| Duration::from_nanos((seconds * 1e9).round() as u64));
+        let fault = match (word, duration) {
+            ("kill", _) => Injection::Kill,
+            ("term", _) => Injection::Term,
+            ("stop", d) => Injection::Stop(d),
+            ("cont", _) => Injection::Cont,
+            ("cut", Some(d)) => Injection::Cut(d),
+            ("cut", None) => {
+                return Err(format!("`{text}`: a cut needs a duration, got {seconds}"))
+            }
+            (w, d) => match w.strip_prefix("corrupt:").and_then(Corruption::from_name) {
+                Some(how) => Injection::Corrupt(how, d),
+                None => return Err(format!("`{text}`: unknown fault `{w}`")),
+            },
+        };
+        Ok((fault, target))
+    }
+}
+
+/// The longest duration a fault takes, s (a day).
+const MAX_SECONDS: f64 = 86_400.0;
+
+impl std::fmt::Display for Injection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.word())?;
+        match self.duration() {
+            Some(d) => write!(f, ":{}ms", d.as_millis()),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Why a fault's text is not one.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum InjectionParseError {
+    /// Not a fault this command knows.
+    #[error("unknown fault `{0}`: expected kill, term, stop, stop:DURATION (e.g. stop:300ms, stop:1.5s), cont, corrupt:HOW[:DURATION] (HOW: nan, infinity, out_of_range, stale_seq, wrong_schema, wrong_frame), or for a link cut:DURATION")]
+    Unknown(String),
+    /// A duration that is not one.
+    #[error("fault `{text}`: `{duration}` is not a duration (a number followed by ms or s, > 0, under a day)")]
+    Duration {
+        /// The whole fault.
+        text: String,
+        /// The duration part.
+        duration: String,
+    },
+}
+
+/// `d` of a fault's text (`300ms`, `1.5s`).
+fn parse_duration(text: &str, d: &str) -> Result<Duration, InjectionParseError> {
+    let bad = || InjectionParseError::Duration {
+        text: text.to_string(),
+        duration: d.to_string(),
+    };
+    let (number, scale) = if let Some(ms) = d.strip_suffix("ms") {
+        (ms, 1e-3)
+    } else if let Some(s) = d.strip_suffix('s') {
+        (s, 1.0)
+    } else {
+        return Err(bad());
+    };
+    let seconds = number.trim().parse::<f64>().map_err(|_| bad())? * scale;
+    if !(seconds.is_finite() && seconds > 0.0 && seconds < MAX_SECONDS) {
+        return Err(bad());
+    }
+    Ok(Duration::from_secs_f64(seconds))
+}
+
+impl std::str::FromStr for Injection {
+    type Err = InjectionParseError;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        match text {
+            "kill" => return Ok(Injection::Kill),
+            "term" => return Ok(Injection::Term),
+            "stop" => return Ok(Injection::Stop(None)),
+            "cont" => return Ok(Injection::Cont),
+            _ => {}
+        }
+        if let Some(d) = text.strip_prefix("stop:") {
+            return Ok(Injection::Stop(Some(parse_duration(text, d)?)));
+        }
+        if let Some(d) = text.strip_prefix("cut:") {
+            return Ok(Injection::Cut(parse_duration(text, d)?));
+        }
+        if let Some(rest) = text.strip_prefix("corrupt:") {
+            let (how, d) = rest.split_once(':').unwrap_or((rest, ""));
+            let how = Corruption::from_name(how)
+                .ok_or_else(|| InjectionParseError::Unknown(text.to_string()))?;
+            let d = if d.is_empty() && !rest.contains(':') {
+                None
+            } else {
+                Some(parse_duration(text, d)?)
+            };
+            return Ok(Injection::Corrupt(how, d));
+        }
+        Err(InjectionParseError::Unknown(text.to_string()))
+    }
+}
+
+/// Whom a fault is injected into: a node of the group, its launcher, or a link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Target {
+    /// `aeroloop node <role> ...`.
+    Node(NodeRole),
+    /// `aeroloop run ...`, the launcher.
+    Launcher,
+    /// A link, `TOPIC:CONSUMER` (a topic as one consumer sees it).
+    Link(Topic, NodeRole),
+}
+
+impl std::str::FromStr for Target {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        if text == "launcher" {
+            return Ok(Target::Launcher);
+        }
+        if let Some((topic, consumer)) = text.split_once(':') {
+            let t = Topic::ALL.into_iter().find(|t| t.name() == topic);
+            let c = NodeRole::from_name(consumer);
+            return match (t, c) {
+                (Some(t), Some(c)) => Ok(Target::Link(t, c)),
+                (None, _) => Err(format!("link `{text}`: unknown topic `{topic}`")),
+                (_, None) => Err(format!("link `{text}`: unknown consumer `{consumer}`")),
+            };
+        }
+        NodeRole::from_name(text).map(Target::Node).ok_or_else(|| {
+            format!(
+                "unknown node `{text}`: expected launcher, {}",
+                NODE_ROLES
+                    .iter()
+                    .map(|r| r.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })
+    }
+}
+
+impl std::fmt::Display for Target {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Target::Node(r) => write!(f, "{r}"),
+            Target::Launcher => f.write_str("launcher"),
+            Target::Link(t, c) => write!(f, "{}:{}", t.name(), c.name()),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn faults_parse_and_bad_ones_are_named() {
+        assert_eq!("kill".parse(), Ok(Injection::Kill));
+        assert_eq!("stop".parse(), Ok(Injection::Stop(None)));
+        assert_eq!(
+            "stop:300ms".parse(),
+            Ok(Injection::Stop(Some(Duration::from_millis(300))))
+        );
+        assert_eq!(
+            "stop:1.5s".parse(),
+            Ok(Injection::Stop(Some(Duration::from_millis(1500))))
+        );
+        for bad in [
+            "stop:",
+            "stop:-1s",
+            "stop:abc",
+            "stop:5",
+            "stop:0ms",
+            "corrupt:nan:",
+            "corrupt:nan:5",
+        ] {
+            let e = bad.parse::<Injection>().unwrap_err();
+            assert!(
+                matches!(e, InjectionParseError::Duration { .. }),
+                "{bad}: {e}"
+            );
+        }
+        for bad in ["explode", "corrupt:", "corrupt:garbage:1s", "corrupt"] {
+            let e = bad.parse::<Injection>().unwrap_err();
+            assert!(
+                e.to_string().contains(&format!("unknown fault `{bad}`")),
+                "{e}"
+            );
+        }
+        assert_eq!(
+            "corrupt:wrong_schema:250ms".parse(),
+            Ok(Injection::Corrupt(
+                Corruption::WrongSchema,
+                Some(Duration::from_millis(250))
+            ))
+        );
+        assert_eq!(
+            "corrupt:nan".parse(),
+            Ok(Injection::Corrupt(Corruption::Nan, None))
+        );
+        assert_eq!("launcher".parse(), Ok(Target::Launcher));
+        assert_eq!("controller".parse(), Ok(Target::Node(NodeRole::Controller)));
+        assert!("pilot"
+            .parse::<Target>()
+            .unwrap_err()
+            .contains("unknown node `pilot`"));
+        // A link, as `aeroloop margin --link` names it, and its cut.
+        assert_eq!(
+            "actuator_command:actuator".parse(),
+            Ok(Target::Link(Topic::ActuatorCommand, NodeRole::Actuator))
+        );
+        assert_eq!(
+            "cut:200ms".parse(),
+            Ok(Injection::Cut(Duration::from_millis(200)))
+        );
+        assert!(matches!(
+            "cut:-2s".parse::<Injection>(),
+            Err(InjectionParseError::Duration { .. })
+        ));
+        let t = Target::Link(Topic::Sensors, NodeRole::Estimator);
+        assert_eq!(t.to_string(), "sensors:estimator");
+    }
+
+    #[test]
+    fn every_fault_travels_to_the_scheduler_and_back_as_it_was() {
+        let node = Target::Node(NodeRole::Controller);
+        let link = Target::Link(Topic::SurfacePositions, NodeRole::Estimator);
+        let ms = Duration::from_millis;
+        let mut cases = vec![
+            (Injection::Kill, node),
+            (Injection::Term, node),
+            (Injection::Stop(None), node),
+            (Injection::Stop(Some(ms(300))), node),
+            (Injection::Cont, Target::Launcher),
+            (Injection::Cut(ms(200)), link),
+        ];
+        for how in Corruption::ALL {
+            cases.push((Injection::Corrupt(how, Some(ms(250))), node));
+            cases.push((
+                Injection::Corrupt(how, None),
+                Target::Node(NodeRole::Estimator),
+            ));
+        }
+        for (fault, target) in cases {
+            let (text, seconds) = fault.request(target);
+            // The request's text fits an event's (it would be cut, and misread, otherwise).
+            assert!(
+                text.len() <= aeroloop_schemas::EVENT_TEXT_LEN,
+                "{text}: {} bytes",
+                text.len()
+            );
+            assert_eq!(
+                Injection::from_request(&text, seconds),
+                Ok((fault, target)),
+                "{text} {seconds}"
+            );
+            // And the command line's form of it parses back to it too.
+            assert_eq!(fault.to_string().parse(), Ok(fault), "{fault}");
+        }
+        assert_eq!(
+            Injection::from_request("cut sensors:estimator", 0.0),
+            Err("`cut sensors:estimator`: a cut needs a duration, got 0".into())
+        );
+        assert!(Injection::from_request("melt controller", 1.0)
+            .unwrap_err()
+            .contains("unknown fault `melt`"));
+        assert!(Injection::from_request("kill", 0.0)
+            .unwrap_err()
+            .contains("not WORD TARGET"));
+    }
+}
