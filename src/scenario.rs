@@ -12,8 +12,8 @@ use aeroloop_components::{
 use aeroloop_runtime::process::common::{FrameTiming, Profile};
 use aeroloop_runtime::process::NodeContext;
 use aeroloop_runtime::scenario::{
-    self as loader, FaultSection, LinkSpec, Loaded, NodesSection, RunMode, RunSection,
-    ScenarioLoadError, SchedulerSection, ValueError,
+    self as loader, FaultSection, LateResponse, LinkSpec, Loaded, NodesSection, RunMode,
+    RunSection, ScenarioLoadError, SchedulerSection, ValueError,
 };
 use aeroloop_runtime::time::network::LinkContext;
 use aeroloop_runtime::time::{standard_links, Topology, TopologyError};
@@ -132,12 +132,22 @@ impl Scenario {
         out.extend(self.scheduler.validate("scheduler"));
         out.extend(self.nodes.validate("nodes"));
         out.extend(self.nodes.validate_responses("nodes", self.run.mode));
-        if self.nodes.controller.backup_law && matches!(self.controller, ControllerConfig::Miac(_))
-        {
-            out.push(ValueError::new(
-                "nodes.controller.backup_law",
-                "a MIAC controller has no fixed baseline to fall back to (its law is the identified model's design)",
-            ));
+        if matches!(self.controller, ControllerConfig::Miac(_)) {
+            let c = &self.nodes.controller;
+            for (asked, key) in [
+                (c.backup_law, "nodes.controller.backup_law"),
+                (
+                    c.on_late == LateResponse::BackupLaw,
+                    "nodes.controller.on_late",
+                ),
+            ] {
+                if asked {
+                    out.push(ValueError::new(
+                        key,
+                        "a MIAC controller has no fixed baseline to fall back to (its law is the identified model's design)",
+                    ));
+                }
+            }
         }
         out.extend(
             self.nodes
@@ -691,11 +701,14 @@ impl Scenario {
         let topology = self.topology()?;
         let node = self.nodes.get(role);
         let mut restarts = [false; NODE_ROLES.len()];
+        let mut degrade = [false; NODE_ROLES.len()];
         for r in NODE_ROLES {
             restarts[r as usize] = self.nodes.get(r).restart_policy().is_some();
+            degrade[r as usize] = self.nodes.get(r).on_late == LateResponse::BackupLaw;
         }
         Ok(NodeContext {
             restarts,
+            degrade,
             incarnation: 0,
             backup_law: node.backup_law,
             run: run.clone(),

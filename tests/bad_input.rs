@@ -665,6 +665,35 @@ fn a_restart_that_cannot_be_or_a_budget_that_is_not_one() {
             "must be >= 1 restart",
         ),
         (
+            "late-estimator",
+            with(
+                &realtime,
+                "nodes.estimator",
+                "liveness_warn_frames = 5\non_late = \"backup_law\"",
+            ),
+            "on_late",
+            "nodes.estimator.on_late",
+            "is for the controller only",
+        ),
+        (
+            "late-no-warn",
+            with(&realtime, "nodes.controller", "on_late = \"backup_law\""),
+            "on_late",
+            "nodes.controller.on_late",
+            "needs liveness_warn_frames",
+        ),
+        (
+            "late-lockstep",
+            with(
+                &ocm(),
+                "nodes.controller",
+                "liveness_warn_frames = 5\non_late = \"backup_law\"",
+            ),
+            "on_late",
+            "nodes.controller.on_late",
+            "in lockstep no node is ever late",
+        ),
+        (
             "restart-window",
             with(
                 &realtime,
@@ -693,5 +722,17 @@ fn a_restart_that_cannot_be_or_a_budget_that_is_not_one() {
         &miac,
         line_of(&miac, "backup_law"),
         "nodes.controller.backup_law",
+    );
+    // Nor one to be degraded to.
+    let miac = miac.replace(
+        "backup_law = true\n",
+        "liveness_warn_frames = 5\non_late = \"backup_law\"\n",
+    );
+    assert!(miac.contains("on_late"));
+    refused(
+        "late-miac",
+        &miac,
+        line_of(&miac, "on_late"),
+        "nodes.controller.on_late",
     );
 }

@@ -274,18 +274,12 @@ fn inject_refuses_a_run_node_or_fault_that_is_not_one() {
 /// scalar-ocm in real time for `seconds`, with the actuator's command timeout of 50 ms and the
 /// controller's liveness thresholds (its frames are every 10 ms).
 fn watched_realtime(seconds: f64, warn: u32, fatal: u32) -> String {
-    let text = deploy_with_duration("scalar-ocm.toml", seconds)
-        .replace("seed = 1\n", "seed = 1\nmode = \"realtime\"\n")
-        .replace(
-            "u0 = 0.0\n",
-            "u0 = 0.0\ncommand_timeout = { timeout_s = 0.05, safe_command = [0.25] }\n",
-        )
-        .replace(
-            "[nodes.controller]\n",
-            &format!(
-                "[nodes.controller]\nliveness_warn_frames = {warn}\nliveness_fatal_frames = {fatal}\n"
-            ),
-        );
+    let text = realtime_with_command_timeout(seconds).replace(
+        "[nodes.controller]\n",
+        &format!(
+            "[nodes.controller]\nliveness_warn_frames = {warn}\nliveness_fatal_frames = {fatal}\n"
+        ),
+    );
     assert!(text.contains("liveness_fatal_frames") && text.contains("command_timeout"));
     text
 }
@@ -713,5 +707,145 @@ fn a_corruption_injected_from_outside_never_reaches_the_plant_and_the_actuator_g
             .iter()
             .find(|(k, ..)| *k > estimate_at)
             .map_or(0, |s| s.0)
+    );
+}
+
+#[test]
+fn a_late_controller_is_degraded_to_its_backup_law_before_it_is_declared_failed() {
+    // Real time, 1 kHz, the controller every 10 ms, warned of at 4 missed frames, failed at
+    // 100, `on_late = "backup_law"`. `aeroloop inject RUN controller slow:65ms:500ms` makes
+    // each of its steps 65 ms longer: it falls behind, is warned of, and degraded at once —
+    // the scheduler's ticks say so and the controller flies its fixed baseline from its next
+    // step (adaptation off, Θ = 0), latched. The slowing ends before the fatal threshold: the
+    // controller is back, on its backup law, and the run ends well.
+    let dir = scratch("degrade");
+    // (A logger window of 256 frames: a step's samples, 65 ms late, still reach the log.)
+    let scenario = watched_realtime(4.0, 4, 100)
+        .replace(
+            "liveness_fatal_frames = 100\n",
+            "liveness_fatal_frames = 100\non_late = \"backup_law\"\n",
+        )
+        .replace(
+            "watchdog_ms = 5000\n",
+            "watchdog_ms = 5000\nlog_window = 256\n",
+        );
+    assert!(scenario.contains("on_late") && scenario.contains("log_window = 256"));
+    let path = write(&dir, "scenario.toml", &scenario);
+    let guard = RunGuard::new("degr");
+    let log = dir.join("run.alog");
+    let child = spawn_ticking(&path, &guard.run, &log, 500_000);
+    let said = inject_ok(&guard.run, "controller", "slow:65ms:500ms");
+    let slow_at = number_after(&said, "recorded in the log at frame");
+    let out = child.wait_with_output().expect("launcher exits");
+    assert!(out.status.success(), "degraded, not failed: {}", text(&out));
+    assert_clean(&guard.run);
+
+    let injected = events_of(&log, NodeRole::Scheduler, event_code::FAULT_INJECTED);
+    assert_eq!(
+        injected,
+        [(slow_at, 0.5, "slow:65000us controller".to_string())]
+    );
+    // The ticks carried the slowing for 500 frames.
+    for (k, t) in ticks_of(&log) {
+        let slow = if (slow_at..slow_at + 500).contains(&k) {
+            65_000
+        } else {
+            0
+        };
+        assert_eq!(t.slow_us[NodeRole::Controller as usize], slow, "tick {k}");
+    }
+    let late = events_of(&log, NodeRole::Scheduler, event_code::NODE_LATE);
+    let degraded = events_of(&log, NodeRole::Scheduler, event_code::NODE_DEGRADED);
+    let backup = events_of(&log, NodeRole::Controller, event_code::BACKUP_LAW);
+    let failed = events_of(&log, NodeRole::Scheduler, event_code::NODE_DECLARED_FAILED);
+    assert!(failed.is_empty(), "{failed:?}");
+    assert_eq!(degraded.len(), 1, "once, latched: {degraded:?}");
+    let (degraded_at, missed, what) = &degraded[0];
+    assert_eq!(what, "controller: backup law");
+    assert!(*missed >= 4.0, "{missed}");
+    // Warned of and degraded at the same frame, after the slowing began.
+    assert!(
+        late.iter().any(|(k, _, _)| k == degraded_at) && *degraded_at > slow_at,
+        "late {late:?}, degraded at {degraded_at}, slowed at {slow_at}"
+    );
+    // Every tick from the next one says so.
+    for (k, t) in ticks_of(&log) {
+        assert_eq!(
+            t.backup_law & NodeRole::Controller.bit() != 0,
+            k > *degraded_at,
+            "tick {k}"
+        );
+    }
+    assert_eq!(backup.len(), 1, "{backup:?}");
+    assert_eq!(backup[0].2, "backup law: degraded");
+    let backup_at = backup[0].0;
+    assert!(backup_at > *degraded_at, "{backup_at} after {degraded_at}");
+    // Adaptive before the slowing, the fixed baseline (adaptation off, Θ = 0) from the backup
+    // law's first step to the end.
+    let tel = telemetry(&log);
+    assert!(tel
+        .iter()
+        .filter(|(k, ..)| *k < slow_at)
+        .all(|(_, _, on)| *on));
+    assert!(tel
+        .iter()
+        .rfind(|(k, ..)| *k < slow_at)
+        .is_some_and(|(_, theta, _)| *theta > 0.0));
+    let after: Vec<_> = tel.iter().filter(|(k, ..)| *k >= backup_at).collect();
+    assert!(after.len() > 100, "{} telemetry samples after", after.len());
+    assert!(after.iter().all(|(_, theta, on)| !*on && *theta == 0.0));
+    // The slowing over, the controller is back.
+    let back = events_of(&log, NodeRole::Scheduler, event_code::NODE_BACK);
+    assert!(back.iter().any(|(k, ..)| *k > backup_at), "{back:?}");
+    assert!(positions(&log).iter().all(|(_, u)| u.is_finite()));
+    let s = Summary::from_path(&log).expect("summary");
+    for name in ["node_degraded", "backup_law"] {
+        assert!(
+            s.events.iter().any(|e| e.name == name && e.count == 1),
+            "{name}: {:?}",
+            s.events
+        );
+    }
+    // The CSV export says the scheduler's orders of each tick.
+    let csv = dir.join("csv");
+    let out = aeroloop()
+        .args(["log", "export", "--csv"])
+        .arg(&csv)
+        .arg(&log)
+        .output()
+        .expect("aeroloop log export runs");
+    assert!(out.status.success(), "{}", text(&out));
+    let ticks = std::fs::read_to_string(csv.join("tick.csv")).expect("tick.csv");
+    let mut lines = ticks.lines();
+    let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
+    let column = |name: &str| header.iter().position(|c| *c == name).expect(name);
+    let (frame, orders) = (column("frame"), column("orders"));
+    let orders_at: Vec<(u64, String)> = lines
+        .map(|l| {
+            let cells: Vec<&str> = l.split(',').collect();
+            (
+                cells[frame].parse().expect("a frame"),
+                cells[orders].to_string(),
+            )
+        })
+        .collect();
+    // (The first tick at or after `k`: real time may skip one to catch up.)
+    let said_at = |k: u64| &orders_at.iter().find(|(f, _)| *f >= k).expect("a tick").1;
+    assert_eq!(said_at(slow_at), "controller:slow_us=65000");
+    assert_eq!(
+        said_at(*degraded_at + 1),
+        "controller:slow_us=65000 controller:backup_law"
+    );
+    assert_eq!(said_at(slow_at + 600), "controller:backup_law");
+    let before = orders_at.iter().rfind(|(f, _)| *f < slow_at);
+    assert_eq!(before.expect("a tick before").1, "");
+    eprintln!(
+        "slowed at frame {slow_at}: late and degraded at {degraded_at} (+{}, {missed} frames \
+         missed), backup law flying at {backup_at} (+{}), back at {}",
+        degraded_at - slow_at,
+        backup_at - slow_at,
+        back.iter()
+            .find(|(k, ..)| *k > backup_at)
+            .map_or(0, |b| b.0)
     );
 }

@@ -78,18 +78,6 @@ fn restarting(seconds: f64, roles: &[&str], max: u32, window_s: f64, backup: boo
     text
 }
 
-/// The controller's telemetry: (frame, ‖Θ‖, adaptation on).
-fn telemetry(log: &Path) -> Vec<(u64, f64, bool)> {
-    let mut reader = LogReader::open(log).expect("log");
-    let mut out = Vec::new();
-    for e in reader.records() {
-        if let Record::ControllerTelemetry(t) = e.expect("record").record {
-            out.push((t.header.frame, t.theta_norm, t.adaptation_on != 0));
-        }
-    }
-    out
-}
-
 #[test]
 fn a_killed_controller_is_restarted_on_its_backup_law_after_the_actuator_held_and_went_safe() {
     let dir = scratch("restart-controller");

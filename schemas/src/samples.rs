@@ -1,6 +1,6 @@
 //! The fixed-layout samples of a run. Every sample starts with a [`Header`], has fixed capacity
 //! (arrays plus a length) and holds no pointers.
-use crate::{Header, NodeRole, Topic, MAX_LINKS, MAX_STATES, MAX_SURFACES};
+use crate::{Header, NodeRole, Topic, MAX_LINKS, MAX_STATES, MAX_SURFACES, NODE_ROLES};
 #[cfg(feature = "zero-copy")]
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 use serde::{Deserialize, Serialize};
@@ -203,6 +203,13 @@ pub struct Tick {
     /// Real time: ticks the scheduler has never released so far, to catch up after waking a
     /// whole frame late (`catch_up = "skip_to_latest"`); 0 in lockstep.
     pub skipped: u64,
+    /// Per role (by role id): extra compute an operator injected into each of the node's steps
+    /// this tick, µs (`aeroloop inject RUN NODE slow:COMPUTE[:DURATION]`); 0 for none.
+    pub slow_us: [u16; NODE_ROLES.len()],
+    /// Bit per [`NodeRole`]: the scheduler degraded the node to its backup law (it was late,
+    /// `[nodes.<role>] on_late = "backup_law"`); the node flies it from the first tick that
+    /// says so.
+    pub backup_law: u32,
     /// The link table.
     #[serde(with = "crate::trimmed")]
     pub links: [LinkRelease; MAX_LINKS],
@@ -672,6 +679,10 @@ pub mod event_code {
     /// Real time, from the logger: frames before this one could not be written to the log (the
     /// disk full, a write error) and are not in it; `value` is how many. The loop flew on.
     pub const LOG_FRAMES_NOT_WRITTEN: u32 = 24;
+    /// A fault response, from the scheduler: a late node is degraded before it is declared
+    /// failed — from the next tick it flies its backup law (`[nodes.<role>] on_late =
+    /// "backup_law"`); `value` is the frames it had missed, the text names it.
+    pub const NODE_DEGRADED: u32 = 25;
 }
 
 /// Capacity of an event's text.

@@ -149,6 +149,14 @@ impl Validate for Tick {
                 });
             }
         }
+        if self.backup_law >> crate::NODE_ROLES.len() != 0 {
+            return Err(SampleError::OutOfRange {
+                topic: Topic::Tick,
+                field: "backup_law",
+                index: 0,
+                value: f64::from(self.backup_law),
+            });
+        }
         for role in crate::NODE_ROLES {
             let code = self.corruption(role);
             if code > crate::corruption::MAX {

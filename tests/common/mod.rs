@@ -425,3 +425,15 @@ pub fn number_after(text: &str, word: &str) -> u64 {
         .and_then(|n| n.parse().ok())
         .unwrap_or_else(|| panic!("a number after `{word}` in {text}"))
 }
+
+/// The controller's telemetry: (frame, ‖Θ‖, adaptation on).
+pub fn telemetry(log: &Path) -> Vec<(u64, f64, bool)> {
+    let mut reader = LogReader::open(log).expect("log");
+    let mut out = Vec::new();
+    for e in reader.records() {
+        if let Record::ControllerTelemetry(t) = e.expect("record").record {
+            out.push((t.header.frame, t.theta_norm, t.adaptation_on != 0));
+        }
+    }
+    out
+}

@@ -19,6 +19,7 @@
 //! `{}` would also round-trip but prints `1e-300` as three hundred digits. Two lockstep runs give
 //! byte-identical files unless wall-clock columns are asked for.
 use super::reader::{LogReadError, LogReader, TailState};
+use crate::scenario::Corruption;
 use aeroloop_schemas::record::{Record, WallClockStamp};
 use aeroloop_schemas::{link_status, Heartbeat, NodeRole, Topic, HOP_TOPICS, NO_RELEASE};
 use std::fmt::Write as _;
@@ -128,7 +129,7 @@ fn columns(topic: Topic, w: Widths, wall_clock: bool) -> String {
     };
     match topic {
         Topic::Tick => c.push_str(
-            ",dt_ns,run_mask,tick_flags,link_count,due_ns,skipped,links,link_status,link_delay_ticks",
+            ",dt_ns,run_mask,tick_flags,link_count,due_ns,skipped,links,link_status,link_delay_ticks,orders",
         ),
         Topic::Sensors => arr(&mut c, "y", w.len),
         Topic::Estimate => {
@@ -263,6 +264,32 @@ fn row(out: &mut String, record: &Record, w: Widths, wall: Option<Option<&WallCl
                     out.push(' ');
                 }
                 let _ = write!(out, "{}", l.delay_ticks);
+            }
+            // The scheduler's orders to the nodes' shells, `role:what` separated by spaces:
+            // an injected corruption or slowing, a degrade to the backup law.
+            out.push(',');
+            let mut first = true;
+            let mut order = |out: &mut String, role: NodeRole, what: &str| {
+                if !first {
+                    out.push(' ');
+                }
+                first = false;
+                let _ = write!(out, "{role}:{what}");
+            };
+            for role in aeroloop_schemas::NODE_ROLES {
+                let code = t.corruption(role);
+                if code != 0 {
+                    let how = Corruption::from_code(code)
+                        .map_or_else(|| format!("code {code}"), |c| c.name().to_string());
+                    order(out, role, &format!("corrupt={how}"));
+                }
+                let us = t.slow_us[role as usize];
+                if us > 0 {
+                    order(out, role, &format!("slow_us={us}"));
+                }
+                if t.backup_law & role.bit() != 0 {
+                    order(out, role, "backup_law");
+                }
             }
         }
         Record::Sensors(s) => cells(out, s.values(), w.len),

@@ -131,9 +131,13 @@ pub struct NodeRunner {
     /// Per topic, since when (frame time, ns) its latched input is stale
     /// ([`Topology::input_timeout_ns`]).
     stale_since: [Option<i64>; Topic::ALL.len()],
-    /// A restarted node: its restart count and whether it flies its backup law, said with the
-    /// first step's events.
-    restart_event: Option<(u32, bool)>,
+    /// A restarted node: its restart count, said with the first step's events.
+    restart_event: Option<u32>,
+    /// The core took to its backup law since the last step: why, said with the next step's
+    /// events.
+    backup_event: Option<&'static str>,
+    /// The core flies its backup law (latched).
+    on_backup_law: bool,
     /// Its restart count, carried by every heartbeat ([`Heartbeat::incarnation`]).
     incarnation: u16,
 }
@@ -190,6 +194,8 @@ impl NodeRunner {
             undelayed: Inputs::default(),
             stale_since: [None; Topic::ALL.len()],
             restart_event: None,
+            backup_event: None,
+            on_backup_law: false,
             incarnation: 0,
         }
     }
@@ -200,10 +206,24 @@ impl NodeRunner {
     /// ([`event_code::NODE_RESTARTED`], [`event_code::BACKUP_LAW`]). Returns whether the core
     /// flies a backup law.
     pub fn restarted(&mut self, incarnation: u32, backup_law: bool) -> bool {
-        let backup = backup_law && self.core.fall_back();
-        self.restart_event = Some((incarnation, backup));
+        self.restart_event = Some(incarnation);
         self.incarnation = u16::try_from(incarnation).unwrap_or(u16::MAX);
-        backup
+        backup_law && self.fall_back("backup law: baseline only")
+    }
+
+    /// The scheduler degraded this node to its backup law (it was late): the core falls back
+    /// ([`StepCore::fall_back`]), said with the next step's [`event_code::BACKUP_LAW`] event —
+    /// once; a core already on it stays. Returns whether the core flies a backup law.
+    pub fn degrade(&mut self) -> bool {
+        self.fall_back("backup law: degraded")
+    }
+
+    fn fall_back(&mut self, why: &'static str) -> bool {
+        if !self.on_backup_law && self.core.fall_back() {
+            self.on_backup_law = true;
+            self.backup_event = Some(why);
+        }
+        self.on_backup_law
     }
 
     /// What the node has counted so far.
@@ -487,21 +507,21 @@ impl NodeRunner {
                 }
             }
         }
-        if let Some((n, backup)) = self.restart_event.take() {
+        if let Some(n) = self.restart_event.take() {
             out.events.push(Event::new(
                 severity::WARNING,
                 event_code::NODE_RESTARTED,
                 f64::from(n),
                 "restarted: cold, rejoined",
             ));
-            if backup {
-                out.events.push(Event::new(
-                    severity::WARNING,
-                    event_code::BACKUP_LAW,
-                    0.0,
-                    "backup law: baseline only",
-                ));
-            }
+        }
+        if let Some(why) = self.backup_event.take() {
+            out.events.push(Event::new(
+                severity::WARNING,
+                event_code::BACKUP_LAW,
+                0.0,
+                why,
+            ));
         }
         if let Some(late_s) = self.overrun_event.take() {
             out.events.push(Event::new(
@@ -834,6 +854,52 @@ mod tests {
         let mut r = NodeRunner::new(Box::new(Sometimes));
         let p = r.step(&topo, &topo.tick(0), &Inbox::default()).unwrap();
         assert!(codes(p).is_empty() && p.heartbeat.incarnation == 0);
+    }
+
+    #[test]
+    fn a_degraded_node_falls_back_once_and_says_so_at_its_next_step() {
+        let topo = Topology::new(1000.0, [1, 1, 1, 1, 1, 1], standard_links(), 1.0).unwrap();
+        let said = |p: &Produced| -> Vec<(u32, String)> {
+            p.outputs
+                .events
+                .as_slice()
+                .iter()
+                .map(|e| (e.code, e.text().to_string()))
+                .collect()
+        };
+        let mut r = NodeRunner::new(Box::new(WithBackup { backup: false }));
+        let p = r.step(&topo, &topo.tick(0), &Inbox::default()).unwrap();
+        assert_eq!(
+            p.outputs.command.unwrap().u_c[0],
+            0.0,
+            "the adaptive law first"
+        );
+        assert!(r.degrade());
+        let p = r.step(&topo, &topo.tick(1), &Inbox::default()).unwrap();
+        assert_eq!(
+            said(p),
+            [(event_code::BACKUP_LAW, "backup law: degraded".to_string())]
+        );
+        assert_eq!(
+            p.outputs.command.unwrap().u_c[0],
+            1.0,
+            "the backup law flies"
+        );
+        // Latched: degraded again (every tick says so), nothing more is said.
+        assert!(r.degrade());
+        let p = r.step(&topo, &topo.tick(2), &Inbox::default()).unwrap();
+        assert!(said(p).is_empty());
+        // A restarted node already on its backup law is not said to fall back twice.
+        let mut r = NodeRunner::new(Box::new(WithBackup { backup: false }));
+        assert!(r.restarted(1, true) && r.degrade());
+        let p = r.step(&topo, &topo.tick(3), &Inbox::default()).unwrap();
+        assert_eq!(
+            said(p).iter().map(|(c, _)| *c).collect::<Vec<_>>(),
+            [event_code::NODE_RESTARTED, event_code::BACKUP_LAW]
+        );
+        // A core without a backup law cannot be degraded to one.
+        let mut r = NodeRunner::new(Box::new(Sometimes));
+        assert!(!r.degrade());
     }
 
     #[test]

@@ -60,6 +60,9 @@ pub struct NodeContext {
     pub incarnation: u32,
     /// This node, once restarted, flies its core's backup law (`[nodes.controller] backup_law`).
     pub backup_law: bool,
+    /// Per role (by role id): the scheduler degrades it to its backup law when it is late
+    /// (`on_late = "backup_law"`).
+    pub degrade: [bool; NODE_ROLES.len()],
 }
 
 /// The environment variable the launcher sets on a restarted node: how many times the node has
@@ -323,14 +326,27 @@ pub fn pin(role: NodeRole, cpu: usize) -> Result<(), NodeError> {
     }
 }
 
-/// Applies a scheduled fault of `role` due by frame `k`, at simulated time `t` (seconds).
+/// Spins on the CPU for `us` µs: a slow fault's extra compute (busy, not asleep, as a core
+/// that takes too long is).
+pub fn busy_for_us(us: u64) {
+    let until = super::clock::monotonic_ns() + us.saturating_mul(1000);
+    while super::clock::monotonic_ns() < until {
+        std::hint::spin_loop();
+    }
+}
+
+/// Applies a scheduled fault of `role` due by frame `k`, at simulated time `t` (seconds): an
+/// exit or abort here; a `slow` fault's extra compute is returned (µs, 0 for none) for the
+/// caller to spend where the node computes ([`busy_for_us`]) — a step node only in the frames
+/// it steps.
 pub fn inject_faults(
     ctx: &NodeContext,
     role: NodeRole,
     k: u64,
     t: f64,
     at_start: bool,
-) -> Result<(), NodeError> {
+) -> Result<u64, NodeError> {
+    let mut slow_us = 0u64;
     for f in ctx.faults.iter().filter(|f| f.node == role) {
         match f.kind {
             FaultKind::FailAtStart if at_start => {
@@ -348,16 +364,12 @@ pub fn inject_faults(
                 std::process::abort();
             }
             FaultKind::Slow if !at_start && f.due(k, t) => {
-                let until =
-                    super::clock::monotonic_ns() + f.compute_us.unwrap_or(0).saturating_mul(1000);
-                while super::clock::monotonic_ns() < until {
-                    std::hint::spin_loop();
-                }
+                slow_us = slow_us.saturating_add(f.compute_us.unwrap_or(0));
             }
             _ => {}
         }
     }
-    Ok(())
+    Ok(slow_us)
 }
 
 /// Whether a `[[fault]]` of `role` that ends the process (exit, abort) is due by frame `k`, at

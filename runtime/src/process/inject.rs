@@ -8,15 +8,17 @@
 //!
 //! Every injection is first told to the scheduler over the run's command channel
 //! ([`crate::transport::CommandClient`]), which records it in the log (`fault_injected`) at the
-//! frame it is about to release and answers with it. A link cut (`TOPIC:CONSUMER cut:DURATION`)
-//! and a corruption of a node's outputs (`NODE corrupt:HOW[:DURATION]`) are done by the
-//! scheduler itself — its ticks say the link lost its frames, or that the node's shell damages
-//! what it publishes — so they need the answer. A signal goes out even when no answer comes (the
+//! frame it is about to release and answers with it. A link cut (`TOPIC:CONSUMER cut:DURATION`),
+//! a corruption of a node's outputs (`NODE corrupt:HOW[:DURATION]`) and a slowed node (`NODE
+//! slow:COMPUTE[:DURATION]`) are done by the scheduler itself — its ticks say the link lost its
+//! frames, or tell the node's shell to damage what it publishes or to spin before each step — so
+//! they need the answer. A signal goes out even when no answer comes (the
 //! scheduler may be the one stopped). The faults' words are [`crate::scenario::Injection`]'s.
 use super::sweep::processes_of;
 pub use crate::scenario::{Injection, InjectionParseError, Target};
+use crate::time::STEP_ROLES;
 use crate::transport::{RunId, TransportBuilder};
-use aeroloop_schemas::{event_code, severity, Event, NodeRole};
+use aeroloop_schemas::{event_code, severity, Event};
 use std::time::Duration;
 
 /// How long an injection waits for the scheduler to record it.
@@ -36,9 +38,9 @@ pub enum InjectError {
         /// Whom.
         target: Target,
     },
-    /// A link can only be cut, and only a link can be; only a node that publishes data samples
-    /// (plant, estimator, controller, actuator) can have them corrupted.
-    #[error("`{fault}` cannot be injected into {target}: a link (TOPIC:CONSUMER) takes cut:DURATION, a process a signal, and corrupt:HOW a node that publishes data (plant, estimator, controller, actuator)")]
+    /// A link can only be cut, and only a link can be; only a step node (plant, estimator,
+    /// controller, actuator) can have its outputs corrupted or its steps slowed.
+    #[error("`{fault}` cannot be injected into {target}: a link (TOPIC:CONSUMER) takes cut:DURATION, a process a signal, and corrupt:HOW or slow:COMPUTE a step node (plant, estimator, controller, actuator)")]
     Mismatch {
         /// Whom.
         target: Target,
@@ -163,21 +165,20 @@ fn record(run: &RunId, fault: Injection, target: Target) -> Result<u64, String> 
     }
 }
 
-/// The roles whose data samples an injected corruption can damage.
-const CORRUPTIBLE: [NodeRole; 4] = [
-    NodeRole::Plant,
-    NodeRole::Estimator,
-    NodeRole::Controller,
-    NodeRole::Actuator,
-];
-
 /// Injects `fault` into `target` of `run`, told to the scheduler first (recorded in the log); a
 /// timed stop returns after the SIGCONT.
 pub fn inject(run: &RunId, target: Target, fault: Injection) -> Result<Injected, InjectError> {
     let by_scheduler = match (target, fault) {
         (Target::Link(..), Injection::Cut(_)) => true,
-        (Target::Node(role), Injection::Corrupt(..)) if CORRUPTIBLE.contains(&role) => true,
-        (Target::Link(..), _) | (_, Injection::Cut(_) | Injection::Corrupt(..)) => {
+        // The step nodes' shells take the orders of the ticks (the logger's and scheduler's
+        // would not).
+        (Target::Node(role), Injection::Corrupt(..) | Injection::Slow(..))
+            if STEP_ROLES.contains(&role) =>
+        {
+            true
+        }
+        (Target::Link(..), _)
+        | (_, Injection::Cut(_) | Injection::Corrupt(..) | Injection::Slow(..)) => {
             return Err(InjectError::Mismatch { target, fault })
         }
         _ => false,
@@ -206,7 +207,7 @@ pub fn inject(run: &RunId, target: Target, fault: Injection) -> Result<Injected,
         Injection::Term => libc::SIGTERM,
         Injection::Stop(_) => libc::SIGSTOP,
         Injection::Cont => libc::SIGCONT,
-        Injection::Cut(_) | Injection::Corrupt(..) => {
+        Injection::Cut(_) | Injection::Corrupt(..) | Injection::Slow(..) => {
             return Err(InjectError::Mismatch { target, fault })
         }
     };

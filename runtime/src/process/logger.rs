@@ -21,8 +21,8 @@
 //! written again says how many were not (`log_frames_not_written`).
 use super::clock::monotonic_ns;
 use super::common::{
-    alarm, inject_faults, log_window_frames, members, patience, raise_profile, send_heartbeat,
-    start, wait, NodeContext, NodeError,
+    alarm, busy_for_us, inject_faults, log_window_frames, members, patience, raise_profile,
+    send_heartbeat, start, wait, NodeContext, NodeError,
 };
 use crate::log::{segment_path, FrameLog, FrameWindow, LogError, LogWriter, Logged};
 use crate::node::HeartbeatSource;
@@ -205,13 +205,14 @@ impl Logger<'_> {
         if k > self.window.next() {
             self.window.skip_to(k);
         }
-        inject_faults(
+        let slow_us = inject_faults(
             self.ctx,
             role,
             k,
             tick.header.sample_time_ns as f64 * 1e-9,
             false,
         )?;
+        busy_for_us(slow_us);
         // What could not be filed so far goes into the log as events, with this frame.
         for topic in Topic::ALL {
             let (i, n) = (topic as usize, self.window.lost_of(topic));

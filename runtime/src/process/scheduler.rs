@@ -11,8 +11,8 @@
 use super::clock::monotonic_ns;
 use super::clock::sleep_until;
 use super::common::{
-    alarm, exit_due, incarnation_of, inject_faults, log_window_frames, members, raise_profile,
-    start, wait, NodeContext, NodeError, JOIN_TIMEOUT,
+    alarm, busy_for_us, exit_due, incarnation_of, inject_faults, log_window_frames, members,
+    raise_profile, start, wait, NodeContext, NodeError, JOIN_TIMEOUT,
 };
 use super::signals;
 use crate::node::HeartbeatSource;
@@ -183,13 +183,35 @@ struct Scheduler<'a> {
     /// The run's command channel (`aeroloop inject`); `None` when it could not be opened (the
     /// run goes on without it, said at start).
     commands: Option<CommandServer>,
-    /// Corruptions injected from outside: (node, tick code, first frame, end frame excluded),
-    /// at most [`MAX_INJECTED_CORRUPTIONS`]; every tick released in their frames carries them.
-    corruptions: Vec<(NodeRole, u8, u64, u64)>,
+    /// Orders injected from outside for the nodes' shells (a corruption, a slowing), at most
+    /// [`MAX_INJECTED_ORDERS`]; every tick released in their frames carries them.
+    orders: Vec<Order>,
+    /// Bit per role: degraded to its backup law (`on_late = "backup_law"`), said in every tick
+    /// from then on.
+    degraded: u32,
 }
 
-/// The most corruptions injected from outside in force at once (the oldest gives way).
-const MAX_INJECTED_CORRUPTIONS: usize = 8;
+/// An order injected from outside (`aeroloop inject`) for a node's shell, carried by the ticks
+/// of frames `from..until`.
+#[derive(Debug, Clone, Copy)]
+struct Order {
+    role: NodeRole,
+    what: Ordered,
+    from: u64,
+    until: u64,
+}
+
+/// What an [`Order`] tells the shell.
+#[derive(Debug, Clone, Copy)]
+enum Ordered {
+    /// Damage what it publishes ([`Tick::corruption`]'s code).
+    Corrupt(u8),
+    /// Spin this many µs before each step ([`Tick::slow_us`]).
+    Slow(u16),
+}
+
+/// The most orders injected from outside in force at once (the oldest gives way).
+const MAX_INJECTED_ORDERS: usize = 8;
 
 impl Scheduler<'_> {
     fn ring(&self, role: NodeRole, kind: Ring) -> Result<(), NodeError> {
@@ -251,14 +273,16 @@ impl Scheduler<'_> {
         // The scheduler's own `[[fault]]`s, due by the simulated time of the tick it is about to
         // issue: an exit or abort before tick k leaves frames 0..k complete.
         let t = self.ctx.topology.time_ns(k) as f64 * 1e-9;
-        inject_faults(self.ctx, NodeRole::Scheduler, k, t, false)?;
+        busy_for_us(inject_faults(self.ctx, NodeRole::Scheduler, k, t, false)?);
         tick.due_ns = due_ns;
         tick.skipped = skipped;
-        for &(role, code, from, until) in &self.corruptions {
-            if from <= k && k < until {
-                tick.set_corruption(role, code);
+        for o in self.orders.iter().filter(|o| o.from <= k && k < o.until) {
+            match o.what {
+                Ordered::Corrupt(code) => tick.set_corruption(o.role, code),
+                Ordered::Slow(us) => tick.slow_us[o.role as usize] = us,
             }
         }
+        tick.backup_law = self.degraded;
         tick.header.publish_ns = monotonic_ns();
         self.ticks.send(&tick)?;
         let written = self.reports.next_unlogged();
@@ -435,6 +459,18 @@ impl Scheduler<'_> {
                     role.name(),
                 );
                 self.send_event(e, k, t)?;
+                if self.ctx.degrade[i] && self.degraded & role.bit() == 0 {
+                    // Degrade before isolating: its backup law from the next tick on (latched);
+                    // declared failed still if it stays late to the fatal threshold.
+                    self.degraded |= role.bit();
+                    let e = Event::new(
+                        severity::WARNING,
+                        event_code::NODE_DEGRADED,
+                        missed as f64,
+                        &format!("{role}: backup law"),
+                    );
+                    self.send_event(e, k, t)?;
+                }
             } else if self.late[i] && missed == 0 {
                 let e = Event::new(severity::INFO, event_code::NODE_BACK, 0.0, role.name());
                 self.send_event(e, k, t)?;
@@ -506,13 +542,22 @@ impl Scheduler<'_> {
                     .ok_or_else(|| format!("no link {target}"))?;
                 self.releases.cut(i, k, k.saturating_add(frames(Some(d))));
             }
-            (Injection::Corrupt(how, d), Target::Node(role)) => {
-                self.corruptions.retain(|c| c.3 > k);
-                if self.corruptions.len() == MAX_INJECTED_CORRUPTIONS {
-                    self.corruptions.remove(0);
+            (Injection::Corrupt(_, d) | Injection::Slow(_, d), Target::Node(role)) => {
+                let what = match fault {
+                    Injection::Slow(us, _) => Ordered::Slow(us),
+                    Injection::Corrupt(how, _) => Ordered::Corrupt(how.code()),
+                    _ => return Ok(()),
+                };
+                self.orders.retain(|o| o.until > k);
+                if self.orders.len() == MAX_INJECTED_ORDERS {
+                    self.orders.remove(0);
                 }
-                let until = k.saturating_add(frames(d));
-                self.corruptions.push((role, how.code(), k, until));
+                self.orders.push(Order {
+                    role,
+                    what,
+                    from: k,
+                    until: k.saturating_add(frames(d)),
+                });
             }
             _ => {}
         }
@@ -634,7 +679,8 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
         events: transport.publisher(role)?,
         stamps: HeartbeatSource::default(),
         late: [false; NODE_ROLES.len()],
-        corruptions: Vec::with_capacity(MAX_INJECTED_CORRUPTIONS),
+        orders: Vec::with_capacity(MAX_INJECTED_ORDERS),
+        degraded: 0,
         commands: match transport.command_server() {
             Ok(s) => Some(s),
             Err(e) => {

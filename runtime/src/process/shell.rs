@@ -16,8 +16,8 @@
 //! time, and in real time for the deadline.
 use super::clock::monotonic_ns;
 use super::common::{
-    alarm, inject_faults, patience, raise_profile, send_heartbeat, start, wait, wait_as,
-    NodeContext, NodeError,
+    alarm, busy_for_us, inject_faults, patience, raise_profile, send_heartbeat, start, wait,
+    wait_as, NodeContext, NodeError,
 };
 use crate::node::{Inbox, NodeRunner, Produced};
 use crate::scenario::{Corruption, OverrunPolicy, RunMode};
@@ -367,13 +367,24 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
             {
                 // The step's time includes an injected slow fault: it is the node's compute.
                 let begun = monotonic_ns();
-                inject_faults(
+                let slow_us = inject_faults(
                     ctx,
                     role,
                     tick.header.frame,
                     tick.header.sample_time_ns as f64 * 1e-9,
                     false,
                 )?;
+                // Degraded by the scheduler (it was late): the backup law from this step on.
+                if tick.backup_law & role.bit() != 0 {
+                    runner.degrade();
+                }
+                // A slow fault's extra compute, and one injected from outside (`aeroloop
+                // inject`, which the tick carries): spent in the frames the node steps, as a
+                // slower core would (a frame skipped or republished computes nothing).
+                if matches!(action, Action::Step | Action::StepAtDeadline) {
+                    let injected = tick.slow_us.get(role as usize).copied().unwrap_or(0);
+                    busy_for_us(slow_us.saturating_add(u64::from(injected)));
+                }
                 since = Instant::now();
                 turns = turns.saturating_sub(1);
                 if tick.header.publish_ns != 0 {

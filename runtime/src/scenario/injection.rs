@@ -27,6 +27,10 @@ pub enum Injection {
     /// Every data sample the node publishes is damaged, for the duration (else to the end of the
     /// run): the scheduler's ticks tell the node's shell, as a `corrupt` fault would.
     Corrupt(Corruption, Option<Duration>),
+    /// Every step of the node takes this many µs longer (busy, on the CPU), for the duration
+    /// (else to the end of the run): the scheduler's ticks tell the node's shell, as a `slow`
+    /// fault would.
+    Slow(u16, Option<Duration>),
 }
 
 impl Injection {
@@ -39,6 +43,7 @@ impl Injection {
             Injection::Cont => "cont".into(),
             Injection::Cut(_) => "cut".into(),
             Injection::Corrupt(how, _) => format!("corrupt:{}", how.name()),
+            Injection::Slow(us, _) => format!("slow:{us}us"),
         }
     }
 
@@ -46,7 +51,7 @@ impl Injection {
     #[must_use]
     pub fn duration(&self) -> Option<Duration> {
         match *self {
-            Injection::Stop(d) | Injection::Corrupt(_, d) => d,
+            Injection::Stop(d) | Injection::Corrupt(_, d) | Injection::Slow(_, d) => d,
             Injection::Cut(d) => Some(d),
             Injection::Kill | Injection::Term | Injection::Cont => None,
         }
@@ -79,10 +84,19 @@ impl Injection {
             ("cut", None) => {
                 return Err(format!("`{text}`: a cut needs a duration, got {seconds}"))
             }
-            (w, d) => match w.strip_prefix("corrupt:").and_then(Corruption::from_name) {
-                Some(how) => Injection::Corrupt(how, d),
-                None => return Err(format!("`{text}`: unknown fault `{w}`")),
-            },
+            (w, d) => {
+                let corrupt = w.strip_prefix("corrupt:").and_then(Corruption::from_name);
+                let slow = w
+                    .strip_prefix("slow:")
+                    .and_then(|c| c.strip_suffix("us"))
+                    .and_then(|us| us.parse::<u16>().ok())
+                    .filter(|us| *us > 0);
+                match (corrupt, slow) {
+                    (Some(how), _) => Injection::Corrupt(how, d),
+                    (_, Some(us)) => Injection::Slow(us, d),
+                    _ => return Err(format!("`{text}`: unknown fault `{w}`")),
+                }
+            }
         };
         Ok((fault, target))
     }
@@ -105,8 +119,16 @@ impl std::fmt::Display for Injection {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum InjectionParseError {
     /// Not a fault this command knows.
-    #[error("unknown fault `{0}`: expected kill, term, stop, stop:DURATION (e.g. stop:300ms, stop:1.5s), cont, corrupt:HOW[:DURATION] (HOW: nan, infinity, out_of_range, stale_seq, wrong_schema, wrong_frame), or for a link cut:DURATION")]
+    #[error("unknown fault `{0}`: expected kill, term, stop, stop:DURATION (e.g. stop:300ms, stop:1.5s), cont, corrupt:HOW[:DURATION] (HOW: nan, infinity, out_of_range, stale_seq, wrong_schema, wrong_frame), slow:COMPUTE[:DURATION] (e.g. slow:15ms:300ms), or for a link cut:DURATION")]
     Unknown(String),
+    /// `slow:` with a compute time that is not one.
+    #[error("fault `{text}`: `{compute}` is not an extra compute time per step (a number followed by us or ms, ≥ 1 µs and ≤ {MAX_SLOW_US} µs)")]
+    Compute {
+        /// The whole fault.
+        text: String,
+        /// The compute part.
+        compute: String,
+    },
     /// A duration that is not one.
     #[error("fault `{text}`: `{duration}` is not a duration (a number followed by ms or s, > 0, under a day)")]
     Duration {
@@ -117,24 +139,44 @@ pub enum InjectionParseError {
     },
 }
 
-/// `d` of a fault's text (`300ms`, `1.5s`).
-fn parse_duration(text: &str, d: &str) -> Result<Duration, InjectionParseError> {
-    let bad = || InjectionParseError::Duration {
-        text: text.to_string(),
-        duration: d.to_string(),
-    };
-    let (number, scale) = if let Some(ms) = d.strip_suffix("ms") {
+/// The most extra compute per step a `slow:` injection takes, µs (what a tick carries).
+const MAX_SLOW_US: u16 = u16::MAX;
+
+/// Seconds of `d` (`300ms`, `1.5s`, `500us`), if it is a number with a unit.
+fn seconds_of(d: &str) -> Option<f64> {
+    let (number, scale) = if let Some(us) = d.strip_suffix("us") {
+        (us, 1e-6)
+    } else if let Some(ms) = d.strip_suffix("ms") {
         (ms, 1e-3)
     } else if let Some(s) = d.strip_suffix('s') {
         (s, 1.0)
     } else {
-        return Err(bad());
+        return None;
     };
-    let seconds = number.trim().parse::<f64>().map_err(|_| bad())? * scale;
-    if !(seconds.is_finite() && seconds > 0.0 && seconds < MAX_SECONDS) {
-        return Err(bad());
+    number.trim().parse::<f64>().ok().map(|n| n * scale)
+}
+
+/// `d` of a fault's text (`300ms`, `1.5s`).
+fn parse_duration(text: &str, d: &str) -> Result<Duration, InjectionParseError> {
+    match seconds_of(d) {
+        Some(s) if s.is_finite() && s > 0.0 && s < MAX_SECONDS => Ok(Duration::from_secs_f64(s)),
+        _ => Err(InjectionParseError::Duration {
+            text: text.to_string(),
+            duration: d.to_string(),
+        }),
     }
-    Ok(Duration::from_secs_f64(seconds))
+}
+
+/// `c` of a `slow:` fault's text (`500us`, `15ms`), µs.
+fn parse_compute(text: &str, c: &str) -> Result<u16, InjectionParseError> {
+    let us = seconds_of(c).map(|s| (s * 1e6).round());
+    match us {
+        Some(us) if us >= 1.0 && us <= f64::from(MAX_SLOW_US) => Ok(us as u16),
+        _ => Err(InjectionParseError::Compute {
+            text: text.to_string(),
+            compute: c.to_string(),
+        }),
+    }
 }
 
 impl std::str::FromStr for Injection {
@@ -153,6 +195,16 @@ impl std::str::FromStr for Injection {
         }
         if let Some(d) = text.strip_prefix("cut:") {
             return Ok(Injection::Cut(parse_duration(text, d)?));
+        }
+        if let Some(rest) = text.strip_prefix("slow:") {
+            let (compute, d) = rest.split_once(':').unwrap_or((rest, ""));
+            let us = parse_compute(text, compute)?;
+            let d = if rest.contains(':') {
+                Some(parse_duration(text, d)?)
+            } else {
+                None
+            };
+            return Ok(Injection::Slow(us, d));
         }
         if let Some(rest) = text.strip_prefix("corrupt:") {
             let (how, d) = rest.split_once(':').unwrap_or((rest, ""));
@@ -268,6 +320,22 @@ mod tests {
             "corrupt:nan".parse(),
             Ok(Injection::Corrupt(Corruption::Nan, None))
         );
+        assert_eq!(
+            "slow:15ms:300ms".parse(),
+            Ok(Injection::Slow(15_000, Some(Duration::from_millis(300))))
+        );
+        assert_eq!("slow:500us".parse(), Ok(Injection::Slow(500, None)));
+        for bad in ["slow:0us", "slow:70ms", "slow:fast", "slow:5"] {
+            let e = bad.parse::<Injection>().unwrap_err();
+            assert!(
+                matches!(e, InjectionParseError::Compute { .. }),
+                "{bad}: {e}"
+            );
+        }
+        assert!(matches!(
+            "slow:5ms:later".parse::<Injection>(),
+            Err(InjectionParseError::Duration { .. })
+        ));
         assert_eq!("launcher".parse(), Ok(Target::Launcher));
         assert_eq!("controller".parse(), Ok(Target::Node(NodeRole::Controller)));
         assert!("pilot"
@@ -304,6 +372,11 @@ mod tests {
             (Injection::Cont, Target::Launcher),
             (Injection::Cut(ms(200)), link),
         ];
+        cases.push((Injection::Slow(15_000, Some(ms(300))), node));
+        cases.push((
+            Injection::Slow(MAX_SLOW_US, None),
+            Target::Node(NodeRole::Actuator),
+        ));
         for how in Corruption::ALL {
             cases.push((Injection::Corrupt(how, Some(ms(250))), node));
             cases.push((

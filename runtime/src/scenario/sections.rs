@@ -241,6 +241,20 @@ pub enum FailureResponse {
     Restart,
 }
 
+/// What the scheduler does when a node is late — it missed `liveness_warn_frames` of its frames
+/// — before it is declared failed: `[nodes.<role>] on_late`. Degrade before isolating.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LateResponse {
+    /// Say so (`node_late`), nothing more.
+    #[default]
+    Warn,
+    /// Say so, and degrade the node to its backup law (`node_degraded`, then the node's
+    /// `backup_law`): the controller flies its fixed baseline, adaptation off, from the next
+    /// tick. Real time only, for the controller; latched.
+    BackupLaw,
+}
+
 /// A node's restart budget (`[nodes.<role>] restart_max, restart_window_s, restart_backoff_ms`),
 /// like cFS HS's restart count and dora's restart policy.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -367,6 +381,9 @@ pub struct NodeSection {
     /// The controller only: once restarted, fly the backup law — the fixed baseline, adaptation
     /// off (said by a `backup_law` event); default false (the same law, cold).
     pub backup_law: bool,
+    /// Real time: what the scheduler does when the node is late (`liveness_warn_frames`),
+    /// before it is declared failed; default `warn`.
+    pub on_late: LateResponse,
 }
 
 impl Default for NodeSection {
@@ -389,6 +406,7 @@ impl Default for NodeSection {
             restart_window_s: 60.0,
             restart_backoff_ms: 100,
             backup_law: false,
+            on_late: LateResponse::default(),
         }
     }
 }
@@ -679,6 +697,23 @@ impl NodesSection {
                     key("backup_law"),
                     "is for a controller with on_failure = \"restart\" (the law a restarted controller flies)",
                 ));
+            }
+            if n.on_late == LateResponse::BackupLaw {
+                let why = if role != NodeRole::Controller {
+                    Some("is for the controller only (the node with a backup law)")
+                } else if n.liveness_warn_frames.is_none() {
+                    Some("needs liveness_warn_frames (when the controller counts as late)")
+                } else if mode != RunMode::Realtime {
+                    Some("needs [run] mode = \"realtime\": in lockstep no node is ever late")
+                } else {
+                    None
+                };
+                if let Some(why) = why {
+                    out.push(ValueError::new(
+                        key("on_late"),
+                        format!("\"backup_law\" {why}"),
+                    ));
+                }
             }
         }
         out
