@@ -6,124 +6,38 @@ mod common;
 
 use aeroloop_runtime::log::{LogReader, Summary};
 use aeroloop_schemas::record::Record;
-use aeroloop_schemas::{event_code, NodeRole, Topic};
+use aeroloop_schemas::{event_code, NodeRole};
+use common::restarts::*;
 use common::*;
-use std::path::Path;
-use std::time::{Duration, Instant};
-
-/// The events of `code` from `source`: (frame, value).
-fn events(log: &Path, source: NodeRole, code: u32) -> Vec<(u64, f64)> {
-    events_of(log, source, code)
-        .into_iter()
-        .map(|(k, v, _)| (k, v))
-        .collect()
-}
-
-/// The last frame due at or before `ns` (CLOCK_MONOTONIC).
-fn frame_at(due: &[(u64, u64)], ns: u64) -> u64 {
-    due.iter()
-        .take_while(|(_, d)| *d <= ns)
-        .last()
-        .map(|(k, _)| *k)
-        .expect("a tick before")
-}
-
-/// `aeroloop inject RUN NODE kill`; returns when the signal was sent (CLOCK_MONOTONIC ns).
-fn kill(run: &aeroloop_runtime::transport::RunId, node: &str) -> u64 {
-    number_after(&inject_ok(run, node, "kill"), "at monotonic")
-}
-
-/// Waits until `role` of `run` is a live process other than `old`; returns its pid.
-fn successor(run: &aeroloop_runtime::transport::RunId, role: &str, old: u32) -> u32 {
-    let deadline = Instant::now() + Duration::from_secs(10);
-    loop {
-        if let Some(pid) = pid_of(run, role).filter(|p| *p != old) {
-            return pid;
-        }
-        assert!(Instant::now() < deadline, "{role} was never restarted");
-        std::thread::sleep(Duration::from_millis(1));
-    }
-}
-
-/// scalar-ocm in real time for `seconds` with the actuator's command timeout (50 ms) and
-/// `roles` restarted on failure (backoff 50 ms, `max` within `window_s`); the controller also watched
-/// by liveness (warned at 5 of its frames, declared failed at 20) and, with `backup`, flying its
-/// backup law once restarted.
-fn restarting(seconds: f64, roles: &[&str], max: u32, window_s: f64, backup: bool) -> String {
-    let mut text = deploy_with_duration("scalar-ocm.toml", seconds)
-        .replace("seed = 1\n", "seed = 1\nmode = \"realtime\"\n")
-        .replace(
-            "u0 = 0.0\n",
-            "u0 = 0.0\ncommand_timeout = { timeout_s = 0.05, safe_command = [0.25] }\n",
-        );
-    let policy = format!(
-        "on_failure = \"restart\"\nrestart_max = {max}\nrestart_window_s = {window_s:?}\nrestart_backoff_ms = 50\n"
-    );
-    for role in roles {
-        let header = format!("[nodes.{role}]\n");
-        let mut section = format!("{header}{policy}");
-        if *role == "controller" {
-            section.push_str("liveness_warn_frames = 5\nliveness_fatal_frames = 20\n");
-            if backup {
-                section.push_str("backup_law = true\n");
-            }
-        }
-        text = if text.contains(&header) {
-            text.replace(&header, &section)
-        } else {
-            format!("{text}\n{section}")
-        };
-    }
-    assert!(text.matches("on_failure = \"restart\"").count() == roles.len());
-    text
-}
+use std::time::Instant;
 
 #[test]
 fn a_killed_controller_is_restarted_on_its_backup_law_after_the_actuator_held_and_went_safe() {
     let dir = scratch("restart-controller");
-    let path = write(
-        &dir,
-        "scenario.toml",
-        &restarting(4.0, &["controller"], 3, 10.0, true),
-    );
-    let guard = RunGuard::new("rstc");
-    let log = dir.join("run.alog");
-    let child = spawn_ticking(&path, &guard.run, &log, 500_000);
-    let old = pid_of(&guard.run, "controller").expect("the controller runs");
-    let killed_ns = kill(&guard.run, "controller");
-    let new = successor(&guard.run, "controller", old);
-    let spawned_ms = (aeroloop_runtime::process::clock::monotonic_ns() - killed_ns) as f64 * 1e-6;
-    let out = child.wait_with_output().expect("launcher exits");
-    let said = text(&out);
-    assert!(out.status.success(), "the group flies on: {said}");
+    let ControllerKill {
+        killed,
+        hold,
+        safe: (safe_frame, age),
+        rejoined,
+        restored: restored_frame,
+        backup,
+        restarted,
+        declared,
+        spawned_ms,
+        said,
+        successor: new,
+        log,
+    } = kill_the_controller_once(&dir, "rstc");
     assert!(
         said.contains("aeroloop: node controller failed (killed by signal 9): restarting it in 50 ms (1 of 3 within 10 s)")
             && said.contains("restart 1: the process before ended (killed by signal 9)")
             && said.contains(&format!("controller  {new}")),
         "{said}"
     );
-    assert_clean(&guard.run);
-
-    let due = due_times(&log);
-    let killed = frame_at(&due, killed_ns);
-    let held = events(&log, NodeRole::Actuator, event_code::INPUT_HELD);
-    let safe = events(&log, NodeRole::Actuator, event_code::SAFE_STATE);
-    let restored = events(&log, NodeRole::Actuator, event_code::COMMAND_RESTORED);
-    let restarted = events(&log, NodeRole::Controller, event_code::NODE_RESTARTED);
-    let backup = events(&log, NodeRole::Controller, event_code::BACKUP_LAW);
-    let declared = events(&log, NodeRole::Scheduler, event_code::NODE_DECLARED_FAILED);
     assert_eq!(restarted.len(), 1, "{restarted:?}");
     assert_eq!(restarted[0].1, 1.0, "the first restart");
     assert_eq!(backup.len(), 1, "{backup:?}");
-    assert_eq!(backup[0].0, restarted[0].0, "said at the same first step");
-    let hold = held
-        .iter()
-        .find(|(k, topic)| *k > killed && *topic == f64::from(Topic::ActuatorCommand as u16))
-        .expect("the actuator held the command")
-        .0;
-    let (safe_frame, age) = *safe.first().expect("the actuator went safe");
-    let restored_frame = restored.first().expect("a fresh command").0;
-    let rejoined = restarted[0].0;
+    assert_eq!(backup[0].0, rejoined, "said at the same first step");
     // In order: the kill, the hold (the next command frame the controller missed), the safe
     // state (the newest command past 50 ms old), the restarted controller's first step, its
     // first command restoring the actuator.
@@ -223,127 +137,28 @@ fn a_node_that_fails_again_at_once_spends_its_budget_and_the_group_stops_with_it
 #[test]
 fn the_estimator_and_the_actuator_restart_too_and_the_loop_flies_on() {
     let dir = scratch("restart-kinds");
-    let path = write(
-        &dir,
-        "scenario.toml",
-        &restarting(
-            5.0,
-            &["estimator", "controller", "actuator"],
-            3,
-            10.0,
-            false,
-        ),
-    );
-    let guard = RunGuard::new("rstk");
-    let log = dir.join("run.alog");
-    let child = spawn_ticking(&path, &guard.run, &log, 500_000);
-    let mut kills = Vec::new();
-    for role in ["estimator", "actuator", "controller"] {
-        let old = pid_of(&guard.run, role).expect("running");
-        let at = kill(&guard.run, role);
-        successor(&guard.run, role, old);
-        kills.push((role, at));
-        std::thread::sleep(Duration::from_millis(400));
-    }
-    let out = child.wait_with_output().expect("launcher exits");
-    let said = text(&out);
-    assert!(out.status.success(), "{said}");
-    assert_clean(&guard.run);
-    let due = due_times(&log);
-    for (role, at) in kills {
-        let r = NodeRole::from_name(role).expect("a role");
-        let restarted = events(&log, r, event_code::NODE_RESTARTED);
+    let kills = kill_each_once(&dir, "rstk", &["estimator", "actuator", "controller"]);
+    for (role, killed, restarted) in kills {
         assert_eq!(restarted.len(), 1, "{role}: {restarted:?}");
-        let killed = frame_at(&due, at);
-        assert!(restarted[0].0 > killed);
+        assert!(restarted[0] > killed);
         eprintln!(
             "{role}: killed at frame {killed}, first step of its successor at {} ({} ms at 1 kHz)",
-            restarted[0].0,
-            restarted[0].0 - killed
+            restarted[0],
+            restarted[0] - killed
         );
     }
-    assert!(positions(&log).iter().all(|(_, u)| u.is_finite()));
-}
-
-/// The run's resources on this machine: `/dev/shm` files, iceoryx2 node entries and services.
-fn resources(run: &aeroloop_runtime::transport::RunId) -> (usize, usize, usize) {
-    let prefix = run.file_prefix();
-    let shm = std::fs::read_dir("/dev/shm")
-        .map(|d| {
-            d.flatten()
-                .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
-                .count()
-        })
-        .unwrap_or(0);
-    let entries = |dir: &str| {
-        std::fs::read_dir(run.root_dir().join(dir))
-            .map(|d| d.count())
-            .unwrap_or(0)
-    };
-    (shm, entries("nodes"), entries("services"))
-}
-
-fn open_fds(pid: u32) -> usize {
-    std::fs::read_dir(format!("/proc/{pid}/fd"))
-        .map(|d| d.count())
-        .unwrap_or(0)
 }
 
 #[test]
 fn fifty_kill_restart_cycles_leak_no_process_descriptor_or_shared_memory() {
     let cycles = 50;
     let dir = scratch("restart-cycles");
-    // Restarts counted over 0.1 s: each one is the first of its window (50 ms backoff).
-    let path = write(
-        &dir,
-        "scenario.toml",
-        &restarting(60.0, &["controller"], 1000, 0.1, true),
-    );
-    let guard = RunGuard::new("rstl");
-    let log = dir.join("run.alog");
-    let mut child = spawn_ticking(&path, &guard.run, &log, 500_000);
-    let count = || {
-        let procs = processes_of(&guard.run).len();
-        let scheduler = pid_of(&guard.run, "scheduler").expect("scheduler");
-        let actuator = pid_of(&guard.run, "actuator").expect("actuator");
-        let controller = pid_of(&guard.run, "controller").expect("controller");
-        let (shm, nodes, services) = resources(&guard.run);
-        (
-            procs,
-            open_fds(scheduler),
-            open_fds(actuator),
-            open_fds(controller),
-            shm,
-            nodes,
-            services,
-        )
-    };
-    let settle = || std::thread::sleep(Duration::from_millis(1500));
-    // Before: after one cycle, so both sides count a restarted controller's connections.
-    let mut pid = pid_of(&guard.run, "controller").expect("running");
-    kill(&guard.run, "controller");
-    pid = successor(&guard.run, "controller", pid);
-    settle();
-    let before = count();
-    let started = Instant::now();
-    for _ in 0..cycles {
-        kill(&guard.run, "controller");
-        pid = successor(&guard.run, "controller", pid);
-        // Its first step (the doorbell and ports made) before the next kill.
-        std::thread::sleep(Duration::from_millis(120));
-    }
-    let per_minute = f64::from(cycles) / started.elapsed().as_secs_f64() * 60.0;
-    settle();
-    let after = count();
-    // SAFETY: SIGTERM to our own launcher child: it stops the group cleanly.
-    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
-    let _ = child.wait();
+    let (before, after, per_minute, log) = kill_restart_cycles(&dir, "rstl", cycles);
     assert_eq!(
         before, after,
         "(processes, scheduler fds, actuator fds, controller fds, /dev/shm files, iceoryx2 nodes, services)"
     );
     assert_eq!(before.0, 7, "the launcher and its six nodes");
-    assert_clean(&guard.run);
     let restarted = events(&log, NodeRole::Controller, event_code::NODE_RESTARTED);
     assert!(
         restarted.len() > cycles as usize,

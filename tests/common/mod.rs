@@ -2,6 +2,8 @@
 //! guard that kills whatever is left of a run and removes its shared memory even when a test fails.
 #![allow(dead_code)] // each test binary uses a different subset of these helpers
 
+pub mod restarts;
+
 use aeroloop_runtime::log::LogReader;
 use aeroloop_runtime::transport::{cleanup_run, leftovers, RunId};
 use aeroloop_schemas::record::Record;
