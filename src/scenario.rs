@@ -12,11 +12,11 @@ use aeroloop_components::{
 use aeroloop_runtime::process::common::{FrameTiming, Profile};
 use aeroloop_runtime::process::NodeContext;
 use aeroloop_runtime::scenario::{
-    self as loader, FaultSection, LateResponse, LinkSpec, Loaded, NodesSection, RunMode,
-    RunSection, ScenarioLoadError, SchedulerSection, ValueError,
+    self as loader, EstimateLoss, FaultSection, LateResponse, LinkSpec, Loaded, NodesSection,
+    RunMode, RunSection, ScenarioLoadError, SchedulerSection, ValueError,
 };
 use aeroloop_runtime::time::network::LinkContext;
-use aeroloop_runtime::time::{standard_links, Topology, TopologyError};
+use aeroloop_runtime::time::{standard_links, Link, Topology, TopologyError};
 use aeroloop_runtime::transport::RunId;
 use aeroloop_schemas::{NodeRole, Topic, NODE_ROLES};
 use serde::Deserialize;
@@ -673,10 +673,20 @@ impl Scenario {
         for role in NODE_ROLES {
             dividers[role as usize] = self.nodes.get(role).rate_divider;
         }
+        let raw = self.nodes.controller.on_estimate_lost == EstimateLoss::RawMeasurements;
+        let mut links = standard_links();
+        if raw {
+            // The raw measurements the controller flies on once its estimate is lost.
+            links.push(Link {
+                topic: Topic::Sensors,
+                consumer: NodeRole::Controller,
+                lag: 0,
+            });
+        }
         let mut t = Topology::new(
             self.scheduler.base_rate_hz,
             dividers,
-            standard_links(),
+            links,
             self.run.duration_s,
         )?;
         for role in NODE_ROLES {
@@ -685,6 +695,9 @@ impl Scenario {
                 t = t.with_rate_schedule(role, node.rate_changes(self.scheduler.base_rate_hz))?;
             }
             t = t.with_input_timeout(role, node.input_timeout_s.map(|s| (s * 1e9).round() as u64));
+        }
+        if raw {
+            t = t.with_raw_stand_in(NodeRole::Controller)?;
         }
         Ok(t)
     }

@@ -694,6 +694,24 @@ fn a_restart_that_cannot_be_or_a_budget_that_is_not_one() {
             "in lockstep no node is ever late",
         ),
         (
+            "raw-no-timeout",
+            with(
+                &realtime,
+                "nodes.controller",
+                "on_estimate_lost = \"raw_measurements\"",
+            ),
+            "on_estimate_lost",
+            "nodes.controller.on_estimate_lost",
+            "needs input_timeout_s",
+        ),
+        (
+            "raw-actuator",
+            format!("{realtime}\n[nodes.actuator]\ninput_timeout_s = 0.05\non_estimate_lost = \"raw_measurements\"\n"),
+            "on_estimate_lost",
+            "nodes.actuator.on_estimate_lost",
+            "is for the controller only",
+        ),
+        (
             "restart-window",
             with(
                 &realtime,

@@ -504,6 +504,77 @@ cut = [{ from_s = 3.0, until_s = 4.0 }]
 }
 
 #[test]
+fn an_estimator_lost_to_the_controller_is_replaced_by_the_raw_measurements() {
+    // The estimate → controller link cut from 3 s to 4 s, the controller's input timeout 5 ms
+    // (under its 10 ms period) and `on_estimate_lost = "raw_measurements"`: from its first step
+    // in the cut it flies on the plant's sensors instead. The estimator is the pass-through, so
+    // the raw measurements are exactly what its estimate would have been: the commands are the
+    // same as in the run without the cut, frame for frame — the known answer. Deterministic:
+    // multi-process and in-process records are the same.
+    let dir = scratch("raw-measurements");
+    let uncut = deploy_with_duration("scalar-ocm.toml", 6.0).replace(
+        "[nodes.controller]\n",
+        "[nodes.controller]\ninput_timeout_s = 0.005\non_estimate_lost = \"raw_measurements\"\n",
+    );
+    assert!(uncut.contains("on_estimate_lost"));
+    let cut = uncut.clone()
+        + r#"
+[[link]]
+topic = "estimate"
+consumer = "controller"
+cut = [{ from_s = 3.0, until_s = 4.0 }]
+"#;
+    let with_cut = run_ok_both_modes(&dir, "cut", &cut);
+    let without = run_ok(&dir, "uncut", &uncut, &[]);
+    let raw = events_of(
+        &with_cut,
+        NodeRole::Controller,
+        event_code::RAW_MEASUREMENTS,
+    );
+    // Lost at the first step of the cut (the estimate of frame 2990, 10 ms old), back at 4000.
+    assert_eq!(raw.len(), 2, "{raw:?}");
+    assert_eq!(raw[0].0, 3000);
+    assert!((raw[0].1 - 0.01).abs() < 1e-9, "{raw:?}");
+    assert_eq!((raw[1].0, raw[1].1), (4000, 0.0));
+    assert!(events_of(&without, NodeRole::Controller, event_code::RAW_MEASUREMENTS).is_empty());
+    // The controller took the sensors all along; the estimate link released nothing new in the
+    // cut.
+    let sensors = link_of(&with_cut, Topic::Sensors, NodeRole::Controller);
+    assert_eq!(sensors.len(), 6001);
+    let estimate = link_of(&with_cut, Topic::Estimate, NodeRole::Controller);
+    assert!(estimate
+        .iter()
+        .filter(|(k, _)| (3000..4000).contains(k))
+        .all(|(_, l)| l.status != link_status::NEW));
+    let (u_cut, u_uncut) = (commands_by_frame(&with_cut), commands_by_frame(&without));
+    assert_eq!(u_cut.len(), 601);
+    assert!(
+        u_cut == u_uncut,
+        "the commands flown on the raw measurements are the estimate's: first difference {:?}",
+        u_cut.iter().zip(&u_uncut).find(|(a, b)| a != b)
+    );
+    // Against the last estimate (the default), the same cut gives other commands from its first
+    // frame: what the raw measurements made up for.
+    let last = run_ok(
+        &dir,
+        "last-estimate",
+        &cut.replace("on_estimate_lost = \"raw_measurements\"\n", ""),
+        &[],
+    );
+    let u_last = commands_by_frame(&last);
+    let first_difference = u_last.iter().zip(&u_uncut).find(|(a, b)| a != b);
+    assert_eq!(first_difference.map(|(a, _)| a.0), Some(3000));
+    let s = Summary::from_path(&with_cut).expect("summary");
+    assert!(
+        s.faults
+            .iter()
+            .any(|f| f.name == "raw_measurements" && f.source == "controller" && f.frame == 3000),
+        "{:?}",
+        s.faults
+    );
+}
+
+#[test]
 fn a_link_cut_from_outside_is_recorded_and_the_actuator_goes_safe_then_back() {
     // Real time, 1 kHz: `aeroloop inject RUN actuator_command:actuator cut:200ms` — the
     // scheduler records it and its ticks release nothing on that link for 200 frames; the

@@ -150,6 +150,71 @@ fn the_estimator_and_the_actuator_restart_too_and_the_loop_flies_on() {
 }
 
 #[test]
+fn a_lost_estimator_is_stood_in_for_by_the_raw_measurements_until_its_successor_estimates() {
+    // Real time: the estimator SIGKILLed and restarted (50 ms backoff); the controller, with an
+    // input timeout of 15 ms and `on_estimate_lost = "raw_measurements"`, flies on the plant's
+    // sensors from its first step with the estimate too old, and on the estimate again once the
+    // successor publishes one. The actuator never has to go safe.
+    let dir = scratch("restart-raw");
+    let scenario = restarting(4.0, &["estimator"], 3, 10.0, false).replace(
+        "[nodes.controller]\n",
+        "[nodes.controller]\ninput_timeout_s = 0.015\non_estimate_lost = \"raw_measurements\"\n",
+    );
+    assert!(scenario.contains("on_estimate_lost"));
+    let path = write(&dir, "scenario.toml", &scenario);
+    let guard = RunGuard::new("rstr");
+    let log = dir.join("run.alog");
+    let child = spawn_ticking(&path, &guard.run, &log, 500_000);
+    let old = pid_of(&guard.run, "estimator").expect("the estimator runs");
+    let killed_ns = kill(&guard.run, "estimator");
+    successor(&guard.run, "estimator", old);
+    let out = child.wait_with_output().expect("launcher exits");
+    assert!(out.status.success(), "{}", text(&out));
+    assert_clean(&guard.run);
+
+    let killed = frame_at(&due_times(&log), killed_ns);
+    let raw = events(&log, NodeRole::Controller, event_code::RAW_MEASUREMENTS);
+    let rejoined = events(&log, NodeRole::Estimator, event_code::NODE_RESTARTED);
+    assert_eq!(rejoined.len(), 1, "{rejoined:?}");
+    let lost = raw
+        .iter()
+        .find(|(k, v)| *k > killed && *v > 0.015)
+        .expect("the raw measurements stood in");
+    let back = raw
+        .iter()
+        .find(|(k, v)| *k > lost.0 && *v == 0.0)
+        .expect("the estimate came back");
+    assert!(
+        killed < lost.0 && lost.0 < rejoined[0].0 && rejoined[0].0 <= back.0,
+        "killed {killed}, raw from {}, estimator back at {}, estimate again at {}",
+        lost.0,
+        rejoined[0].0,
+        back.0
+    );
+    // The controller commanded every one of its frames meanwhile, finite, and the actuator
+    // never went safe.
+    let u = commands_by_frame(&log);
+    let during: Vec<_> = u
+        .iter()
+        .filter(|(k, _)| (lost.0..back.0).contains(k))
+        .collect();
+    assert!(!during.is_empty() && during.iter().all(|(_, x)| x.is_finite()));
+    assert!(events(&log, NodeRole::Actuator, event_code::SAFE_STATE).is_empty());
+    assert!(positions(&log).iter().all(|(_, x)| x.is_finite()));
+    eprintln!(
+        "estimator SIGKILL at frame {killed}: raw measurements from {} (+{}), estimator's \
+         successor at {} (+{}), estimate again at {} (+{}); {} commands on the raw measurements",
+        lost.0,
+        lost.0 - killed,
+        rejoined[0].0,
+        rejoined[0].0 - killed,
+        back.0,
+        back.0 - killed,
+        during.len()
+    );
+}
+
+#[test]
 fn fifty_kill_restart_cycles_leak_no_process_descriptor_or_shared_memory() {
     let cycles = 50;
     let dir = scratch("restart-cycles");

@@ -683,6 +683,11 @@ pub mod event_code {
     /// failed — from the next tick it flies its backup law (`[nodes.<role>] on_late =
     /// "backup_law"`); `value` is the frames it had missed, the text names it.
     pub const NODE_DEGRADED: u32 = 25;
+    /// A fault response, from the controller: its estimate is stale (older than its
+    /// `input_timeout_s`: the estimator lost, stopped or cut off) and the raw measurements stand
+    /// in for it (`[nodes.controller] on_estimate_lost = "raw_measurements"`); `value` is the
+    /// estimate's age, s. Said again with `value` 0 when a fresh estimate is back.
+    pub const RAW_MEASUREMENTS: u32 = 26;
 }
 
 /// Capacity of an event's text.

@@ -9,7 +9,7 @@ use aeroloop_schemas::{
     LinkRelease, NodeRole, Sample, StepCore, Tick, Topic, Visit, VisitMut, HOP_TOPICS, MAX_LINKS,
     NO_RELEASE,
 };
-use aeroloop_schemas::{Inputs, Outputs};
+use aeroloop_schemas::{Estimate, Inputs, Outputs};
 use core::convert::Infallible;
 
 /// The stamped samples one step produced, ready to publish, in canonical order.
@@ -138,6 +138,11 @@ pub struct NodeRunner {
     backup_event: Option<&'static str>,
     /// The core flies its backup law (latched).
     on_backup_law: bool,
+    /// The inputs stepped with while the raw measurements stand in for a stale estimate
+    /// ([`Topology::raw_stand_in`]): the latched ones, the estimate's values the sensors'.
+    stand_in: Inputs,
+    /// The raw measurements stand in for the estimate now.
+    on_raw: bool,
     /// Its restart count, carried by every heartbeat ([`Heartbeat::incarnation`]).
     incarnation: u16,
 }
@@ -196,6 +201,8 @@ impl NodeRunner {
             restart_event: None,
             backup_event: None,
             on_backup_law: false,
+            stand_in: Inputs::default(),
+            on_raw: false,
             incarnation: 0,
         }
     }
@@ -209,6 +216,41 @@ impl NodeRunner {
         self.restart_event = Some(incarnation);
         self.incarnation = u16::try_from(incarnation).unwrap_or(u16::MAX);
         backup_law && self.fall_back("backup law: baseline only")
+    }
+
+    /// With the raw measurements standing in for a stale estimate ([`Topology::raw_stand_in`]):
+    /// when the latched estimate of frame `k` is older than the input timeout (or there is none)
+    /// and sensors are latched, fills `stand_in` — the latched inputs with the estimate's values
+    /// the sensors' (what the pass-through estimator would make of them; its parameters the last
+    /// estimate's) — and returns the estimate's age, s (infinite: none yet).
+    fn raw_stand_in(&mut self, topology: &Topology, k: u64) -> Option<f64> {
+        if !topology.raw_stand_in(self.role) {
+            return None;
+        }
+        let timeout = topology.input_timeout_ns(self.role)? as i64;
+        let sensors = self.latched.sensors.as_ref()?;
+        let now_ns = topology.time_ns(k);
+        let age_ns = self
+            .latched
+            .estimate
+            .as_ref()
+            .map(|e| now_ns.saturating_sub(e.header.sample_time_ns));
+        if age_ns.is_some_and(|a| a <= timeout) {
+            return None;
+        }
+        let mut estimate = self
+            .latched
+            .estimate
+            .unwrap_or_else(|| Estimate::blank(NodeRole::Estimator));
+        // Within capacity: both hold MAX_STATES values.
+        let Ok(()) = estimate.set(sensors.values()) else {
+            return None;
+        };
+        estimate.header.frame = sensors.header.frame;
+        estimate.header.sample_time_ns = sensors.header.sample_time_ns;
+        self.stand_in = self.latched;
+        self.stand_in.estimate = Some(estimate);
+        Some(age_ns.map_or(f64::INFINITY, |a| a as f64 * 1e-9))
     }
 
     /// The scheduler degraded this node to its backup law (it was late): the core falls back
@@ -448,9 +490,31 @@ impl NodeRunner {
             self.counts.late_inputs += 1;
         }
         let time = topology.frame_time(self.role, k, self.last_step);
+        let raw_age = self.raw_stand_in(topology, k);
         let out = &mut self.produced.outputs;
         out.clear();
-        self.core.step(&time, &self.latched, out);
+        let inputs = if raw_age.is_some() {
+            &self.stand_in
+        } else {
+            &self.latched
+        };
+        self.core.step(&time, inputs, out);
+        match (raw_age, self.on_raw) {
+            (Some(age), false) => out.events.push(Event::new(
+                severity::WARNING,
+                event_code::RAW_MEASUREMENTS,
+                age,
+                "estimate lost: raw measurements",
+            )),
+            (None, true) => out.events.push(Event::new(
+                severity::INFO,
+                event_code::RAW_MEASUREMENTS,
+                0.0,
+                "estimate again",
+            )),
+            _ => {}
+        }
+        self.on_raw = raw_age.is_some();
         self.last_step = Some(k);
         self.counts.steps += 1;
         if let Some(topic) = rejected_topic {

@@ -45,8 +45,9 @@ pub use injection::{Injection, InjectionParseError, Target};
 pub use links::validate_links;
 pub use load::{load, load_str, Loaded, LocatedValueError, ScenarioLoadError, ValueError};
 pub use sections::{
-    CatchUp, Corruption, FailureResponse, FaultKind, FaultSection, LateResponse, LogDurability,
-    NodeSection, NodesSection, OverrunPolicy, RateStep, RestartPolicy, RunMode, RunSection,
-    SchedulerSection, WaitStrategy, DEFAULT_LOG_WINDOW, DEFAULT_TICK_BATCH, MAX_BASE_RATE_HZ,
-    MAX_LOG_WINDOW, MAX_PRIORITY, MAX_RESTART_BACKOFF_MS, MAX_RESTART_WINDOW_S, RESTARTABLE_ROLES,
+    CatchUp, Corruption, EstimateLoss, FailureResponse, FaultKind, FaultSection, LateResponse,
+    LogDurability, NodeSection, NodesSection, OverrunPolicy, RateStep, RestartPolicy, RunMode,
+    RunSection, SchedulerSection, WaitStrategy, DEFAULT_LOG_WINDOW, DEFAULT_TICK_BATCH,
+    MAX_BASE_RATE_HZ, MAX_LOG_WINDOW, MAX_PRIORITY, MAX_RESTART_BACKOFF_MS, MAX_RESTART_WINDOW_S,
+    RESTARTABLE_ROLES,
 };

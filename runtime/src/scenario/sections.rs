@@ -255,6 +255,23 @@ pub enum LateResponse {
     BackupLaw,
 }
 
+/// A response asked for (whether, its key, its value) and what it needs: each (missing, why).
+type Needs<'a> = (bool, &'a str, &'a str, &'a [(bool, &'a str)]);
+
+/// What the controller flies on when its estimate is stale — older than its `input_timeout_s`:
+/// the estimator lost, stopped or cut off: `[nodes.controller] on_estimate_lost`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EstimateLoss {
+    /// The last estimate it had (said by `input_stale`).
+    #[default]
+    LastEstimate,
+    /// The raw measurements (the plant's sensors, which the controller then also takes), as
+    /// the pass-through estimator would have made them its estimate; said by
+    /// `raw_measurements`, and again when a fresh estimate is back.
+    RawMeasurements,
+}
+
 /// A node's restart budget (`[nodes.<role>] restart_max, restart_window_s, restart_backoff_ms`),
 /// like cFS HS's restart count and dora's restart policy.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -384,6 +401,9 @@ pub struct NodeSection {
     /// Real time: what the scheduler does when the node is late (`liveness_warn_frames`),
     /// before it is declared failed; default `warn`.
     pub on_late: LateResponse,
+    /// The controller only, with `input_timeout_s`: what it flies on when its estimate is
+    /// stale; default `last_estimate`.
+    pub on_estimate_lost: EstimateLoss,
 }
 
 impl Default for NodeSection {
@@ -407,6 +427,7 @@ impl Default for NodeSection {
             restart_backoff_ms: 100,
             backup_law: false,
             on_late: LateResponse::default(),
+            on_estimate_lost: EstimateLoss::default(),
         }
     }
 }
@@ -698,21 +719,48 @@ impl NodesSection {
                     "is for a controller with on_failure = \"restart\" (the law a restarted controller flies)",
                 ));
             }
-            if n.on_late == LateResponse::BackupLaw {
-                let why = if role != NodeRole::Controller {
-                    Some("is for the controller only (the node with a backup law)")
-                } else if n.liveness_warn_frames.is_none() {
-                    Some("needs liveness_warn_frames (when the controller counts as late)")
-                } else if mode != RunMode::Realtime {
-                    Some("needs [run] mode = \"realtime\": in lockstep no node is ever late")
-                } else {
-                    None
-                };
-                if let Some(why) = why {
-                    out.push(ValueError::new(
-                        key("on_late"),
-                        format!("\"backup_law\" {why}"),
-                    ));
+            // The controller's responses that need what decides them (when it counts as lost
+            // or late), each refused by key with the first thing missing.
+            let controller = role == NodeRole::Controller;
+            let checks: [Needs; 2] = [
+                (
+                    n.on_estimate_lost == EstimateLoss::RawMeasurements,
+                    "on_estimate_lost",
+                    "\"raw_measurements\"",
+                    &[
+                        (
+                            !controller,
+                            "is for the controller only (the node that takes the estimate)",
+                        ),
+                        (
+                            n.input_timeout_s.is_none(),
+                            "needs input_timeout_s (when the estimate counts as lost)",
+                        ),
+                    ],
+                ),
+                (
+                    n.on_late == LateResponse::BackupLaw,
+                    "on_late",
+                    "\"backup_law\"",
+                    &[
+                        (
+                            !controller,
+                            "is for the controller only (the node with a backup law)",
+                        ),
+                        (
+                            n.liveness_warn_frames.is_none(),
+                            "needs liveness_warn_frames (when the controller counts as late)",
+                        ),
+                        (
+                            mode != RunMode::Realtime,
+                            "needs [run] mode = \"realtime\": in lockstep no node is ever late",
+                        ),
+                    ],
+                ),
+            ];
+            for (asked, field, value, reasons) in checks {
+                if let Some((_, why)) = reasons.iter().find(|(fails, _)| asked && *fails) {
+                    out.push(ValueError::new(key(field), format!("{value} {why}")));
                 }
             }
         }

@@ -89,6 +89,10 @@ pub enum TopologyError {
         /// The link's consumer.
         consumer: NodeRole,
     },
+    /// The raw measurements cannot stand in for the estimate of a node that does not consume
+    /// both, or has no input timeout.
+    #[error("the raw measurements can stand in for {0}'s estimate only if it takes the sensors and the estimate and has an input timeout")]
+    RawStandIn(NodeRole),
     /// A network plan names a link the topology does not have.
     #[error("link {topic} → {consumer} has a network model but is not a link of the run")]
     UnknownLink {
@@ -159,6 +163,8 @@ pub struct Topology {
     seed: u64,
     /// Per role, `input_timeout_s` in ns: an input older than this is stale (evented).
     input_timeout_ns: [Option<u64>; NODE_ROLES.len()],
+    /// Per role: once its estimate is stale, the raw measurements stand in for it.
+    raw_stand_in: [bool; NODE_ROLES.len()],
 }
 
 /// The links of the loop plant → estimator → controller → actuator → plant, plus the estimator's
@@ -253,6 +259,7 @@ impl Topology {
             network: vec![None; n],
             seed: 0,
             input_timeout_ns: [None; NODE_ROLES.len()],
+            raw_stand_in: [false; NODE_ROLES.len()],
         })
     }
 
@@ -336,6 +343,32 @@ impl Topology {
     pub fn with_input_timeout(mut self, role: NodeRole, timeout_ns: Option<u64>) -> Self {
         self.input_timeout_ns[role as usize] = timeout_ns;
         self
+    }
+
+    /// `self` with the raw measurements standing in for `role`'s estimate once that is stale
+    /// (`[nodes.controller] on_estimate_lost = "raw_measurements"`): `role` must consume both
+    /// the sensors and the estimate, and have an input timeout (what stale means).
+    pub fn with_raw_stand_in(mut self, role: NodeRole) -> Result<Self, TopologyError> {
+        let consumes = |topic| {
+            self.links
+                .iter()
+                .any(|l| l.topic == topic && l.consumer == role)
+        };
+        if !consumes(Topic::Sensors)
+            || !consumes(Topic::Estimate)
+            || self.input_timeout_ns[role as usize].is_none()
+        {
+            return Err(TopologyError::RawStandIn(role));
+        }
+        self.raw_stand_in[role as usize] = true;
+        Ok(self)
+    }
+
+    /// Whether the raw measurements stand in for `role`'s estimate once it is stale
+    /// ([`Topology::with_raw_stand_in`]).
+    #[must_use]
+    pub fn raw_stand_in(&self, role: NodeRole) -> bool {
+        self.raw_stand_in[role as usize]
     }
 
     /// How old an input of `role`'s may be (its sample time to the frame's) before the node
