@@ -547,8 +547,9 @@ fn csv_export_per_topic() {
     assert!(tick.starts_with("topic,source,frame,seq,sample_time_s,flags,dt_ns,run_mask"));
     assert_eq!(
         tick.lines().nth(1),
-        Some("tick,scheduler,0,0,0.0,1,10000000,63,0,0,0,0,,,")
+        Some("tick,scheduler,0,0,0.0,1,10000000,63,0,0,0,0,,,,")
     );
+    assert!(tick.lines().next().is_some_and(|h| h.ends_with(",orders")));
 
     let wall = dir.path().join("csv-wall");
     export_csv(&path, &wall, ExportOptions { wall_clock: true }).unwrap();
