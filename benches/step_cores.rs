@@ -373,7 +373,7 @@ fn fly(file: &str) -> Flight {
         })
         .collect();
     let topology = loaded.value.topology().expect("topology");
-    run_in_process(&topology, cores, &mut writer, |_| {}).expect("in-process run");
+    run_in_process(&topology, cores, &[], &mut writer, |_| {}).expect("in-process run");
     writer.finish().expect("log");
     let _ = std::fs::remove_file(&log);
     let take = |t: &Arc<Mutex<Tape>>| std::mem::take(&mut *t.lock().expect("tape"));

@@ -502,6 +502,11 @@ fn run_scenario(args: RunArgs) -> ExitCode {
     if let Err(e) = run::prepare_log(&log) {
         return bad_input(format!("--log: {e:#}"));
     }
+    if args.in_process {
+        if let Some(why) = run::in_process_refusal(&loaded.value) {
+            return bad_input(format!("{}: {why}", args.scenario.display()));
+        }
+    }
     if !args.in_process {
         // What a killed launcher left is removed before this run adds its own.
         for s in aeroloop_runtime::process::sweep::sweep(RUN_SWEEP_MIN_AGE, false) {

@@ -7,7 +7,7 @@ use aeroloop_runtime::process::common::{queue_depth, wall_now_ns};
 use aeroloop_runtime::process::launcher::{self, GroupOutcome, Member, SchedulerWatch};
 use aeroloop_runtime::process::memory::ProcessMemory;
 use aeroloop_runtime::process::{inprocess, logger, scheduler, shell};
-use aeroloop_runtime::scenario::{Loaded, RunMode};
+use aeroloop_runtime::scenario::{FaultKind, Loaded, RunMode};
 use aeroloop_runtime::transport::RunId;
 use aeroloop_schemas::record::{schema_descriptions, LogHeader, Provenance, FORMAT_VERSION};
 use aeroloop_schemas::NodeRole;
@@ -125,6 +125,25 @@ pub fn scenario_crc(text: &str) -> String {
     format!("{:08x}-{}", crc32fast::hash(text.as_bytes()), text.len())
 }
 
+/// Why `s` cannot fly in process (`--in-process`), if it cannot: a `[[fault]]` other than
+/// `corrupt` is a fault of a process (an exit, an abort, a failed start, a slow step), and one
+/// thread has none — refused by key rather than ignored.
+#[must_use]
+pub fn in_process_refusal(s: &Scenario) -> Option<String> {
+    s.fault.iter().enumerate().find_map(|(i, f)| {
+        let kind = match f.kind {
+            FaultKind::Corrupt => return None,
+            FaultKind::FailAtStart => "fail_at_start",
+            FaultKind::Exit => "exit",
+            FaultKind::Abort => "abort",
+            FaultKind::Slow => "slow",
+        };
+        Some(format!(
+            "fault[{i}].kind: \"{kind}\" is a fault of a process and --in-process runs one thread: run it as a process group (only corrupt faults fly in process)"
+        ))
+    })
+}
+
 /// Runs a loaded scenario to the end (call [`prepare_log`] on the log path first).
 pub fn run(loaded: &Loaded<Scenario>, opts: &RunOptions) -> anyhow::Result<RunResult> {
     let s = &loaded.value;
@@ -138,9 +157,12 @@ pub fn run(loaded: &Loaded<Scenario>, opts: &RunOptions) -> anyhow::Result<RunRe
     let bar = progress_bar(opts.progress, frames);
     let started = std::time::Instant::now();
     if opts.in_process {
+        if let Some(why) = in_process_refusal(s) {
+            anyhow::bail!(why);
+        }
         let cores = wiring::all_cores(s)?;
         let mut writer = LogWriter::create(&log, &log_header(loaded, &run, "in-process"))?;
-        inprocess::run_in_process(&topo, cores, &mut writer, |k| {
+        inprocess::run_in_process(&topo, cores, &s.fault, &mut writer, |k| {
             if k % 256 == 0 {
                 bar.set_position(k + 1);
             }

@@ -754,3 +754,44 @@ fn a_restart_that_cannot_be_or_a_budget_that_is_not_one() {
         "nodes.controller.on_late",
     );
 }
+
+#[test]
+fn a_process_fault_in_process_is_refused_by_key_not_ignored() {
+    // One thread has no process to exit, abort, fail at start or slow: `--in-process` refuses
+    // those by key, before anything is flown (a corrupt fault flies in process:
+    // tests/fault_responses.rs compares it with the process group's records).
+    for (i, kind) in ["exit", "abort", "fail_at_start", "slow"]
+        .into_iter()
+        .enumerate()
+    {
+        let extra = if kind == "slow" {
+            "compute_us = 100\n"
+        } else {
+            ""
+        };
+        let text = format!(
+            "{}\n[[fault]]\nnode = \"controller\"\nkind = \"corrupt\"\ncorrupt = \"nan\"\nat_s = 1.0\n\n[[fault]]\nnode = \"estimator\"\nkind = \"{kind}\"\nat_s = 1.0\n{extra}",
+            ocm()
+        );
+        let dir = scratch(&format!("bad-in-process-{i}"));
+        let path = write(&dir, "s.toml", &text);
+        let log = dir.join("run.alog");
+        let out = aeroloop()
+            .arg("run")
+            .arg(&path)
+            .arg("--in-process")
+            .arg("--log")
+            .arg(&log)
+            .output()
+            .expect("aeroloop run");
+        let said = text_of(&out);
+        assert_eq!(out.status.code(), Some(2), "{kind}: {said}");
+        assert!(
+            said.contains(&format!(
+                "fault[1].kind: \"{kind}\" is a fault of a process"
+            )),
+            "{kind}: {said}"
+        );
+        assert!(!log.exists(), "{kind}: nothing flown");
+    }
+}

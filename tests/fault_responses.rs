@@ -378,7 +378,8 @@ fn corrupt_commands_never_reach_the_plant_and_the_actuator_goes_safe_then_back()
     // The controller's outputs damaged from 2.0 s to 2.2 s, each way the issue names. What the
     // actuator cannot use it holds (rejected, or never released at its frame), then flies to
     // its safe state; a stale sequence number is no reason to refuse a command, and shows as a
-    // break in the stream. Lockstep runs with the fault are the same twice. Every other kind
+    // break in the stream. Lockstep runs with the fault are the same twice, and the same as
+    // in process. Every other kind
     // is given at its frame (`at_frame = 2000`) rather than its time: the same start.
     let dir = scratch("corrupt");
     for (i, how) in [
@@ -403,7 +404,15 @@ fn corrupt_commands_never_reach_the_plant_and_the_actuator_goes_safe_then_back()
         ) + &format!(
             "\n[[fault]]\nnode = \"controller\"\nkind = \"corrupt\"\ncorrupt = \"{how}\"\n{start}\nuntil_s = 2.2\n"
         );
-        let log = run_ok(&dir, how, &scenario, &[]);
+        // In process the same damage after the same steps: the same records — except for a
+        // frame 1000 ahead, which the process group's logger counts lost (too far ahead for its
+        // window) and the in-process log keeps in the frame it was made; the actuator's
+        // response is the same (below).
+        let log = if how == "wrong_frame" {
+            run_ok(&dir, how, &scenario, &[])
+        } else {
+            run_ok_both_modes(&dir, how, &scenario)
+        };
         let again = run_ok(&dir, &format!("{how}-again"), &scenario, &[]);
         assert!(
             record_bytes(&log) == record_bytes(&again),
@@ -444,6 +453,17 @@ fn corrupt_commands_never_reach_the_plant_and_the_actuator_goes_safe_then_back()
         assert_eq!(safe[0].0, 2041, "{how}");
         assert_eq!(restored.len(), 1, "{how}: {restored:?}");
         assert_eq!(restored[0].0, 2200, "{how}");
+        if how == "wrong_frame" {
+            let in_process = run_ok(&dir, "wrong_frame-in-process", &scenario, &["--in-process"]);
+            assert_eq!(
+                (
+                    actuator_events(&in_process, event_code::SAFE_STATE),
+                    actuator_events(&in_process, event_code::COMMAND_RESTORED)
+                ),
+                (safe.clone(), restored.clone()),
+                "{how}: in process"
+            );
+        }
         if how != "wrong_frame" {
             let rejected = actuator_events(&log, event_code::INPUT_REJECTED);
             assert!(

@@ -9,15 +9,18 @@
 use super::signals;
 use crate::log::LogError;
 use crate::scenario::{
-    CatchUp, FaultKind, FaultSection, LogDurability, OverrunPolicy, RunMode, WaitStrategy,
-    MAX_LOG_WINDOW,
+    CatchUp, Corruption, FaultKind, FaultSection, LogDurability, OverrunPolicy, RunMode,
+    WaitStrategy, MAX_LOG_WINDOW,
 };
 use crate::time::Topology;
 use crate::transport::{
     quiet_iceoryx2, Alarm, Doorbell, IoError, Publisher, QueueDepth, Rings, RunId, Subscriber,
     Transport, TransportBuilder, TransportError,
 };
-use aeroloop_schemas::{Heartbeat, NodeRole, SampleError, Tick, Validate, NODE_ROLES};
+use aeroloop_schemas::{
+    DataSample, Heartbeat, Latest, NodeRole, Outputs, SampleError, Tick, Validate, VisitMut,
+    NODE_ROLES,
+};
 use std::time::{Duration, Instant};
 
 /// How often a process's [`Alarm`] rings its doorbell so it looks at signals and the watchdog.
@@ -323,6 +326,48 @@ pub fn pin(role: NodeRole, cpu: usize) -> Result<(), NodeError> {
             cpu,
             available,
         }),
+    }
+}
+
+/// A `corrupt` fault's damage to every data sample of a step's outputs, after the step (so the
+/// core and its state are untouched: what is damaged is what crosses to the consumers and the
+/// log).
+struct Corrupter(Corruption);
+
+/// Damages every data sample of `outputs` as `how` says (a `corrupt` fault, after the step).
+pub fn corrupt(outputs: &mut Outputs, how: Corruption) {
+    let Ok(()) = outputs.visit_mut(&mut Corrupter(how));
+}
+
+impl VisitMut<Latest> for Corrupter {
+    type Error = std::convert::Infallible;
+    fn visit<T: DataSample>(&mut self, slot: &mut Option<T>) -> Result<(), Self::Error> {
+        let Some(s) = slot.as_mut() else {
+            return Ok(());
+        };
+        match self.0 {
+            Corruption::Nan => {
+                if let Some(v) = s.channel_mut(0) {
+                    *v = f64::NAN;
+                }
+            }
+            Corruption::Infinity => {
+                if let Some(v) = s.channel_mut(0) {
+                    *v = f64::INFINITY;
+                }
+            }
+            Corruption::OutOfRange => s.set_count_unchecked(u32::MAX),
+            Corruption::StaleSeq => {
+                let h = s.header_mut();
+                h.seq = h.seq.saturating_sub(1);
+            }
+            Corruption::WrongSchema => s.header_mut().schema_id = u16::MAX,
+            Corruption::WrongFrame => {
+                let h = s.header_mut();
+                h.frame = h.frame.saturating_add(1000);
+            }
+        }
+        Ok(())
     }
 }
 

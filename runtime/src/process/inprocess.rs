@@ -2,8 +2,10 @@
 //! thread and without IPC. It is the reference for the blocks' numerics and the lower bound the
 //! multi-process overhead is measured against.
 use super::clock::monotonic_ns;
+use super::common::corrupt;
 use crate::log::{FrameLog, LogError, LogWriter};
 use crate::node::{HeartbeatSource, Inbox, NodeRunner};
+use crate::scenario::FaultSection;
 use crate::time::network::LinkBuildError;
 use crate::time::{Releases, Topology};
 use aeroloop_schemas::record::RecordEncoder;
@@ -33,10 +35,14 @@ pub enum InProcessError {
 }
 
 /// Runs every frame of `topology` with `cores` (one per role from plant to actuator), writing the
-/// log through `writer`; `progress` is called with each completed frame.
+/// log through `writer`; `progress` is called with each completed frame. The `corrupt` faults of
+/// `faults` damage a node's outputs after its step, as its shell would in a process group (the
+/// same records); the others are process faults, which a caller refuses before (one thread has
+/// no process to exit, abort or slow).
 pub fn run_in_process(
     topology: &Topology,
     cores: Vec<Box<dyn StepCore>>,
+    faults: &[FaultSection],
     writer: &mut LogWriter,
     mut progress: impl FnMut(u64),
 ) -> Result<(), InProcessError> {
@@ -89,7 +95,13 @@ pub fn run_in_process(
             let Some(p) = runners[i].step(topology, &tick, &inboxes[i]) else {
                 continue;
             };
-            let p = *p;
+            let mut p = *p;
+            let t = tick.header.sample_time_ns as f64 * 1e-9;
+            for f in faults.iter().filter(|f| f.node == role) {
+                if let Some(how) = f.corruption_at(k, t) {
+                    corrupt(&mut p.outputs, how);
+                }
+            }
             let now = monotonic_ns();
             p.outputs.emit(&mut Deliver {
                 topology,

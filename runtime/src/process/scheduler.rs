@@ -543,6 +543,9 @@ impl Scheduler<'_> {
                 self.releases.cut(i, k, k.saturating_add(frames(Some(d))));
             }
             (Injection::Corrupt(_, d) | Injection::Slow(_, d), Target::Node(role)) => {
+                if !STEP_ROLES.contains(&role) {
+                    return Err(format!("the {role} has no step core to order"));
+                }
                 let what = match fault {
                     Injection::Slow(us, _) => Ordered::Slow(us),
                     Injection::Corrupt(how, _) => Ordered::Corrupt(how.code()),

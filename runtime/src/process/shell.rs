@@ -16,8 +16,8 @@
 //! time, and in real time for the deadline.
 use super::clock::monotonic_ns;
 use super::common::{
-    alarm, busy_for_us, inject_faults, patience, raise_profile, send_heartbeat, start, wait,
-    wait_as, NodeContext, NodeError,
+    alarm, busy_for_us, corrupt, inject_faults, patience, raise_profile, send_heartbeat, start,
+    wait, wait_as, NodeContext, NodeError,
 };
 use crate::node::{Inbox, NodeRunner, Produced};
 use crate::scenario::{Corruption, OverrunPolicy, RunMode};
@@ -27,8 +27,7 @@ use crate::transport::{
     Ringer, Subscribing, Transport, TransportError,
 };
 use aeroloop_schemas::{
-    health, DataSample, Event, Heartbeat, Latest, NodeRole, PerTopic, SampleSink, StepCore, Tick,
-    Validate, VisitMut,
+    health, DataSample, Event, Heartbeat, NodeRole, PerTopic, SampleSink, StepCore, Tick, Validate,
 };
 use std::collections::VecDeque;
 use std::time::Instant;
@@ -136,43 +135,6 @@ struct Received<'a>(&'a mut Inbox);
 impl SampleSink for Received<'_> {
     fn put<T: DataSample>(&mut self, sample: T) {
         self.0.put_received(sample, monotonic_ns());
-    }
-}
-
-/// A `corrupt` fault's damage to every data sample of a step's outputs, after the step (so the
-/// core and its state are untouched: what is damaged is what crosses to the consumers and the
-/// log).
-struct Corrupter(Corruption);
-
-impl VisitMut<Latest> for Corrupter {
-    type Error = std::convert::Infallible;
-    fn visit<T: DataSample>(&mut self, slot: &mut Option<T>) -> Result<(), Self::Error> {
-        let Some(s) = slot.as_mut() else {
-            return Ok(());
-        };
-        match self.0 {
-            Corruption::Nan => {
-                if let Some(v) = s.channel_mut(0) {
-                    *v = f64::NAN;
-                }
-            }
-            Corruption::Infinity => {
-                if let Some(v) = s.channel_mut(0) {
-                    *v = f64::INFINITY;
-                }
-            }
-            Corruption::OutOfRange => s.set_count_unchecked(u32::MAX),
-            Corruption::StaleSeq => {
-                let h = s.header_mut();
-                h.seq = h.seq.saturating_sub(1);
-            }
-            Corruption::WrongSchema => s.header_mut().schema_id = u16::MAX,
-            Corruption::WrongFrame => {
-                let h = s.header_mut();
-                h.frame = h.frame.saturating_add(1000);
-            }
-        }
-        Ok(())
     }
 }
 
@@ -421,12 +383,12 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                     let mut p = *p;
                     for c in ctx.faults.iter().filter(|f| f.node == role) {
                         if let Some(how) = c.corruption_at(tick.header.frame, t) {
-                            let Ok(()) = p.outputs.visit_mut(&mut Corrupter(how));
+                            corrupt(&mut p.outputs, how);
                         }
                     }
                     // One injected from outside (`aeroloop inject`), which the tick carries.
                     if let Some(how) = Corruption::from_code(tick.corruption(role)) {
-                        let Ok(()) = p.outputs.visit_mut(&mut Corrupter(how));
+                        corrupt(&mut p.outputs, how);
                     }
                     let p = &p;
                     let k = tick.header.frame;
