@@ -176,21 +176,28 @@ fn a_lost_estimator_is_stood_in_for_by_the_raw_measurements_until_its_successor_
     let raw = events(&log, NodeRole::Controller, event_code::RAW_MEASUREMENTS);
     let rejoined = events(&log, NodeRole::Estimator, event_code::NODE_RESTARTED);
     assert_eq!(rejoined.len(), 1, "{rejoined:?}");
-    let lost = raw
-        .iter()
-        .find(|(k, v)| *k > killed && *v > 0.015)
-        .expect("the raw measurements stood in");
-    let back = raw
-        .iter()
-        .find(|(k, v)| *k > lost.0 && *v == 0.0)
-        .expect("the estimate came back");
+    // On the raw measurements whenever the estimate is more than 15 ms old: from at most 30
+    // frames after the kill (a frame late, the estimate is 20 ms old at the controller's next
+    // step) until the successor's first estimate, on the estimate again 50 frames after that.
+    // (On this shared machine a late estimator may start the stand-in a little before the kill.)
+    let on_at = |k: u64| {
+        raw.iter()
+            .rfind(|(f, _)| *f <= k)
+            .is_some_and(|(_, v)| *v > 0.0)
+    };
+    let first = rejoined[0].0;
     assert!(
-        killed < lost.0 && lost.0 < rejoined[0].0 && rejoined[0].0 <= back.0,
-        "killed {killed}, raw from {}, estimator back at {}, estimate again at {}",
-        lost.0,
-        rejoined[0].0,
-        back.0
+        (killed + 30..first).step_by(10).all(on_at) && !on_at(first + 50),
+        "killed at {killed}, the estimator's successor at {first}, raw measurements: {raw:?}"
     );
+    let lost = *raw
+        .iter()
+        .rfind(|(k, v)| *k < killed + 30 && *v > 0.0)
+        .expect("the raw measurements stood in");
+    let back = *raw
+        .iter()
+        .find(|(k, v)| *k >= first && *v == 0.0)
+        .expect("the estimate came back");
     // The controller commanded every one of its frames meanwhile, finite, and the actuator
     // never went safe.
     let u = commands_by_frame(&log);
@@ -202,10 +209,10 @@ fn a_lost_estimator_is_stood_in_for_by_the_raw_measurements_until_its_successor_
     assert!(events(&log, NodeRole::Actuator, event_code::SAFE_STATE).is_empty());
     assert!(positions(&log).iter().all(|(_, x)| x.is_finite()));
     eprintln!(
-        "estimator SIGKILL at frame {killed}: raw measurements from {} (+{}), estimator's \
+        "estimator SIGKILL at frame {killed}: raw measurements from {} ({:+}), estimator's \
          successor at {} (+{}), estimate again at {} (+{}); {} commands on the raw measurements",
         lost.0,
-        lost.0 - killed,
+        lost.0 as i64 - killed as i64,
         rejoined[0].0,
         rejoined[0].0 - killed,
         back.0,
