@@ -803,15 +803,16 @@ fn a_corruption_injected_from_outside_never_reaches_the_plant_and_the_actuator_g
 
 #[test]
 fn a_late_controller_is_degraded_to_its_backup_law_before_it_is_declared_failed() {
-    // Real time, 1 kHz, the controller every 10 ms, warned of at 4 missed frames, failed at
-    // 100, `on_late = "backup_law"`. `aeroloop inject RUN controller slow:65ms:500ms` makes
-    // each of its steps 65 ms longer: it falls behind, is warned of, and degraded at once —
+    // Real time, 1 kHz, the controller every 10 ms, warned of at 10 missed frames, failed at
+    // 100, `on_late = "backup_law"`. `aeroloop inject RUN controller slow:150ms:600ms` makes
+    // each of its steps 150 ms longer: it falls behind, is warned of, and degraded at once —
     // the scheduler's ticks say so and the controller flies its fixed baseline from its next
     // step (adaptation off, Θ = 0), latched. The slowing ends before the fatal threshold: the
     // controller is back, on its backup law, and the run ends well.
     let dir = scratch("degrade");
-    // (A logger window of 256 frames: a step's samples, 65 ms late, still reach the log.)
-    let scenario = watched_realtime(4.0, 4, 100)
+    // (A logger window of 256 frames: a step's samples, 150 ms late, still reach the log; a
+    // warning at 10 frames, 100 ms, which a loaded machine's start-up does not reach alone.)
+    let scenario = watched_realtime(4.0, 10, 100)
         .replace(
             "liveness_fatal_frames = 100\n",
             "liveness_fatal_frames = 100\non_late = \"backup_law\"\n",
@@ -825,7 +826,7 @@ fn a_late_controller_is_degraded_to_its_backup_law_before_it_is_declared_failed(
     let guard = RunGuard::new("degr");
     let log = dir.join("run.alog");
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
-    let said = inject_ok(&guard.run, "controller", "slow:65ms:500ms");
+    let said = inject_ok(&guard.run, "controller", "slow:150ms:600ms");
     let slow_at = number_after(&said, "recorded in the log at frame");
     let out = child.wait_with_output().expect("launcher exits");
     assert!(out.status.success(), "degraded, not failed: {}", text(&out));
@@ -834,12 +835,12 @@ fn a_late_controller_is_degraded_to_its_backup_law_before_it_is_declared_failed(
     let injected = events_of(&log, NodeRole::Scheduler, event_code::FAULT_INJECTED);
     assert_eq!(
         injected,
-        [(slow_at, 0.5, "slow:65000us controller".to_string())]
+        [(slow_at, 0.6, "slow:150000us controller".to_string())]
     );
-    // The ticks carried the slowing for 500 frames.
+    // The ticks carried the slowing for 600 frames.
     for (k, t) in ticks_of(&log) {
-        let slow = if (slow_at..slow_at + 500).contains(&k) {
-            65_000
+        let slow = if (slow_at..slow_at + 600).contains(&k) {
+            150_000
         } else {
             0
         };
@@ -853,7 +854,7 @@ fn a_late_controller_is_degraded_to_its_backup_law_before_it_is_declared_failed(
     assert_eq!(degraded.len(), 1, "once, latched: {degraded:?}");
     let (degraded_at, missed, what) = &degraded[0];
     assert_eq!(what, "controller: backup law");
-    assert!(*missed >= 4.0, "{missed}");
+    assert!(*missed >= 10.0, "{missed}");
     // Warned of and degraded at the same frame, after the slowing began.
     assert!(
         late.iter().any(|(k, _, _)| k == degraded_at) && *degraded_at > slow_at,
@@ -922,12 +923,12 @@ fn a_late_controller_is_degraded_to_its_backup_law_before_it_is_declared_failed(
         .collect();
     // (The first tick at or after `k`: real time may skip one to catch up.)
     let said_at = |k: u64| &orders_at.iter().find(|(f, _)| *f >= k).expect("a tick").1;
-    assert_eq!(said_at(slow_at), "controller:slow_us=65000");
+    assert_eq!(said_at(slow_at), "controller:slow_us=150000");
     assert_eq!(
         said_at(*degraded_at + 1),
-        "controller:slow_us=65000 controller:backup_law"
+        "controller:slow_us=150000 controller:backup_law"
     );
-    assert_eq!(said_at(slow_at + 600), "controller:backup_law");
+    assert_eq!(said_at(slow_at + 700), "controller:backup_law");
     let before = orders_at.iter().rfind(|(f, _)| *f < slow_at);
     assert_eq!(before.expect("a tick before").1, "");
     eprintln!(

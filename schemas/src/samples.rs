@@ -205,11 +205,13 @@ pub struct Tick {
     pub skipped: u64,
     /// Per role (by role id): extra compute an operator injected into each of the node's steps
     /// this tick, µs (`aeroloop inject RUN NODE slow:COMPUTE[:DURATION]`); 0 for none.
-    pub slow_us: [u16; NODE_ROLES.len()],
+    pub slow_us: [u32; NODE_ROLES.len()],
     /// Bit per [`NodeRole`]: the scheduler degraded the node to its backup law (it was late,
     /// `[nodes.<role>] on_late = "backup_law"`); the node flies it from the first tick that
     /// says so.
     pub backup_law: u32,
+    /// Padding, always 0.
+    pub _pad: u32,
     /// The link table.
     #[serde(with = "crate::trimmed")]
     pub links: [LinkRelease; MAX_LINKS],

@@ -207,7 +207,7 @@ enum Ordered {
     /// Damage what it publishes ([`Tick::corruption`]'s code).
     Corrupt(u8),
     /// Spin this many µs before each step ([`Tick::slow_us`]).
-    Slow(u16),
+    Slow(u32),
 }
 
 /// The most orders injected from outside in force at once (the oldest gives way).

@@ -30,7 +30,7 @@ pub enum Injection {
     /// Every step of the node takes this many µs longer (busy, on the CPU), for the duration
     /// (else to the end of the run): the scheduler's ticks tell the node's shell, as a `slow`
     /// fault would.
-    Slow(u16, Option<Duration>),
+    Slow(u32, Option<Duration>),
 }
 
 impl Injection {
@@ -89,7 +89,8 @@ impl Injection {
                 let slow = w
                     .strip_prefix("slow:")
                     .and_then(|c| c.strip_suffix("us"))
-                    .and_then(|us| us.parse::<u16>().ok())
+                    .and_then(|us| us.parse::<u32>().ok())
+                    .filter(|us| *us <= MAX_SLOW_US)
                     .filter(|us| *us > 0);
                 match (corrupt, slow) {
                     (Some(how), _) => Injection::Corrupt(how, d),
@@ -140,7 +141,7 @@ pub enum InjectionParseError {
 }
 
 /// The most extra compute per step a `slow:` injection takes, µs (what a tick carries).
-const MAX_SLOW_US: u16 = u16::MAX;
+const MAX_SLOW_US: u32 = 10_000_000;
 
 /// Seconds of `d` (`300ms`, `1.5s`, `500us`), if it is a number with a unit.
 fn seconds_of(d: &str) -> Option<f64> {
@@ -168,10 +169,10 @@ fn parse_duration(text: &str, d: &str) -> Result<Duration, InjectionParseError> 
 }
 
 /// `c` of a `slow:` fault's text (`500us`, `15ms`), µs.
-fn parse_compute(text: &str, c: &str) -> Result<u16, InjectionParseError> {
+fn parse_compute(text: &str, c: &str) -> Result<u32, InjectionParseError> {
     let us = seconds_of(c).map(|s| (s * 1e6).round());
     match us {
-        Some(us) if us >= 1.0 && us <= f64::from(MAX_SLOW_US) => Ok(us as u16),
+        Some(us) if us >= 1.0 && us <= f64::from(MAX_SLOW_US) => Ok(us as u32),
         _ => Err(InjectionParseError::Compute {
             text: text.to_string(),
             compute: c.to_string(),
@@ -325,7 +326,7 @@ mod tests {
             Ok(Injection::Slow(15_000, Some(Duration::from_millis(300))))
         );
         assert_eq!("slow:500us".parse(), Ok(Injection::Slow(500, None)));
-        for bad in ["slow:0us", "slow:70ms", "slow:fast", "slow:5"] {
+        for bad in ["slow:0us", "slow:11s", "slow:fast", "slow:5"] {
             let e = bad.parse::<Injection>().unwrap_err();
             assert!(
                 matches!(e, InjectionParseError::Compute { .. }),
