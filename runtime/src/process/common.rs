@@ -339,6 +339,23 @@ pub fn corrupt(outputs: &mut Outputs, how: Corruption) {
     let Ok(()) = outputs.visit_mut(&mut Corrupter(how));
 }
 
+/// Damages `role`'s `outputs` of frame `k` (simulated time `t`, s) as each of its `corrupt`
+/// faults in force says ([`FaultSection::corruption_at`]): the shell and the in-process runner
+/// alike.
+pub fn corrupt_as_due(
+    faults: &[FaultSection],
+    role: NodeRole,
+    k: u64,
+    t: f64,
+    outputs: &mut Outputs,
+) {
+    for f in faults.iter().filter(|f| f.node == role) {
+        if let Some(how) = f.corruption_at(k, t) {
+            corrupt(outputs, how);
+        }
+    }
+}
+
 impl VisitMut<Latest> for Corrupter {
     type Error = std::convert::Infallible;
     fn visit<T: DataSample>(&mut self, slot: &mut Option<T>) -> Result<(), Self::Error> {

@@ -2,7 +2,7 @@
 //! thread and without IPC. It is the reference for the blocks' numerics and the lower bound the
 //! multi-process overhead is measured against.
 use super::clock::monotonic_ns;
-use super::common::corrupt;
+use super::common::corrupt_as_due;
 use crate::log::{FrameLog, LogError, LogWriter};
 use crate::node::{HeartbeatSource, Inbox, NodeRunner};
 use crate::scenario::FaultSection;
@@ -97,11 +97,7 @@ pub fn run_in_process(
             };
             let mut p = *p;
             let t = tick.header.sample_time_ns as f64 * 1e-9;
-            for f in faults.iter().filter(|f| f.node == role) {
-                if let Some(how) = f.corruption_at(k, t) {
-                    corrupt(&mut p.outputs, how);
-                }
-            }
+            corrupt_as_due(faults, role, k, t, &mut p.outputs);
             let now = monotonic_ns();
             p.outputs.emit(&mut Deliver {
                 topology,

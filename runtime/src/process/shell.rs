@@ -16,8 +16,8 @@
 //! time, and in real time for the deadline.
 use super::clock::monotonic_ns;
 use super::common::{
-    alarm, busy_for_us, corrupt, inject_faults, patience, raise_profile, send_heartbeat, start,
-    wait, wait_as, NodeContext, NodeError,
+    alarm, busy_for_us, corrupt, corrupt_as_due, inject_faults, patience, raise_profile,
+    send_heartbeat, start, wait, wait_as, NodeContext, NodeError,
 };
 use crate::node::{Inbox, NodeRunner, Produced};
 use crate::scenario::{Corruption, OverrunPolicy, RunMode};
@@ -381,11 +381,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                 if let Some(p) = produced {
                     let t = tick.header.sample_time_ns as f64 * 1e-9;
                     let mut p = *p;
-                    for c in ctx.faults.iter().filter(|f| f.node == role) {
-                        if let Some(how) = c.corruption_at(tick.header.frame, t) {
-                            corrupt(&mut p.outputs, how);
-                        }
-                    }
+                    corrupt_as_due(&ctx.faults, role, tick.header.frame, t, &mut p.outputs);
                     // One injected from outside (`aeroloop inject`), which the tick carries.
                     if let Some(how) = Corruption::from_code(tick.corruption(role)) {
                         corrupt(&mut p.outputs, how);
