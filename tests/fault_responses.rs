@@ -9,23 +9,7 @@ use std::path::Path;
 
 /// The frames of the actuator's events of `code`, with their values.
 fn actuator_events(log: &Path, code: u32) -> Vec<(u64, f64)> {
-    events_of(log, NodeRole::Actuator, code)
-        .into_iter()
-        .map(|(k, v, _)| (k, v))
-        .collect()
-}
-
-/// scalar-ocm in real time for `seconds`, with the actuator's command timeout of 50 ms (safe
-/// command 0.25).
-fn realtime_with_command_timeout(seconds: f64) -> String {
-    let scenario = deploy_with_duration("scalar-ocm.toml", seconds)
-        .replace("seed = 1\n", "seed = 1\nmode = \"realtime\"\n")
-        .replace(
-            "u0 = 0.0\n",
-            "u0 = 0.0\ncommand_timeout = { timeout_s = 0.05, safe_command = [0.25] }\n",
-        );
-    assert!(scenario.contains("mode = \"realtime\"") && scenario.contains("command_timeout"));
-    scenario
+    common::restarts::events(log, NodeRole::Actuator, code)
 }
 
 #[test]

@@ -428,6 +428,19 @@ pub fn number_after(text: &str, word: &str) -> u64 {
         .unwrap_or_else(|| panic!("a number after `{word}` in {text}"))
 }
 
+/// scalar-ocm in real time for `seconds`, with the actuator's command timeout of 50 ms (safe
+/// command 0.25).
+pub fn realtime_with_command_timeout(seconds: f64) -> String {
+    let scenario = deploy_with_duration("scalar-ocm.toml", seconds)
+        .replace("seed = 1\n", "seed = 1\nmode = \"realtime\"\n")
+        .replace(
+            "u0 = 0.0\n",
+            "u0 = 0.0\ncommand_timeout = { timeout_s = 0.05, safe_command = [0.25] }\n",
+        );
+    assert!(scenario.contains("mode = \"realtime\"") && scenario.contains("command_timeout"));
+    scenario
+}
+
 /// The controller's telemetry: (frame, ‖Θ‖, adaptation on).
 pub fn telemetry(log: &Path) -> Vec<(u64, f64, bool)> {
     let mut reader = LogReader::open(log).expect("log");

@@ -44,12 +44,7 @@ pub fn successor(run: &RunId, role: &str, old: u32) -> u32 {
 /// watched by liveness (warned at 5 of its frames, declared failed at 20) and, with `backup`,
 /// flying its backup law once restarted.
 pub fn restarting(seconds: f64, roles: &[&str], max: u32, window_s: f64, backup: bool) -> String {
-    let mut text = deploy_with_duration("scalar-ocm.toml", seconds)
-        .replace("seed = 1\n", "seed = 1\nmode = \"realtime\"\n")
-        .replace(
-            "u0 = 0.0\n",
-            "u0 = 0.0\ncommand_timeout = { timeout_s = 0.05, safe_command = [0.25] }\n",
-        );
+    let mut text = realtime_with_command_timeout(seconds);
     let policy = format!(
         "on_failure = \"restart\"\nrestart_max = {max}\nrestart_window_s = {window_s:?}\nrestart_backoff_ms = 50\n"
     );
