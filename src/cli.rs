@@ -247,13 +247,16 @@ struct CleanArgs {
 struct InjectArgs {
     /// The run id of the running group (`aeroloop run --run-id`, or the one it printed).
     run: String,
-    /// Whom: a node (plant, estimator, controller, actuator, logger, scheduler), `launcher`, or a
-    /// link TOPIC:CONSUMER (e.g. actuator_command:actuator).
+    /// Whom: a node (plant, estimator, controller, actuator, logger, scheduler), `launcher`, a
+    /// link TOPIC:CONSUMER (e.g. actuator_command:actuator), a sensor of the plant sensor:NAME or
+    /// a surface of the actuator surface:NAME (their names in the scenario).
     node: String,
     /// The fault: kill, term, stop, stop:DURATION (e.g. stop:300ms, stop:1.5s), cont; for a node
     /// that publishes data, corrupt:HOW[:DURATION] (HOW: nan, infinity, out_of_range, stale_seq,
-    /// wrong_schema, wrong_frame; without a duration to the end of the run); for a link
-    /// cut:DURATION.
+    /// wrong_schema, wrong_frame) or slow:COMPUTE[:DURATION] (e.g. slow:15ms:300ms); for a link
+    /// cut:DURATION; for a sensor stuck, bias=VALUE or noise=FACTOR, for a surface jam,
+    /// loss=FACTOR or hard_over=max|min, each [:DURATION]. Without a duration: to the end of
+    /// the run.
     fault: String,
 }
 

@@ -10,7 +10,7 @@ use aeroloop_components::{
     ScalarControllerConfig, ScalarPlantConfig, StateLoopNodeConfig,
 };
 use aeroloop_runtime::process::common::{FrameTiming, Profile};
-use aeroloop_runtime::process::NodeContext;
+use aeroloop_runtime::process::{NodeContext, Parts};
 use aeroloop_runtime::scenario::{
     self as loader, EstimateLoss, FaultSection, LateResponse, LinkSpec, Loaded, NodesSection,
     RunMode, RunSection, ScenarioLoadError, SchedulerSection, ValueError,
@@ -719,7 +719,21 @@ impl Scenario {
             restarts[r as usize] = self.nodes.get(r).restart_policy().is_some();
             degrade[r as usize] = self.nodes.get(r).on_late == LateResponse::BackupLaw;
         }
+        let parts = Parts {
+            sensors: self
+                .sensors
+                .as_ref()
+                .map(|s| s.sensors.iter().map(|s| s.name.clone()).collect())
+                .unwrap_or_default(),
+            surfaces: match &self.actuator {
+                ActuatorConfig::SurfaceSet(a) => {
+                    a.surfaces.iter().map(|s| s.name.clone()).collect()
+                }
+                ActuatorConfig::FirstOrder(_) => Vec::new(),
+            },
+        };
         Ok(NodeContext {
+            parts,
             restarts,
             degrade,
             incarnation: 0,

@@ -138,7 +138,7 @@ fn a_controller_stopped_from_outside_in_real_time_sends_the_actuator_to_its_safe
     let dir = scratch("safe-state-rt");
     let scenario = realtime_with_command_timeout(4.0);
     let path = write(&dir, "scenario.toml", &scenario);
-    let guard = RunGuard::new("srt");
+    let guard = RunGuard::realtime("srt");
     let log = dir.join("run.alog");
     // Past about 1 s of flight.
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
@@ -195,7 +195,7 @@ fn a_controller_stopped_from_outside_in_real_time_sends_the_actuator_to_its_safe
 
 #[test]
 fn inject_refuses_a_run_node_or_fault_that_is_not_one() {
-    let cases: [(&[&str], &str); 13] = [
+    let cases: [(&[&str], &str); 18] = [
         (
             &["no-such-run", "controller", "kill"],
             "no process of run `no-such-run`",
@@ -211,8 +211,29 @@ fn inject_refuses_a_run_node_or_fault_that_is_not_one() {
             "link `sensors:pilot`: unknown consumer `pilot`",
         ),
         (
-            &["no-such-run", "sensor:estimator", "cut:1s"],
-            "link `sensor:estimator`: unknown topic `sensor`",
+            &["no-such-run", "sensorz:estimator", "cut:1s"],
+            "link `sensorz:estimator`: unknown topic `sensorz`",
+        ),
+        // A sensor takes a sensor's fault, a surface a surface's, each with its value.
+        (
+            &["no-such-run", "sensor:q", "jam"],
+            "`jam` cannot be injected into sensor:q",
+        ),
+        (
+            &["no-such-run", "surface:elevator", "bias=1"],
+            "`bias=1` cannot be injected into surface:elevator",
+        ),
+        (
+            &["no-such-run", "sensor:q", "bias"],
+            "`bias`: bias needs a value",
+        ),
+        (
+            &["no-such-run", "surface:elevator", "loss=2"],
+            "remaining effectiveness must be in [0, 1]",
+        ),
+        (
+            &["no-such-run", "sensor:q", "stuck:300ms"],
+            "no process of run `no-such-run`",
         ),
         (
             &["no-such-run", "sensors:estimator", "kill"],
@@ -273,7 +294,7 @@ fn a_late_controller_is_warned_of_and_a_hung_one_declared_failed_and_named() {
     // Stopped for 300 ms (30 of its frames): warned of at 5, back after, the run goes on.
     let dir = scratch("liveness");
     let path = write(&dir, "late.toml", &watched_realtime(4.0, 5, 100));
-    let guard = RunGuard::new("live");
+    let guard = RunGuard::realtime("live");
     let log = dir.join("late.alog");
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
     inject_ok(&guard.run, "controller", "stop:300ms");
@@ -298,7 +319,7 @@ fn a_late_controller_is_warned_of_and_a_hung_one_declared_failed_and_named() {
     // Stopped for good: warned of, the actuator safe at 50 ms, declared failed at 20 frames
     // (200 ms), killed, and the group stops with the controller named.
     let path = write(&dir, "hung.toml", &watched_realtime(10.0, 5, 20));
-    let guard = RunGuard::new("hung");
+    let guard = RunGuard::realtime("hung");
     let log = dir.join("hung.alog");
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
     let inject = aeroloop()
@@ -587,7 +608,7 @@ fn a_link_cut_from_outside_is_recorded_and_the_actuator_goes_safe_then_back() {
     let dir = scratch("inject-cut");
     let scenario = realtime_with_command_timeout(4.0);
     let path = write(&dir, "scenario.toml", &scenario);
-    let guard = RunGuard::new("icut");
+    let guard = RunGuard::realtime("icut");
     let log = dir.join("run.alog");
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
     let inject = |target: &str, fault: &str| {
@@ -665,15 +686,24 @@ fn a_corruption_injected_from_outside_never_reaches_the_plant_and_the_actuator_g
     );
     assert!(scenario.contains("input_timeout_s = 0.05") && scenario.contains("command_timeout"));
     let path = write(&dir, "scenario.toml", &scenario);
-    let guard = RunGuard::new("icor");
+    let guard = RunGuard::realtime("icor");
     let log = dir.join("run.alog");
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
-    let inject = |target: &str, fault: &str| {
-        let said = inject_ok(&guard.run, target, fault);
-        assert!(said.contains("by its scheduler"), "{said}");
-        number_after(&said, "recorded in the log at frame")
-    };
+    let inject = |target: &str, fault: &str| inject_recorded(&guard.run, target, fault);
     let nan_at = inject("controller", "corrupt:nan:200ms");
+    // The scalar loop has neither sensors nor surfaces to fail: refused by the scheduler, named.
+    inject_refused(
+        &guard.run,
+        "sensor:x",
+        "stuck",
+        "the plant has no [sensors] to fail",
+    );
+    inject_refused(
+        &guard.run,
+        "surface:u",
+        "jam:100ms",
+        "the actuator has no surfaces to fail",
+    );
     std::thread::sleep(std::time::Duration::from_millis(600));
     let estimate_at = inject("estimator", "corrupt:wrong_schema");
     let out = child.wait_with_output().expect("launcher exits");
@@ -807,7 +837,7 @@ fn a_late_controller_is_degraded_to_its_backup_law_before_it_is_declared_failed(
         );
     assert!(scenario.contains("on_late") && scenario.contains("log_window = 256"));
     let path = write(&dir, "scenario.toml", &scenario);
-    let guard = RunGuard::new("degr");
+    let guard = RunGuard::realtime("degr");
     let log = dir.join("run.alog");
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
     let said = inject_ok(&guard.run, "controller", "slow:150ms:600ms");
@@ -923,5 +953,320 @@ fn a_late_controller_is_degraded_to_its_backup_law_before_it_is_declared_failed(
         back.iter()
             .find(|(k, ..)| *k > backup_at)
             .map_or(0, |b| b.0)
+    );
+}
+
+/// `aeroloop inject RUN TARGET FAULT`, which must be refused with exit 2, saying `why`.
+fn inject_refused(run: &aeroloop_runtime::transport::RunId, target: &str, fault: &str, why: &str) {
+    let out = aeroloop()
+        .args(["inject", run.as_str(), target, fault])
+        .output()
+        .expect("aeroloop inject runs");
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{target} {fault}: {}",
+        text(&out)
+    );
+    assert!(text(&out).contains(why), "{target} {fault}: {}", text(&out));
+}
+
+#[test]
+fn sensor_and_surface_faults_injected_from_outside_act_exactly_in_the_frames_the_ticks_carry() {
+    // Real time, 1 kHz: the three-axis loop with measured rates (noise σ = 0.001). From outside,
+    // at once: the pitch-rate sensor stuck, a bias of 0.05 on the roll rate, the yaw rate's noise
+    // ×20, the elevator jammed and the aileron at half effectiveness, each for 400 ms; later the
+    // rudder hard over to its maximum for 200 ms. The scheduler records each and its ticks carry
+    // it to the plant or the actuator for exactly its frames; the node applies it from the first
+    // and lifts it after the last, saying both.
+    use aeroloop_runtime::log::LogReader;
+    use aeroloop_schemas::record::Record;
+    let dir = scratch("part-faults");
+    let deploy = std::fs::read_to_string(root().join("deploy/linear-3axis-ocm.toml"))
+        .expect("deploy scenario");
+    assert!(deploy.contains("duration_s = 40.0\nseed = 1\n"));
+    let scenario = deploy.replacen(
+        "duration_s = 40.0\nseed = 1\n",
+        "duration_s = 4.0\nseed = 1\nmode = \"realtime\"\n",
+        1,
+    ) + r#"
+[sensors]
+seed = 3
+sensors = [
+  { name = "p", source = "p", noise_std = 0.001 },
+  { name = "q", source = "q", noise_std = 0.001 },
+  { name = "r", source = "r", noise_std = 0.001 },
+]
+"#;
+    assert!(scenario.contains("mode = \"realtime\""));
+    let path = write(&dir, "scenario.toml", &scenario);
+    let guard = RunGuard::realtime("part");
+    let log = dir.join("run.alog");
+    // (Past 1 MB of log: several hundred frames of noise before the faults, to compare.)
+    let child = spawn_ticking(&path, &guard.run, &log, 1_000_000);
+    let inject = |target: &str, fault: &str| inject_recorded(&guard.run, target, fault);
+    let first = [
+        ("sensor:q", "stuck:400ms"),
+        ("sensor:p", "bias=0.05:400ms"),
+        ("sensor:r", "noise=20:400ms"),
+        ("surface:elevator", "jam:400ms"),
+        ("surface:aileron", "loss=0.5:400ms"),
+    ];
+    let at: Vec<u64> = first.iter().map(|(t, f)| inject(t, f)).collect();
+    // Refused by name, exit 2, while the run flies on.
+    inject_refused(
+        &guard.run,
+        "sensor:alpha",
+        "stuck",
+        "no sensor `alpha` (p, q, r)",
+    );
+    inject_refused(
+        &guard.run,
+        "surface:flap",
+        "loss=0.5",
+        "no surface `flap` (aileron, elevator, rudder)",
+    );
+    inject_refused(
+        &guard.run,
+        "sensor:q",
+        "jam",
+        "`jam` cannot be injected into sensor:q",
+    );
+    std::thread::sleep(std::time::Duration::from_millis(700));
+    let hard_over_at = inject("surface:rudder", "hard_over=max:200ms");
+    let out = child.wait_with_output().expect("launcher exits");
+    assert!(out.status.success(), "{}", text(&out));
+    assert_clean(&guard.run);
+
+    // Recorded, each with its duration.
+    let injected = events_of(&log, NodeRole::Scheduler, event_code::FAULT_INJECTED);
+    let want: Vec<(u64, f64, String)> = first
+        .iter()
+        .zip(&at)
+        .map(|((target, fault), k)| {
+            let word = fault.split(':').next().expect("a word");
+            (*k, 0.4, format!("{word} {target}"))
+        })
+        .chain([(
+            hard_over_at,
+            0.2,
+            "hard_over=max surface:rudder".to_string(),
+        )])
+        .collect();
+    assert_eq!(injected, want);
+
+    // The ticks carried each for exactly its frames: (kind, index, value) in force per tick.
+    use aeroloop_schemas::part_fault;
+    let orders = [
+        (part_fault::STUCK, 1, 0.0, at[0], 400),
+        (part_fault::BIAS, 0, 0.05, at[1], 400),
+        (part_fault::NOISE, 2, 20.0, at[2], 400),
+        (part_fault::JAM, 1, 0.0, at[3], 400),
+        (part_fault::LOSS, 0, 0.5, at[4], 400),
+        (part_fault::HARD_OVER, 2, 1.0, hard_over_at, 200),
+    ];
+    let ticks = ticks_of(&log);
+    for (k, t) in &ticks {
+        let mut carried: Vec<(u16, u16, f64)> = t
+            .part_faults()
+            .iter()
+            .map(|f| (f.kind, f.index, f.value))
+            .collect();
+        let mut due: Vec<(u16, u16, f64)> = orders
+            .iter()
+            .filter(|(.., from, n)| (*from..from + n).contains(k))
+            .map(|(kind, i, v, ..)| (*kind, *i, *v))
+            .collect();
+        carried.sort_by_key(|c| c.0);
+        due.sort_by_key(|c| c.0);
+        assert_eq!(carried, due, "tick {k}");
+    }
+
+    // What the plant measured and the actuator did, frame by frame.
+    let mut sensors = std::collections::BTreeMap::new();
+    let mut surfaces = std::collections::BTreeMap::new();
+    // The frames each stepped in, whether it published or not.
+    let mut plant_steps = std::collections::BTreeSet::new();
+    let mut actuator_steps = std::collections::BTreeSet::new();
+    let mut reader = LogReader::open(&log).expect("log");
+    for e in reader.records() {
+        let record = e.expect("record").record;
+        match &record {
+            Record::Sensors(s) => plant_steps.insert(s.header.frame),
+            Record::SurfacePositions(s) => actuator_steps.insert(s.header.frame),
+            _ => false,
+        };
+        match record {
+            Record::Sensors(s) if s.len > 0 => {
+                sensors.insert(s.header.frame, s.values().to_vec());
+            }
+            // (A step that published nothing — the frame after one a loaded machine skipped
+            // has twice the period, which the surface set refuses — is marked empty.)
+            Record::SurfacePositions(s) if s.len > 0 => {
+                surfaces.insert(s.header.frame, (s.u, s.effective));
+            }
+            _ => {}
+        }
+    }
+    let within = |from: u64, n: u64| move |k: &&u64| (from..from + n).contains(*k);
+    // The pitch-rate sensor repeats its first measurement under the fault, where it was noisy
+    // before and after.
+    let q: Vec<(u64, f64)> = sensors.iter().map(|(k, y)| (*k, y[1])).collect();
+    let stuck: Vec<f64> = q
+        .iter()
+        .filter(|(k, _)| within(at[0], 400)(&k))
+        .map(|(_, y)| *y)
+        .collect();
+    assert!(stuck.len() > 300, "{} frames measured", stuck.len());
+    assert!(
+        stuck.iter().all(|y| *y == stuck[0]),
+        "stuck at {}",
+        stuck[0]
+    );
+    let after: Vec<f64> = q
+        .iter()
+        .filter(|(k, _)| *k >= at[0] + 400)
+        .take(50)
+        .map(|(_, y)| *y)
+        .collect();
+    assert!(after.windows(2).any(|w| w[0] != w[1]), "moving again");
+    // The roll rate jumps by the bias where it begins and back where it ends (the loop moves it
+    // by far less in a millisecond; the noise is 0.001).
+    let jump = |k0: u64| {
+        let before = sensors.range(..k0).next_back().expect("a frame before").1[0];
+        let then = sensors.range(k0..).next().expect("a frame from").1[0];
+        then - before
+    };
+    let (up, down) = (jump(at[1]), jump(at[1] + 400));
+    assert!(
+        (up - 0.05).abs() < 0.01 && (down + 0.05).abs() < 0.01,
+        "{up} {down}"
+    );
+    // The yaw rate's noise is 20 times larger under the fault: the spread of its differences
+    // frame to frame (the signal itself moves by far less).
+    let spread = |from: u64, n: u64| {
+        let r: Vec<f64> = sensors.range(from..from + n).map(|(_, y)| y[2]).collect();
+        let d: Vec<f64> = r.windows(2).map(|w| w[1] - w[0]).collect();
+        (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt()
+    };
+    assert!(at[2] > 300, "the noise before the fault: frame {}", at[2]);
+    let ratio = spread(at[2] + 10, 380) / spread(at[2] - 300, 290);
+    assert!((14.0..28.0).contains(&ratio), "noise ratio {ratio}");
+
+    // The elevator holds where it was; the aileron's effective deflection is half its position
+    // under the fault and all of it outside.
+    let frames_of = |from: u64, n: u64| -> Vec<(u64, [f64; 8], [f64; 8])> {
+        surfaces
+            .range(from..from + n)
+            .map(|(k, (u, e))| (*k, *u, *e))
+            .collect()
+    };
+    let jammed = frames_of(at[3], 400);
+    assert!(jammed.len() > 300);
+    let held = surfaces
+        .range(..at[3])
+        .next_back()
+        .expect("a frame before")
+        .1
+         .0[1];
+    assert!(
+        jammed.iter().all(|(_, u, _)| u[1] == held),
+        "held at {held}: {:?}",
+        jammed
+            .iter()
+            .filter(|(_, u, _)| u[1] != held)
+            .map(|(k, u, _)| (*k, u[1]))
+            .take(5)
+            .collect::<Vec<_>>()
+    );
+    for (k, (u, e)) in &surfaces {
+        let factor = if (at[4]..at[4] + 400).contains(k) {
+            0.5
+        } else {
+            1.0
+        };
+        assert_eq!(e[0], factor * u[0], "aileron at frame {k}");
+    }
+    // The rudder drives to its maximum, 30°, at its rate limit of 120 °/s: 0.12° a frame.
+    let runaway = frames_of(hard_over_at, 200);
+    for w in runaway.windows(2) {
+        let ((k0, u0, _), (k1, u1, _)) = (w[0], w[1]);
+        // (Through the frames a loaded machine made it skip too: a step after one moves the
+        // surfaces through each period since the last.)
+        let want = (u0[2] + 0.12 * (k1 - k0) as f64).min(30.0);
+        assert!(
+            (u1[2] - want).abs() < 1e-9,
+            "rudder at {k1} (after {k0}): {} against {want}",
+            u1[2]
+        );
+    }
+    assert!(runaway.last().expect("frames").1[2] > 10.0);
+    assert!(surfaces
+        .values()
+        .all(|(u, e)| u.iter().chain(e).all(|x| x.is_finite())));
+
+    // Each part said when its fault began and ended, at the frames the ticks said so.
+    let said = |role| {
+        events_of(&log, role, event_code::PART_FAULT)
+            .into_iter()
+            .map(|(k, _, text)| (k, text))
+            .collect::<Vec<_>>()
+    };
+    let plant = said(NodeRole::Plant);
+    let actuator = said(NodeRole::Actuator);
+    let first_step_from = |k0: u64, steps: &std::collections::BTreeSet<u64>| {
+        *steps.range(k0..).next().expect("a step")
+    };
+    for (i, (text, steps, events)) in [
+        ("sensor q: stuck", &plant_steps, &plant),
+        ("sensor p: bias", &plant_steps, &plant),
+        ("sensor r: noise", &plant_steps, &plant),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let began = (first_step_from(at[i], steps), text.to_string());
+        let ended = (first_step_from(at[i] + 400, steps), format!("{text} ended"));
+        assert!(
+            events.contains(&began) && events.contains(&ended),
+            "{events:?}"
+        );
+    }
+    for (text, from, n) in [
+        ("surface elevator: jam", at[3], 400),
+        ("surface aileron: loss", at[4], 400),
+        ("surface rudder: hard_over", hard_over_at, 200),
+    ] {
+        let began = (first_step_from(from, &actuator_steps), text.to_string());
+        let ended = (
+            first_step_from(from + n, &actuator_steps),
+            format!("{text} ended"),
+        );
+        assert!(
+            actuator.contains(&began) && actuator.contains(&ended),
+            "{actuator:?}"
+        );
+    }
+    assert_eq!(
+        (plant.len(), actuator.len()),
+        (6, 6),
+        "{plant:?} {actuator:?}"
+    );
+    let s = Summary::from_path(&log).expect("summary");
+    let counted = |name: &str| {
+        s.events
+            .iter()
+            .filter(|e| e.name == name)
+            .map(|e| e.count)
+            .sum::<u64>()
+    };
+    assert_eq!((counted("fault_injected"), counted("part_fault")), (6, 12));
+    eprintln!(
+        "part faults injected at frames {at:?} and {hard_over_at}: q stuck at {:.5} for {} \
+         frames; p jumped {up:+.4} and {down:+.4}; r noise ×{ratio:.1}; rudder at {:.2}° after \
+         200 ms",
+        stuck[0],
+        stuck.len(),
+        runaway.last().expect("frames").1[2]
     );
 }

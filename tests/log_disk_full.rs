@@ -109,7 +109,7 @@ fn a_full_disk_in_real_time_drops_whole_frames_the_loop_flies_on_and_the_log_say
         .replace("seed = 1\n", "seed = 1\nmode = \"realtime\"\n");
     let path = write(&dir, "scenario.toml", &scenario);
     let log = fs.dir.join("run.alog");
-    let guard = RunGuard::new("dfrt");
+    let guard = RunGuard::realtime("dfrt");
     let child = spawn_ticking(&path, &guard.run, &log, 1000);
     // Full: less room than the writer's buffer (64 KiB) and the log no longer growing; half a
     // second later the space is given back.

@@ -10,16 +10,11 @@ mod common;
 use aeroloop_runtime::log::{LogReader, Summary};
 use aeroloop_schemas::record::Record;
 use common::*;
-use std::sync::Mutex;
 use std::time::Duration;
 
-/// One real-time group at a time.
-static SERIAL: Mutex<()> = Mutex::new(());
-
-fn serial() -> std::sync::MutexGuard<'static, ()> {
-    SERIAL
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner)
+/// One real-time group at a time on this machine (common::RealtimeSlot).
+fn serial() -> RealtimeSlot {
+    RealtimeSlot::take()
 }
 
 /// scalar-ocm for `seconds` in real time, with `extra` appended.

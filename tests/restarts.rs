@@ -114,7 +114,7 @@ fn a_node_that_fails_again_at_once_spends_its_budget_and_the_group_stops_with_it
         restarting(3.0, &["controller"], 2, 10.0, false)
     );
     let path = write(&dir, "scenario.toml", &scenario);
-    let guard = RunGuard::new("rstb");
+    let guard = RunGuard::realtime("rstb");
     let log = dir.join("run.alog");
     let out = run(&path, &guard.run, &log, &[]);
     let said = text(&out);
@@ -162,7 +162,7 @@ fn a_lost_estimator_is_stood_in_for_by_the_raw_measurements_until_its_successor_
     );
     assert!(scenario.contains("on_estimate_lost"));
     let path = write(&dir, "scenario.toml", &scenario);
-    let guard = RunGuard::new("rstr");
+    let guard = RunGuard::realtime("rstr");
     let log = dir.join("run.alog");
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
     let old = pid_of(&guard.run, "estimator").expect("the estimator runs");
@@ -258,7 +258,7 @@ fn a_hung_scheduler_is_declared_failed_by_the_launcher_and_blamed_not_a_node() {
         );
     assert!(scenario.contains("[nodes.scheduler]"));
     let path = write(&dir, "scenario.toml", &scenario);
-    let guard = RunGuard::new("schh");
+    let guard = RunGuard::realtime("schh");
     let log = dir.join("run.alog");
     let child = spawn_ticking(&path, &guard.run, &log, 300_000);
     let out = aeroloop()
@@ -301,7 +301,7 @@ fn a_lost_logger_is_restarted_in_real_time_and_writes_a_new_segment_of_the_same_
     // A segment left beside the log by an earlier run is removed before this one starts.
     let stale = aeroloop_runtime::log::segment_path(&log, 1);
     std::fs::write(&stale, b"an earlier run's segment").expect("write");
-    let guard = RunGuard::new("rstg");
+    let guard = RunGuard::realtime("rstg");
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
     assert!(
         std::fs::metadata(&stale).map_or(true, |m| m.len() > 100),

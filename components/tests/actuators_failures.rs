@@ -288,3 +288,84 @@ fn later_failures_replace_earlier_motion_failures() {
         }
     }
 }
+
+/// A surface under `fault` injected from outside in frames `from..until` (`set_injected`), and a
+/// twin with the scenario's `mode` scheduled at the same onset; returns both outputs per frame.
+fn injected_against_scheduled(
+    fault: aeroloop_components::actuators::InjectedSurfaceFault,
+    mode: FailureMode,
+    from: usize,
+    until: usize,
+) -> Vec<(SurfaceOutput, SurfaceOutput)> {
+    let model = first_order(20.0);
+    let mut injected = Surface::new(&config(model), &[], DT).expect("valid");
+    let onset = FailureConfig {
+        surface: "elevator".into(),
+        at_s: from as f64 * DT,
+        mode,
+    };
+    let mut scheduled = Surface::new(&config(model), &[onset], DT).expect("valid");
+    (0..2000)
+        .map(|k| {
+            if k == from {
+                injected.set_injected(Some(fault));
+            } else if k == until {
+                injected.set_injected(None);
+            } else if k > from && k < until {
+                injected.set_injected(Some(fault));
+            }
+            let t = k as f64 * DT;
+            (
+                injected.step(t, DT, sine(t)).expect("step"),
+                scheduled.step(t, DT, sine(t)).expect("step"),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn a_failure_injected_from_outside_is_the_scheduled_one_while_in_force_and_lifts_after() {
+    use aeroloop_components::actuators::InjectedSurfaceFault;
+    let cases = [
+        (
+            InjectedSurfaceFault::Jam,
+            FailureMode::Jam { angle_deg: None },
+        ),
+        (
+            InjectedSurfaceFault::HardOver(HardOverDirection::Max),
+            FailureMode::HardOver {
+                toward: HardOverDirection::Max,
+            },
+        ),
+        (
+            InjectedSurfaceFault::Loss(0.3),
+            FailureMode::LossOfEffectiveness { factor: 0.3 },
+        ),
+    ];
+    for (fault, mode) in cases {
+        let run = injected_against_scheduled(fault, mode, 500, 1000);
+        // The same surface, frame for frame, until the injected fault is lifted.
+        for (k, (i, s)) in run[..1000].iter().enumerate() {
+            assert_eq!(i, s, "{fault:?}: frame {k}");
+        }
+        // Then it follows the command again: no failure reported, full effectiveness, and it
+        // moves where the scheduled twin stays failed.
+        assert!(run[1000..]
+            .iter()
+            .all(|(i, _)| i.failure.is_none() && i.effectiveness == 1.0));
+        if mode.is_motion() {
+            let moved = run[1100].0.position - run[1000].0.position;
+            assert!(moved.abs() > 0.1, "{fault:?}: moved {moved}");
+        }
+    }
+    // A jam holds where the surface was when it began; a hard-over drives at the rate limit.
+    let jam = injected_against_scheduled(
+        InjectedSurfaceFault::Jam,
+        FailureMode::Jam { angle_deg: None },
+        500,
+        1000,
+    );
+    assert!(jam[500..1000]
+        .iter()
+        .all(|(i, _)| i.position == jam[499].0.position));
+}

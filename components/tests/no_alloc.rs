@@ -79,3 +79,81 @@ fn no_node_allocates_in_its_step() {
         "non-finite path allocated"
     );
 }
+
+#[test]
+fn faults_injected_into_sensors_and_surfaces_allocate_nothing() {
+    use aeroloop_components::actuators::SurfaceSetConfig;
+    use aeroloop_components::sensors::SensorSetConfig;
+    use aeroloop_components::{PlantNode, SurfaceSetNode};
+    use aeroloop_schemas::{event_code, part_fault, PartFault};
+    let sensors: SensorSetConfig =
+        toml::from_str(r#"sensors = [{ name = "x_gyro", source = "x", noise_std = 0.01 }]"#)
+            .expect("parses");
+    let mut plant = PlantNode::new(&common::plant())
+        .expect("valid plant")
+        .with_sensors(&sensors)
+        .expect("valid sensors");
+    let surfaces: SurfaceSetConfig = toml::from_str(
+        r#"
+virtual_controls = ["u"]
+effective_controls = ["u"]
+allocation = [[1.0], [1.0]]
+effect = [[1.0, 1.0]]
+surfaces = [
+  { name = "left", model = { kind = "first_order", lambda_per_s = 20.0 }, min_deg = -25.0, max_deg = 25.0, rate_limit_deg_s = 60.0 },
+  { name = "right", model = { kind = "first_order", lambda_per_s = 20.0 }, min_deg = -25.0, max_deg = 25.0, rate_limit_deg_s = 60.0 },
+]
+"#,
+    )
+    .expect("parses");
+    let mut actuator = SurfaceSetNode::new(&surfaces, common::DT).expect("valid surfaces");
+    let fault = |kind, index, value| PartFault {
+        kind,
+        index,
+        _pad: 0,
+        value,
+    };
+    // Each fault begins, changes and ends while the nodes step: every path, events included.
+    let schedule = [
+        vec![],
+        vec![
+            fault(part_fault::STUCK, 0, 0.0),
+            fault(part_fault::JAM, 0, 0.0),
+        ],
+        vec![
+            fault(part_fault::BIAS, 0, 0.2),
+            fault(part_fault::LOSS, 1, 0.5),
+            fault(part_fault::HARD_OVER, 0, -1.0),
+        ],
+        vec![fault(part_fault::NOISE, 0, 5.0)],
+        vec![],
+    ];
+    let inputs = Inputs::default();
+    let mut out = Outputs::default();
+    let mut said = 0;
+    let n = allocations_in(|| {
+        for (k, faults) in (0..1000u64).map(|k| (k, &schedule[(k / 200) as usize])) {
+            let time = FrameTime {
+                frame: k,
+                t: k as f64 * common::DT,
+                dt: common::DT,
+            };
+            for node in [&mut plant as &mut dyn StepCore, &mut actuator] {
+                node.set_part_faults(faults);
+                out.clear();
+                node.step(&time, &inputs, &mut out);
+                said += out
+                    .events
+                    .as_slice()
+                    .iter()
+                    .filter(|e| e.code == event_code::PART_FAULT)
+                    .count();
+            }
+            std::hint::black_box(&out);
+        }
+    });
+    assert_eq!(n, 0, "allocated");
+    // Begun and ended: stuck, jam; stuck→bias, jam→hard_over (each an end and a beginning), loss;
+    // bias→noise, hard_over and loss ended; noise ended.
+    assert_eq!(said, 2 + 5 + 4 + 1, "part_fault events");
+}

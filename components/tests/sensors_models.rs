@@ -277,3 +277,111 @@ fn a_set_maps_named_outputs_to_measurements_in_order() {
         .expect_err("two outputs for three");
     assert_eq!((err.what, err.expected, err.found), ("y", 3, 2));
 }
+
+/// A sensor under faults injected from outside (`set_injected`) over samples `from..until`, and
+/// its clean twin; returns both measurement series.
+fn injected(
+    s: SensorConfig,
+    fault: aeroloop_components::sensors::InjectedSensorFault,
+    from: usize,
+    until: usize,
+    n: usize,
+    signal: impl Fn(f64) -> f64,
+) -> (Vec<f64>, Vec<f64>) {
+    let config = SensorSetConfig {
+        seed: 9,
+        sensors: vec![s],
+        faults: vec![],
+    };
+    let mut set = SensorSet::new(&config, &["y"]).expect("valid");
+    let mut twin = set.clone();
+    let (mut m, mut c) = ([0.0], [0.0]);
+    let mut out = (Vec::new(), Vec::new());
+    for k in 0..n {
+        if k == from {
+            assert!(set.set_injected(0, Some(fault)));
+        }
+        if k == until {
+            assert!(set.set_injected(0, None));
+        }
+        // The same fault again changes nothing (a stuck sensor keeps its value).
+        if k > from && k < until {
+            assert!(set.set_injected(0, Some(fault)));
+        }
+        let t = k as f64 * DT;
+        set.step(t, &[signal(t)], &mut m).expect("sizes fit");
+        twin.step(t, &[signal(t)], &mut c).expect("sizes fit");
+        out.0.push(m[0]);
+        out.1.push(c[0]);
+    }
+    out
+}
+
+#[test]
+fn faults_injected_from_outside_act_exactly_while_they_are_in_force() {
+    use aeroloop_components::sensors::InjectedSensorFault;
+    let noisy = SensorConfig {
+        noise_std: 0.1,
+        ..sensor("q", "y")
+    };
+    let ramp = |t: f64| 2.0 * t;
+    // Bias: exactly the clean measurement plus the bias in samples 100..200, equal outside
+    // (the noise stream is drawn every sample, so it stays aligned).
+    let (m, c) = injected(
+        noisy.clone(),
+        InjectedSensorFault::Bias(0.5),
+        100,
+        200,
+        300,
+        ramp,
+    );
+    for k in 0..300 {
+        let want = if (100..200).contains(&k) {
+            c[k] + 0.5
+        } else {
+            c[k]
+        };
+        assert!(
+            (m[k] - want).abs() < 1e-12,
+            "sample {k}: {} against {want}",
+            m[k]
+        );
+    }
+    // Noise: the clean measurement's deviation from the signal times the factor.
+    let (m, c) = injected(
+        noisy.clone(),
+        InjectedSensorFault::Noise(10.0),
+        100,
+        200,
+        300,
+        ramp,
+    );
+    for k in 0..300 {
+        let t = k as f64 * DT;
+        let factor = if (100..200).contains(&k) { 10.0 } else { 1.0 };
+        let want = ramp(t) + factor * (c[k] - ramp(t));
+        assert!(
+            (m[k] - want).abs() < 1e-9,
+            "sample {k}: {} against {want}",
+            m[k]
+        );
+    }
+    // Stuck: the measurement of sample 100 until 200, then the clean one again.
+    let (m, c) = injected(noisy, InjectedSensorFault::Stuck, 100, 200, 300, ramp);
+    for k in 0..300 {
+        let want = if (100..200).contains(&k) {
+            c[100]
+        } else {
+            c[k]
+        };
+        assert_eq!(m[k], want, "sample {k}");
+    }
+    // A sensor that is not there is said to be not there.
+    let config = SensorSetConfig {
+        seed: 0,
+        sensors: vec![sensor("q", "y")],
+        faults: vec![],
+    };
+    let mut set = SensorSet::new(&config, &["y"]).expect("valid");
+    assert!(!set.set_injected(1, Some(InjectedSensorFault::Stuck)));
+}

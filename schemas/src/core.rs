@@ -34,4 +34,11 @@ pub trait StepCore: Send {
     fn fall_back(&mut self) -> bool {
         false
     }
+    /// Before each step: the sensor and surface faults injected from outside in force this
+    /// frame ([`crate::Tick::part_faults`], for every role — a core takes those of the parts it
+    /// owns, the plant its sensors' and the actuator its surfaces'); empty when none. A fault in
+    /// the list that was not in the last one begins at this step, one missing from it ends. Like
+    /// `step`, it must not allocate. By default a core owns no such part (the scheduler names
+    /// only the parts the scenario gives the node).
+    fn set_part_faults(&mut self, _faults: &[crate::PartFault]) {}
 }

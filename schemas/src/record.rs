@@ -21,9 +21,10 @@ use serde::{Deserialize, Serialize};
 /// The first bytes of every aeroloop log.
 pub const MAGIC: [u8; 8] = *b"AEROLOG\0";
 /// Version of this file format. 5: heartbeats carry their sender's incarnation; 6: ticks carry
-/// the corruption injected into each node (an older log is refused by version rather than
+/// the corruption injected into each node; 7: ticks carry the sensor and surface faults injected
+/// from outside, an event's text holds 64 bytes (an older log is refused by version rather than
 /// misread).
-pub const FORMAT_VERSION: u32 = 6;
+pub const FORMAT_VERSION: u32 = 7;
 /// Record kind of a [`WallClockStamp`].
 pub const WALL_CLOCK_KIND: u16 = 0x100;
 /// Bytes of a record's frame before the payload.

@@ -177,6 +177,79 @@ pub mod corruption {
     pub const MAX: u8 = WRONG_FRAME;
 }
 
+/// The codes of [`PartFault::kind`]: a fault an operator injected into one sensor of the plant
+/// or one surface of the actuator (`aeroloop inject RUN sensor:NAME stuck`), as the scenario's
+/// own sensor faults and surface failures would make it.
+pub mod part_fault {
+    /// No fault (an empty slot).
+    pub const NONE: u16 = 0;
+    /// The sensor repeats the measurement it made at the first frame the fault is in force.
+    pub const STUCK: u16 = 1;
+    /// `value` is added to the sensor's measurements (its own units).
+    pub const BIAS: u16 = 2;
+    /// The sensor's noise σ is multiplied by `value` (≥ 0).
+    pub const NOISE: u16 = 3;
+    /// The surface stops responding and holds the position it had when the fault began.
+    pub const JAM: u16 = 4;
+    /// The plant sees `value · position` of the surface (`value` in [0, 1]).
+    pub const LOSS: u16 = 5;
+    /// The surface drives to a position limit at its rate limit: the maximum for `value` > 0,
+    /// the minimum otherwise.
+    pub const HARD_OVER: u16 = 6;
+    /// The largest code.
+    pub const MAX: u16 = HARD_OVER;
+    /// Whether a code is a sensor's fault (the plant's) rather than a surface's (the actuator's).
+    #[must_use]
+    pub fn is_sensor(kind: u16) -> bool {
+        matches!(kind, STUCK | BIAS | NOISE)
+    }
+
+    /// The codes and their words, as `aeroloop inject` takes them.
+    pub const NAMES: [(u16, &str); 6] = [
+        (STUCK, "stuck"),
+        (BIAS, "bias"),
+        (NOISE, "noise"),
+        (JAM, "jam"),
+        (LOSS, "loss"),
+        (HARD_OVER, "hard_over"),
+    ];
+
+    /// The word of a code (`none` for 0 or one that is not a code).
+    #[must_use]
+    pub fn name(kind: u16) -> &'static str {
+        NAMES
+            .iter()
+            .find(|(k, _)| *k == kind)
+            .map_or("none", |(_, n)| n)
+    }
+
+    /// The code of a word.
+    #[must_use]
+    pub fn from_name(word: &str) -> Option<u16> {
+        NAMES.iter().find(|(_, n)| *n == word).map(|(k, _)| *k)
+    }
+}
+
+/// The most sensor and surface faults injected from outside in force at once ([`Tick::part_faults`]).
+pub const MAX_PART_FAULTS: usize = 8;
+
+/// A fault injected from outside into one sensor or surface, carried by every tick of the frames
+/// it lasts ([`Tick::part_faults`]): the node that owns the part (the plant its sensors, the
+/// actuator its surfaces) applies it from the first such frame and lifts it after the last.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "zero-copy", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
+pub struct PartFault {
+    /// See [`part_fault`]; 0 for an empty slot.
+    pub kind: u16,
+    /// The sensor's index in `[sensors] sensors`, or the surface's in `[actuator] surfaces`.
+    pub index: u16,
+    /// Padding, always 0.
+    pub _pad: u32,
+    /// The fault's parameter (see [`part_fault`]); 0 where it takes none.
+    pub value: f64,
+}
+
 /// The scheduler's base frame: which nodes run and, per link, which upstream sample each
 /// consumer sees.
 #[repr(C)]
@@ -212,11 +285,14 @@ pub struct Tick {
     pub backup_law: u32,
     /// Padding, always 0.
     pub _pad: u32,
+    /// The sensor and surface faults injected from outside in force this tick, in the order
+    /// they were injected; empty slots (`kind` 0) after the used ones.
+    pub part_faults: [PartFault; MAX_PART_FAULTS],
     /// The link table.
     #[serde(with = "crate::trimmed")]
     pub links: [LinkRelease; MAX_LINKS],
 }
-sample!(Tick, Topic::Tick, 4);
+sample!(Tick, Topic::Tick, 5);
 
 impl Tick {
     /// Whether `role` runs this tick.
@@ -256,6 +332,17 @@ impl Tick {
     #[must_use]
     pub fn corruption(&self, role: NodeRole) -> u8 {
         ((self.corrupt >> (4 * role as u32)) & 0xf) as u8
+    }
+
+    /// The sensor and surface faults in force this tick (the used slots).
+    #[must_use]
+    pub fn part_faults(&self) -> &[PartFault] {
+        let n = self
+            .part_faults
+            .iter()
+            .position(|f| f.kind == part_fault::NONE)
+            .unwrap_or(MAX_PART_FAULTS);
+        &self.part_faults[..n]
     }
 
     /// Sets the [`corruption`] code of `role`'s outputs this tick (only the low four bits count).
@@ -690,14 +777,19 @@ pub mod event_code {
     /// in for it (`[nodes.controller] on_estimate_lost = "raw_measurements"`); `value` is the
     /// estimate's age, s. Said again with `value` 0 when a fresh estimate is back.
     pub const RAW_MEASUREMENTS: u32 = 26;
+    /// From the plant or the actuator: a sensor or surface fault injected from outside
+    /// ([`Tick::part_faults`]) took effect at this step — the text names the part and the fault,
+    /// `value` is its parameter — or, with the text `… ended`, was lifted.
+    pub const PART_FAULT: u32 = 27;
 }
 
-/// Capacity of an event's text.
-pub const EVENT_TEXT_LEN: usize = 32;
+/// Capacity of an event's text (room for an injected fault's request, `hard_over=max
+/// surface:elevator_right`, and a node's reason).
+pub const EVENT_TEXT_LEN: usize = 64;
 
 /// A discrete event: a rejected input, a mode change, a fault.
 #[repr(C)]
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "zero-copy", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
 pub struct Event {
     /// Common header.
@@ -714,7 +806,21 @@ pub struct Event {
     #[serde(with = "crate::trimmed")]
     pub text: [u8; EVENT_TEXT_LEN],
 }
-sample!(Event, Topic::Event, 1);
+sample!(Event, Topic::Event, 2);
+
+// By hand: the standard library derives `Default` for arrays of at most 32 elements.
+impl Default for Event {
+    fn default() -> Self {
+        Event {
+            header: Header::default(),
+            severity: 0,
+            _pad: 0,
+            code: 0,
+            value: 0.0,
+            text: [0; EVENT_TEXT_LEN],
+        }
+    }
+}
 
 impl Event {
     /// Makes an event; `text` is cut to [`EVENT_TEXT_LEN`] bytes at a character boundary.
@@ -792,8 +898,9 @@ mod tests {
 
     #[test]
     fn event_text_is_cut_at_a_char_boundary() {
-        let e = Event::new(0, 1, 0.0, "ééééééééééééééééé"); // 34 bytes
-        assert_eq!(e.text().chars().count(), 16);
+        let e = Event::new(0, 1, 0.0, &"é".repeat(33)); // 66 bytes
+        assert_eq!(e.text().chars().count(), 32);
+        assert_eq!(e.text().len(), EVENT_TEXT_LEN);
         assert_eq!(Event::new(0, 1, 0.0, "hi").text(), "hi");
     }
 }

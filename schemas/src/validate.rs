@@ -157,6 +157,16 @@ impl Validate for Tick {
                 value: f64::from(self.backup_law),
             });
         }
+        for (index, f) in self.part_faults.iter().enumerate() {
+            if f.kind > crate::part_fault::MAX || !f.value.is_finite() {
+                return Err(SampleError::OutOfRange {
+                    topic: Topic::Tick,
+                    field: "part_faults",
+                    index,
+                    value: f64::from(f.kind),
+                });
+            }
+        }
         for role in crate::NODE_ROLES {
             let code = self.corruption(role);
             if code > crate::corruption::MAX {

@@ -48,11 +48,81 @@ pub fn processes_of(run: &RunId) -> Vec<u32> {
 /// a failing assertion alike.
 pub struct RunGuard {
     pub run: RunId,
+    /// A real-time run's turn on this machine, given back after the cleanup.
+    _slot: Option<RealtimeSlot>,
 }
 
 impl RunGuard {
+    /// A lockstep run's guard: deterministic whatever else runs, so any number at once.
     pub fn new(tag: &str) -> Self {
-        RunGuard { run: run_id(tag) }
+        RunGuard {
+            run: run_id(tag),
+            _slot: None,
+        }
+    }
+
+    /// A real-time run's guard: it waits for the machine's real-time slot first and holds it
+    /// until the run is cleaned up.
+    pub fn realtime(tag: &str) -> Self {
+        let slot = RealtimeSlot::take();
+        RunGuard {
+            run: run_id(tag),
+            _slot: Some(slot),
+        }
+    }
+}
+
+/// One real-time process group at a time on this machine, whichever test binary or thread starts
+/// it: a real-time run measures its frames against the clock, and two of them on two cores make
+/// each other late — a test of what follows a fault then sees the lateness of its neighbour.
+/// An exclusive flock(2) on a file in the temporary directory, taken by a thread's first slot and
+/// released (the file closed) when its last is dropped: a test may hold several guards at once.
+pub struct RealtimeSlot(std::marker::PhantomData<*const ()>);
+
+thread_local! {
+    /// This thread's lock file and how many of its slots are alive.
+    static HELD: std::cell::RefCell<Option<(std::fs::File, u32)>> =
+        const { std::cell::RefCell::new(None) };
+}
+
+impl RealtimeSlot {
+    /// Waits for the slot (at once when this thread holds it already).
+    pub fn take() -> Self {
+        use std::os::fd::AsRawFd;
+        HELD.with(|held| {
+            let mut held = held.borrow_mut();
+            if let Some((_, n)) = held.as_mut() {
+                *n += 1;
+                return;
+            }
+            let path = std::env::temp_dir().join("aeroloop-tests-realtime.lock");
+            let file = std::fs::OpenOptions::new()
+                .create(true)
+                .truncate(false)
+                .write(true)
+                .open(&path)
+                .expect("the real-time slot's lock file");
+            // SAFETY: flock(2) on a descriptor kept open for as long as the lock is held.
+            let locked = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX) };
+            assert_eq!(locked, 0, "flock {}", path.display());
+            *held = Some((file, 1));
+        });
+        RealtimeSlot(std::marker::PhantomData)
+    }
+}
+
+impl Drop for RealtimeSlot {
+    fn drop(&mut self) {
+        HELD.with(|held| {
+            let mut held = held.borrow_mut();
+            if let Some((_, n)) = held.as_mut() {
+                *n -= 1;
+                if *n == 0 {
+                    // Closing the file releases the lock.
+                    *held = None;
+                }
+            }
+        });
     }
 }
 
@@ -282,15 +352,24 @@ pub fn spawn_ticking(
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("spawn aeroloop run");
+    let mut child = child;
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
     while !std::fs::metadata(log)
         .map(|m| m.len() > past_bytes)
         .unwrap_or(false)
     {
-        assert!(
-            std::time::Instant::now() < deadline,
-            "the run never started ticking"
-        );
+        if child.try_wait().is_ok_and(|s| s.is_some()) {
+            let out = child.wait_with_output().expect("its output");
+            panic!(
+                "the run ended before its log reached {past_bytes} bytes: {}",
+                text(&out)
+            );
+        }
+        if std::time::Instant::now() >= deadline {
+            let _ = child.kill();
+            let out = child.wait_with_output().expect("its output");
+            panic!("the run never started ticking: {}", text(&out));
+        }
         std::thread::sleep(std::time::Duration::from_millis(2));
     }
     child
@@ -413,6 +492,14 @@ pub fn inject_ok(run: &RunId, target: &str, fault: &str) -> String {
         .expect("aeroloop inject runs");
     assert!(out.status.success(), "{}", text(&out));
     text(&out)
+}
+
+/// `aeroloop inject RUN TARGET FAULT` for a fault the scheduler does (a cut, a corruption, a
+/// slowing, a sensor's or surface's fault), which must succeed: the frame it was recorded at.
+pub fn inject_recorded(run: &RunId, target: &str, fault: &str) -> u64 {
+    let said = inject_ok(run, target, fault);
+    assert!(said.contains("by its scheduler"), "{said}");
+    number_after(&said, "recorded in the log at frame")
 }
 
 /// The number after the first `word` in `text` (a frame, a monotonic stamp).

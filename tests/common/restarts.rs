@@ -105,7 +105,7 @@ pub fn kill_the_controller_once(dir: &Path, tag: &str) -> ControllerKill {
         &format!("{tag}.toml"),
         &restarting(4.0, &["controller"], 3, 10.0, true),
     );
-    let guard = RunGuard::new(tag);
+    let guard = RunGuard::realtime(tag);
     let log = dir.join(format!("{tag}.alog"));
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
     let old = pid_of(&guard.run, "controller").expect("the controller runs");
@@ -127,12 +127,22 @@ pub fn kill_the_controller_once(dir: &Path, tag: &str) -> ControllerKill {
         .find(|(k, topic)| *k > killed && *topic == f64::from(Topic::ActuatorCommand as u16))
         .expect("the actuator held the command")
         .0;
+    // The responses to the kill: a loaded machine's start-up may have sent the actuator safe
+    // (and back) before it, which says nothing of the kill.
+    let safe = *safe
+        .iter()
+        .find(|(k, _)| *k > killed)
+        .expect("the actuator went safe");
     ControllerKill {
         killed,
         hold,
-        safe: *safe.first().expect("the actuator went safe"),
+        safe,
         rejoined: restarted.first().expect("the controller restarted").0,
-        restored: restored.first().expect("a fresh command").0,
+        restored: restored
+            .iter()
+            .find(|(k, _)| *k >= safe.0)
+            .expect("a fresh command")
+            .0,
         backup: events(&log, NodeRole::Controller, event_code::BACKUP_LAW),
         restarted,
         declared: events(&log, NodeRole::Scheduler, event_code::NODE_DECLARED_FAILED),
@@ -152,7 +162,7 @@ pub fn kill_each_once(dir: &Path, tag: &str, roles: &[&str]) -> Vec<(String, u64
         &format!("{tag}.toml"),
         &restarting(5.0, roles, 3, 10.0, false),
     );
-    let guard = RunGuard::new(tag);
+    let guard = RunGuard::realtime(tag);
     let log = dir.join(format!("{tag}.alog"));
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
     let mut kills = Vec::new();
@@ -219,7 +229,7 @@ pub fn kill_restart_cycles(dir: &Path, tag: &str, cycles: u32) -> (Held, Held, f
         &format!("{tag}.toml"),
         &restarting(60.0, &["controller"], 1000, 0.1, true),
     );
-    let guard = RunGuard::new(tag);
+    let guard = RunGuard::realtime(tag);
     let log = dir.join(format!("{tag}.alog"));
     let mut child = spawn_ticking(&path, &guard.run, &log, 500_000);
     let count = || -> Held {

@@ -78,7 +78,7 @@ pub use config::{
 };
 pub use first_order::{ActuatorState, FirstOrderActuator, FirstOrderActuatorConfig};
 pub use set::{SurfaceSet, SurfaceSetOutput};
-pub use surface::{ActiveFailure, Surface, SurfaceOutput};
+pub use surface::{ActiveFailure, InjectedSurfaceFault, Surface, SurfaceOutput};
 
 /// Capacity of each surface's delay ring buffer, in commands; the maximum delay is
 /// `(MAX_DELAY_SAMPLES − 2)·dt` ([`max_delay_s`]).

@@ -6,7 +6,7 @@
 //! surfaces are invisible; a failed surface breaks that identity, which is exactly the `[B]`-matrix
 //! change the adaptive laws must absorb.
 use super::config::SurfaceSetConfig;
-use super::surface::{Surface, SurfaceOutput};
+use super::surface::{InjectedSurfaceFault, Surface, SurfaceOutput};
 use super::ActuatorStepError;
 use crate::config::{into_result, InvalidConfig};
 use aeroloop_schemas::MAX_SURFACES;
@@ -132,6 +132,18 @@ impl SurfaceSet {
     #[must_use]
     pub fn surface(&self, i: usize) -> Option<&Surface> {
         self.surfaces.get(i).and_then(Option::as_ref)
+    }
+
+    /// Puts surface `i` under `fault` from its next frame on ([`Surface::set_injected`];
+    /// `None` lifts it). Returns whether there is a surface `i`. No allocation.
+    pub fn set_injected(&mut self, i: usize, fault: Option<InjectedSurfaceFault>) -> bool {
+        match self.surfaces.get_mut(i).and_then(Option::as_mut) {
+            Some(s) => {
+                s.set_injected(fault);
+                true
+            }
+            None => false,
+        }
     }
 
     /// Resets every surface.

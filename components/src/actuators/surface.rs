@@ -24,6 +24,22 @@ pub enum ActiveFailure {
     Float,
 }
 
+/// A failure given to one surface from outside while it runs (an operator's injection,
+/// [`Surface::set_injected`]): the scenario's own modes that need nothing computed ahead,
+/// begun and lifted at the caller's word rather than at a time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum InjectedSurfaceFault {
+    /// [`FailureMode::Jam`] where the surface is.
+    Jam,
+    /// [`FailureMode::LossOfEffectiveness`] with this factor (on top of a scheduled one).
+    Loss(f64),
+    /// [`FailureMode::HardOver`] toward this limit.
+    HardOver(HardOverDirection),
+}
+
+/// The motion index ([`Surface::motion`]) of an injected motion failure: past every slot.
+const INJECTED: usize = MAX_FAILURES_PER_SURFACE;
+
 /// A surface at the end of a frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SurfaceOutput {
@@ -85,6 +101,8 @@ pub struct Surface {
     motion: Option<usize>,
     /// Angle a position-holding jam holds.
     held: f64,
+    /// The failure injected from outside in force (it wins over a scheduled motion failure).
+    injected: Option<InjectedSurfaceFault>,
 }
 
 impl Surface {
@@ -173,6 +191,7 @@ impl Surface {
             position: config.initial_deg,
             motion: None,
             held: config.initial_deg,
+            injected: None,
         })
     }
 
@@ -210,12 +229,23 @@ impl Surface {
         (self.min, self.max, self.rate)
     }
 
-    /// Back to rest at the initial position; the failures re-arm.
+    /// Back to rest at the initial position; the failures re-arm (an injected one is lifted).
     pub fn reset(&mut self) {
         self.model.reset(self.u0);
         self.position = self.u0;
         self.motion = None;
         self.held = self.u0;
+        self.injected = None;
+    }
+
+    /// Puts the surface under `fault` from its next frame on (`None`: lifts the one it is under;
+    /// the same fault again changes nothing — a jammed surface keeps its angle). No allocation.
+    pub fn set_injected(&mut self, fault: Option<InjectedSurfaceFault>) {
+        if self.injected != fault {
+            self.injected = fault;
+            // A different motion from the next frame: a jam holds where the surface is then.
+            self.motion = Some(usize::MAX);
+        }
     }
 
     /// Checks the frame arguments (shared with the set).
@@ -263,13 +293,28 @@ impl Surface {
                 }
             }
         }
+        let injected = match self.injected {
+            Some(InjectedSurfaceFault::Loss(factor)) => {
+                effectiveness *= factor;
+                None
+            }
+            Some(InjectedSurfaceFault::Jam) => {
+                motion = Some(INJECTED);
+                Some(FailureMode::Jam { angle_deg: None })
+            }
+            Some(InjectedSurfaceFault::HardOver(toward)) => {
+                motion = Some(INJECTED);
+                Some(FailureMode::HardOver { toward })
+            }
+            None => None,
+        };
         if motion != self.motion {
             self.held = self.position;
             self.motion = motion;
         }
         let command = u_c.clamp(self.min, self.max);
         let prev = self.position;
-        let mode = motion.and_then(|i| self.failures[i].map(|s| s.mode));
+        let mode = injected.or_else(|| motion.and_then(|i| self.failures[i].map(|s| s.mode)));
         let (candidate, follows_command, failure) = match mode {
             None => (self.model.step(command, &self.discrete[0]), true, None),
             Some(FailureMode::SlowDown { .. }) => {

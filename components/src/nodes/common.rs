@@ -8,11 +8,13 @@
 use crate::actuators::CommandTimeoutConfig;
 use crate::adaptive::AdaptiveStatus;
 use crate::config::Checks;
-use crate::sensors::SensorSet;
+use crate::sensors::{InjectedSensorFault, SensorSet};
 use aeroloop_schemas::{
-    event_code, severity, ActuatorCommand, ControllerTelemetry, Estimate, Event, EventQueue,
-    FrameTime, Inputs, NodeRole, Outputs, Sample, Sensors, MAX_STATES, MAX_SURFACES,
+    event_code, part_fault, severity, ActuatorCommand, ControllerTelemetry, Estimate, Event,
+    EventQueue, FrameTime, Inputs, NodeRole, Outputs, PartFault, Sample, Sensors, EVENT_TEXT_LEN,
+    MAX_PART_FAULTS, MAX_STATES, MAX_SURFACES,
 };
+use core::fmt::Write as _;
 use serde::{Deserialize, Serialize};
 
 /// An event with its header's source set (the shell stamps the rest).
@@ -104,12 +106,16 @@ impl PilotInput {
 }
 
 /// Publishes `y`, through the sensor set when there is one, as the plant's sensors sample.
+/// The changes of the sensor faults injected from outside (`faults`) are said first.
 pub(crate) fn publish_measured(
     sensors: &mut Option<SensorSet>,
+    faults: &mut PartFaults,
     t: f64,
     y: &[f64],
     outputs: &mut Outputs,
 ) {
+    let names = sensors.as_ref().map_or(&[][..], |s| s.names());
+    faults.say(NodeRole::Plant, names, &mut outputs.events);
     let mut s = Sensors::blank(NodeRole::Plant);
     let ok = match sensors {
         Some(set) => {
@@ -323,5 +329,149 @@ impl CommandWatch {
             ));
         }
         released.map(ActuatorCommand::values)
+    }
+}
+
+/// The sensor or surface faults injected from outside that one node's parts are under
+/// ([`aeroloop_schemas::StepCore::set_part_faults`]): each frame's set is compared with the
+/// last, a change is applied to the part at once and said at the next step (`part_fault`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct PartFaults {
+    /// Whether this node's parts are sensors (the plant) or surfaces (the actuator).
+    sensors: bool,
+    /// Those in force, of this node's parts.
+    now: [PartFault; MAX_PART_FAULTS],
+    /// The changes not yet said: the fault, and whether it began (else it ended).
+    unsaid: [(PartFault, bool); 2 * MAX_PART_FAULTS],
+    n_unsaid: usize,
+}
+
+impl PartFaults {
+    /// None yet, for a node whose parts are sensors (`sensors`) or surfaces.
+    pub(crate) fn new(sensors: bool) -> Self {
+        PartFaults {
+            sensors,
+            now: [PartFault::default(); MAX_PART_FAULTS],
+            unsaid: [(PartFault::default(), false); 2 * MAX_PART_FAULTS],
+            n_unsaid: 0,
+        }
+    }
+
+    /// Takes the faults in force this frame (of every role: those of other parts are passed
+    /// over): `apply(index, None)` for each that ended, then `apply(index, Some(fault))` for each
+    /// that began — a part whose fault changed gets the new one.
+    pub(crate) fn update(
+        &mut self,
+        faults: &[PartFault],
+        mut apply: impl FnMut(usize, Option<&PartFault>),
+    ) {
+        let sensors = self.sensors;
+        let mine = move |f: &&PartFault| {
+            f.kind != part_fault::NONE && part_fault::is_sensor(f.kind) == sensors
+        };
+        let now = self.now;
+        for old in now.iter().filter(mine) {
+            if !faults.iter().any(|f| f == old) {
+                apply(old.index as usize, None);
+                self.note(*old, false);
+            }
+        }
+        for new in faults.iter().filter(mine) {
+            if !now.iter().any(|f| f == new) {
+                apply(new.index as usize, Some(new));
+                self.note(*new, true);
+            }
+        }
+        self.now = [PartFault::default(); MAX_PART_FAULTS];
+        for (slot, f) in self.now.iter_mut().zip(faults.iter().filter(mine)) {
+            *slot = *f;
+        }
+    }
+
+    fn note(&mut self, fault: PartFault, began: bool) {
+        if let Some(slot) = self.unsaid.get_mut(self.n_unsaid) {
+            *slot = (fault, began);
+            self.n_unsaid += 1;
+        }
+    }
+
+    /// Says the changes since the last step as `part_fault` events of `role`, naming each part
+    /// by `names` (`sensor q: bias`, value 0.02; `surface elevator: jam ended`).
+    pub(crate) fn say(&mut self, role: NodeRole, names: &[String], events: &mut EventQueue) {
+        let part = if self.sensors { "sensor" } else { "surface" };
+        for (f, began) in &self.unsaid[..self.n_unsaid] {
+            let name = names.get(f.index as usize).map_or("?", String::as_str);
+            let mut text = EventText::default();
+            let _ = write!(
+                text,
+                "{part} {name}: {}{}",
+                part_fault::name(f.kind),
+                if *began { "" } else { " ended" }
+            );
+            events.push(node_event(
+                role,
+                severity::WARNING,
+                event_code::PART_FAULT,
+                f.value,
+                text.as_str(),
+            ));
+        }
+        self.n_unsaid = 0;
+    }
+}
+
+/// A plant's [`aeroloop_schemas::StepCore::set_part_faults`]: its sensors' faults (a plant
+/// without `[sensors]` has none to take — the scheduler names no sensor of it).
+pub(crate) fn set_sensor_faults(
+    parts: &mut PartFaults,
+    sensors: &mut Option<SensorSet>,
+    faults: &[PartFault],
+) {
+    parts.update(faults, |i, f| {
+        if let Some(set) = sensors {
+            set.set_injected(
+                i,
+                f.map(|f| match f.kind {
+                    part_fault::STUCK => InjectedSensorFault::Stuck,
+                    part_fault::BIAS => InjectedSensorFault::Bias(f.value),
+                    _ => InjectedSensorFault::Noise(f.value),
+                }),
+            );
+        }
+    });
+}
+
+/// An event's text written in place, cut at [`EVENT_TEXT_LEN`] bytes: formatting without
+/// allocating, which a step may not. (By hand: no small crate is worth it for a 64-byte buffer.)
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct EventText {
+    bytes: [u8; EVENT_TEXT_LEN],
+    len: usize,
+}
+
+impl Default for EventText {
+    fn default() -> Self {
+        EventText {
+            bytes: [0; EVENT_TEXT_LEN],
+            len: 0,
+        }
+    }
+}
+
+impl EventText {
+    pub(crate) fn as_str(&self) -> &str {
+        core::str::from_utf8(&self.bytes[..self.len]).unwrap_or("")
+    }
+}
+
+impl core::fmt::Write for EventText {
+    fn write_str(&mut self, s: &str) -> core::fmt::Result {
+        let mut end = s.len().min(EVENT_TEXT_LEN - self.len);
+        while !s.is_char_boundary(end) {
+            end -= 1;
+        }
+        self.bytes[self.len..self.len + end].copy_from_slice(&s.as_bytes()[..end]);
+        self.len += end;
+        Ok(())
     }
 }

@@ -31,7 +31,7 @@
 //! Scheduled CG changes (`changes = [{ t = 13.0, xcg = 0.40 }]`: study 000's "[A] matrix" failure,
 //! a `C_mα` change, on this aircraft) act on every interval starting at `t_change` or later
 //! (within 1e-9 s); the models for them are built in `new`, so the step switches a reference.
-use super::common::{node_event, publish_measured};
+use super::common::{node_event, publish_measured, set_sensor_faults, PartFaults};
 use crate::config::{Checks, ConfigError, InvalidConfig};
 use crate::f16::{
     trim, F16Config, F16Error, Trim, TrimError, TrimRequest, TrimSolverConfig, F16, N_CONTROLS,
@@ -39,7 +39,7 @@ use crate::f16::{
 };
 use crate::sensors::{SensorSet, SensorSetConfig};
 use aeroloop_schemas::{
-    event_code, severity, FrameTime, Inputs, NodeRole, Outputs, StepCore, MAX_SURFACES,
+    event_code, severity, FrameTime, Inputs, NodeRole, Outputs, PartFault, StepCore, MAX_SURFACES,
 };
 use serde::{Deserialize, Serialize};
 
@@ -237,6 +237,8 @@ pub struct F16PlantNode {
     u: [f64; N_CONTROLS],
     started: bool,
     sensors: Option<SensorSet>,
+    /// The sensor faults injected from outside.
+    part_faults: PartFaults,
 }
 
 /// A change with onset `t` acts on intervals starting at `t ≥ onset − CHANGE_TOLERANCE_S`, so an
@@ -272,6 +274,7 @@ impl F16PlantNode {
             n_surfaces: config.n_surfaces(),
             started: false,
             sensors: None,
+            part_faults: PartFaults::new(true),
         })
     }
 
@@ -328,6 +331,10 @@ impl StepCore for F16PlantNode {
         NodeRole::Plant
     }
 
+    fn set_part_faults(&mut self, faults: &[PartFault]) {
+        set_sensor_faults(&mut self.part_faults, &mut self.sensors, faults);
+    }
+
     fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
         if let Some(s) = inputs.surfaces.as_ref() {
             if let Err((value, text)) = self.take_surfaces(s.effective_values()) {
@@ -363,6 +370,12 @@ impl StepCore for F16PlantNode {
         } else {
             self.started = true;
         }
-        publish_measured(&mut self.sensors, time.t, &self.x, outputs);
+        publish_measured(
+            &mut self.sensors,
+            &mut self.part_faults,
+            time.t,
+            &self.x,
+            outputs,
+        );
     }
 }

@@ -2,12 +2,13 @@
 //!
 //! Which sample entries mean what is fixed by the config (the plant's output names, which
 //! `[sensors]` refer to), not by the runtime.
-use super::common::{node_event, publish_measured};
+use super::common::{node_event, publish_measured, set_sensor_faults, PartFaults};
 use crate::config::{ConfigError, InvalidConfig};
 use crate::linear::{LinearPlant, LinearPlantConfig};
 use crate::sensors::{SensorSet, SensorSetConfig};
 use aeroloop_schemas::{
-    event_code, severity, FrameTime, Inputs, NodeRole, Outputs, StepCore, MAX_STATES, MAX_SURFACES,
+    event_code, severity, FrameTime, Inputs, NodeRole, Outputs, PartFault, StepCore, MAX_STATES,
+    MAX_SURFACES,
 };
 
 /// The linear plant as a node: surface positions in (one per plant input, in order), outputs
@@ -22,6 +23,8 @@ pub struct LinearPlantNode {
     u: [f64; MAX_SURFACES],
     started: bool,
     sensors: Option<SensorSet>,
+    /// The sensor faults injected from outside.
+    part_faults: PartFaults,
 }
 
 impl LinearPlantNode {
@@ -46,6 +49,7 @@ impl LinearPlantNode {
             u: [0.0; MAX_SURFACES],
             started: false,
             sensors: None,
+            part_faults: PartFaults::new(true),
         })
     }
 
@@ -61,6 +65,10 @@ impl LinearPlantNode {
 impl StepCore for LinearPlantNode {
     fn role(&self) -> NodeRole {
         NodeRole::Plant
+    }
+
+    fn set_part_faults(&mut self, faults: &[PartFault]) {
+        set_sensor_faults(&mut self.part_faults, &mut self.sensors, faults);
     }
 
     fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
@@ -94,6 +102,12 @@ impl StepCore for LinearPlantNode {
         if self.core.output(&self.u[..m], &mut y[..p]).is_err() {
             return;
         }
-        publish_measured(&mut self.sensors, time.t, &y[..p], outputs);
+        publish_measured(
+            &mut self.sensors,
+            &mut self.part_faults,
+            time.t,
+            &y[..p],
+            outputs,
+        );
     }
 }

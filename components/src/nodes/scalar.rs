@@ -7,7 +7,8 @@
 //! its family ([`crate::linear::ScalarPlant`], [`crate::adaptive::scalar::ScalarController`],
 //! [`crate::actuators::FirstOrderActuator`]).
 use super::common::{
-    command_non_finite, publish_measured, publish_telemetry, send_command, CommandWatch,
+    command_non_finite, publish_measured, publish_telemetry, send_command, set_sensor_faults,
+    CommandWatch, PartFaults,
 };
 use crate::actuators::{FirstOrderActuator, FirstOrderActuatorConfig};
 use crate::adaptive::scalar::{EpsilonSource, ScalarController, ScalarControllerConfig};
@@ -15,7 +16,8 @@ use crate::config::InvalidConfig;
 use crate::linear::{ScalarPlant, ScalarPlantConfig};
 use crate::sensors::{SensorSet, SensorSetConfig};
 use aeroloop_schemas::{
-    ControllerTelemetry, FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore, SurfacePositions,
+    ControllerTelemetry, FrameTime, Inputs, NodeRole, Outputs, PartFault, Sample, StepCore,
+    SurfacePositions,
 };
 
 /// The scalar plant as a node: surface 0's position in, `y = [x]` out.
@@ -30,6 +32,8 @@ pub struct PlantNode {
     u: f64,
     started: bool,
     sensors: Option<SensorSet>,
+    /// The sensor faults injected from outside.
+    part_faults: PartFaults,
 }
 
 impl PlantNode {
@@ -40,6 +44,7 @@ impl PlantNode {
             u: 0.0,
             started: false,
             sensors: None,
+            part_faults: PartFaults::new(true),
         })
     }
 
@@ -56,6 +61,10 @@ impl StepCore for PlantNode {
         NodeRole::Plant
     }
 
+    fn set_part_faults(&mut self, faults: &[PartFault]) {
+        set_sensor_faults(&mut self.part_faults, &mut self.sensors, faults);
+    }
+
     fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
         if let Some(&u) = inputs
             .surfaces
@@ -70,7 +79,13 @@ impl StepCore for PlantNode {
             self.started = true;
             self.core.state()
         };
-        publish_measured(&mut self.sensors, time.t, &[x], outputs);
+        publish_measured(
+            &mut self.sensors,
+            &mut self.part_faults,
+            time.t,
+            &[x],
+            outputs,
+        );
     }
 }
 

@@ -1,10 +1,10 @@
 //! A surface set of actuator models ([`crate::actuators::SurfaceSet`]) as the actuator node.
-use super::common::{node_event, CommandWatch};
-use crate::actuators::{SurfaceSet, SurfaceSetConfig};
+use super::common::{node_event, CommandWatch, PartFaults};
+use crate::actuators::{HardOverDirection, InjectedSurfaceFault, SurfaceSet, SurfaceSetConfig};
 use crate::config::InvalidConfig;
 use aeroloop_schemas::{
-    event_code, severity, FrameTime, Inputs, NodeRole, Outputs, Sample, StepCore, SurfacePositions,
-    MAX_SURFACES,
+    event_code, part_fault, severity, FrameTime, Inputs, NodeRole, Outputs, PartFault, Sample,
+    StepCore, SurfacePositions, MAX_SURFACES,
 };
 
 /// A surface set as the actuator node: virtual commands in, real surface deflections and rates
@@ -16,8 +16,10 @@ use aeroloop_schemas::{
 /// its model; with effectiveness 1 the two are equal.
 ///
 /// Contract: built for one frame period; the first step outputs the initial positions; every later
-/// step advances `[t − dt, t]` with the command held from before (zero at first), outputs, then
-/// latches the command released this frame. A command of the wrong length is not used (event).
+/// step advances `[t − dt, t]` with the command held from before (zero at first) — one period at a
+/// time when `dt` is several (frames the node did not step; a `dt` that is not a whole number of
+/// periods is refused, with an event, and nothing published) — outputs, then latches the command
+/// released this frame. A command of the wrong length is not used (event).
 #[derive(Debug, Clone)]
 pub struct SurfaceSetNode {
     core: SurfaceSet,
@@ -26,6 +28,8 @@ pub struct SurfaceSetNode {
     started: bool,
     /// The safe state after a stale command (`command_timeout`), if configured.
     watch: Option<CommandWatch>,
+    /// The surface faults injected from outside.
+    part_faults: PartFaults,
 }
 
 impl SurfaceSetNode {
@@ -37,6 +41,7 @@ impl SurfaceSetNode {
             v: [0.0; MAX_SURFACES],
             n_virtual: config.virtual_controls.len(),
             started: false,
+            part_faults: PartFaults::new(false),
             watch: config.command_timeout.as_ref().map(|t| {
                 CommandWatch::new(
                     t,
@@ -52,29 +57,64 @@ impl StepCore for SurfaceSetNode {
         NodeRole::Actuator
     }
 
+    fn set_part_faults(&mut self, faults: &[PartFault]) {
+        let core = &mut self.core;
+        self.part_faults.update(faults, |i, f| {
+            core.set_injected(
+                i,
+                f.map(|f| match f.kind {
+                    part_fault::JAM => InjectedSurfaceFault::Jam,
+                    part_fault::LOSS => InjectedSurfaceFault::Loss(f.value),
+                    _ if f.value > 0.0 => InjectedSurfaceFault::HardOver(HardOverDirection::Max),
+                    _ => InjectedSurfaceFault::HardOver(HardOverDirection::Min),
+                }),
+            );
+        });
+    }
+
     fn step(&mut self, time: &FrameTime, inputs: &Inputs, outputs: &mut Outputs) {
+        self.part_faults
+            .say(NodeRole::Actuator, self.core.names(), &mut outputs.events);
         let n = self.core.len();
         let mut u = [0.0; MAX_SURFACES];
         let mut rate = [0.0; MAX_SURFACES];
         let mut effective = [0.0; MAX_SURFACES];
         let mut saturated = 0u32;
         if self.started {
-            match self
-                .core
-                .step(time.t - time.dt, time.dt, &self.v[..self.n_virtual])
-            {
-                Ok(out) => {
-                    for (i, s) in out.surfaces().iter().enumerate() {
-                        u[i] = s.position;
-                        rate[i] = s.rate;
-                        // What the plant sees: a loss of effectiveness scales the deflection.
-                        effective[i] = s.effective;
-                        if s.position_saturated || s.rate_saturated {
-                            saturated |= 1 << i;
+            // The surfaces move on through frames the node did not step (a real-time frame
+            // skipped after an overrun): the time since the last step is a whole number of the
+            // set's periods, each advanced in turn with the command held.
+            let period = self.core.period();
+            let periods = (time.dt / period).round();
+            let whole = periods >= 1.0 && (time.dt - periods * period).abs() <= 1e-9 * time.dt;
+            if !whole {
+                outputs.events.push(node_event(
+                    NodeRole::Actuator,
+                    severity::ERROR,
+                    event_code::INPUT_REJECTED,
+                    time.dt,
+                    "frame: not a whole number of periods",
+                ));
+                return;
+            }
+            let from = time.t - time.dt;
+            for p in 0..periods as u64 {
+                let t = from + p as f64 * period;
+                match self.core.step(t, period, &self.v[..self.n_virtual]) {
+                    Ok(out) => {
+                        for (i, s) in out.surfaces().iter().enumerate() {
+                            u[i] = s.position;
+                            rate[i] = s.rate;
+                            // What the plant sees: a loss of effectiveness scales the deflection.
+                            effective[i] = s.effective;
+                            if s.position_saturated || s.rate_saturated {
+                                saturated |= 1 << i;
+                            }
                         }
                     }
+                    // Refused (a non-finite time): the surfaces stay where they were.
+                    Err(_) => return,
                 }
-                Err(_) => return,
             }
         } else {
             self.started = true;

@@ -45,4 +45,4 @@ pub use config::{
 };
 pub use delay::DelayLine;
 pub use noise::{GaussianNoise, SplitMix64, Xoshiro256StarStar};
-pub use set::{quantise, SensorSet};
+pub use set::{quantise, InjectedSensorFault, SensorSet};

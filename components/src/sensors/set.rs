@@ -13,6 +13,19 @@ enum Fault {
     NoiseBurst { t: f64, t_end: f64, factor: f64 },
 }
 
+/// A fault given to one sensor from outside while the set runs (an operator's injection,
+/// [`SensorSet::set_injected`]): the scenario's own kinds, begun and lifted at the caller's word
+/// rather than at a time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum InjectedSensorFault {
+    /// The sensor repeats the measurement of its first sample under the fault.
+    Stuck,
+    /// This is added to every measurement (on top of the sensor's own bias and its faults').
+    Bias(f64),
+    /// The noise σ is multiplied by this (≥ 0).
+    Noise(f64),
+}
+
 /// One channel's state.
 #[derive(Debug, Clone, PartialEq)]
 struct Channel {
@@ -24,6 +37,9 @@ struct Channel {
     noise: GaussianNoise,
     faults: Vec<Fault>,
     stuck: Option<f64>,
+    /// The fault injected from outside in force, and the value an injected `Stuck` holds.
+    injected: Option<InjectedSensorFault>,
+    injected_held: Option<f64>,
 }
 
 impl Channel {
@@ -44,12 +60,25 @@ impl Channel {
                 _ => {}
             }
         }
+        let mut sticks_injected = false;
+        match self.injected {
+            Some(InjectedSensorFault::Stuck) => sticks_injected = true,
+            Some(InjectedSensorFault::Bias(b)) => bias += b,
+            Some(InjectedSensorFault::Noise(k)) => factor *= k,
+            None => {}
+        }
         if let Some(held) = self.stuck {
+            return held;
+        }
+        if let (true, Some(held)) = (sticks_injected, self.injected_held) {
             return held;
         }
         let m = quantise(v + bias + self.sigma * factor * n, self.quantum);
         if sticks {
             self.stuck = Some(m);
+        }
+        if sticks_injected {
+            self.injected_held = Some(m);
         }
         m
     }
@@ -58,6 +87,8 @@ impl Channel {
         self.delay.reset();
         self.noise.reset();
         self.stuck = None;
+        self.injected = None;
+        self.injected_held = None;
     }
 }
 
@@ -141,6 +172,8 @@ impl SensorSet {
                     noise: GaussianNoise::new(seeds.next_u64()),
                     faults,
                     stuck: None,
+                    injected: None,
+                    injected_held: None,
                 }
             })
             .collect();
@@ -179,7 +212,21 @@ impl SensorSet {
         Ok(())
     }
 
-    /// Rewinds the noise, empties the delays and clears stuck values.
+    /// Puts sensor `i` under `fault` from its next sample on (`None`: lifts the one it is under;
+    /// the same fault again changes nothing — a stuck sensor keeps its value). Returns whether
+    /// there is a sensor `i`. No allocation.
+    pub fn set_injected(&mut self, i: usize, fault: Option<InjectedSensorFault>) -> bool {
+        let Some(ch) = self.channels.get_mut(i) else {
+            return false;
+        };
+        if ch.injected != fault {
+            ch.injected = fault;
+            ch.injected_held = None;
+        }
+        true
+    }
+
+    /// Rewinds the noise, empties the delays and clears stuck values (and lifts injected faults).
     pub fn reset(&mut self) {
         self.channels.iter_mut().for_each(Channel::reset);
     }

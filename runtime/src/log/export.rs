@@ -21,7 +21,9 @@
 use super::reader::{LogReadError, LogReader, TailState};
 use crate::scenario::Corruption;
 use aeroloop_schemas::record::{Record, WallClockStamp};
-use aeroloop_schemas::{link_status, Heartbeat, NodeRole, Topic, HOP_TOPICS, NO_RELEASE};
+use aeroloop_schemas::{
+    link_status, part_fault, Heartbeat, NodeRole, Topic, HOP_TOPICS, NO_RELEASE,
+};
 use std::fmt::Write as _;
 use std::fs::{self, File};
 use std::io::{self, BufWriter, Write};
@@ -290,6 +292,20 @@ fn row(out: &mut String, record: &Record, w: Widths, wall: Option<Option<&WallCl
                 if t.backup_law & role.bit() != 0 {
                     order(out, role, "backup_law");
                 }
+            }
+            // A sensor's or surface's fault, by its index (`plant:sensor2:bias=0.02`).
+            for f in t.part_faults() {
+                let (role, part) = if part_fault::is_sensor(f.kind) {
+                    (NodeRole::Plant, "sensor")
+                } else {
+                    (NodeRole::Actuator, "surface")
+                };
+                let name = part_fault::name(f.kind);
+                let what = match f.kind {
+                    part_fault::STUCK | part_fault::JAM => format!("{part}{}:{name}", f.index),
+                    _ => format!("{part}{}:{name}={}", f.index, f.value),
+                };
+                order(out, role, &what);
             }
         }
         Record::Sensors(s) => cells(out, s.values(), w.len),

@@ -356,6 +356,7 @@ fn event_name(code: u32) -> String {
         event_code::LOG_FRAMES_NOT_WRITTEN => "log_frames_not_written".into(),
         event_code::NODE_DEGRADED => "node_degraded".into(),
         event_code::RAW_MEASUREMENTS => "raw_measurements".into(),
+        event_code::PART_FAULT => "part_fault".into(),
         other => format!("code {other}"),
     }
 }

@@ -498,6 +498,8 @@ impl NodeRunner {
         } else {
             &self.latched
         };
+        // The sensor and surface faults injected from outside in force this frame.
+        self.core.set_part_faults(tick.part_faults());
         self.core.step(&time, inputs, out);
         match (raw_age, self.on_raw) {
             (Some(age), false) => out.events.push(Event::new(

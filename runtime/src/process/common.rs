@@ -66,6 +66,19 @@ pub struct NodeContext {
     /// Per role (by role id): the scheduler degrades it to its backup law when it is late
     /// (`on_late = "backup_law"`).
     pub degrade: [bool; NODE_ROLES.len()],
+    /// The sensors and surfaces a fault may be injected into, by name (`aeroloop inject RUN
+    /// sensor:NAME stuck`): the scheduler finds their indices here.
+    pub parts: Parts,
+}
+
+/// The names of the plant's sensors (`[sensors] sensors`, in order; none without `[sensors]`)
+/// and of the actuator's surfaces (`[actuator] surfaces`; none for an actuator without them).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Parts {
+    /// The plant's sensors.
+    pub sensors: Vec<String>,
+    /// The actuator's surfaces.
+    pub surfaces: Vec<String>,
 }
 
 /// The environment variable the launcher sets on a restarted node: how many times the node has

@@ -10,9 +10,10 @@
 //! ([`crate::transport::CommandClient`]), which records it in the log (`fault_injected`) at the
 //! frame it is about to release and answers with it. A link cut (`TOPIC:CONSUMER cut:DURATION`),
 //! a corruption of a node's outputs (`NODE corrupt:HOW[:DURATION]`) and a slowed node (`NODE
-//! slow:COMPUTE[:DURATION]`) are done by the scheduler itself — its ticks say the link lost its
-//! frames, or tell the node's shell to damage what it publishes or to spin before each step — so
-//! they need the answer. A signal goes out even when no answer comes (the
+//! slow:COMPUTE[:DURATION]`) and a failed sensor or surface (`sensor:NAME stuck`, `surface:NAME
+//! jam`, ...) are done by the scheduler itself — its ticks say the link lost its frames, tell the
+//! node's shell to damage what it publishes or to spin before each step, or tell the plant or the
+//! actuator which of its parts failed how — so they need the answer. A signal goes out even when no answer comes (the
 //! scheduler may be the one stopped). The faults' words are [`crate::scenario::Injection`]'s.
 use super::sweep::processes_of;
 pub use crate::scenario::{Injection, InjectionParseError, Target};
@@ -40,7 +41,7 @@ pub enum InjectError {
     },
     /// A link can only be cut, and only a link can be; only a step node (plant, estimator,
     /// controller, actuator) can have its outputs corrupted or its steps slowed.
-    #[error("`{fault}` cannot be injected into {target}: a link (TOPIC:CONSUMER) takes cut:DURATION, a process a signal, and corrupt:HOW or slow:COMPUTE a step node (plant, estimator, controller, actuator)")]
+    #[error("`{fault}` cannot be injected into {target}: a link (TOPIC:CONSUMER) takes cut:DURATION, a process a signal, corrupt:HOW or slow:COMPUTE a step node (plant, estimator, controller, actuator), a sensor (sensor:NAME) stuck, bias=VALUE or noise=FACTOR, and a surface (surface:NAME) jam, loss=FACTOR or hard_over=max|min")]
     Mismatch {
         /// Whom.
         target: Target,
@@ -99,8 +100,8 @@ pub fn processes_for(run: &RunId, target: Target) -> Vec<u32> {
                     .windows(2)
                     .any(|w| w[0] == b"node" && w[1] == role.name().as_bytes()),
                 Target::Launcher => args.get(1).is_some_and(|a| *a == b"run"),
-                // A link is no process: its cut is the scheduler's.
-                Target::Link(..) => false,
+                // A link, a sensor or a surface is no process: its fault is the scheduler's.
+                Target::Link(..) | Target::Sensor(_) | Target::Surface(_) => false,
             }
         })
         .collect()
@@ -177,10 +178,14 @@ pub fn inject(run: &RunId, target: Target, fault: Injection) -> Result<Injected,
         {
             true
         }
-        (Target::Link(..), _)
-        | (_, Injection::Cut(_) | Injection::Corrupt(..) | Injection::Slow(..)) => {
-            return Err(InjectError::Mismatch { target, fault })
-        }
+        // A sensor's fault into a sensor, a surface's into a surface.
+        (Target::Sensor(_), Injection::Part(p, _)) if p.is_sensor() => true,
+        (Target::Surface(_), Injection::Part(p, _)) if !p.is_sensor() => true,
+        (Target::Link(..) | Target::Sensor(_) | Target::Surface(_), _)
+        | (
+            _,
+            Injection::Cut(_) | Injection::Corrupt(..) | Injection::Slow(..) | Injection::Part(..),
+        ) => return Err(InjectError::Mismatch { target, fault }),
         _ => false,
     };
     if by_scheduler {
@@ -207,7 +212,7 @@ pub fn inject(run: &RunId, target: Target, fault: Injection) -> Result<Injected,
         Injection::Term => libc::SIGTERM,
         Injection::Stop(_) => libc::SIGSTOP,
         Injection::Cont => libc::SIGCONT,
-        Injection::Cut(_) | Injection::Corrupt(..) | Injection::Slow(..) => {
+        Injection::Cut(_) | Injection::Corrupt(..) | Injection::Slow(..) | Injection::Part(..) => {
             return Err(InjectError::Mismatch { target, fault })
         }
     };

@@ -19,4 +19,4 @@ pub mod shell;
 pub mod signals;
 pub mod sweep;
 
-pub use common::{incarnation_of, NodeContext, NodeError, INCARNATION_ENV};
+pub use common::{incarnation_of, NodeContext, NodeError, Parts, INCARNATION_ENV};

@@ -20,7 +20,8 @@ use crate::scenario::{CatchUp, Injection, RunMode, Target};
 use crate::time::{Releases, Topology, STEP_ROLES};
 use crate::transport::{CommandServer, Doorbell, Publisher, Ring, Ringer, Subscriber};
 use aeroloop_schemas::{
-    event_code, health, severity, Event, Heartbeat, NodeRole, Tick, Validate, NODE_ROLES,
+    event_code, health, severity, Event, Heartbeat, NodeRole, PartFault, Tick, Validate,
+    MAX_PART_FAULTS, NODE_ROLES,
 };
 use std::collections::VecDeque;
 use std::time::{Duration, Instant};
@@ -208,10 +209,13 @@ enum Ordered {
     Corrupt(u8),
     /// Spin this many µs before each step ([`Tick::slow_us`]).
     Slow(u32),
+    /// One of its sensors or surfaces failed ([`Tick::part_faults`]).
+    Part(PartFault),
 }
 
-/// The most orders injected from outside in force at once (the oldest gives way).
-const MAX_INJECTED_ORDERS: usize = 8;
+/// The most orders injected from outside in force at once: the sensor and surface faults a
+/// tick can carry, and as many corruptions and slowings (of those, the oldest gives way).
+const MAX_INJECTED_ORDERS: usize = 2 * MAX_PART_FAULTS;
 
 impl Scheduler<'_> {
     fn ring(&self, role: NodeRole, kind: Ring) -> Result<(), NodeError> {
@@ -276,10 +280,18 @@ impl Scheduler<'_> {
         busy_for_us(inject_faults(self.ctx, NodeRole::Scheduler, k, t, false)?);
         tick.due_ns = due_ns;
         tick.skipped = skipped;
+        let mut parts = 0;
         for o in self.orders.iter().filter(|o| o.from <= k && k < o.until) {
             match o.what {
                 Ordered::Corrupt(code) => tick.set_corruption(o.role, code),
                 Ordered::Slow(us) => tick.slow_us[o.role as usize] = us,
+                // At most MAX_PART_FAULTS are ordered at once (`carry_out`).
+                Ordered::Part(f) => {
+                    if let Some(slot) = tick.part_faults.get_mut(parts) {
+                        *slot = f;
+                        parts += 1;
+                    }
+                }
             }
         }
         tick.backup_law = self.degraded;
@@ -542,6 +554,57 @@ impl Scheduler<'_> {
                     .ok_or_else(|| format!("no link {target}"))?;
                 self.releases.cut(i, k, k.saturating_add(frames(Some(d))));
             }
+            (Injection::Part(p, d), Target::Sensor(name) | Target::Surface(name)) => {
+                let (role, names, what) = if p.is_sensor() {
+                    (NodeRole::Plant, &self.ctx.parts.sensors, "sensor")
+                } else {
+                    (NodeRole::Actuator, &self.ctx.parts.surfaces, "surface")
+                };
+                let index =
+                    names
+                        .iter()
+                        .position(|n| n == name.as_str())
+                        .ok_or_else(|| match names.is_empty() {
+                            true if p.is_sensor() => {
+                                "the plant has no [sensors] to fail".to_string()
+                            }
+                            true => "the actuator has no surfaces to fail".to_string(),
+                            false => {
+                                format!("no {what} `{}` ({})", name.as_str(), names.join(", "))
+                            }
+                        })?;
+                let order = PartFault {
+                    kind: p.kind,
+                    index: index as u16,
+                    _pad: 0,
+                    value: p.value,
+                };
+                // A part's new fault replaces the one it is under.
+                let same_part = |o: &Order| {
+                    matches!(o.what, Ordered::Part(f) if f.index == order.index
+                        && aeroloop_schemas::part_fault::is_sensor(f.kind) == p.is_sensor())
+                };
+                self.orders.retain(|o| o.until > k && !same_part(o));
+                let in_force = self
+                    .orders
+                    .iter()
+                    .filter(|o| matches!(o.what, Ordered::Part(_)))
+                    .count();
+                if in_force == MAX_PART_FAULTS {
+                    return Err(format!(
+                        "{MAX_PART_FAULTS} sensor and surface faults are in force already"
+                    ));
+                }
+                if self.orders.len() == MAX_INJECTED_ORDERS {
+                    self.drop_oldest_order();
+                }
+                self.orders.push(Order {
+                    role,
+                    what: Ordered::Part(order),
+                    from: k,
+                    until: k.saturating_add(frames(d)),
+                });
+            }
             (Injection::Corrupt(_, d) | Injection::Slow(_, d), Target::Node(role)) => {
                 if !STEP_ROLES.contains(&role) {
                     return Err(format!("the {role} has no step core to order"));
@@ -553,7 +616,7 @@ impl Scheduler<'_> {
                 };
                 self.orders.retain(|o| o.until > k);
                 if self.orders.len() == MAX_INJECTED_ORDERS {
-                    self.orders.remove(0);
+                    self.drop_oldest_order();
                 }
                 self.orders.push(Order {
                     role,
@@ -565,6 +628,19 @@ impl Scheduler<'_> {
             _ => {}
         }
         Ok(())
+    }
+
+    /// Makes room for an order: the oldest corruption or slowing gives way (a sensor's or
+    /// surface's fault is refused rather than dropped, so there is always one of those when the
+    /// orders are full).
+    fn drop_oldest_order(&mut self) {
+        if let Some(i) = self
+            .orders
+            .iter()
+            .position(|o| !matches!(o.what, Ordered::Part(_)))
+        {
+            self.orders.remove(i);
+        }
     }
 
     fn send_event(&mut self, e: Event, k: u64, time_ns: i64) -> Result<(), NodeError> {

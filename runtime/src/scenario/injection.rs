@@ -8,11 +8,11 @@
 //! controller`, `cut actuator_command:actuator`, `corrupt:nan controller`) and whose value is the
 //! duration in seconds (0: none) — the event's text is too short to carry both.
 use super::Corruption;
-use aeroloop_schemas::{NodeRole, Topic, NODE_ROLES};
+use aeroloop_schemas::{part_fault, NodeRole, Topic, NODE_ROLES};
 use std::time::Duration;
 
 /// A fault an operator can inject.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Injection {
     /// SIGKILL: the process dies at once, without a word.
     Kill,
@@ -31,6 +31,69 @@ pub enum Injection {
     /// (else to the end of the run): the scheduler's ticks tell the node's shell, as a `slow`
     /// fault would.
     Slow(u32, Option<Duration>),
+    /// A sensor of the plant or a surface of the actuator fails for the duration (else to the
+    /// end of the run): the scheduler's ticks tell the node that owns it, as the scenario's
+    /// sensor faults and surface failures would.
+    Part(PartInjection, Option<Duration>),
+}
+
+/// A sensor's or surface's fault: a [`part_fault`] code and its parameter (`bias=0.02`,
+/// `loss=0.3`, `hard_over=max` is +1 and `min` −1; 0 for `stuck` and `jam`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PartInjection {
+    /// The [`part_fault`] code.
+    pub kind: u16,
+    /// Its parameter.
+    pub value: f64,
+}
+
+impl PartInjection {
+    /// Whether it is a sensor's fault (else a surface's).
+    #[must_use]
+    pub fn is_sensor(&self) -> bool {
+        part_fault::is_sensor(self.kind)
+    }
+
+    /// Its word: `stuck`, `bias=0.02`, `noise=10`, `jam`, `loss=0.3`, `hard_over=max`.
+    fn word(&self) -> String {
+        let name = part_fault::name(self.kind);
+        match self.kind {
+            part_fault::STUCK | part_fault::JAM => name.to_string(),
+            part_fault::HARD_OVER if self.value > 0.0 => format!("{name}=max"),
+            part_fault::HARD_OVER => format!("{name}=min"),
+            _ => format!("{name}={}", self.value),
+        }
+    }
+
+    /// The fault of a word ([`PartInjection::word`]), or why not.
+    fn parse(word: &str) -> Option<Result<Self, String>> {
+        let (name, value) = match word.split_once('=') {
+            Some((n, v)) => (n, Some(v)),
+            None => (word, None),
+        };
+        let kind = part_fault::from_name(name)?;
+        let bad = |why: &str| Some(Err(format!("`{word}`: {why}")));
+        let number = value.map(|v| v.parse::<f64>().ok().filter(|x| x.is_finite()));
+        let value = match (kind, value, number) {
+            (part_fault::STUCK | part_fault::JAM, None, _) => 0.0,
+            (part_fault::STUCK | part_fault::JAM, Some(_), _) => {
+                return bad(&format!("{name} takes no value"))
+            }
+            (part_fault::HARD_OVER, Some("max"), _) => 1.0,
+            (part_fault::HARD_OVER, Some("min"), _) => -1.0,
+            (part_fault::HARD_OVER, ..) => return bad("a hard-over goes to max or min"),
+            (_, None, _) => return bad(&format!("{name} needs a value, {name}=NUMBER")),
+            (_, Some(_), None | Some(None)) => return bad("the value is not a finite number"),
+            (part_fault::NOISE, _, Some(Some(k))) if k < 0.0 => {
+                return bad("the noise factor must be at least 0")
+            }
+            (part_fault::LOSS, _, Some(Some(k))) if !(0.0..=1.0).contains(&k) => {
+                return bad("the remaining effectiveness must be in [0, 1]")
+            }
+            (_, _, Some(Some(v))) => v,
+        };
+        Some(Ok(PartInjection { kind, value }))
+    }
 }
 
 impl Injection {
@@ -44,6 +107,7 @@ impl Injection {
             Injection::Cut(_) => "cut".into(),
             Injection::Corrupt(how, _) => format!("corrupt:{}", how.name()),
             Injection::Slow(us, _) => format!("slow:{us}us"),
+            Injection::Part(p, _) => p.word(),
         }
     }
 
@@ -51,7 +115,10 @@ impl Injection {
     #[must_use]
     pub fn duration(&self) -> Option<Duration> {
         match *self {
-            Injection::Stop(d) | Injection::Corrupt(_, d) | Injection::Slow(_, d) => d,
+            Injection::Stop(d)
+            | Injection::Corrupt(_, d)
+            | Injection::Slow(_, d)
+            | Injection::Part(_, d) => d,
             Injection::Cut(d) => Some(d),
             Injection::Kill | Injection::Term | Injection::Cont => None,
         }
@@ -85,6 +152,12 @@ impl Injection {
                 return Err(format!("`{text}`: a cut needs a duration, got {seconds}"))
             }
             (w, d) => {
+                if let Some(p) = PartInjection::parse(w) {
+                    return Ok((
+                        Injection::Part(p.map_err(|e| format!("`{text}`: {e}"))?, d),
+                        target,
+                    ));
+                }
                 let corrupt = w.strip_prefix("corrupt:").and_then(Corruption::from_name);
                 let slow = w
                     .strip_prefix("slow:")
@@ -120,8 +193,11 @@ impl std::fmt::Display for Injection {
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum InjectionParseError {
     /// Not a fault this command knows.
-    #[error("unknown fault `{0}`: expected kill, term, stop, stop:DURATION (e.g. stop:300ms, stop:1.5s), cont, corrupt:HOW[:DURATION] (HOW: nan, infinity, out_of_range, stale_seq, wrong_schema, wrong_frame), slow:COMPUTE[:DURATION] (e.g. slow:15ms:300ms), or for a link cut:DURATION")]
+    #[error("unknown fault `{0}`: expected kill, term, stop, stop:DURATION (e.g. stop:300ms, stop:1.5s), cont, corrupt:HOW[:DURATION] (HOW: nan, infinity, out_of_range, stale_seq, wrong_schema, wrong_frame), slow:COMPUTE[:DURATION] (e.g. slow:15ms:300ms), for a link cut:DURATION, for a sensor stuck, bias=VALUE or noise=FACTOR, for a surface jam, loss=FACTOR or hard_over=max|min (each [:DURATION])")]
     Unknown(String),
+    /// A sensor's or surface's fault with a value that is not one.
+    #[error("fault {0}")]
+    Part(String),
     /// `slow:` with a compute time that is not one.
     #[error("fault `{text}`: `{compute}` is not an extra compute time per step (a number followed by us or ms, ≥ 1 µs and ≤ {MAX_SLOW_US} µs)")]
     Compute {
@@ -207,6 +283,18 @@ impl std::str::FromStr for Injection {
             };
             return Ok(Injection::Slow(us, d));
         }
+        {
+            let (word, d) = text.split_once(':').unwrap_or((text, ""));
+            if let Some(p) = PartInjection::parse(word) {
+                let p = p.map_err(InjectionParseError::Part)?;
+                let d = if text.contains(':') {
+                    Some(parse_duration(text, d)?)
+                } else {
+                    None
+                };
+                return Ok(Injection::Part(p, d));
+            }
+        }
         if let Some(rest) = text.strip_prefix("corrupt:") {
             let (how, d) = rest.split_once(':').unwrap_or((rest, ""));
             let how = Corruption::from_name(how)
@@ -231,6 +319,51 @@ pub enum Target {
     Launcher,
     /// A link, `TOPIC:CONSUMER` (a topic as one consumer sees it).
     Link(Topic, NodeRole),
+    /// A sensor of the plant, `sensor:NAME` (its name in `[sensors] sensors`).
+    Sensor(PartName),
+    /// A surface of the actuator, `surface:NAME` (its name in `[actuator] surfaces`).
+    Surface(PartName),
+}
+
+/// A sensor's or surface's name as a target names it: at most [`PartName::CAPACITY`] bytes,
+/// kept in place so that a [`Target`] stays a plain value.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct PartName {
+    bytes: [u8; PartName::CAPACITY],
+    len: u8,
+}
+
+impl PartName {
+    /// The longest name, bytes.
+    pub const CAPACITY: usize = 40;
+
+    /// `name`, if it is not empty, fits and has no space (a request's words are split at one).
+    pub fn new(name: &str) -> Result<Self, String> {
+        if name.is_empty() || name.len() > Self::CAPACITY || name.contains(char::is_whitespace) {
+            return Err(format!(
+                "`{name}` is not a sensor's or surface's name (1 to {} bytes, no spaces)",
+                Self::CAPACITY
+            ));
+        }
+        let mut bytes = [0; Self::CAPACITY];
+        bytes[..name.len()].copy_from_slice(name.as_bytes());
+        Ok(PartName {
+            bytes,
+            len: name.len() as u8,
+        })
+    }
+
+    /// The name.
+    #[must_use]
+    pub fn as_str(&self) -> &str {
+        std::str::from_utf8(&self.bytes[..usize::from(self.len)]).unwrap_or("")
+    }
+}
+
+impl std::fmt::Debug for PartName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:?}", self.as_str())
+    }
 }
 
 impl std::str::FromStr for Target {
@@ -239,6 +372,12 @@ impl std::str::FromStr for Target {
     fn from_str(text: &str) -> Result<Self, Self::Err> {
         if text == "launcher" {
             return Ok(Target::Launcher);
+        }
+        if let Some(name) = text.strip_prefix("sensor:") {
+            return PartName::new(name).map(Target::Sensor);
+        }
+        if let Some(name) = text.strip_prefix("surface:") {
+            return PartName::new(name).map(Target::Surface);
         }
         if let Some((topic, consumer)) = text.split_once(':') {
             let t = Topic::ALL.into_iter().find(|t| t.name() == topic);
@@ -268,6 +407,8 @@ impl std::fmt::Display for Target {
             Target::Node(r) => write!(f, "{r}"),
             Target::Launcher => f.write_str("launcher"),
             Target::Link(t, c) => write!(f, "{}:{}", t.name(), c.name()),
+            Target::Sensor(n) => write!(f, "sensor:{}", n.as_str()),
+            Target::Surface(n) => write!(f, "surface:{}", n.as_str()),
         }
     }
 }
@@ -358,6 +499,56 @@ mod tests {
         ));
         let t = Target::Link(Topic::Sensors, NodeRole::Estimator);
         assert_eq!(t.to_string(), "sensors:estimator");
+        // A sensor and a surface by name; the topics whose names begin alike stay links.
+        assert_eq!(
+            "sensor:q".parse::<Target>().map(|t| t.to_string()),
+            Ok("sensor:q".into())
+        );
+        assert!(matches!("surface:elevator".parse(), Ok(Target::Surface(_))));
+        assert!(matches!(
+            "surface_positions:estimator".parse(),
+            Ok(Target::Link(Topic::SurfacePositions, NodeRole::Estimator))
+        ));
+        assert!("sensor:"
+            .parse::<Target>()
+            .unwrap_err()
+            .contains("not a sensor's or surface's name"));
+        assert_eq!(
+            "bias=0.02:2s".parse(),
+            Ok(Injection::Part(
+                PartInjection {
+                    kind: part_fault::BIAS,
+                    value: 0.02
+                },
+                Some(Duration::from_secs(2))
+            ))
+        );
+        assert_eq!(
+            "hard_over=min".parse(),
+            Ok(Injection::Part(
+                PartInjection {
+                    kind: part_fault::HARD_OVER,
+                    value: -1.0
+                },
+                None
+            ))
+        );
+        for (bad, why) in [
+            ("bias", "bias needs a value"),
+            ("bias=x", "not a finite number"),
+            ("bias=inf", "not a finite number"),
+            ("noise=-1", "at least 0"),
+            ("loss=1.5", "in [0, 1]"),
+            ("hard_over=up", "max or min"),
+            ("stuck=1", "takes no value"),
+        ] {
+            let e = bad.parse::<Injection>().unwrap_err().to_string();
+            assert!(e.contains(bad) && e.contains(why), "{bad}: {e}");
+        }
+        assert!(matches!(
+            "jam:soon".parse::<Injection>(),
+            Err(InjectionParseError::Duration { .. })
+        ));
     }
 
     #[test]
@@ -384,6 +575,21 @@ mod tests {
                 Injection::Corrupt(how, None),
                 Target::Node(NodeRole::Estimator),
             ));
+        }
+        let elevator = Target::Surface(PartName::new("elevator_right").expect("a name"));
+        let q = Target::Sensor(PartName::new("q").expect("a name"));
+        for (kind, value, target) in [
+            (part_fault::STUCK, 0.0, q),
+            (part_fault::BIAS, -0.0125, q),
+            (part_fault::NOISE, 10.0, q),
+            (part_fault::JAM, 0.0, elevator),
+            (part_fault::LOSS, 0.3, elevator),
+            (part_fault::HARD_OVER, 1.0, elevator),
+            (part_fault::HARD_OVER, -1.0, elevator),
+        ] {
+            let p = PartInjection { kind, value };
+            cases.push((Injection::Part(p, Some(ms(400))), target));
+            cases.push((Injection::Part(p, None), target));
         }
         for (fault, target) in cases {
             let (text, seconds) = fault.request(target);

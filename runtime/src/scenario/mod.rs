@@ -41,7 +41,7 @@ mod sections;
 mod tests;
 
 pub use crate::time::network::LinkSpec;
-pub use injection::{Injection, InjectionParseError, Target};
+pub use injection::{Injection, InjectionParseError, PartInjection, PartName, Target};
 pub use links::validate_links;
 pub use load::{load, load_str, Loaded, LocatedValueError, ScenarioLoadError, ValueError};
 pub use sections::{
