@@ -41,8 +41,8 @@ fn main() {
     let rounds: usize = env_or("AEROLOOP_BENCH_ROUNDS", 3);
     let cycles: u32 = env_or("AEROLOOP_BENCH_CYCLES", 50);
     let dir = scratch("bench-fault-responses");
-    // (hold, safe, first step, backup law commanding, successor spawned ms) per round.
-    let mut controller: Vec<[f64; 5]> = Vec::new();
+    // (hold, safe, first step, backup law commanding, successor spawned ms, node_gone) per round.
+    let mut controller: Vec<[f64; 6]> = Vec::new();
     // (estimator, actuator, controller) restart ms per round.
     let mut kinds: Vec<[f64; 3]> = Vec::new();
     let roles = ["estimator", "actuator", "controller"];
@@ -54,10 +54,13 @@ fn main() {
             (k.rejoined - k.killed) as f64,
             (k.restored - k.killed) as f64,
             k.spawned_ms,
+            k.gone
+                .first()
+                .map_or(f64::NAN, |(f, _)| f.saturating_sub(k.killed) as f64),
         ];
         println!(
-            "round {round}: controller SIGKILL at frame {}: hold +{}, safe +{}, first step +{}, backup law commanding +{} frames; successor spawned {:.0} ms after",
-            k.killed, row[0], row[1], row[2], row[3], row[4]
+            "round {round}: controller SIGKILL at frame {}: the scheduler told +{}, hold +{}, safe +{}, first step +{}, backup law commanding +{} frames; successor spawned {:.0} ms after",
+            k.killed, row[5], row[0], row[1], row[2], row[3], row[4]
         );
         controller.push(row);
         let mut ms = [f64::NAN; 3];
@@ -75,11 +78,12 @@ fn main() {
         kinds.push(ms);
         let _ = std::fs::remove_file(&k.log);
     }
-    let column = |rows: &[[f64; 5]], i: usize| median(rows.iter().map(|r| r[i]).collect());
+    let column = |rows: &[[f64; 6]], i: usize| median(rows.iter().map(|r| r[i]).collect());
     println!();
     println!("medians over {rounds} rounds (real time, 1 kHz base tick; frames = ms):");
     println!(
-        "  controller SIGKILL → actuator hold {:.0}, safe state {:.0}, restarted controller's first step {:.0}, backup law commanding {:.0} frames; successor spawned {:.0} ms after the kill",
+        "  controller SIGKILL → the scheduler told of it (node_gone) {:.0}, actuator hold {:.0}, safe state {:.0}, restarted controller's first step {:.0}, backup law commanding {:.0} frames; successor spawned {:.0} ms after the kill",
+        column(&controller, 5),
         column(&controller, 0),
         column(&controller, 1),
         column(&controller, 2),

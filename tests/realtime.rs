@@ -14,7 +14,7 @@ use std::time::Duration;
 
 /// One real-time group at a time on this machine (common::RealtimeSlot).
 fn serial() -> RealtimeSlot {
-    RealtimeSlot::take()
+    RealtimeSlot::take(true)
 }
 
 /// scalar-ocm for `seconds` in real time, with `extra` appended.

@@ -23,11 +23,25 @@ fn a_killed_controller_is_restarted_on_its_backup_law_after_the_actuator_held_an
         backup,
         restarted,
         declared,
+        gone,
         spawned_ms,
         said,
         successor: new,
         log,
     } = kill_the_controller_once(&dir, "rstc");
+    // The scheduler learnt of the death from iceoryx2 (its doorbell's notifier-dead event, once
+    // the launcher removed the dead node's ports) before the successor stepped: the first
+    // incarnation, once.
+    assert_eq!(gone.len(), 1, "{gone:?}");
+    assert!(
+        gone[0].1 == 0.0 && killed <= gone[0].0 && gone[0].0 < rejoined,
+        "killed {killed}, gone {gone:?}, rejoined {rejoined}"
+    );
+    eprintln!(
+        "controller SIGKILL at frame {killed}: node_gone at +{}, the successor's first step at +{}",
+        gone[0].0 - killed,
+        rejoined - killed
+    );
     assert!(
         said.contains("aeroloop: node controller failed (killed by signal 9): restarting it in 50 ms (1 of 3 within 10 s)")
             && said.contains("restart 1: the process before ended (killed by signal 9)")

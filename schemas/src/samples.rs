@@ -781,6 +781,12 @@ pub mod event_code {
     /// ([`Tick::part_faults`]) took effect at this step — the text names the part and the fault,
     /// `value` is its parameter — or, with the text `… ended`, was lifted.
     pub const PART_FAULT: u32 = 27;
+    /// From the scheduler: a node's process is gone — iceoryx2 told the scheduler's doorbell
+    /// that one of its ringers died (its notifier-dead event, once the launcher removed the dead
+    /// node's ports), and no process of this role is alive. `value` is the incarnation that died
+    /// (0: the first start), the text names the node. Said once per incarnation, before the
+    /// liveness thresholds would; what follows (a restart, the group stopped) is the launcher's.
+    pub const NODE_GONE: u32 = 28;
 }
 
 /// Capacity of an event's text (room for an injected fault's request, `hard_over=max

@@ -48,50 +48,68 @@ pub fn processes_of(run: &RunId) -> Vec<u32> {
 /// a failing assertion alike.
 pub struct RunGuard {
     pub run: RunId,
-    /// A real-time run's turn on this machine, given back after the cleanup.
-    _slot: Option<RealtimeSlot>,
+    /// The run's share of the machine ([`RealtimeSlot`]), given back after the cleanup.
+    _slot: RealtimeSlot,
 }
 
 impl RunGuard {
-    /// A lockstep run's guard: deterministic whatever else runs, so any number at once.
+    /// A lockstep run's guard: deterministic whatever else runs, so any number at once — but
+    /// never beside a real-time run, which would see their load as its own lateness.
     pub fn new(tag: &str) -> Self {
+        let slot = RealtimeSlot::take(false);
         RunGuard {
             run: run_id(tag),
-            _slot: None,
+            _slot: slot,
         }
     }
 
-    /// A real-time run's guard: it waits for the machine's real-time slot first and holds it
-    /// until the run is cleaned up.
+    /// A real-time run's guard: it waits until it has the machine to itself and holds it until
+    /// the run is cleaned up.
     pub fn realtime(tag: &str) -> Self {
-        let slot = RealtimeSlot::take();
+        let slot = RealtimeSlot::take(true);
         RunGuard {
             run: run_id(tag),
-            _slot: Some(slot),
+            _slot: slot,
         }
     }
 }
 
-/// One real-time process group at a time on this machine, whichever test binary or thread starts
-/// it: a real-time run measures its frames against the clock, and two of them on two cores make
-/// each other late — a test of what follows a fault then sees the lateness of its neighbour.
-/// An exclusive flock(2) on a file in the temporary directory, taken by a thread's first slot and
-/// released (the file closed) when its last is dropped: a test may hold several guards at once.
+/// A real-time process group runs alone on this machine, whichever test binary or thread starts
+/// it: it measures its frames against the clock, and any other group on the two cores makes it
+/// late — a test of what follows a fault would then see its neighbour's load as a response.
+/// Lockstep groups share the machine with each other. A flock(2) on a file in the temporary
+/// directory — exclusive for a real-time run, shared for a lockstep one — taken by a thread's
+/// first guard and released (the file closed) when its last is dropped: a test may hold several.
 pub struct RealtimeSlot(std::marker::PhantomData<*const ()>);
 
 thread_local! {
-    /// This thread's lock file and how many of its slots are alive.
-    static HELD: std::cell::RefCell<Option<(std::fs::File, u32)>> =
+    /// This thread's lock file, whether it holds it exclusively, and how many of its slots live.
+    static HELD: std::cell::RefCell<Option<(std::fs::File, bool, u32)>> =
         const { std::cell::RefCell::new(None) };
 }
 
 impl RealtimeSlot {
-    /// Waits for the slot (at once when this thread holds it already).
-    pub fn take() -> Self {
+    /// Waits for the machine: to itself (`exclusive`, a real-time run) or shared.
+    pub fn take(exclusive: bool) -> Self {
         use std::os::fd::AsRawFd;
+        let lock = |file: &std::fs::File, exclusive: bool| {
+            let how = if exclusive {
+                libc::LOCK_EX
+            } else {
+                libc::LOCK_SH
+            };
+            // SAFETY: flock(2) on a descriptor kept open for as long as the lock is held.
+            let locked = unsafe { libc::flock(file.as_raw_fd(), how) };
+            assert_eq!(locked, 0, "flock of the real-time slot");
+        };
         HELD.with(|held| {
             let mut held = held.borrow_mut();
-            if let Some((_, n)) = held.as_mut() {
+            if let Some((file, ex, n)) = held.as_mut() {
+                if exclusive && !*ex {
+                    // Shared → exclusive (flock lets go of the shared lock first: no deadlock).
+                    lock(file, true);
+                    *ex = true;
+                }
                 *n += 1;
                 return;
             }
@@ -102,10 +120,8 @@ impl RealtimeSlot {
                 .write(true)
                 .open(&path)
                 .expect("the real-time slot's lock file");
-            // SAFETY: flock(2) on a descriptor kept open for as long as the lock is held.
-            let locked = unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX) };
-            assert_eq!(locked, 0, "flock {}", path.display());
-            *held = Some((file, 1));
+            lock(&file, exclusive);
+            *held = Some((file, exclusive, 1));
         });
         RealtimeSlot(std::marker::PhantomData)
     }
@@ -115,7 +131,7 @@ impl Drop for RealtimeSlot {
     fn drop(&mut self) {
         HELD.with(|held| {
             let mut held = held.borrow_mut();
-            if let Some((_, n)) = held.as_mut() {
+            if let Some((_, _, n)) = held.as_mut() {
                 *n -= 1;
                 if *n == 0 {
                     // Closing the file releases the lock.
@@ -224,7 +240,12 @@ pub fn text(o: &Output) -> String {
 /// Writes `scenario_text` as `<dir>/<name>.toml`, runs it with its own run id (`extra` may add
 /// `--in-process`), asserts success and that nothing of the run is left, and returns the log.
 pub fn run_ok(dir: &Path, name: &str, scenario_text: &str, extra: &[&str]) -> PathBuf {
-    let guard = RunGuard::new("ok");
+    let realtime = extra.contains(&"--realtime") || scenario_text.contains("mode = \"realtime\"");
+    let guard = if realtime {
+        RunGuard::realtime("ok")
+    } else {
+        RunGuard::new("ok")
+    };
     let scenario = write(dir, &format!("{name}.toml"), scenario_text);
     let log = dir.join(format!("{name}.alog"));
     let out = run(&scenario, &guard.run, &log, extra);

@@ -86,6 +86,8 @@ pub struct ControllerKill {
     pub restarted: Vec<(u64, f64)>,
     /// The scheduler's `node_declared_failed` events.
     pub declared: Vec<(u64, f64)>,
+    /// The scheduler's `node_gone` events (iceoryx2's notifier-dead event on its doorbell).
+    pub gone: Vec<(u64, f64)>,
     /// From the kill to the successor's process seen alive, ms.
     pub spawned_ms: f64,
     /// What the launcher said.
@@ -146,6 +148,7 @@ pub fn kill_the_controller_once(dir: &Path, tag: &str) -> ControllerKill {
         backup: events(&log, NodeRole::Controller, event_code::BACKUP_LAW),
         restarted,
         declared: events(&log, NodeRole::Scheduler, event_code::NODE_DECLARED_FAILED),
+        gone: events(&log, NodeRole::Scheduler, event_code::NODE_GONE),
         spawned_ms,
         said,
         successor,

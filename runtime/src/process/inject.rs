@@ -90,21 +90,38 @@ pub fn process_of(run: &RunId, target: Target) -> Option<u32> {
 pub fn processes_for(run: &RunId, target: Target) -> Vec<u32> {
     processes_of(run)
         .into_iter()
-        .filter(|pid| {
-            let Ok(cmd) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
-                return false;
-            };
-            let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
-            match target {
-                Target::Node(role) => args
-                    .windows(2)
-                    .any(|w| w[0] == b"node" && w[1] == role.name().as_bytes()),
-                Target::Launcher => args.get(1).is_some_and(|a| *a == b"run"),
-                // A link, a sensor or a surface is no process: its fault is the scheduler's.
-                Target::Link(..) | Target::Sensor(_) | Target::Surface(_) => false,
-            }
-        })
+        .filter(|pid| is_process_of(*pid, target))
         .collect()
+}
+
+/// Whether process `pid`'s command line is that of `target`: `aeroloop node <role> ...`, or for
+/// the launcher `aeroloop run ...`.
+fn is_process_of(pid: u32, target: Target) -> bool {
+    let Ok(cmd) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
+        return false;
+    };
+    let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
+    match target {
+        Target::Node(role) => args
+            .windows(2)
+            .any(|w| w[0] == b"node" && w[1] == role.name().as_bytes()),
+        Target::Launcher => args.get(1).is_some_and(|a| *a == b"run"),
+        // A link, a sensor or a surface is no process: its fault is the scheduler's.
+        Target::Link(..) | Target::Sensor(_) | Target::Surface(_) => false,
+    }
+}
+
+/// Per role (by role id): whether `run` has a live `aeroloop node <role>` process — one look
+/// at /proc for every role.
+#[must_use]
+pub fn roles_alive(run: &RunId) -> [bool; aeroloop_schemas::NODE_ROLES.len()] {
+    let mut alive = [false; aeroloop_schemas::NODE_ROLES.len()];
+    for pid in processes_of(run) {
+        for role in aeroloop_schemas::NODE_ROLES {
+            alive[role as usize] |= is_process_of(pid, Target::Node(role));
+        }
+    }
+    alive
 }
 
 /// What was done, when (CLOCK_MONOTONIC, the clock of the log's stamps).

@@ -190,6 +190,8 @@ struct Scheduler<'a> {
     /// Bit per role: degraded to its backup law (`on_late = "backup_law"`), said in every tick
     /// from then on.
     degraded: u32,
+    /// Per role: the incarnation whose death was said (`node_gone`), so that it is said once.
+    gone: [Option<u16>; NODE_ROLES.len()],
 }
 
 /// An order injected from outside (`aeroloop inject`) for a node's shell, carried by the ticks
@@ -266,8 +268,46 @@ impl Scheduler<'_> {
                 Some(k) => format!("frame {k} done from {}", waiting.names()),
                 None => format!("nodes to join: {}", waiting.names()),
             };
-            wait(&self.doorbell, NodeRole::Scheduler, since, timeout, &what)?;
+            let rings = wait(&self.doorbell, NodeRole::Scheduler, since, timeout, &what)?;
+            if rings.peers_gone > 0 {
+                self.say_who_is_gone(frame.unwrap_or(0))?;
+            }
         }
+    }
+
+    /// Real time: whether iceoryx2 said a ringer of the scheduler's doorbell died (its
+    /// notifier-dead event); then who, said before frame `k`. (The rings taken with it need no
+    /// answer here: the heartbeats they stand for are drained every frame.)
+    fn look_for_deaths(&mut self, k: u64) -> Result<(), NodeError> {
+        if self.doorbell.try_wait()?.peers_gone > 0 {
+            self.say_who_is_gone(k)?;
+        }
+        Ok(())
+    }
+
+    /// Says `node_gone` of every member with no live process whose death was not said yet.
+    fn say_who_is_gone(&mut self, k: u64) -> Result<(), NodeError> {
+        let alive = super::inject::roles_alive(&self.ctx.run);
+        for role in members() {
+            let i = role as usize;
+            let incarnation = self.reports.incarnation[i];
+            if self.gone[i] == Some(incarnation) || !self.reports.joined[i] || alive[i] {
+                continue;
+            }
+            self.gone[i] = Some(incarnation);
+            eprintln!(
+                "aeroloop scheduler: the {role} is gone (incarnation {incarnation}), at frame {k}"
+            );
+            let e = Event::new(
+                severity::ERROR,
+                event_code::NODE_GONE,
+                f64::from(incarnation),
+                role.name(),
+            );
+            let t = self.ctx.topology.time_ns(k);
+            self.send_event(e, k, t)?;
+        }
+        Ok(())
     }
 
     /// Publishes `tick`, due at `due_ns`, with `skipped` ticks never released before it (both 0
@@ -725,6 +765,8 @@ impl Scheduler<'_> {
             if k.is_multiple_of(log_every) {
                 self.ring(NodeRole::Logger, Ring::Turn)?;
             }
+            // After the frame's rings: a death's look at /proc delays no deadline of this frame.
+            self.look_for_deaths(k)?;
             k += 1;
         }
         // The end frame: every node steps it (at its deadline at the latest) before the run ends.
@@ -759,6 +801,7 @@ pub fn run_scheduler(ctx: &NodeContext) -> Result<(), NodeError> {
         stamps: HeartbeatSource::default(),
         late: [false; NODE_ROLES.len()],
         orders: Vec::with_capacity(MAX_INJECTED_ORDERS),
+        gone: [None; NODE_ROLES.len()],
         degraded: 0,
         commands: match transport.command_server() {
             Ok(s) => Some(s),

@@ -3,12 +3,12 @@
 //! quality of service and a name that carries the run id (`aeroloop/<run id>/<topic>`).
 use super::command::{CommandClient, CommandServer};
 use super::error::TransportError;
-use super::ports::{Doorbell, Publisher, Ringer, Subscriber};
+use super::ports::{Doorbell, Publisher, Ringer, Subscriber, PEER_GONE};
 use super::run::{run_config, RunId};
 use super::service::{QueueDepth, Svc};
 use aeroloop_schemas::{Event, NodeRole, Sample, Topic};
 use iceoryx2::node::{Node, NodeBuilder};
-use iceoryx2::prelude::{NodeName, ServiceName};
+use iceoryx2::prelude::{EventId, NodeName, ServiceName};
 use iceoryx2::signal_handling_mode::SignalHandlingMode;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
@@ -230,7 +230,8 @@ impl Transport {
             .node
             .service_builder(&name)
             .event()
-            .event_id_max_value(2)
+            .event_id_max_value(PEER_GONE)
+            .notifier_dead_event(EventId::new(PEER_GONE))
             .max_notifiers(12)
             .max_listeners(2)
             .max_nodes(16)

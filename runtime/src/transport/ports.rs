@@ -140,7 +140,15 @@ pub struct Rings {
     pub alarms: u64,
     /// Deadline rings since the last wait.
     pub deadlines: u64,
+    /// Nodes that rang this doorbell and died, since the last wait: iceoryx2 says so when their
+    /// ports are removed ([`PEER_GONE`], the service's notifier-dead event) — a survivor learns
+    /// of a death at once, without waiting for a heartbeat that will not come.
+    pub peers_gone: u64,
 }
+
+/// The event id iceoryx2 sends a doorbell's listener when one of its ringers' nodes died and was
+/// cleaned up (the doorbell service's `notifier_dead_event`).
+pub(super) const PEER_GONE: usize = 3;
 
 impl Rings {
     fn add(&mut self, id: EventId, count: u64) {
@@ -148,6 +156,8 @@ impl Rings {
             self.alarms += count;
         } else if id == Ring::Deadline.event_id() {
             self.deadlines += count;
+        } else if id == EventId::new(PEER_GONE) {
+            self.peers_gone += count;
         } else {
             self.turns += count;
         }
@@ -156,7 +166,7 @@ impl Rings {
     /// Whether anything rang.
     #[must_use]
     pub fn any(&self) -> bool {
-        self.turns + self.alarms + self.deadlines > 0
+        self.turns + self.alarms + self.deadlines + self.peers_gone > 0
     }
 }
 
