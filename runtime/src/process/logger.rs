@@ -213,8 +213,12 @@ impl Logger<'_> {
             false,
         )?;
         busy_for_us(slow_us);
-        // What could not be filed so far goes into the log as events, with this frame.
-        for topic in Topic::ALL {
+        // What could not be filed so far goes into the log as events, with this frame — in
+        // lockstep with the end frame only: when a lost sample is drained depends on how far the
+        // loop had run (a damaged frame number, far ahead), and the frame its event lands in
+        // must not, or two runs of one scenario would differ.
+        let say_losses = self.ctx.mode == RunMode::Realtime || tick.is_end();
+        for topic in Topic::ALL.into_iter().filter(|_| say_losses) {
             let (i, n) = (topic as usize, self.window.lost_of(topic));
             if n > self.lost_logged[i] {
                 let e = Event::new(
