@@ -1032,6 +1032,32 @@ sensors = [
         "jam",
         "`jam` cannot be injected into sensor:q",
     );
+    // The scheduler checks a request itself too: a surface's fault named for a sensor, sent on
+    // the command channel as no command line would send it, is refused with why.
+    {
+        use aeroloop_runtime::transport::TransportBuilder;
+        use aeroloop_schemas::{severity, Event};
+        aeroloop_runtime::transport::quiet_iceoryx2();
+        let transport = TransportBuilder::new(guard.run.clone(), "raw-request")
+            .create()
+            .expect("a transport of the run");
+        let client = transport.command_client().expect("its command channel");
+        let request = Event::new(
+            severity::WARNING,
+            event_code::FAULT_INJECTED,
+            0.0,
+            "jam sensor:q",
+        );
+        let answer = client
+            .request(&request, std::time::Duration::from_secs(2))
+            .expect("an answer");
+        assert_eq!(answer.value, 0.0, "refused: {}", answer.text());
+        assert!(
+            answer.text().contains("is not a fault of sensor:q"),
+            "{}",
+            answer.text()
+        );
+    }
     std::thread::sleep(std::time::Duration::from_millis(700));
     let hard_over_at = inject("surface:rudder", "hard_over=max:200ms");
     let out = child.wait_with_output().expect("launcher exits");

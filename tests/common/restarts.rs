@@ -261,6 +261,14 @@ pub fn kill_restart_cycles(dir: &Path, tag: &str, cycles: u32) -> (Held, Held, f
     for _ in 0..cycles {
         kill(&guard.run, "controller");
         pid = successor(&guard.run, "controller", pid);
+        // A cycle ends when the successor has its iceoryx2 node (the dead one's was removed
+        // before it was spawned): a kill while it is still creating it would leave a node
+        // iceoryx2 calls undefined, not dead — a different fault (a death during start-up),
+        // whose entry only the run's end removes.
+        let deadline = Instant::now() + Duration::from_secs(5);
+        while resources(&guard.run).1 < before.5 && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(2));
+        }
         std::thread::sleep(Duration::from_millis(120));
     }
     let per_minute = f64::from(cycles) / started.elapsed().as_secs_f64() * 60.0;

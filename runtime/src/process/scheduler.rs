@@ -595,6 +595,10 @@ impl Scheduler<'_> {
                 self.releases.cut(i, k, k.saturating_add(frames(Some(d))));
             }
             (Injection::Part(p, d), Target::Sensor(name) | Target::Surface(name)) => {
+                // (The command line refuses the mismatch too; a request is checked again here.)
+                if p.is_sensor() != matches!(target, Target::Sensor(_)) {
+                    return Err(format!("`{fault}` is not a fault of {target}"));
+                }
                 let (role, names, what) = if p.is_sensor() {
                     (NodeRole::Plant, &self.ctx.parts.sensors, "sensor")
                 } else {
