@@ -243,8 +243,9 @@ impl Surface {
     pub fn set_injected(&mut self, fault: Option<InjectedSurfaceFault>) {
         if self.injected != fault {
             self.injected = fault;
-            // A different motion from the next frame: a jam holds where the surface is then.
-            self.motion = Some(usize::MAX);
+            // A jam from the next frame holds where the surface is now (a jam that follows a
+            // hard-over keeps the same motion index, so `advance` would not refresh it).
+            self.held = self.position;
         }
     }
 
