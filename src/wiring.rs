@@ -56,6 +56,8 @@ pub fn core_for(role: NodeRole, s: &Scenario) -> anyhow::Result<Box<dyn StepCore
 }
 
 /// A node's cores, one per rate group, each stepped in its group's frames: see the module doc.
+/// It keeps no state for a warm start (`StepCore::save_state`'s default): each group's core is
+/// designed for its own period, and a restarted node starts them all cold.
 pub struct RateScheduled {
     role: NodeRole,
     /// Per rate group in frame order: its first frame, its period (s) and its core.

@@ -1,6 +1,7 @@
 //! Restarts (`[nodes.<role>] on_failure = "restart"`, real time): a killed node is started again
-//! by the launcher and rejoins the running group at the current frame, cold; a controller with
-//! `backup_law` then flies the fixed baseline; a node that keeps failing spends its budget and the
+//! by the launcher and rejoins the running group at the current frame — a controller warm, from
+//! the weights it published last, the others cold; a controller with `backup_law` then flies
+//! the fixed baseline; a node that keeps failing spends its budget and the
 //! group stops with it named; kill/restart cycles leak nothing.
 mod common;
 
@@ -115,6 +116,77 @@ fn a_killed_controller_is_restarted_on_its_backup_law_after_the_actuator_held_an
         safe_frame - killed,
         rejoined - killed,
         restored_frame - killed
+    );
+}
+
+#[test]
+fn a_killed_controller_is_warm_started_from_the_weights_its_predecessor_published_last() {
+    // Without a backup law the restarted controller adapts on: from the weights the launcher
+    // kept of its predecessor (the state it published after its last step), not from Θ = 0.
+    let dir = scratch("restart-warm");
+    let OneKill {
+        log, killed, said, ..
+    } = kill_once(
+        &dir,
+        "rstw",
+        &restarting(4.0, &["controller"], 3, 10.0, false),
+        "controller",
+    );
+    let restarted = events_of(&log, NodeRole::Controller, event_code::NODE_RESTARTED);
+    assert_eq!(restarted.len(), 1, "{restarted:?}");
+    let (rejoined, _, what) = &restarted[0];
+    let from: u64 = what
+        .strip_prefix("restarted: warm from frame ")
+        .and_then(|t| t.strip_suffix(", rejoined"))
+        .and_then(|f| f.parse().ok())
+        .unwrap_or_else(|| panic!("not a warm start: {what:?}"));
+    assert!(
+        said.contains(&format!(
+            "aeroloop controller: restarted (1), rejoining warm from the state of frame {from}"
+        )),
+        "{said}"
+    );
+    // The state is of the predecessor's last step, or the one before if the kill fell between
+    // its telemetry and its state.
+    let tel = telemetry(&log);
+    let before: Vec<_> = tel.iter().filter(|(k, ..)| *k <= killed).collect();
+    let last: Vec<u64> = before.iter().rev().take(2).map(|(k, ..)| *k).collect();
+    assert!(
+        last.contains(&from),
+        "state of frame {from}, last steps {last:?}, killed {killed}"
+    );
+    // The successor's first command carries the weights it took up: its ‖Θ‖ (before its own
+    // first update) is the predecessor's after the step of `from`, i.e. within one update of
+    // the ‖Θ‖ its telemetry said at `from` — far from the Θ = 0 of a cold start.
+    let at_from = before
+        .iter()
+        .find(|(k, ..)| *k == from)
+        .expect("telemetry of that frame")
+        .1;
+    let one_update = before
+        .windows(2)
+        .rev()
+        .take(200)
+        .map(|w| (w[1].1 - w[0].1).abs())
+        .fold(0.0_f64, f64::max);
+    let first = tel
+        .iter()
+        .find(|(k, ..)| *k >= *rejoined)
+        .expect("the successor's telemetry");
+    assert!(first.2, "adaptation on after a warm start");
+    assert!(
+        (first.1 - at_from).abs() <= 2.0 * one_update + 1e-12,
+        "successor's first ‖Θ‖ {} vs the predecessor's {at_from} at frame {from} (one update ≤ {one_update})",
+        first.1
+    );
+    assert!(
+        at_from > 10.0 * one_update && at_from > 1e-3,
+        "the weights ({at_from}) must stand out from one update ({one_update}) for this to tell warm from cold"
+    );
+    assert!(positions(&log).iter().all(|(_, u)| u.is_finite()));
+    eprintln!(
+        "controller killed at frame {killed}, warm from the state of frame {from}, first step at {rejoined}: ‖Θ‖ {at_from:.5} → {:.5} (one update ≤ {one_update:.2e})",
+        first.1
     );
 }
 

@@ -512,3 +512,88 @@ fn projection_keeps_each_weight_column_inside_its_bound() {
     // Continuous time: ≤ θ_max; Euler may overshoot by O(Γ T) per step, pulled back by 1 − f.
     assert!(max <= 2.0 * 1.01 && max > 1.9);
 }
+
+/// A law on two inputs and three basis functions (Θ is 3 × 2, so the saved order of its columns
+/// matters), stepped `k` frames on a fixed error and basis.
+fn two_input_law(k: usize) -> AdaptiveLaw {
+    let config = law_config(
+        LawConfig::Ocm { nu: 0.5 },
+        GainConfig::Scalar(50.0),
+        vec![vec![1.0, 0.0], vec![0.0, 1.0]],
+    );
+    let dynamics = ErrorDynamics::new(
+        DMatrix::from_row_slice(2, 2, &[-5.0, 0.0, 0.0, -3.0]),
+        DMatrix::identity(2, 2),
+    );
+    let mut law = AdaptiveLaw::new(&config, &dynamics, 3, 0.01).expect("valid law");
+    for i in 0..k {
+        let t = i as f64 * 0.01;
+        law.step(t, &[0.3, -0.2], &[1.0, t.sin(), 0.5])
+            .expect("length");
+    }
+    law
+}
+
+#[test]
+fn a_saved_law_restored_into_a_fresh_one_steps_exactly_as_the_original() {
+    let mut original = two_input_law(200);
+    let mut state = [0.0; 16];
+    let n = original.save(&mut state).expect("fits");
+    assert_eq!(n, 3 * 2 + 1);
+    assert_eq!(state[6], 0.0, "not tripped");
+    let mut successor = two_input_law(0);
+    assert_ne!(successor.weights(), original.weights());
+    assert!(successor.restore(&state[..n]));
+    assert_eq!(successor.weights(), original.weights());
+    // From here on both are the same law: the same commands and weights, bit for bit.
+    for i in 200..300 {
+        let t = i as f64 * 0.01;
+        let (a, b) = (
+            original.step(t, &[0.1, 0.4], &[1.0, t.cos(), -0.5]),
+            successor.step(t, &[0.1, 0.4], &[1.0, t.cos(), -0.5]),
+        );
+        assert_eq!(a, b);
+        assert_eq!(original.u_ad(), successor.u_ad());
+    }
+    assert_eq!(successor.weights(), original.weights());
+    // Too short a buffer: nothing saved.
+    assert_eq!(original.save(&mut [0.0; 6]), None);
+}
+
+#[test]
+fn a_restore_that_does_not_fit_the_law_is_refused_and_changes_nothing() {
+    let donor = two_input_law(100);
+    let mut state = [0.0; 7];
+    donor.save(&mut state).expect("fits");
+    let fresh = two_input_law(0);
+    let mut bad_length = state.to_vec();
+    bad_length.pop();
+    let mut nan = state;
+    nan[2] = f64::NAN;
+    let mut flag = state;
+    flag[6] = 0.5;
+    let mut diverged = state;
+    diverged[0] = 1e9; // beyond max_weight_norm, untripped
+    for (what, s) in [
+        ("a length of 6", &bad_length[..]),
+        ("a NaN weight", &nan[..]),
+        ("a trip flag of 0.5", &flag[..]),
+        ("weights beyond the divergence limit", &diverged[..]),
+        ("nothing", &[][..]),
+    ] {
+        let mut law = fresh.clone();
+        assert!(!law.restore(s), "{what} was taken");
+        assert_eq!(law, fresh, "{what} changed the law");
+    }
+    // A tripped law's state keeps adaptation off, whatever its weights.
+    let mut tripped = diverged;
+    tripped[6] = 1.0;
+    let mut law = fresh.clone();
+    assert!(law.restore(&tripped));
+    assert!(law.is_tripped());
+    let s = law
+        .step(1.0, &[0.3, -0.2], &[1.0, 0.0, 0.5])
+        .expect("length");
+    assert!(!s.active && s.tripped);
+    assert_eq!(law.u_ad(), &[0.0, 0.0]);
+}

@@ -9,8 +9,11 @@ use alloc_counter::allocations_in;
 #[global_allocator]
 static GLOBAL: alloc_counter::Counting = alloc_counter::Counting;
 
-/// Steps `node` once to warm up, then 1000 more times, and returns the allocations of those 1000.
+/// Steps `node` once to warm up, then 1000 more times — saving its state after each step and
+/// taking it up again, as a shell restarted on failure and its successor do — and returns the
+/// allocations of those 1000.
 fn allocations_of(node: &mut dyn StepCore, inputs: &Inputs) -> usize {
+    let mut state = [0.0; aeroloop_schemas::MAX_CORE_STATE];
     let mut out = Outputs::default();
     let time = |k: u64| FrameTime {
         frame: k,
@@ -23,6 +26,10 @@ fn allocations_of(node: &mut dyn StepCore, inputs: &Inputs) -> usize {
         for k in 1..=1000 {
             out.clear();
             node.step(&time(k), inputs, &mut out);
+            if let Some(n) = node.save_state(&mut state) {
+                // Taken, or refused (the non-finite path's weights are NaN): neither allocates.
+                std::hint::black_box(node.warm_start(&state[..n]));
+            }
             std::hint::black_box(&out);
         }
     })

@@ -41,4 +41,19 @@ pub trait StepCore: Send {
     /// `step`, it must not allocate. By default a core owns no such part (the scheduler names
     /// only the parts the scenario gives the node).
     fn set_part_faults(&mut self, _faults: &[crate::PartFault]) {}
+    /// After a step: writes what the core has learned into `out` — the part of its state a
+    /// restart would otherwise lose and the loop cannot get back within a few frames (an adaptive
+    /// law's weights and whether adaptation is on) — and returns how many entries it wrote.
+    /// `None`: the core keeps no such state (or it does not fit `out`), and a successor starts
+    /// cold. Like `step`, it must not allocate. By default a core keeps none.
+    fn save_state(&self, _out: &mut [f64]) -> Option<usize> {
+        None
+    }
+    /// Before the first step of a restarted core: takes up the state its predecessor saved
+    /// ([`StepCore::save_state`]). Returns whether it did; a state of the wrong length or with a
+    /// value the core cannot take (not finite, out of range) is refused and the core is left as
+    /// built (cold). By default a core takes none.
+    fn warm_start(&mut self, _values: &[f64]) -> bool {
+        false
+    }
 }

@@ -438,6 +438,8 @@ pub fn decode_record(raw: &RawRecord<'_>) -> Result<Record, RecordError> {
             Topic::ControllerTelemetry => Record::ControllerTelemetry(decode_as(k, p)?),
             Topic::Heartbeat => Record::Heartbeat(decode_as(k, p)?),
             Topic::Event => Record::Event(decode_as(k, p)?),
+            // Not a logged topic: `from_id` never gives it.
+            Topic::CoreState => return Err(RecordError::UnknownKind(k)),
         },
     )
 }

@@ -858,9 +858,103 @@ impl Event {
     }
 }
 
+/// An event's text written in place, cut at [`EVENT_TEXT_LEN`] bytes at a character boundary:
+/// formatting (`write!`) without allocating, which a step may not. (By hand: no small crate is
+/// worth it for a 64-byte buffer.)
+#[derive(Debug, Clone, Copy)]
+pub struct EventText {
+    bytes: [u8; EVENT_TEXT_LEN],
+    len: usize,
+}
+
+impl Default for EventText {
+    fn default() -> Self {
+        EventText {
+            bytes: [0; EVENT_TEXT_LEN],
+            len: 0,
+        }
+    }
+}
+
+impl EventText {
+    /// The text written so far.
+    #[must_use]
+    pub fn as_str(&self) -> &str {
+        core::str::from_utf8(&self.bytes[..self.len]).unwrap_or("")
+    }
+}
+
+impl core::fmt::Write for EventText {
+    fn write_str(&mut self, s: &str) -> core::fmt::Result {
+        let mut end = s.len().min(EVENT_TEXT_LEN - self.len);
+        while !s.is_char_boundary(end) {
+            end -= 1;
+        }
+        self.bytes[self.len..self.len + end].copy_from_slice(&s.as_bytes()[..end]);
+        self.len += end;
+        Ok(())
+    }
+}
+
+/// The most values a core's warm state ([`CoreState`]) holds.
+pub const MAX_CORE_STATE: usize = 512;
+
+/// What a step core has learned, as of the frame in its header: published after each step by a
+/// node that is restarted on failure, kept by the launcher, and handed to its successor, which
+/// warm-starts from it ([`crate::StepCore::save_state`], [`crate::StepCore::warm_start`]). The
+/// layout of `values` is the core's own; the successor is built from the same scenario (checked
+/// by its hash at join), so it reads what its predecessor wrote.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "zero-copy", derive(iceoryx2_bb_derive_macros::ZeroCopySend))]
+pub struct CoreState {
+    /// Common header (`frame`: the step after which the state was saved).
+    pub header: Header,
+    /// Entries used in `values`.
+    pub len: u32,
+    /// Padding, always 0.
+    pub _pad: u32,
+    /// The state, in the core's layout.
+    #[serde(with = "crate::trimmed")]
+    pub values: [f64; MAX_CORE_STATE],
+}
+sample!(CoreState, Topic::CoreState, 1);
+
+// By hand: the standard library derives `Default` for arrays of at most 32 elements.
+impl Default for CoreState {
+    fn default() -> Self {
+        CoreState {
+            header: Header::default(),
+            len: 0,
+            _pad: 0,
+            values: [0.0; MAX_CORE_STATE],
+        }
+    }
+}
+
+impl CoreState {
+    /// The entries used (all of `values` when `len` claims more than it holds).
+    #[must_use]
+    pub fn values(&self) -> &[f64] {
+        &self.values[..(self.len as usize).min(MAX_CORE_STATE)]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn event_text_formats_in_place_and_cuts_at_a_character_boundary() {
+        use core::fmt::Write;
+        let mut t = EventText::default();
+        write!(t, "restarted: warm (frame {}), rejoined", 2013).unwrap();
+        assert_eq!(t.as_str(), "restarted: warm (frame 2013), rejoined");
+        let mut long = EventText::default();
+        write!(long, "{}é", "x".repeat(EVENT_TEXT_LEN - 1)).unwrap();
+        // `é` is two bytes: one would not fit, so neither is written.
+        assert_eq!(long.as_str().len(), EVENT_TEXT_LEN - 1);
+    }
 
     #[test]
     fn set_checks_capacity_and_clears_the_tail() {

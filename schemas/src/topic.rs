@@ -91,6 +91,10 @@ pub enum Topic {
     Heartbeat = 7,
     /// [`crate::Event`], from any node.
     Event = 8,
+    /// [`crate::CoreState`], from a step node that is restarted on failure: what its core has
+    /// learned, for the launcher to warm-start its successor with. Not a logged topic (not in
+    /// [`Topic::ALL`]): it is the launcher's, and the log already has what the core did.
+    CoreState = 9,
 }
 
 impl Topic {
@@ -118,6 +122,7 @@ impl Topic {
             Topic::ControllerTelemetry => "controller_telemetry",
             Topic::Heartbeat => "heartbeat",
             Topic::Event => "event",
+            Topic::CoreState => "core_state",
         }
     }
 
@@ -142,7 +147,7 @@ impl Topic {
             Topic::Estimate => Some(NodeRole::Estimator),
             Topic::ActuatorCommand | Topic::ControllerTelemetry => Some(NodeRole::Controller),
             Topic::SurfacePositions => Some(NodeRole::Actuator),
-            Topic::Heartbeat | Topic::Event => None,
+            Topic::Heartbeat | Topic::Event | Topic::CoreState => None,
         }
     }
 }
@@ -169,5 +174,7 @@ mod tests {
         }
         assert_eq!(NodeRole::from_name("autopilot"), None);
         assert_eq!(Topic::from_id(0), None);
+        // Not logged: no log record names it.
+        assert_eq!(Topic::from_id(Topic::CoreState as u16), None);
     }
 }

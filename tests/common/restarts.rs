@@ -98,28 +98,61 @@ pub struct ControllerKill {
     pub log: PathBuf,
 }
 
-/// Flies scalar-ocm in real time for 4 s with the controller restarted on its backup law,
-/// SIGKILLs the controller about 1 s in, and reads back what followed. Panics if the group
-/// does not fly on, or leaves anything behind.
-pub fn kill_the_controller_once(dir: &Path, tag: &str) -> ControllerKill {
-    let path = write(
-        dir,
-        &format!("{tag}.toml"),
-        &restarting(4.0, &["controller"], 3, 10.0, true),
-    );
+/// One SIGKILL of a restarting node in a real-time run that flew on.
+pub struct OneKill {
+    /// The run's log.
+    pub log: PathBuf,
+    /// The frame the kill fell in.
+    pub killed: u64,
+    /// What the launcher and the nodes said.
+    pub said: String,
+    /// The successor's pid.
+    pub successor: u32,
+    /// From the kill to the successor's process seen alive, ms.
+    pub spawned_ms: f64,
+}
+
+/// Flies `scenario` (real time, `role` restarted on failure) from `dir`, SIGKILLs `role` once
+/// the log is half a megabyte, waits for its successor and the end. Panics if the group does not
+/// fly on, or leaves anything behind.
+pub fn kill_once(dir: &Path, tag: &str, scenario: &str, role: &str) -> OneKill {
+    let path = write(dir, &format!("{tag}.toml"), scenario);
     let guard = RunGuard::realtime(tag);
     let log = dir.join(format!("{tag}.alog"));
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
-    let old = pid_of(&guard.run, "controller").expect("the controller runs");
-    let killed_ns = kill(&guard.run, "controller");
-    let successor = successor(&guard.run, "controller", old);
+    let old = pid_of(&guard.run, role).expect("the node runs");
+    let killed_ns = kill(&guard.run, role);
+    let successor = successor(&guard.run, role, old);
     let spawned_ms = (aeroloop_runtime::process::clock::monotonic_ns() - killed_ns) as f64 * 1e-6;
     let out = child.wait_with_output().expect("launcher exits");
     let said = text(&out);
     assert!(out.status.success(), "the group flies on: {said}");
     assert_clean(&guard.run);
+    OneKill {
+        killed: frame_at(&due_times(&log), killed_ns),
+        log,
+        said,
+        successor,
+        spawned_ms,
+    }
+}
 
-    let killed = frame_at(&due_times(&log), killed_ns);
+/// Flies scalar-ocm in real time for 4 s with the controller restarted on its backup law,
+/// SIGKILLs the controller about 1 s in, and reads back what followed. Panics if the group
+/// does not fly on, or leaves anything behind.
+pub fn kill_the_controller_once(dir: &Path, tag: &str) -> ControllerKill {
+    let OneKill {
+        log,
+        killed,
+        said,
+        successor,
+        spawned_ms,
+    } = kill_once(
+        dir,
+        tag,
+        &restarting(4.0, &["controller"], 3, 10.0, true),
+        "controller",
+    );
     let held = events(&log, NodeRole::Actuator, event_code::INPUT_HELD);
     let safe = events(&log, NodeRole::Actuator, event_code::SAFE_STATE);
     let restored = events(&log, NodeRole::Actuator, event_code::COMMAND_RESTORED);

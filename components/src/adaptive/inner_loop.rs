@@ -320,6 +320,21 @@ impl InnerLoopController {
         self.augmentation.as_ref().map_or(0, |a| a.basis.len())
     }
 
+    /// What the adaptive law has learned ([`AdaptiveLaw::save`]); `None` without an
+    /// augmentation (nothing is learned) or when `out` is too short. The reference model and
+    /// the baseline's integrators are not part of it: a successor starts them as any start does,
+    /// from the measurements it then has, which a state saved frames before would contradict.
+    pub fn save_state(&self, out: &mut [f64]) -> Option<usize> {
+        self.augmentation.as_ref()?.law.save(out)
+    }
+
+    /// Takes up what [`Self::save_state`] wrote ([`AdaptiveLaw::restore`]); whether it did.
+    pub fn warm_start(&mut self, state: &[f64]) -> bool {
+        self.augmentation
+            .as_mut()
+            .is_some_and(|aug| aug.law.restore(state))
+    }
+
     /// Adaptation off for good: the baseline alone flies (the backup law of a restarted
     /// controller); without an augmentation it already does.
     pub fn switch_off_adaptation(&mut self) {

@@ -11,7 +11,7 @@ use crate::config::Checks;
 use crate::sensors::{InjectedSensorFault, SensorSet};
 use aeroloop_schemas::{
     event_code, part_fault, severity, ActuatorCommand, ControllerTelemetry, Estimate, Event,
-    EventQueue, FrameTime, Inputs, NodeRole, Outputs, PartFault, Sample, Sensors, EVENT_TEXT_LEN,
+    EventQueue, EventText, FrameTime, Inputs, NodeRole, Outputs, PartFault, Sample, Sensors,
     MAX_PART_FAULTS, MAX_STATES, MAX_SURFACES,
 };
 use core::fmt::Write as _;
@@ -439,39 +439,4 @@ pub(crate) fn set_sensor_faults(
             );
         }
     });
-}
-
-/// An event's text written in place, cut at [`EVENT_TEXT_LEN`] bytes: formatting without
-/// allocating, which a step may not. (By hand: no small crate is worth it for a 64-byte buffer.)
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct EventText {
-    bytes: [u8; EVENT_TEXT_LEN],
-    len: usize,
-}
-
-impl Default for EventText {
-    fn default() -> Self {
-        EventText {
-            bytes: [0; EVENT_TEXT_LEN],
-            len: 0,
-        }
-    }
-}
-
-impl EventText {
-    pub(crate) fn as_str(&self) -> &str {
-        core::str::from_utf8(&self.bytes[..self.len]).unwrap_or("")
-    }
-}
-
-impl core::fmt::Write for EventText {
-    fn write_str(&mut self, s: &str) -> core::fmt::Result {
-        let mut end = s.len().min(EVENT_TEXT_LEN - self.len);
-        while !s.is_char_boundary(end) {
-            end -= 1;
-        }
-        self.bytes[self.len..self.len + end].copy_from_slice(&s.as_bytes()[..end]);
-        self.len += end;
-        Ok(())
-    }
 }

@@ -271,4 +271,12 @@ impl StepCore for InnerLoopNode {
         self.core.switch_off_adaptation();
         true
     }
+
+    fn save_state(&self, out: &mut [f64]) -> Option<usize> {
+        self.core.save_state(out)
+    }
+
+    fn warm_start(&mut self, values: &[f64]) -> bool {
+        self.core.warm_start(values)
+    }
 }

@@ -164,6 +164,14 @@ impl StepCore for ControllerNode {
         self.core.switch_off_adaptation();
         true
     }
+
+    fn save_state(&self, out: &mut [f64]) -> Option<usize> {
+        self.core.save_state(out)
+    }
+
+    fn warm_start(&mut self, values: &[f64]) -> bool {
+        self.core.warm_start(values)
+    }
 }
 
 /// The first-order actuator as a node: `inputs.command` (surface 0) → `outputs.surfaces`.

@@ -232,4 +232,12 @@ impl StepCore for StateLoopNode {
         self.core.switch_off_adaptation();
         true
     }
+
+    fn save_state(&self, out: &mut [f64]) -> Option<usize> {
+        self.core.save_state(out)
+    }
+
+    fn warm_start(&mut self, values: &[f64]) -> bool {
+        self.core.warm_start(values)
+    }
 }

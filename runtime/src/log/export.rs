@@ -157,6 +157,8 @@ fn columns(topic: Topic, w: Widths, wall_clock: bool) -> String {
             ",state,frame_done,steps,rejected_inputs,held_inputs,overruns,frames_skipped,late_inputs",
         ),
         Topic::Event => c.push_str(",severity,code,value,text"),
+        // Not logged: never a file of the export.
+        Topic::CoreState => {}
     }
     c.push('\n');
     c

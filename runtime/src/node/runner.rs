@@ -5,12 +5,13 @@
 use super::inbox::{Inbox, Latch};
 use crate::time::{Link, Topology};
 use aeroloop_schemas::{
-    event_code, flags, health, link_status, severity, DataSample, Event, Heartbeat, Latest,
-    LinkRelease, NodeRole, Sample, StepCore, Tick, Topic, Visit, VisitMut, HOP_TOPICS, MAX_LINKS,
-    NO_RELEASE,
+    event_code, flags, health, link_status, severity, CoreState, DataSample, Event, EventText,
+    Heartbeat, Latest, LinkRelease, NodeRole, Sample, StepCore, Tick, Topic, Visit, VisitMut,
+    HOP_TOPICS, MAX_LINKS, NO_RELEASE,
 };
 use aeroloop_schemas::{Estimate, Inputs, Outputs};
 use core::convert::Infallible;
+use core::fmt::Write as _;
 
 /// The stamped samples one step produced, ready to publish, in canonical order.
 #[derive(Debug, Clone, Copy, Default)]
@@ -107,6 +108,17 @@ impl Seen {
     };
 }
 
+/// How a restarted node's core began.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum WarmStart {
+    /// Built afresh: no state was kept for it (or it keeps none).
+    Cold,
+    /// From the state its predecessor saved after this frame.
+    From(u64),
+    /// A state was kept, but the core did not take it: built afresh.
+    Refused,
+}
+
 /// Drives one [`StepCore`] through the frames of a run.
 pub struct NodeRunner {
     role: NodeRole,
@@ -133,6 +145,8 @@ pub struct NodeRunner {
     stale_since: [Option<i64>; Topic::ALL.len()],
     /// A restarted node: its restart count, said with the first step's events.
     restart_event: Option<u32>,
+    /// A restarted node: whether its core took up its predecessor's state.
+    warm: WarmStart,
     /// The core took to its backup law since the last step: why, said with the next step's
     /// events.
     backup_event: Option<&'static str>,
@@ -199,6 +213,7 @@ impl NodeRunner {
             undelayed: Inputs::default(),
             stale_since: [None; Topic::ALL.len()],
             restart_event: None,
+            warm: WarmStart::Cold,
             backup_event: None,
             on_backup_law: false,
             stand_in: Inputs::default(),
@@ -207,15 +222,48 @@ impl NodeRunner {
         }
     }
 
-    /// This node was restarted (`incarnation` times, ≥ 1) and rejoins cold — its core built
-    /// afresh, at whatever frame it gets first; with `backup_law` the core falls back to its
-    /// backup law ([`StepCore::fall_back`]). Both are said with the first step's events
-    /// ([`event_code::NODE_RESTARTED`], [`event_code::BACKUP_LAW`]). Returns whether the core
-    /// flies a backup law.
+    /// This node was restarted (`incarnation` times, ≥ 1) and rejoins — its core built afresh
+    /// (cold) or warm-started from its predecessor's state ([`NodeRunner::warm_start`], called
+    /// before this), at whatever frame it gets first; with `backup_law` the core falls back to
+    /// its backup law ([`StepCore::fall_back`]). Both are said with the first step's events
+    /// ([`event_code::NODE_RESTARTED`], whose text says warm or cold, and
+    /// [`event_code::BACKUP_LAW`]). Returns whether the core flies a backup law.
     pub fn restarted(&mut self, incarnation: u32, backup_law: bool) -> bool {
         self.restart_event = Some(incarnation);
         self.incarnation = u16::try_from(incarnation).unwrap_or(u16::MAX);
         backup_law && self.fall_back("backup law: baseline only")
+    }
+
+    /// A restarted node's core takes up the state its predecessor published last (`state`,
+    /// kept by the launcher): returns whether it did. Refused, the core left cold, when the
+    /// state is not a [`CoreState`] of this role or the core does not take it
+    /// ([`StepCore::warm_start`]); either way said with the restart event.
+    pub fn warm_start(&mut self, state: &CoreState) -> bool {
+        let h = state.header;
+        let ours = h.schema_id == Topic::CoreState as u16
+            && h.schema_version == CoreState::VERSION
+            && h.source == self.role as u16
+            && state.values().len() == state.len as usize;
+        self.warm = if ours && self.core.warm_start(state.values()) {
+            WarmStart::From(h.frame)
+        } else {
+            WarmStart::Refused
+        };
+        matches!(self.warm, WarmStart::From(_))
+    }
+
+    /// After a step of `frame` (at `time_ns`): the core's learned state, stamped, in `out`
+    /// ([`StepCore::save_state`]); `false` when the core keeps none. No allocation.
+    pub fn save_state(&self, frame: u64, time_ns: i64, out: &mut CoreState) -> bool {
+        let Some(len) = self.core.save_state(&mut out.values) else {
+            return false;
+        };
+        let Ok(len) = u32::try_from(len) else {
+            return false;
+        };
+        out.len = len;
+        stamp(out, self.role, frame, frame, time_ns, 0);
+        true
     }
 
     /// With the raw measurements standing in for a stale estimate ([`Topology::raw_stand_in`]):
@@ -574,11 +622,19 @@ impl NodeRunner {
             }
         }
         if let Some(n) = self.restart_event.take() {
+            let mut text = EventText::default();
+            let _ = match self.warm {
+                WarmStart::From(frame) => {
+                    write!(text, "restarted: warm from frame {frame}, rejoined")
+                }
+                WarmStart::Cold => write!(text, "restarted: cold, rejoined"),
+                WarmStart::Refused => write!(text, "restarted: cold (its state refused), rejoined"),
+            };
             out.events.push(Event::new(
                 severity::WARNING,
                 event_code::NODE_RESTARTED,
                 f64::from(n),
-                "restarted: cold, rejoined",
+                text.as_str(),
             ));
         }
         if let Some(why) = self.backup_event.take() {
@@ -920,6 +976,102 @@ mod tests {
         let mut r = NodeRunner::new(Box::new(Sometimes));
         let p = r.step(&topo, &topo.tick(0), &Inbox::default()).unwrap();
         assert!(codes(p).is_empty() && p.heartbeat.incarnation == 0);
+    }
+
+    /// A controller that has learned one number (its command) and takes it up again.
+    struct Learner {
+        learned: f64,
+    }
+    impl StepCore for Learner {
+        fn role(&self) -> NodeRole {
+            NodeRole::Controller
+        }
+        fn step(&mut self, _t: &FrameTime, _inputs: &Inputs, out: &mut Outputs) {
+            self.learned += 1.0;
+            let mut c = ActuatorCommand::blank(NodeRole::Controller);
+            let _ = c.set(&[self.learned]);
+            out.command = Some(c);
+        }
+        fn save_state(&self, out: &mut [f64]) -> Option<usize> {
+            *out.first_mut()? = self.learned;
+            Some(1)
+        }
+        fn warm_start(&mut self, values: &[f64]) -> bool {
+            match values {
+                [v] if v.is_finite() => {
+                    self.learned = *v;
+                    true
+                }
+                _ => false,
+            }
+        }
+    }
+
+    #[test]
+    fn a_restarted_node_says_whether_its_core_took_up_the_state_it_was_handed() {
+        let topo = Topology::new(1000.0, [1, 1, 1, 1, 1, 1], standard_links(), 1.0).unwrap();
+        let restart_text = |p: &Produced| -> String {
+            let e = p.outputs.events.as_slice();
+            assert_eq!(e.len(), 1);
+            assert_eq!(e[0].code, event_code::NODE_RESTARTED);
+            e[0].text().to_string()
+        };
+        let mut before = NodeRunner::new(Box::new(Learner { learned: 0.0 }));
+        for k in 0..5 {
+            before
+                .step(&topo, &topo.tick(k), &Inbox::default())
+                .unwrap();
+        }
+        let mut state = CoreState::default();
+        assert!(before.save_state(4, 4_000_000, &mut state));
+        assert_eq!(
+            (state.len, state.values(), state.header.frame),
+            (1, &[5.0][..], 4)
+        );
+        assert_eq!(state.header.source, NodeRole::Controller as u16);
+
+        // Taken up: the successor goes on from 5.
+        let mut warm = NodeRunner::new(Box::new(Learner { learned: 0.0 }));
+        assert!(warm.warm_start(&state));
+        assert!(!warm.restarted(1, false));
+        let p = warm.step(&topo, &topo.tick(90), &Inbox::default()).unwrap();
+        assert_eq!(restart_text(p), "restarted: warm from frame 4, rejoined");
+        assert_eq!(p.outputs.command.unwrap().u_c[0], 6.0);
+
+        // Refused: another role's state, or one the core does not take; the core stays cold.
+        for bad in [
+            {
+                let mut s = state;
+                s.header.source = NodeRole::Estimator as u16;
+                s
+            },
+            {
+                let mut s = state;
+                s.values[0] = f64::NAN;
+                s
+            },
+            {
+                let mut s = state;
+                s.len = 2;
+                s
+            },
+        ] {
+            let mut cold = NodeRunner::new(Box::new(Learner { learned: 0.0 }));
+            assert!(!cold.warm_start(&bad));
+            cold.restarted(1, false);
+            let p = cold.step(&topo, &topo.tick(90), &Inbox::default()).unwrap();
+            assert_eq!(
+                restart_text(p),
+                "restarted: cold (its state refused), rejoined"
+            );
+            assert_eq!(p.outputs.command.unwrap().u_c[0], 1.0);
+        }
+        // None handed over; a core that keeps nothing saves nothing.
+        let mut cold = NodeRunner::new(Box::new(Learner { learned: 0.0 }));
+        cold.restarted(2, false);
+        let p = cold.step(&topo, &topo.tick(90), &Inbox::default()).unwrap();
+        assert_eq!(restart_text(p), "restarted: cold, rejoined");
+        assert!(!NodeRunner::new(Box::new(Sometimes)).save_state(0, 0, &mut state));
     }
 
     #[test]

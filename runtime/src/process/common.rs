@@ -87,6 +87,55 @@ pub struct Parts {
 /// successor.
 pub const INCARNATION_ENV: &str = "AEROLOOP_INCARNATION";
 
+/// The environment variable the launcher sets on a restarted step node when it kept a state its
+/// predecessor published ([`aeroloop_schemas::CoreState`]): the file it wrote it to (postcard),
+/// which the successor's core warm-starts from ([`read_warm_state`]).
+pub const WARM_STATE_ENV: &str = "AEROLOOP_WARM_STATE";
+
+/// Why a warm state cannot be read.
+#[derive(Debug, thiserror::Error)]
+pub enum WarmStateError {
+    /// The file cannot be read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file holds no core state.
+    #[error("{path} holds no core state: {reason}")]
+    Decode {
+        /// The file.
+        path: String,
+        /// What the decoder said.
+        reason: String,
+    },
+}
+
+/// The state the launcher kept for this restarted node ([`WARM_STATE_ENV`]); `Ok(None)` when it
+/// kept none.
+///
+/// # Errors
+/// [`WarmStateError`] when the file named cannot be read or decoded.
+pub fn read_warm_state() -> Result<Option<aeroloop_schemas::CoreState>, WarmStateError> {
+    let Some(path) = std::env::var_os(WARM_STATE_ENV) else {
+        return Ok(None);
+    };
+    let shown = path.to_string_lossy().into_owned();
+    let bytes = std::fs::read(&path).map_err(|source| WarmStateError::Read {
+        path: shown.clone(),
+        source,
+    })?;
+    postcard::from_bytes(&bytes)
+        .map(Some)
+        .map_err(|e| WarmStateError::Decode {
+            path: shown,
+            reason: e.to_string(),
+        })
+}
+
 /// The incarnation of process `pid` ([`INCARNATION_ENV`] in its environment; 0 without it), or
 /// `None` when its environment cannot be read (it is gone).
 #[must_use]

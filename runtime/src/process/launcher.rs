@@ -9,7 +9,10 @@
 //! again instead: after its backoff, with its restart count in [`INCARNATION_ENV`], the dead
 //! process's iceoryx2 ports removed first; past its budget (`restart_max` within
 //! `restart_window_s`) its failure stops the group as any other. Dead nodes' stale resources are
-//! also removed every [`CLEAN_DEAD_EVERY`] while the group runs.
+//! also removed every [`CLEAN_DEAD_EVERY`] while the group runs. A restarted step node is
+//! warm-started: the launcher keeps the newest state each such node publishes
+//! ([`CoreState`], after every step), takes what is left of it when the node dies — before its
+//! ports are removed — and hands it to the successor in a file ([`WARM_STATE_ENV`]).
 //!
 //! The scheduler's own liveness is watched here, in real time ([`SchedulerWatch`]): the launcher
 //! sees every tick, and a scheduler that issues none for its `liveness_fatal_frames` is declared
@@ -19,17 +22,19 @@
 //! Each child is reaped with `wait4`, which gives what the kernel counted for it — peak resident
 //! set size, context switches (wake-ups), CPU time — and each writes its steady-state allocation
 //! count to a file the launcher names ([`super::memory`]); both go into its [`NodeReport`].
-use super::common::INCARNATION_ENV;
+use super::common::{INCARNATION_ENV, WARM_STATE_ENV};
 use super::memory::{ProcessMemory, REPORT_ENV};
 use super::signals;
 use crate::scenario::RestartPolicy;
+use crate::time::STEP_ROLES;
 use crate::transport::{
-    cleanup_run, quiet_iceoryx2, remove_dead_nodes, CleanupReport, QueueDepth, RunId,
-    TransportBuilder,
+    cleanup_run, quiet_iceoryx2, remove_dead_nodes, CleanupReport, QueueDepth, RunId, Subscriber,
+    Transport, TransportBuilder,
 };
-use aeroloop_schemas::{NodeRole, Tick};
+use aeroloop_schemas::{CoreState, NodeRole, Tick};
 use std::collections::VecDeque;
 use std::os::unix::process::{CommandExt, ExitStatusExt};
+use std::path::Path;
 use std::process::{Child, Command, ExitStatus};
 use std::time::{Duration, Instant};
 
@@ -287,6 +292,50 @@ struct Slot {
     /// when the end was seen.
     pending: Option<(Instant, Instant, NodeExit)>,
     restarts: Vec<Restart>,
+    /// A step node restarted on failure: the states it publishes.
+    state: Option<KeptState>,
+}
+
+/// What a step node restarted on failure has learned: its [`CoreState`] topic, and the newest
+/// state received on it — what its successor warm-starts from.
+struct KeptState {
+    subscriber: Subscriber<CoreState>,
+    newest: Option<Box<CoreState>>,
+}
+
+impl KeptState {
+    /// Takes every state received since the last look, keeping the newest.
+    fn drain(&mut self) {
+        while let Ok(Some(s)) = self.subscriber.receive() {
+            match &mut self.newest {
+                Some(kept) => **kept = s,
+                None => self.newest = Some(Box::new(s)),
+            }
+        }
+    }
+
+    /// Writes the newest state to `path` for a successor; whether there was one to write.
+    fn hand_over(&self, path: &Path) -> std::io::Result<bool> {
+        let Some(state) = &self.newest else {
+            return Ok(false);
+        };
+        let bytes = postcard::to_allocvec(&**state).map_err(std::io::Error::other)?;
+        std::fs::write(path, bytes)?;
+        Ok(true)
+    }
+}
+
+/// The subscriber of `role`'s states when it is a step node restarted on failure (none when the
+/// launcher has no transport: the successor then starts cold).
+fn kept_state(watcher: Option<&Transport>, role: NodeRole, restarts: bool) -> Option<KeptState> {
+    if !restarts || !STEP_ROLES.contains(&role) {
+        return None;
+    }
+    let subscriber = watcher?.subscriber::<CoreState>(role).ok()?;
+    Some(KeptState {
+        subscriber,
+        newest: None,
+    })
 }
 
 /// A node's restart budget as it is spent: the restarts within the policy's window.
@@ -432,9 +481,11 @@ pub fn launch(
 
     let mut slots: Vec<Slot> = Vec::new();
     let mut spawn_error = None;
-    // Where each child writes its memory report (removed after the run).
+    // Where each child writes its memory report, and the launcher a restarted node's warm state
+    // (removed after the run).
     let reports = std::env::temp_dir().join(format!("aeroloop-{}-memory", run.as_str()));
     let report_of = |role: NodeRole| reports.join(format!("{}.json", role.name()));
+    let state_of = |role: NodeRole| reports.join(format!("{}.state", role.name()));
     if std::fs::create_dir_all(&reports).is_err() {
         eprintln!(
             "aeroloop: warning: cannot create {}: the nodes' allocations will not be reported",
@@ -449,6 +500,7 @@ pub fn launch(
     {
         command.env(REPORT_ENV, report_of(role));
         arm_death_signal(&mut command);
+        let state = kept_state(watcher.as_ref(), role, restart.is_some());
         match command.spawn() {
             Ok(child) => slots.push(Slot {
                 role,
@@ -460,6 +512,7 @@ pub fn launch(
                 stopped: false,
                 pending: None,
                 restarts: Vec::new(),
+                state,
             }),
             Err(source) => {
                 spawn_error = Some(LaunchError::Spawn { role, source });
@@ -494,7 +547,7 @@ pub fn launch(
                     // The group is stopping: the restart is off, the last end stands.
                     slot.exit = Some(exit);
                 } else if now >= due {
-                    if let Err(e) = respawn(slot, seen, &exit) {
+                    if let Err(e) = respawn(slot, seen, &exit, &state_of(slot.role)) {
                         eprintln!("aeroloop: node {} could not be restarted: {e}", slot.role);
                         blame.observe(slot.role, &exit, false, interrupted);
                         slot.exit = Some(exit);
@@ -522,6 +575,10 @@ pub fn launch(
                             policy.max,
                             policy.window.as_secs_f64(),
                         );
+                        // What it published last is taken while its ports are still there.
+                        if let Some(kept) = &mut slot.state {
+                            kept.drain();
+                        }
                         // Its ports go now, before its successor makes its own (a publisher slot
                         // stays taken until then): survivors' next send or receive sees it gone.
                         remove_dead_nodes(run);
@@ -538,6 +595,9 @@ pub fn launch(
             }
             blame.observe(slot.role, &exit, slot.stopped, interrupted);
             slot.exit = Some(exit);
+        }
+        for kept in slots.iter_mut().filter_map(|s| s.state.as_mut()) {
+            kept.drain();
         }
         if let Some(sub) = &ticks {
             while let Ok(Some(t)) = sub.receive() {
@@ -598,6 +658,9 @@ pub fn launch(
         std::thread::sleep(SUPERVISE_EVERY);
     }
     drop(ticks);
+    for slot in &mut slots {
+        slot.state = None;
+    }
     drop(watcher);
     let cleanup = cleanup_run(run);
     if let Some(e) = spawn_error {
@@ -640,10 +703,33 @@ pub fn launch(
 }
 
 /// Spawns the successor of `slot`'s failed process (which ended with `exit`, seen at `seen`;
-/// its ports were removed when it was reaped), its restart count in [`INCARNATION_ENV`].
-fn respawn(slot: &mut Slot, seen: Instant, exit: &NodeExit) -> std::io::Result<()> {
+/// its ports were removed when it was reaped), its restart count in [`INCARNATION_ENV`] and,
+/// when the launcher kept a state of it, that state written to `state_file`
+/// ([`WARM_STATE_ENV`]; without one, or when it cannot be written, the successor starts cold).
+fn respawn(
+    slot: &mut Slot,
+    seen: Instant,
+    exit: &NodeExit,
+    state_file: &Path,
+) -> std::io::Result<()> {
     let n = slot.restarts.len() + 1;
     slot.command.env(INCARNATION_ENV, n.to_string());
+    match slot.state.as_ref().map(|k| k.hand_over(state_file)) {
+        Some(Ok(true)) => {
+            slot.command.env(WARM_STATE_ENV, state_file);
+        }
+        Some(Err(e)) => {
+            eprintln!(
+                "aeroloop: warning: cannot write {}'s state to {}: {e}; it restarts cold",
+                slot.role,
+                state_file.display()
+            );
+            slot.command.env_remove(WARM_STATE_ENV);
+        }
+        _ => {
+            slot.command.env_remove(WARM_STATE_ENV);
+        }
+    }
     slot.child = slot.command.spawn()?;
     slot.usage = None;
     slot.restarts.push(Restart {

@@ -17,7 +17,7 @@
 use super::clock::monotonic_ns;
 use super::common::{
     alarm, busy_for_us, corrupt, corrupt_as_due, inject_faults, patience, raise_profile,
-    send_heartbeat, start, wait, wait_as, NodeContext, NodeError,
+    read_warm_state, send_heartbeat, start, wait, wait_as, NodeContext, NodeError,
 };
 use crate::node::{Inbox, NodeRunner, Produced};
 use crate::scenario::{Corruption, OverrunPolicy, RunMode};
@@ -27,7 +27,8 @@ use crate::transport::{
     Ringer, Subscribing, Transport, TransportError,
 };
 use aeroloop_schemas::{
-    health, DataSample, Event, Heartbeat, NodeRole, PerTopic, SampleSink, StepCore, Tick, Validate,
+    health, CoreState, DataSample, Event, Heartbeat, NodeRole, PerTopic, SampleSink, StepCore,
+    Tick, Validate, MAX_CORE_STATE,
 };
 use std::collections::VecDeque;
 use std::time::Instant;
@@ -41,6 +42,10 @@ struct Ports {
     outputs: PerTopic<Publishing>,
     heartbeat: Publisher<Heartbeat>,
     event: Publisher<Event>,
+    /// A node the launcher restarts on failure, in real time: what its core has learned, after
+    /// each step, for the launcher to warm-start its successor with (none when the core keeps
+    /// nothing).
+    state: Option<Publisher<CoreState>>,
     /// Every step-core node: the next of the chain (lockstep; the first of the next frame's at a
     /// frame's end when ticks come in batches) or the same-tick consumers (real time) among them
     /// are rung after a step.
@@ -54,6 +59,7 @@ impl Ports {
         topo: &Topology,
         role: NodeRole,
         mode: RunMode,
+        keeps_state: bool,
     ) -> Result<Self, TransportError> {
         // Every step-core node, itself included: with ticks issued in batches, the last of a
         // frame rings the first of the next, whichever that is.
@@ -68,6 +74,11 @@ impl Ports {
             outputs: publishers(t, role, |_| true)?,
             heartbeat: t.publisher(role)?,
             event: t.publisher(role)?,
+            state: if keeps_state {
+                Some(t.publisher(role)?)
+            } else {
+                None
+            },
             next,
             scheduler: t.ringer(NodeRole::Scheduler)?,
         })
@@ -76,6 +87,9 @@ impl Ports {
     fn update_connections(&self) -> Result<(), IoError> {
         update_connections(&self.outputs)?;
         self.heartbeat.update_connections()?;
+        if let Some(state) = &self.state {
+            state.update_connections()?;
+        }
         self.event.update_connections()
     }
 
@@ -193,16 +207,34 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
     let _alarm = alarm(ctx, role)?;
     raise_profile(ctx, role)?;
     let ticks = transport.subscriber::<Tick>(NodeRole::Scheduler)?;
-    let ports = Ports::new(&transport, topo, role, ctx.mode)?;
+    // Only a node the launcher restarts can have a successor to warm-start (real time only).
+    let restarted_on_failure =
+        ctx.mode == RunMode::Realtime && ctx.restarts.get(role as usize).copied().unwrap_or(false);
+    let keeps_state = restarted_on_failure && core.save_state(&mut [0.0; MAX_CORE_STATE]).is_some();
+    let ports = Ports::new(&transport, topo, role, ctx.mode, keeps_state)?;
     let mut runner = NodeRunner::new(core);
     if ctx.incarnation > 0 {
+        // The state first: the backup law, if any, is then applied over it.
+        let warm = match read_warm_state() {
+            Ok(Some(state)) if runner.warm_start(&state) => {
+                format!("warm from the state of frame {}", state.header.frame)
+            }
+            Ok(Some(state)) => format!(
+                "cold: its core refused the state of frame {}",
+                state.header.frame
+            ),
+            Ok(None) => "cold".to_string(),
+            Err(e) => format!("cold: {e}"),
+        };
         let backup = runner.restarted(ctx.incarnation, ctx.backup_law);
         eprintln!(
-            "aeroloop {role}: restarted ({}), rejoining cold{}",
+            "aeroloop {role}: restarted ({}), rejoining {warm}{}",
             ctx.incarnation,
             if backup { " on its backup law" } else { "" }
         );
     }
+    // What the core has learned, published after each step (reused: no allocation per frame).
+    let mut state = CoreState::default();
     let mut inbox = Inbox::for_node(topo, role);
     let deadline_off = ctx.frames.deadline_ns[role as usize];
     let overrun_policy = ctx.frames.overrun[role as usize];
@@ -352,6 +384,7 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                 if tick.header.publish_ns != 0 {
                     runner.note_tick_hop(p.received_ns.saturating_sub(tick.header.publish_ns));
                 }
+                let stepped_now = matches!(action, Action::Step | Action::StepAtDeadline);
                 let produced = match action {
                     Action::Step => runner.step(topo, &tick, &inbox),
                     Action::StepAtDeadline => runner.step_at_deadline(topo, &tick, &inbox),
@@ -393,6 +426,12 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
                     }
                     let then = upcoming.iter().find_map(|f| topo.chain(*f).next());
                     ports.publish(topo, p, &tick, ended.saturating_sub(begun), then)?;
+                    if let Some(publisher) = ports.state.as_ref().filter(|_| stepped_now) {
+                        let k = tick.header.frame;
+                        if runner.save_state(k, tick.header.sample_time_ns, &mut state) {
+                            publisher.send(&state)?;
+                        }
+                    }
                 } else if ctx.mode == RunMode::Realtime {
                     // Nothing published for the frame: say so to the scheduler all the same.
                     let hb = runner.heartbeat(health::RUNNING, tick.header.frame);

@@ -220,6 +220,50 @@ impl AdaptiveLaw {
         let _ = self.trip();
     }
 
+    /// What the law has learned, for a successor's warm start: `Θ` column by column, then 1 if
+    /// the trip latched (0 if not). Returns the entries written, `None` when `out` is too short.
+    /// No allocation.
+    pub fn save(&self, out: &mut [f64]) -> Option<usize> {
+        let n = self.theta.len();
+        let slot = out.get_mut(..=n)?;
+        slot[..n].copy_from_slice(self.theta.as_slice());
+        slot[n] = if self.safeguard.is_tripped() {
+            1.0
+        } else {
+            0.0
+        };
+        Some(n + 1)
+    }
+
+    /// Takes up what [`AdaptiveLaw::save`] wrote: returns whether it did. Refused, the law left
+    /// as it was, when the length is not this law's, a weight is not finite, the trip flag is
+    /// neither 0 nor 1, or the weights of an untripped law are beyond its divergence limit (a
+    /// tripped law's are kept as they were: adaptation stays off). No allocation.
+    pub fn restore(&mut self, state: &[f64]) -> bool {
+        let Some((&flag, weights)) = state.split_last() else {
+            return false;
+        };
+        let tripped = flag == 1.0;
+        if weights.len() != self.theta.len()
+            || !(tripped || flag == 0.0)
+            || weights.iter().any(|w| !w.is_finite())
+        {
+            return false;
+        }
+        let norm = weights.iter().map(|w| w * w).sum::<f64>().sqrt();
+        if !tripped && self.safeguard.norm_diverged(norm) {
+            return false;
+        }
+        self.theta.as_mut_slice().copy_from_slice(weights);
+        self.u_ad.fill(0.0);
+        if tripped {
+            self.safeguard.trip();
+        } else {
+            self.safeguard.clear();
+        }
+        true
+    }
+
     /// Back to `Θ₀`, trip cleared.
     pub fn reset(&mut self) {
         self.theta.copy_from(&self.theta0);

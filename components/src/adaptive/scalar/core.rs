@@ -148,6 +148,39 @@ impl ScalarController {
         self.theta = [0.0; MAX_BASIS];
     }
 
+    /// What the controller has learned, for a successor's warm start: `Θ`, then 1 while it
+    /// adapts (0 on the backup law). Returns the entries written, `None` when `out` is too
+    /// short. The reference model is not part of it (a successor starts it as any start does).
+    pub fn save_state(&self, out: &mut [f64]) -> Option<usize> {
+        let n = self.n;
+        let slot = out.get_mut(..=n)?;
+        slot[..n].copy_from_slice(&self.theta[..n]);
+        slot[n] = if self.adapting { 1.0 } else { 0.0 };
+        Some(n + 1)
+    }
+
+    /// Takes up what [`ScalarController::save_state`] wrote: whether it did. Refused, nothing
+    /// changed, when the length is not this controller's, a weight is not finite, or the flag
+    /// is neither 0 nor 1.
+    pub fn warm_start(&mut self, state: &[f64]) -> bool {
+        let Some((&flag, weights)) = state.split_last() else {
+            return false;
+        };
+        if weights.len() != self.n
+            || !(flag == 0.0 || flag == 1.0)
+            || weights.iter().any(|w| !w.is_finite())
+        {
+            return false;
+        }
+        if flag == 1.0 {
+            self.adapting = true;
+            self.theta[..self.n].copy_from_slice(weights);
+        } else {
+            self.switch_off_adaptation();
+        }
+        true
+    }
+
     /// Whether `Θ` adapts.
     #[must_use]
     pub fn is_adapting(&self) -> bool {

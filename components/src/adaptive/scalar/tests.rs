@@ -304,3 +304,35 @@ fn switched_off_the_command_is_the_nominal_law_and_the_weights_stay_zero() {
         on.weights()
     );
 }
+
+#[test]
+fn a_warm_start_takes_up_the_weights_and_whether_it_adapts() {
+    let mut a = ScalarController::new(&study()).unwrap();
+    for i in 0..300 {
+        let t = i as f64 * 0.01;
+        let _ = a.step(t, 0.01, (t * 2.0).sin());
+    }
+    let mut state = [0.0; 8];
+    let n = a.save_state(&mut state).expect("fits");
+    assert_eq!(n, 3);
+    assert_eq!(state[2], 1.0, "adapting");
+    let mut b = ScalarController::new(&study()).unwrap();
+    assert!(b.warm_start(&state[..n]));
+    assert_eq!(b.weights(), a.weights());
+    assert!(a.weights().iter().any(|w| *w != 0.0));
+    // Refused, nothing changed: wrong length, a NaN, a flag neither 0 nor 1.
+    for bad in [&state[..2], &[f64::NAN, 0.0, 1.0][..], &[0.1, 0.2, 0.5][..]] {
+        let mut c = ScalarController::new(&study()).unwrap();
+        assert!(!c.warm_start(bad), "{bad:?}");
+        assert_eq!(c.weights(), &[0.0, 0.0]);
+        assert!(c.is_adapting());
+    }
+    // The state of a controller on its backup law: the successor does not adapt either.
+    a.switch_off_adaptation();
+    let n = a.save_state(&mut state).expect("fits");
+    let mut d = ScalarController::new(&study()).unwrap();
+    assert!(d.warm_start(&state[..n]));
+    assert!(!d.is_adapting());
+    assert_eq!(d.weights(), &[0.0, 0.0]);
+    assert_eq!(a.save_state(&mut [0.0; 2]), None);
+}
