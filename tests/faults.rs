@@ -4,6 +4,7 @@
 mod common;
 
 use aeroloop_runtime::log::Summary;
+use aeroloop_schemas::NodeRole;
 use common::*;
 use std::path::PathBuf;
 
@@ -43,6 +44,15 @@ fn failed_with_readable_log(
         ticks.contains(&s.ticks),
         "ticks logged {} not in {ticks:?}",
         s.ticks
+    );
+    // The log says why it ends: the launcher's verdict, its last record.
+    let role = NodeRole::from_name(node).expect("a role");
+    assert_eq!(
+        last_record_verdict(log),
+        (
+            f64::from(role as u16),
+            format!("group stopped: {node} failed ({how})")
+        )
     );
 }
 
@@ -210,6 +220,10 @@ fn interrupted_launcher_stops_and_cleans_the_group() {
     );
     let s = Summary::from_path(&log).expect("log readable after an interrupt");
     assert!(s.ticks > 0 && s.ticks < 60_001);
+    assert_eq!(
+        last_record_verdict(&log),
+        (-1.0, "group stopped: interrupted".to_string())
+    );
     assert_clean(&guard.run);
 }
 

@@ -215,9 +215,21 @@ fn a_node_that_fails_again_at_once_spends_its_budget_and_the_group_stops_with_it
     );
     assert!(said.contains("node controller failed"), "{said}");
     assert_clean(&guard.run);
-    // What was flown before is in the log.
+    // What was flown before is in the log, and the log says why it ends.
     let s = Summary::from_path(&log).expect("summary");
     assert!(s.ticks > 900, "{} ticks logged", s.ticks);
+    assert_eq!(
+        last_record_verdict(&log),
+        (
+            NodeRole::Controller as u16 as f64,
+            "group stopped: controller failed (exit code 1)".to_string()
+        )
+    );
+    assert!(
+        s.faults.last().is_some_and(|f| f.name == "group_stopped"),
+        "{:?}",
+        s.faults.last()
+    );
 }
 
 #[test]
@@ -368,10 +380,17 @@ fn a_hung_scheduler_is_declared_failed_by_the_launcher_and_blamed_not_a_node() {
         "no node's watchdog fired: {said}"
     );
     assert_clean(&guard.run);
-    // The log up to the stall is whole: every frame ticked before it is there, the tail clean.
+    // The log up to the stall is whole: every frame ticked before it is there, the tail clean;
+    // its last record is the launcher's verdict, naming the scheduler.
     let s = Summary::from_path(&log).expect("summary");
     assert!(s.ticks > 200, "{} ticks", s.ticks);
     assert!(s.damaged.is_empty(), "{:?}", s.damaged);
+    let (blamed, cause) = last_record_verdict(&log);
+    assert_eq!(blamed, NodeRole::Scheduler as u16 as f64);
+    assert!(
+        cause.starts_with("group stopped: scheduler declared failed, no tick for "),
+        "{cause}"
+    );
     eprintln!(
         "hung scheduler: the group was down {:.0} ms after SIGSTOP",
         down.as_secs_f64() * 1e3

@@ -787,6 +787,10 @@ pub mod event_code {
     /// (0: the first start), the text names the node. Said once per incarnation, before the
     /// liveness thresholds would; what follows (a restart, the group stopped) is the launcher's.
     pub const NODE_GONE: u32 = 28;
+    /// From the logger, the log's last record: the launcher stopped the group, and why — the
+    /// node it blamed and how it ended (`plant failed (killed by signal 9)`), the scheduler it
+    /// declared failed, or an interrupt. `value` is the blamed node's role id (−1: none).
+    pub const GROUP_STOPPED: u32 = 29;
 }
 
 /// Capacity of an event's text (room for an injected fault's request, `hard_over=max

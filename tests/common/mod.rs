@@ -444,6 +444,27 @@ pub fn link_of(
         .collect()
 }
 
+/// The log's last record (its wall-clock stamp aside), which must be the logger's
+/// `group_stopped` event: (blamed role id, cause).
+pub fn last_record_verdict(log: &Path) -> (f64, String) {
+    let mut reader = LogReader::open(log).expect("log");
+    let last = reader
+        .records()
+        .map(|r| r.expect("record").record)
+        .filter(|r| !matches!(r, Record::WallClock(_)))
+        .last()
+        .expect("records");
+    match last {
+        Record::Event(e)
+            if e.code == aeroloop_schemas::event_code::GROUP_STOPPED
+                && e.header.source == NodeRole::Logger as u16 =>
+        {
+            (e.value, e.text().to_string())
+        }
+        other => panic!("the last record is not the verdict: {other:?}"),
+    }
+}
+
 /// The events of `code` from `source`: (frame, value, text).
 pub fn events_of(log: &Path, source: NodeRole, code: u32) -> Vec<(u64, f64, String)> {
     let mut reader = LogReader::open(log).expect("log");

@@ -358,6 +358,7 @@ fn event_name(code: u32) -> String {
         event_code::RAW_MEASUREMENTS => "raw_measurements".into(),
         event_code::PART_FAULT => "part_fault".into(),
         event_code::NODE_GONE => "node_gone".into(),
+        event_code::GROUP_STOPPED => "group_stopped".into(),
         other => format!("code {other}"),
     }
 }

@@ -92,6 +92,21 @@ pub const INCARNATION_ENV: &str = "AEROLOOP_INCARNATION";
 /// which the successor's core warm-starts from ([`read_warm_state`]).
 pub const WARM_STATE_ENV: &str = "AEROLOOP_WARM_STATE";
 
+/// The environment variable the launcher sets on every member: the file it writes the cause to
+/// when it stops the group (the blamed role's name, or `-`, on the first line; the cause on the
+/// second), which the logger, stopping, says as the log's last record
+/// ([`aeroloop_schemas::event_code::GROUP_STOPPED`]).
+pub const VERDICT_ENV: &str = "AEROLOOP_VERDICT";
+
+/// The launcher's verdict ([`VERDICT_ENV`]): the blamed role (if any) and the cause; `None`
+/// when it wrote none (the group was not stopped by it, or the file cannot be read).
+#[must_use]
+pub fn read_verdict() -> Option<(Option<NodeRole>, String)> {
+    let text = std::fs::read_to_string(std::env::var_os(VERDICT_ENV)?).ok()?;
+    let (role, cause) = text.split_once('\n')?;
+    Some((NodeRole::from_name(role), cause.trim_end().to_string()))
+}
+
 /// Why a warm state cannot be read.
 #[derive(Debug, thiserror::Error)]
 pub enum WarmStateError {

@@ -22,7 +22,7 @@
 //! Each child is reaped with `wait4`, which gives what the kernel counted for it — peak resident
 //! set size, context switches (wake-ups), CPU time — and each writes its steady-state allocation
 //! count to a file the launcher names ([`super::memory`]); both go into its [`NodeReport`].
-use super::common::{INCARNATION_ENV, WARM_STATE_ENV};
+use super::common::{INCARNATION_ENV, VERDICT_ENV, WARM_STATE_ENV};
 use super::memory::{ProcessMemory, REPORT_ENV};
 use super::signals;
 use crate::scenario::RestartPolicy;
@@ -486,6 +486,8 @@ pub fn launch(
     let reports = std::env::temp_dir().join(format!("aeroloop-{}-memory", run.as_str()));
     let report_of = |role: NodeRole| reports.join(format!("{}.json", role.name()));
     let state_of = |role: NodeRole| reports.join(format!("{}.state", role.name()));
+    // Why the launcher stopped the group, for the logger to end the log with.
+    let verdict_file = reports.join("verdict");
     if std::fs::create_dir_all(&reports).is_err() {
         eprintln!(
             "aeroloop: warning: cannot create {}: the nodes' allocations will not be reported",
@@ -499,6 +501,7 @@ pub fn launch(
     } in nodes
     {
         command.env(REPORT_ENV, report_of(role));
+        command.env(VERDICT_ENV, &verdict_file);
         arm_death_signal(&mut command);
         let state = kept_state(watcher.as_ref(), role, restart.is_some());
         match command.spawn() {
@@ -531,6 +534,10 @@ pub fn launch(
     let mut last_frame_seen = None;
     let mut ticking = TickWatch::default();
     let mut cleaned_dead = Instant::now();
+    // The scheduler declared failed by the launcher: for how many frames it issued no tick.
+    let mut scheduler_silent: Option<u64> = None;
+    // The verdict written last (rewritten while the group stops if the blame moves on).
+    let mut verdict_written: Option<String> = None;
     loop {
         // Looked at before the children: a Ctrl-C reaches the whole process group, and a node that
         // exits on it must not be blamed as the group's first failure.
@@ -616,6 +623,7 @@ pub fn launch(
                         "aeroloop: the scheduler issued no tick for {missed} frames (liveness_fatal_frames = {}): declared failed and stopped",
                         watch.fatal_frames.unwrap_or(0)
                     );
+                    scheduler_silent = Some(missed);
                     // SAFETY: kill(2) on our own, not yet reaped child: the pid cannot be reused.
                     unsafe {
                         libc::kill(s.child.id() as libc::pid_t, libc::SIGKILL);
@@ -635,6 +643,19 @@ pub fn launch(
         let first_failure = blame.blamed();
         if stop_at.is_none() && (first_failure.is_some() || interrupted) {
             stop_at = Some(Instant::now());
+        }
+        if stop_at.is_some() && spawn_error.is_none() {
+            let verdict = verdict(first_failure, &slots, scheduler_silent, interrupted);
+            if verdict_written.as_ref() != Some(&verdict) {
+                // Before the SIGTERM below: the logger reads it as it stops.
+                if let Err(e) = std::fs::write(&verdict_file, &verdict) {
+                    eprintln!(
+                        "aeroloop: warning: cannot write {}: {e}",
+                        verdict_file.display()
+                    );
+                }
+                verdict_written = Some(verdict);
+            }
         }
         if let Some(at) = stop_at {
             let signal = if at.elapsed() < STOP_GRACE {
@@ -700,6 +721,33 @@ pub fn launch(
         wall: started.elapsed(),
         cleanup,
     })
+}
+
+/// Why the launcher stops the group, as [`VERDICT_ENV`]'s file holds it: the blamed role's name
+/// (or `-`) on the first line, the cause on the second.
+fn verdict(
+    blamed: Option<NodeRole>,
+    slots: &[Slot],
+    scheduler_silent: Option<u64>,
+    interrupted: bool,
+) -> String {
+    let exit_of = |role| {
+        slots
+            .iter()
+            .find(|s| s.role == role)
+            .and_then(|s| s.exit.as_ref())
+    };
+    match (blamed, scheduler_silent) {
+        (Some(NodeRole::Scheduler), Some(frames)) => format!(
+            "scheduler\ngroup stopped: scheduler declared failed, no tick for {frames} frames"
+        ),
+        (Some(role), _) => match exit_of(role) {
+            Some(exit) => format!("{role}\ngroup stopped: {role} failed ({exit})"),
+            None => format!("{role}\ngroup stopped: {role} failed"),
+        },
+        (None, _) if interrupted => "-\ngroup stopped: interrupted".to_string(),
+        (None, _) => "-\ngroup stopped".to_string(),
+    }
 }
 
 /// Spawns the successor of `slot`'s failed process (which ended with `exit`, seen at `seen`;

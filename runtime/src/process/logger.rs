@@ -8,7 +8,10 @@
 //! writes every complete frame, flushes them to the OS, and only then reports the newest one done
 //! and rings the scheduler — so a frame acknowledged to the scheduler survives a SIGKILL of the
 //! logger. Whenever it stops — at the end, on SIGTERM from the launcher, on an error — it writes
-//! every complete frame it holds and flushes, so a failed run leaves a readable log of them.
+//! every complete frame it holds and flushes, so a failed run leaves a readable log of them;
+//! stopped by the launcher, it ends the log with the launcher's verdict — the node blamed and how
+//! it ended — as its last record ([`event_code::GROUP_STOPPED`], filed under the last frame
+//! written), so the log itself says why the run stopped.
 //!
 //! A logger restarted in real time (`[nodes.logger] on_failure = "restart"`) writes a new segment
 //! of the same log ([`segment_path`]) from the first tick it receives, and says
@@ -22,7 +25,7 @@
 use super::clock::monotonic_ns;
 use super::common::{
     alarm, busy_for_us, inject_faults, log_window_frames, members, patience, raise_profile,
-    send_heartbeat, start, wait, NodeContext, NodeError,
+    read_verdict, send_heartbeat, start, wait, NodeContext, NodeError,
 };
 use crate::log::{segment_path, FrameLog, FrameWindow, LogError, LogWriter, Logged};
 use crate::node::HeartbeatSource;
@@ -323,6 +326,32 @@ impl Logger<'_> {
         Ok(())
     }
 
+    /// The launcher's verdict, when it stopped the group: one event record of the logger's,
+    /// filed under the last frame written (frame 0 if none; after that frame's own records, so the log stays in
+    /// canonical order), written and flushed. Best effort: a log that cannot take it keeps what
+    /// it has, and the launcher says the same on its own output.
+    fn say_verdict(&mut self) {
+        let Some((blamed, cause)) = read_verdict() else {
+            return;
+        };
+        // Frame 0 when none was written (a node that failed at start-up).
+        let last = self.window.next().saturating_sub(1);
+        let t = self.ctx.topology.time_ns(last);
+        let e = Event::new(
+            severity::ERROR,
+            event_code::GROUP_STOPPED,
+            blamed.map_or(-1.0, |r| f64::from(r as u16)),
+            &cause,
+        );
+        let e = self.beats.event(NodeRole::Logger, e, last, t);
+        self.enc.clear();
+        self.enc.push_sample(&e, monotonic_ns());
+        if self.writer.append(self.enc.bytes()).is_err() || self.writer.flush().is_err() {
+            eprintln!("aeroloop logger: the launcher's verdict could not be logged: {cause}");
+        }
+        self.enc.clear();
+    }
+
     /// Warns of samples the window could not file (none in a healthy lockstep run).
     fn warn_lost(&self) {
         let lost: Vec<String> = self
@@ -437,6 +466,7 @@ pub fn run_logger(ctx: &NodeContext, path: &Path, header: &LogHeader) -> Result<
                         }
                     }
                     logger.report(&ports)?;
+                    logger.say_verdict();
                 }
                 return Err(e);
             }
