@@ -375,6 +375,7 @@ fn load_and_build(
 ) -> anyhow::Result<aeroloop_runtime::scenario::Loaded<scenario::Scenario>> {
     let loaded = scenario::load(path)?;
     crate::wiring::all_cores(&loaded.value)
+        .and_then(|_| crate::wiring::slower_cores(&loaded.value))
         .map_err(|e| anyhow::anyhow!("{}: the blocks cannot be built: {e:#}", path.display()))?;
     let denied = profile::probe(&loaded.value.profiles());
     if !denied.is_empty() {

@@ -269,7 +269,11 @@ pub fn node(loaded: &Loaded<Scenario>, opts: &NodeOptions) -> anyhow::Result<()>
             let mode = s.mode(opts.realtime).name();
             logger::run_logger(&ctx, path, &log_header(loaded, &opts.run_id, mode))?;
         }
-        role => shell::run_core_node(&ctx, wiring::core_for(role, s)?)?,
+        role => shell::run_core_node(
+            &ctx,
+            wiring::core_for(role, s)?,
+            wiring::slower_core_for(role, s)?,
+        )?,
     }
     // Only a node that finished its run reports: the launcher then reads the file.
     ProcessMemory::now().write_if_asked()?;

@@ -616,6 +616,24 @@ impl Scenario {
         s
     }
 
+    /// The scenario as `role` runs once moved to its slower rate group (`[nodes.<role>] on_late
+    /// = "slower_rate"`: its `slower_rate_divider`, the inner loop designed at that period);
+    /// `None` when it has none.
+    #[must_use]
+    pub fn slowed(&self, role: NodeRole) -> Option<Scenario> {
+        let node = self.nodes.get(role);
+        let divider = node
+            .slower_rate_divider
+            .filter(|_| node.on_late == LateResponse::SlowerRate)?;
+        let mut s = self.clone();
+        s.nodes.get_mut(role).rate_divider = divider;
+        let period = s.period_s(NodeRole::Controller);
+        if let (NodeRole::Controller, ControllerConfig::InnerLoop(c)) = (role, &mut s.controller) {
+            c.inner_loop.period_s = period;
+        }
+        Some(s)
+    }
+
     /// The period of `role`'s rate group, s.
     #[must_use]
     pub fn period_s(&self, role: NodeRole) -> f64 {
@@ -695,6 +713,12 @@ impl Scenario {
                 t = t.with_rate_schedule(role, node.rate_changes(self.scheduler.base_rate_hz))?;
             }
             t = t.with_input_timeout(role, node.input_timeout_s.map(|s| (s * 1e9).round() as u64));
+            if let Some(d) = node
+                .slower_rate_divider
+                .filter(|_| node.on_late == LateResponse::SlowerRate)
+            {
+                t = t.with_slower_rate(role, d)?;
+            }
         }
         if raw {
             t = t.with_raw_stand_in(NodeRole::Controller)?;
@@ -773,6 +797,7 @@ impl Scenario {
             };
             t.overrun[i] = n.overrun;
             t.liveness_warn[i] = n.liveness_warn_frames;
+            t.overrun_warn[i] = n.overrun_warn_frames;
             t.liveness_fatal[i] = n.liveness_fatal_frames;
         }
         t

@@ -10,6 +10,11 @@
 //! [`RATE_CHANGED`](aeroloop_schemas::event_code::RATE_CHANGED) with the new period. Cores whose
 //! law integrates with the frame's `dt` (the plant, the estimator, the scalar MRAC/OCM family,
 //! the first-order actuator) keep one core: the frame time already carries the new `dt`.
+//!
+//! A node the scheduler may move to a slower rate group at run time (`on_late =
+//! "slower_rate"`) gets a second core, built here too for that group's period
+//! ([`slower_core_for`]); its runner hands it the frames after the move, warm from the state of
+//! the core before it where that core keeps one ([`StepCore::save_state`]).
 use crate::scenario::{ActuatorConfig, ControllerConfig, PlantConfig, Scenario};
 use aeroloop_components::{
     ActuatorNode, AntiWindupNode, ControllerNode, EstimatorNode, F16PlantNode, InnerLoopNode,
@@ -145,4 +150,31 @@ pub const CORE_ROLES: [NodeRole; 4] = [
 /// Every step core of the scenario, in data-flow order.
 pub fn all_cores(s: &Scenario) -> anyhow::Result<Vec<Box<dyn StepCore>>> {
     CORE_ROLES.iter().map(|r| core_for(*r, s)).collect()
+}
+
+/// The core `role` flies once the scheduler moved it to its slower rate group (`[nodes.<role>]
+/// on_late = "slower_rate"`), built for that group's period; `None` when it has none.
+///
+/// # Errors
+/// The core cannot be built for the slower period (named by `slower_rate_divider`).
+pub fn slower_core_for(role: NodeRole, s: &Scenario) -> anyhow::Result<Option<Box<dyn StepCore>>> {
+    let Some(at) = s.slowed(role) else {
+        return Ok(None);
+    };
+    let period = at.period_s(role);
+    single_core(role, &at).map(Some).map_err(|e| {
+        anyhow::anyhow!(
+            "nodes.{role}.slower_rate_divider: the {role} cannot be built for its slower period of {period} s: {e:#}"
+        )
+    })
+}
+
+/// Every slower rate group's core of the scenario ([`slower_core_for`]), to check they can be
+/// built before anything starts.
+pub fn slower_cores(s: &Scenario) -> anyhow::Result<Vec<Box<dyn StepCore>>> {
+    let mut cores = Vec::new();
+    for role in CORE_ROLES {
+        cores.extend(slower_core_for(role, s)?);
+    }
+    Ok(cores)
 }

@@ -683,6 +683,40 @@ fn a_restart_that_cannot_be_or_a_budget_that_is_not_one() {
             "needs liveness_warn_frames",
         ),
         (
+            "slower-plant",
+            format!(
+                "{realtime}\n[nodes.plant]\noverrun_warn_frames = 3\non_late = \"slower_rate\"\nslower_rate_divider = 2\n"
+            ),
+            "on_late",
+            "nodes.plant.on_late",
+            "is for the estimator and the controller only",
+        ),
+        (
+            "slower-not-slower",
+            with(
+                &realtime,
+                "nodes.controller",
+                "overrun_warn_frames = 3\non_late = \"slower_rate\"\nslower_rate_divider = 10",
+            ),
+            "on_late",
+            "nodes.controller.on_late",
+            "needs slower_rate_divider, larger than rate_divider",
+        ),
+        (
+            "slower-divider-alone",
+            with(&realtime, "nodes.controller", "slower_rate_divider = 20"),
+            "slower_rate_divider",
+            "nodes.controller.slower_rate_divider",
+            "is for on_late = \"slower_rate\"",
+        ),
+        (
+            "overrun-warn-too-many",
+            with(&realtime, "nodes.controller", "overrun_warn_frames = 33"),
+            "overrun_warn_frames",
+            "nodes.controller.overrun_warn_frames",
+            "must be at most 32 frames, got 33",
+        ),
+        (
             "late-lockstep",
             with(
                 &ocm(),

@@ -1296,3 +1296,175 @@ sensors = [
         runaway.last().expect("frames").1[2]
     );
 }
+
+/// scalar-ocm in real time for `seconds`, the controller (every 10 ms) warned of when it overran
+/// 3 of its last 6 frames, with `on_late`.
+fn overrun_watched(seconds: f64, on_late: &str) -> String {
+    let scenario = realtime_with_command_timeout(seconds).replace(
+        "rate_divider = 10         # 100 Hz control frame\n",
+        &format!(
+            "rate_divider = 10         # 100 Hz control frame\noverrun_warn_frames = 3\n{on_late}"
+        ),
+    );
+    assert!(scenario.contains("overrun_warn_frames = 3"));
+    scenario
+}
+
+/// The controller's frame reports: (frame done, overruns so far, frames skipped so far).
+fn controller_reports(log: &Path) -> Vec<(u64, u64, u64)> {
+    let mut reader = aeroloop_runtime::log::LogReader::open(log).expect("log");
+    let mut out = Vec::new();
+    for r in reader.records() {
+        if let aeroloop_schemas::record::Record::Heartbeat(hb) = r.expect("record").record {
+            if hb.header.source == NodeRole::Controller as u16 && hb.frame_done != u64::MAX {
+                out.push((hb.frame_done, hb.overruns, hb.frames_skipped));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn a_controller_that_keeps_overrunning_is_moved_to_a_slower_rate_group_and_keeps_up() {
+    // Real time, 1 kHz, the controller every 10 ms. `aeroloop inject RUN controller slow:15ms`
+    // makes each of its steps 15 ms long to the end of the run: each ends past its deadline (an
+    // overrun) and the frame due meanwhile is skipped. With `on_late = "slower_rate"` and
+    // `slower_rate_divider = 20` the scheduler moves it to a 20 ms rate group from its next frame
+    // on — every tick from then says so, every process takes it up — and its core for that
+    // period goes on warm: it steps every frame of its group (none skipped), and its consumers
+    // expect its commands every 20 ms. Each step still ends past its deadline — the base frame's,
+    // which a 15 ms step cannot meet at any rate — so the move is latched and there is no
+    // `node_back`. The same slowing with a warning only leaves it skipping every other frame to
+    // the end: the measure of what the move buys.
+    let dir = scratch("slower-rate");
+    let slower = overrun_watched(4.0, "on_late = \"slower_rate\"\nslower_rate_divider = 20\n");
+    let warned = overrun_watched(4.0, "");
+    let mut runs = Vec::new();
+    for (tag, scenario) in [("slwr", &slower), ("slww", &warned)] {
+        let path = write(&dir, &format!("{tag}.toml"), scenario);
+        let guard = RunGuard::realtime(tag);
+        let log = dir.join(format!("{tag}.alog"));
+        let child = spawn_ticking(&path, &guard.run, &log, 300_000);
+        let said = inject_ok(&guard.run, "controller", "slow:15ms");
+        let slow_at = number_after(&said, "recorded in the log at frame");
+        let out = child.wait_with_output().expect("launcher exits");
+        assert!(out.status.success(), "{tag}: {}", text(&out));
+        assert_clean(&guard.run);
+        runs.push((log, slow_at));
+    }
+    let (log, slow_at) = &runs[0];
+    let late = events_of(log, NodeRole::Scheduler, event_code::NODE_LATE);
+    let degraded = events_of(log, NodeRole::Scheduler, event_code::NODE_DEGRADED);
+    assert!(
+        events_of(log, NodeRole::Scheduler, event_code::NODE_DECLARED_FAILED).is_empty(),
+        "never declared failed"
+    );
+    assert_eq!(degraded.len(), 1, "once, latched: {degraded:?}");
+    let (degraded_at, overran, what) = &degraded[0];
+    let from: u64 = what
+        .strip_prefix("controller: slower group, every 20 frames from ")
+        .and_then(|f| f.parse().ok())
+        .unwrap_or_else(|| panic!("{what:?}"));
+    // Warned of, for its overruns, and moved at the same frame, after the slowing began; the
+    // move takes effect at its next frame of the old group.
+    assert!(*overran >= 3.0, "{overran}");
+    assert!(
+        late.iter()
+            .any(|(k, _, t)| k == degraded_at && t.starts_with("controller: overran ")),
+        "{late:?}"
+    );
+    assert!(degraded_at > slow_at && from > *degraded_at && from - degraded_at <= 10);
+    assert!(from.is_multiple_of(10), "a frame of its 10-frame group");
+    // Every tick from the move's frame on carries it; none before the decision.
+    for (k, t) in ticks_of(log) {
+        let carried = t.slowed_from[NodeRole::Controller as usize];
+        if k > *degraded_at {
+            assert_eq!(carried, from, "tick {k}");
+        } else if k < *degraded_at {
+            assert_eq!(carried, 0, "tick {k}");
+        }
+    }
+    // The controller's steps from the move on are on the 20-frame grid, and after a settling
+    // second it steps every one of them; its core went on warm, at 20 ms.
+    let rate = events_of(log, NodeRole::Controller, event_code::RATE_CHANGED);
+    assert_eq!(
+        rate,
+        [(
+            from + 20,
+            0.02,
+            "rate group changed: slower, warm".to_string()
+        )]
+    );
+    let tel = telemetry(log);
+    let after: Vec<u64> = tel
+        .iter()
+        .map(|(k, ..)| *k)
+        .filter(|k| *k >= from && *k < 4000)
+        .collect();
+    assert!(
+        after.iter().all(|k| (k - from).is_multiple_of(20)),
+        "{after:?}"
+    );
+    let settled: Vec<u64> = after
+        .iter()
+        .copied()
+        .filter(|k| *k >= from + 1000)
+        .collect();
+    let grid = (4000 - (from + 1000)).div_ceil(20);
+    assert!(
+        settled.len() as u64 + 2 >= grid,
+        "{} of {grid} slower frames stepped",
+        settled.len()
+    );
+    // Warm: the weights went on across the move (within one update of those before it).
+    let before = tel
+        .iter()
+        .rfind(|(k, ..)| *k < from + 20)
+        .expect("a step before");
+    let first = tel
+        .iter()
+        .find(|(k, ..)| *k >= from + 20)
+        .expect("a step after");
+    let one_update = tel
+        .windows(2)
+        .filter(|w| w[1].0 < from)
+        .map(|w| (w[1].1 - w[0].1).abs())
+        .fold(0.0_f64, f64::max);
+    assert!(
+        (first.1 - before.1).abs() <= 2.0 * one_update + 1e-12 && first.2,
+        "‖Θ‖ {} → {} (one update ≤ {one_update})",
+        before.1,
+        first.1
+    );
+    // It keeps up: the frames skipped (and the overruns) of its last two seconds, moved and
+    // merely warned of.
+    let counted_over = |log: &Path, a: u64, b: u64| {
+        let r = controller_reports(log);
+        let at = |k: u64| {
+            r.iter()
+                .rfind(|(f, ..)| *f <= k)
+                .map_or((0, 0), |(_, o, s)| (*o, *s))
+        };
+        let ((o0, s0), (o1, s1)) = (at(a), at(b));
+        (o1 - o0, s1 - s0)
+    };
+    let (moved_overruns, moved_skipped) = counted_over(log, 2000, 4000);
+    let (warned_log, _) = &runs[1];
+    let (kept_overruns, kept_skipped) = counted_over(warned_log, 2000, 4000);
+    assert!(
+        moved_skipped <= 2,
+        "{moved_skipped} frames skipped after the move"
+    );
+    assert!(
+        kept_skipped >= 50,
+        "{kept_skipped} frames skipped without it"
+    );
+    assert!(positions(log).iter().all(|(_, u)| u.is_finite()));
+    eprintln!(
+        "controller slowed to 15 ms steps at frame {slow_at}: warned of and moved at {degraded_at} \
+         (+{}), every 20 frames from {from}; over frames 2000..4000 moved: {moved_skipped} frames \
+         skipped, {moved_overruns} overruns; warned of only: {kept_skipped} skipped, \
+         {kept_overruns} overruns",
+        degraded_at - slow_at
+    );
+}

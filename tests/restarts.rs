@@ -83,10 +83,11 @@ fn a_killed_controller_is_restarted_on_its_backup_law_after_the_actuator_held_an
     );
     assert!(positions(&log).iter().all(|(_, u)| u.is_finite()));
 
-    // The log accounts for it: the restart and the backup law among the faults and responses,
-    // the command stream's break explained.
+    // The log accounts for it: the restart and the backup law among the faults and responses
+    // counted (the summary's list of them keeps the first and the newest only: a loaded machine's
+    // held inputs can crowd the middle out), the command stream's break explained.
     let s = Summary::from_path(&log).expect("summary");
-    let names: Vec<&str> = s.faults.iter().map(|f| f.name.as_str()).collect();
+    let names: Vec<&str> = s.events.iter().map(|e| e.name.as_str()).collect();
     for name in [
         "safe_state",
         "node_restarted",

@@ -22,9 +22,9 @@ use serde::{Deserialize, Serialize};
 pub const MAGIC: [u8; 8] = *b"AEROLOG\0";
 /// Version of this file format. 5: heartbeats carry their sender's incarnation; 6: ticks carry
 /// the corruption injected into each node; 7: ticks carry the sensor and surface faults injected
-/// from outside, an event's text holds 64 bytes (an older log is refused by version rather than
-/// misread).
-pub const FORMAT_VERSION: u32 = 7;
+/// from outside, an event's text holds 64 bytes; 8: ticks carry the frame each node was moved
+/// to its slower rate group from (an older log is refused by version rather than misread).
+pub const FORMAT_VERSION: u32 = 8;
 /// Record kind of a [`WallClockStamp`].
 pub const WALL_CLOCK_KIND: u16 = 0x100;
 /// Bytes of a record's frame before the payload.
@@ -459,7 +459,7 @@ pub fn schema_descriptions() -> Vec<SchemaDescription> {
     let h = "header{schema_id,schema_version,source,flags,frame,seq,sample_time_ns,publish_ns}";
     vec![
         d::<Tick>(&format!(
-            "{h}, dt_ns, run_mask, tick_flags, link_count, due_ns, skipped, links[{{topic,consumer,status,link_flags,frame,delay_ticks}}]"
+            "{h}, dt_ns, run_mask, tick_flags, link_count, corrupt, due_ns, skipped, slow_us[6], backup_law, part_faults[8]{{kind,index,value}}, slowed_from[6], links[{{topic,consumer,status,link_flags,frame,delay_ticks}}]"
         )),
         d::<Sensors>(&format!("{h}, len, y[16]")),
         d::<Estimate>(&format!(

@@ -288,11 +288,17 @@ pub struct Tick {
     /// The sensor and surface faults injected from outside in force this tick, in the order
     /// they were injected; empty slots (`kind` 0) after the used ones.
     pub part_faults: [PartFault; MAX_PART_FAULTS],
+    /// Per role (by role id): the frame from which the scheduler moved the node to its slower
+    /// rate group (it was late, `[nodes.<role>] on_late = "slower_rate"`), 0 while it has not;
+    /// every process takes it up from the first tick that says so, so that all agree on who
+    /// runs when from that frame on.
+    #[serde(with = "crate::trimmed")]
+    pub slowed_from: [u64; NODE_ROLES.len()],
     /// The link table.
     #[serde(with = "crate::trimmed")]
     pub links: [LinkRelease; MAX_LINKS],
 }
-sample!(Tick, Topic::Tick, 5);
+sample!(Tick, Topic::Tick, 6);
 
 impl Tick {
     /// Whether `role` runs this tick.

@@ -270,7 +270,8 @@ fn row(out: &mut String, record: &Record, w: Widths, wall: Option<Option<&WallCl
                 let _ = write!(out, "{}", l.delay_ticks);
             }
             // The scheduler's orders to the nodes' shells, `role:what` separated by spaces:
-            // an injected corruption or slowing, a degrade to the backup law.
+            // an injected corruption or slowing, a degrade to the backup law or to a slower
+            // rate group (the frame it runs there from).
             out.push(',');
             let mut first = true;
             let mut order = |out: &mut String, role: NodeRole, what: &str| {
@@ -293,6 +294,10 @@ fn row(out: &mut String, record: &Record, w: Widths, wall: Option<Option<&WallCl
                 }
                 if t.backup_law & role.bit() != 0 {
                     order(out, role, "backup_law");
+                }
+                let from = t.slowed_from[role as usize];
+                if from > 0 {
+                    order(out, role, &format!("slower_from={from}"));
                 }
             }
             // A sensor's or surface's fault, by its index (`plant:sensor2:bias=0.02`).

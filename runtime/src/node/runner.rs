@@ -7,7 +7,7 @@ use crate::time::{Link, Topology};
 use aeroloop_schemas::{
     event_code, flags, health, link_status, severity, CoreState, DataSample, Event, EventText,
     Heartbeat, Latest, LinkRelease, NodeRole, Sample, StepCore, Tick, Topic, Visit, VisitMut,
-    HOP_TOPICS, MAX_LINKS, NO_RELEASE,
+    HOP_TOPICS, MAX_CORE_STATE, MAX_LINKS, NO_RELEASE,
 };
 use aeroloop_schemas::{Estimate, Inputs, Outputs};
 use core::convert::Infallible;
@@ -147,6 +147,12 @@ pub struct NodeRunner {
     restart_event: Option<u32>,
     /// A restarted node: whether its core took up its predecessor's state.
     warm: WarmStart,
+    /// The core for the node's slower rate group (`on_late = "slower_rate"`), until the node
+    /// is moved there.
+    slower: Option<Box<dyn StepCore>>,
+    /// Moved to the slower rate group since the last step: its period (s) and whether the
+    /// core went on warm, said with the step's events.
+    rate_event: Option<(f64, bool)>,
     /// The core took to its backup law since the last step: why, said with the next step's
     /// events.
     backup_event: Option<&'static str>,
@@ -214,12 +220,44 @@ impl NodeRunner {
             stale_since: [None; Topic::ALL.len()],
             restart_event: None,
             warm: WarmStart::Cold,
+            slower: None,
+            rate_event: None,
             backup_event: None,
             on_backup_law: false,
             stand_in: Inputs::default(),
             on_raw: false,
             incarnation: 0,
         }
+    }
+
+    /// `self` with the core of the node's slower rate group (`on_late = "slower_rate"`), built
+    /// for that group's period: it steps the node's frames after the one the scheduler moved it
+    /// from ([`Topology::slowed_from`]; that frame is still its old group's, one old period after
+    /// the last), warm-started from the state of the core before it where that core keeps one.
+    #[must_use]
+    pub fn with_slower(mut self, core: Box<dyn StepCore>) -> Self {
+        self.slower = Some(core);
+        self
+    }
+
+    /// Hands the frames from now on to the slower group's core: what the core before it has
+    /// learned is taken up ([`StepCore::save_state`], [`StepCore::warm_start`]), a backup law
+    /// it flew is flown on; said with this step's events.
+    fn move_to_slower(&mut self, topology: &Topology, k: u64) {
+        let Some(mut next) = self.slower.take() else {
+            return;
+        };
+        let mut state = [0.0; MAX_CORE_STATE];
+        let warm = self
+            .core
+            .save_state(&mut state)
+            .is_some_and(|n| next.warm_start(&state[..n]));
+        if self.on_backup_law {
+            next.fall_back();
+        }
+        self.core = next;
+        let period = f64::from(topology.divider_at(self.role, k)) * topology.base_dt_ns() as f64;
+        self.rate_event = Some((period * 1e-9, warm));
     }
 
     /// This node was restarted (`incarnation` times, ≥ 1) and rejoins — its core built afresh
@@ -537,6 +575,9 @@ impl NodeRunner {
         if late_topic.is_some() {
             self.counts.late_inputs += 1;
         }
+        if self.slower.is_some() && topology.slowed_from(self.role).is_some_and(|from| k > from) {
+            self.move_to_slower(topology, k);
+        }
         let time = topology.frame_time(self.role, k, self.last_step);
         let raw_age = self.raw_stand_in(topology, k);
         let out = &mut self.produced.outputs;
@@ -635,6 +676,18 @@ impl NodeRunner {
                 event_code::NODE_RESTARTED,
                 f64::from(n),
                 text.as_str(),
+            ));
+        }
+        if let Some((period, warm)) = self.rate_event.take() {
+            out.events.push(Event::new(
+                severity::WARNING,
+                event_code::RATE_CHANGED,
+                period,
+                if warm {
+                    "rate group changed: slower, warm"
+                } else {
+                    "rate group changed: slower, cold"
+                },
             ));
         }
         if let Some(why) = self.backup_event.take() {

@@ -181,6 +181,8 @@ pub struct FrameTiming {
     pub overrun: [OverrunPolicy; NODE_ROLES.len()],
     /// Per role: warn after this many of its frames missed in a row.
     pub liveness_warn: [Option<u32>; NODE_ROLES.len()],
+    /// Per role: warn after this many of its frames overrun in a row.
+    pub overrun_warn: [Option<u32>; NODE_ROLES.len()],
     /// Per role: declare it failed after this many of its frames missed in a row.
     pub liveness_fatal: [Option<u32>; NODE_ROLES.len()],
 }
@@ -196,6 +198,7 @@ impl FrameTiming {
             deadline_ns: [base_period_ns; NODE_ROLES.len()],
             overrun: [OverrunPolicy::default(); NODE_ROLES.len()],
             liveness_warn: [None; NODE_ROLES.len()],
+            overrun_warn: [None; NODE_ROLES.len()],
             liveness_fatal: [None; NODE_ROLES.len()],
         }
     }

@@ -16,7 +16,7 @@ use super::common::{
 };
 use super::signals;
 use crate::node::HeartbeatSource;
-use crate::scenario::{CatchUp, Injection, RunMode, Target};
+use crate::scenario::{CatchUp, Injection, RunMode, Target, MAX_OVERRUN_WARN_FRAMES};
 use crate::time::{Releases, Topology, STEP_ROLES};
 use crate::transport::{CommandServer, Doorbell, Publisher, Ring, Ringer, Subscriber};
 use aeroloop_schemas::{
@@ -65,7 +65,16 @@ struct Reports {
     joined: [bool; NODE_ROLES.len()],
     /// The newest incarnation heard from per role ([`Heartbeat::incarnation`]).
     incarnation: [u16; NODE_ROLES.len()],
+    /// Per role, the overruns counted by each of its last [`OVERRUN_WINDOW`] frame reports
+    /// ([`Heartbeat::overruns`], cumulative; a ring indexed by report number), and how many
+    /// frame reports it has sent.
+    overruns: [[u64; OVERRUN_WINDOW]; NODE_ROLES.len()],
+    frame_reports: [u64; NODE_ROLES.len()],
 }
+
+/// How many of a node's frame reports the scheduler keeps the overrun count of: room for the
+/// `2 · overrun_warn_frames` it looks back over.
+const OVERRUN_WINDOW: usize = 2 * MAX_OVERRUN_WARN_FRAMES as usize + 1;
 
 impl Reports {
     /// Nothing heard from anyone yet: every node starting, no frame done.
@@ -75,6 +84,8 @@ impl Reports {
             state: [health::STARTING; NODE_ROLES.len()],
             joined: [false; NODE_ROLES.len()],
             incarnation: [0; NODE_ROLES.len()],
+            overruns: [[0; OVERRUN_WINDOW]; NODE_ROLES.len()],
+            frame_reports: [0; NODE_ROLES.len()],
         }
     }
 
@@ -95,13 +106,31 @@ impl Reports {
             // A restarted node rejoins: its frames count from its first report, as at the start.
             self.incarnation[i] = hb.incarnation;
             self.done[i] = None;
+            self.frame_reports[i] = 0;
         }
         self.joined[i] = true;
         self.state[i] = hb.state;
         if hb.frame_done != u64::MAX {
             self.done[i] = Some(hb.frame_done);
+            let n = self.frame_reports[i];
+            self.overruns[i][(n % OVERRUN_WINDOW as u64) as usize] = hb.overruns;
+            self.frame_reports[i] = n + 1;
         }
         true
+    }
+
+    /// How many frames `role` overran over its last `n` frame reports (`n` < [`OVERRUN_WINDOW`];
+    /// a step's own overrun is counted by the report after it, so a node whose every step takes
+    /// longer than its period shows as an overrun in every other report, or every one).
+    fn overran_within(&self, role: NodeRole, n: u64) -> u64 {
+        let (i, seen) = (role as usize, self.frame_reports[role as usize]);
+        let count = |j: u64| self.overruns[i][(j % OVERRUN_WINDOW as u64) as usize];
+        match seen {
+            0 => 0,
+            _ if seen > n => count(seen - 1).saturating_sub(count(seen - 1 - n)),
+            // Fewer reports than the window since it (re)joined: its count from its first.
+            _ => count(seen - 1).saturating_sub(count(0)),
+        }
     }
 
     /// The step-core nodes scheduled in frame `k` that have not reported it done.
@@ -335,6 +364,9 @@ impl Scheduler<'_> {
             }
         }
         tick.backup_law = self.degraded;
+        for role in STEP_ROLES {
+            tick.slowed_from[role as usize] = self.ctx.topology.slowed_from(role).unwrap_or(0);
+        }
         tick.header.publish_ns = monotonic_ns();
         self.ticks.send(&tick)?;
         let written = self.reports.next_unlogged();
@@ -463,7 +495,8 @@ impl Scheduler<'_> {
         for role in STEP_ROLES {
             let i = role as usize;
             let (warn, fatal) = (timing.liveness_warn[i], timing.liveness_fatal[i]);
-            if warn.is_none() && fatal.is_none() {
+            let overrun_warn = timing.overrun_warn[i];
+            if warn.is_none() && fatal.is_none() && overrun_warn.is_none() {
                 continue;
             }
             // Before its first report the node is joining: frames count from its first one.
@@ -502,14 +535,29 @@ impl Scheduler<'_> {
                     frame: k,
                 });
             }
-            let is_late = warn.is_some_and(|w| missed >= u64::from(w));
+            // Late: it misses its frames (stalled), or overruns them one after another (its
+            // steps take longer than its period).
+            let look_back = overrun_warn.map_or(0, |w| 2 * u64::from(w));
+            let overran = self.reports.overran_within(role, look_back);
+            let missing = warn.is_some_and(|w| missed >= u64::from(w));
+            let is_late = missing || overrun_warn.is_some_and(|w| overran >= u64::from(w));
+            let behind = if missing { missed } else { overran };
             if is_late && !self.late[i] {
-                let e = Event::new(
-                    severity::WARNING,
-                    event_code::NODE_LATE,
-                    missed as f64,
-                    role.name(),
-                );
+                let e = if missing {
+                    Event::new(
+                        severity::WARNING,
+                        event_code::NODE_LATE,
+                        missed as f64,
+                        role.name(),
+                    )
+                } else {
+                    Event::new(
+                        severity::WARNING,
+                        event_code::NODE_LATE,
+                        overran as f64,
+                        &format!("{role}: overran {overran} of its last {look_back} frames"),
+                    )
+                };
                 self.send_event(e, k, t)?;
                 if self.ctx.degrade[i] && self.degraded & role.bit() == 0 {
                     // Degrade before isolating: its backup law from the next tick on (latched);
@@ -518,18 +566,36 @@ impl Scheduler<'_> {
                     let e = Event::new(
                         severity::WARNING,
                         event_code::NODE_DEGRADED,
-                        missed as f64,
+                        behind as f64,
                         &format!("{role}: backup law"),
                     );
                     self.send_event(e, k, t)?;
                 }
-            } else if self.late[i] && missed == 0 {
+                if let Some(d) = topo
+                    .slower_divider(role)
+                    .filter(|_| topo.slowed_from(role).is_none())
+                {
+                    // Degrade before isolating: its slower rate group from its next frame on
+                    // (latched), carried by every tick from then; declared failed still if it
+                    // stays late to the fatal threshold.
+                    let from = topo.last_run(role, k) + u64::from(topo.divider_at(role, k));
+                    if topo.slow_down(role, from) {
+                        let e = Event::new(
+                            severity::WARNING,
+                            event_code::NODE_DEGRADED,
+                            behind as f64,
+                            &format!("{role}: slower group, every {d} frames from {from}"),
+                        );
+                        self.send_event(e, k, t)?;
+                    }
+                }
+            } else if self.late[i] && missed == 0 && overran == 0 {
                 let e = Event::new(severity::INFO, event_code::NODE_BACK, 0.0, role.name());
                 self.send_event(e, k, t)?;
             }
             if is_late {
                 self.late[i] = true;
-            } else if missed == 0 {
+            } else if missed == 0 && overran == 0 {
                 self.late[i] = false;
             }
         }

@@ -197,8 +197,14 @@ fn decide(
     }
 }
 
-/// Runs a step-core node (plant, estimator, controller, actuator) until the end tick.
-pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), NodeError> {
+/// Runs a step-core node (plant, estimator, controller, actuator) until the end tick; `slower`
+/// is its core for the slower rate group the scheduler may move it to (`on_late =
+/// "slower_rate"`), which steps its frames after the move.
+pub fn run_core_node(
+    ctx: &NodeContext,
+    core: Box<dyn StepCore>,
+    slower: Option<Box<dyn StepCore>>,
+) -> Result<(), NodeError> {
     let role = core.role();
     let transport = start(ctx, role)?;
     inject_faults(ctx, role, 0, 0.0, true)?;
@@ -213,6 +219,9 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
     let keeps_state = restarted_on_failure && core.save_state(&mut [0.0; MAX_CORE_STATE]).is_some();
     let ports = Ports::new(&transport, topo, role, ctx.mode, keeps_state)?;
     let mut runner = NodeRunner::new(core);
+    if let Some(slower) = slower {
+        runner = runner.with_slower(slower);
+    }
     if ctx.incarnation > 0 {
         // The state first: the backup law, if any, is then applied over it.
         let warm = match read_warm_state() {
@@ -273,6 +282,9 @@ pub fn run_core_node(ctx: &NodeContext, core: Box<dyn StepCore>) -> Result<(), N
             let received_ns = monotonic_ns();
             t.validate()
                 .map_err(|error| NodeError::BadTick { node: role, error })?;
+            // A node moved to its slower rate group from a frame on: this process agrees with
+            // the scheduler about who runs when from that frame on.
+            topo.take_up(&t);
             // Ticks are flowing: the watchdog measures from the newest one, scheduled here or not.
             since = Instant::now();
             first_tick.get_or_insert(t);

@@ -48,6 +48,6 @@ pub use sections::{
     CatchUp, Corruption, EstimateLoss, FailureResponse, FaultKind, FaultSection, LateResponse,
     LogDurability, NodeSection, NodesSection, OverrunPolicy, RateStep, RestartPolicy, RunMode,
     RunSection, SchedulerSection, WaitStrategy, DEFAULT_LOG_WINDOW, DEFAULT_TICK_BATCH,
-    MAX_BASE_RATE_HZ, MAX_LOG_WINDOW, MAX_PRIORITY, MAX_RESTART_BACKOFF_MS, MAX_RESTART_WINDOW_S,
-    RESTARTABLE_ROLES,
+    MAX_BASE_RATE_HZ, MAX_LOG_WINDOW, MAX_OVERRUN_WARN_FRAMES, MAX_PRIORITY,
+    MAX_RESTART_BACKOFF_MS, MAX_RESTART_WINDOW_S, RESTARTABLE_ROLES,
 };

@@ -253,6 +253,12 @@ pub enum LateResponse {
     /// `backup_law`): the controller flies its fixed baseline, adaptation off, from the next
     /// tick. Real time only, for the controller; latched.
     BackupLaw,
+    /// Say so, and move the node to a slower rate group — every `slower_rate_divider`-th base
+    /// tick, its core built for that period — from its next frame on (`node_degraded`, then the
+    /// node's `rate_changed`), so that a node whose steps take longer than its period keeps up.
+    /// Real time only, for the estimator and the controller (the plant is the aircraft, the
+    /// actuator the hardware); latched.
+    SlowerRate,
 }
 
 /// A response asked for (whether, its key, its value) and what it needs: each (missing, why).
@@ -352,6 +358,9 @@ impl RateStep {
     }
 }
 
+/// The most frames `overrun_warn_frames` may count (the scheduler keeps twice as many reports).
+pub const MAX_OVERRUN_WARN_FRAMES: u32 = 32;
+
 /// One node's process settings: its rate group, and its flight-computer profile.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -378,6 +387,11 @@ pub struct NodeSection {
     /// Real time: warn (an event of the scheduler) when the node has missed this many of its
     /// frames in a row (scheduled, not reported done); default none.
     pub liveness_warn_frames: Option<u32>,
+    /// Real time: warn likewise (`node_late`, the text saying it overran) when the node has
+    /// overrun this many of its last twice as many frames — its steps take longer than its
+    /// period: it skips or republishes frames to keep up; `on_late` then applies as for a node
+    /// that misses frames; 1..=32, default none.
+    pub overrun_warn_frames: Option<u32>,
     /// Real time: declare the node failed when it has missed this many of its frames in a row —
     /// the scheduler stops it (SIGKILL: a hung process answers nothing else) and the group stops
     /// with it named; default none (the watchdog's time limit only).
@@ -401,6 +415,9 @@ pub struct NodeSection {
     /// Real time: what the scheduler does when the node is late (`liveness_warn_frames`),
     /// before it is declared failed; default `warn`.
     pub on_late: LateResponse,
+    /// `on_late = "slower_rate"`: the rate divider of the slower group (larger than
+    /// `rate_divider`); default none.
+    pub slower_rate_divider: Option<u32>,
     /// The controller only, with `input_timeout_s`: what it flies on when its estimate is
     /// stale; default `last_estimate`.
     pub on_estimate_lost: EstimateLoss,
@@ -419,6 +436,7 @@ impl Default for NodeSection {
             mlockall: false,
             wait: WaitStrategy::default(),
             liveness_warn_frames: None,
+            overrun_warn_frames: None,
             liveness_fatal_frames: None,
             input_timeout_s: None,
             on_failure: FailureResponse::default(),
@@ -427,6 +445,7 @@ impl Default for NodeSection {
             restart_backoff_ms: 100,
             backup_law: false,
             on_late: LateResponse::default(),
+            slower_rate_divider: None,
             on_estimate_lost: EstimateLoss::default(),
         }
     }
@@ -457,6 +476,7 @@ impl NodeSection {
         for (key, v) in [
             ("liveness_warn_frames", self.liveness_warn_frames),
             ("liveness_fatal_frames", self.liveness_fatal_frames),
+            ("overrun_warn_frames", self.overrun_warn_frames),
         ] {
             if v == Some(0) {
                 out.push(ValueError::new(
@@ -464,6 +484,15 @@ impl NodeSection {
                     "must be >= 1 frame, got 0",
                 ));
             }
+        }
+        if let Some(w) = self
+            .overrun_warn_frames
+            .filter(|w| *w > MAX_OVERRUN_WARN_FRAMES)
+        {
+            out.push(ValueError::new(
+                join(prefix, "overrun_warn_frames"),
+                format!("must be at most {MAX_OVERRUN_WARN_FRAMES} frames, got {w}"),
+            ));
         }
         if let Some(t) = self
             .input_timeout_s
@@ -722,7 +751,15 @@ impl NodesSection {
             // The controller's responses that need what decides them (when it counts as lost
             // or late), each refused by key with the first thing missing.
             let controller = role == NodeRole::Controller;
-            let checks: [Needs; 2] = [
+            let slowable = matches!(role, NodeRole::Estimator | NodeRole::Controller);
+            let slower_than_its_rate = n.slower_rate_divider.is_some_and(|d| d > n.rate_divider);
+            if n.slower_rate_divider.is_some() && n.on_late != LateResponse::SlowerRate {
+                out.push(ValueError::new(
+                    key("slower_rate_divider"),
+                    "is for on_late = \"slower_rate\" (the group a late node is moved to)",
+                ));
+            }
+            let checks: [Needs; 3] = [
                 (
                     n.on_estimate_lost == EstimateLoss::RawMeasurements,
                     "on_estimate_lost",
@@ -748,8 +785,35 @@ impl NodesSection {
                             "is for the controller only (the node with a backup law)",
                         ),
                         (
-                            n.liveness_warn_frames.is_none(),
-                            "needs liveness_warn_frames (when the controller counts as late)",
+                            n.liveness_warn_frames.is_none() && n.overrun_warn_frames.is_none(),
+                            "needs liveness_warn_frames or overrun_warn_frames (when the controller counts as late)",
+                        ),
+                        (
+                            mode != RunMode::Realtime,
+                            "needs [run] mode = \"realtime\": in lockstep no node is ever late",
+                        ),
+                    ],
+                ),
+                (
+                    n.on_late == LateResponse::SlowerRate,
+                    "on_late",
+                    "\"slower_rate\"",
+                    &[
+                        (
+                            !slowable,
+                            "is for the estimator and the controller only (the plant is the aircraft, the actuator the hardware)",
+                        ),
+                        (
+                            n.liveness_warn_frames.is_none() && n.overrun_warn_frames.is_none(),
+                            "needs liveness_warn_frames or overrun_warn_frames (when the node counts as late)",
+                        ),
+                        (
+                            !slower_than_its_rate,
+                            "needs slower_rate_divider, larger than rate_divider (the group it is moved to)",
+                        ),
+                        (
+                            !n.rate_schedule.is_empty(),
+                            "cannot be combined with a rate_schedule (one move of the rate group per node)",
                         ),
                         (
                             mode != RunMode::Realtime,

@@ -19,11 +19,21 @@
 //! (queues and histories: the largest divider a consumer ever has, the smallest its producer
 //! has) reads the schedule, so all processes still agree from the topology alone; without a
 //! schedule each result is what the single divider gives.
+//!
+//! A node may also be **moved to a slower rate group at run time** (`on_late = "slower_rate"`:
+//! degrade before isolating): the topology knows the slower divider from the start
+//! ([`Topology::with_slower_rate`], so every size drawn from the dividers has room for it), and
+//! the frame it takes effect from is set while the run goes ([`Topology::slow_down`]) — by the
+//! scheduler, which decides, and by every node from the ticks, which carry it
+//! ([`Tick::slowed_from`]) — so all processes agree again from the frame on. That one value is
+//! held in an atomic: every process holds its topology behind a shared reference, and taking up
+//! the change must neither allocate nor need exclusive access.
 use super::network::{LinkBuildError, LinkModel, LinkPlan};
 use aeroloop_schemas::{
     link_status, FrameTime, Header, LinkRelease, NodeRole, Sample, Tick, Topic, MAX_LINKS,
     NODE_ROLES, NO_RELEASE, TICK_END,
 };
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// The roles that host a step core, in data-flow order.
 pub const STEP_ROLES: [NodeRole; 4] = [
@@ -101,6 +111,15 @@ pub enum TopologyError {
         /// The plan's consumer.
         consumer: NodeRole,
     },
+    /// A slower rate group for a node that must run every tick, has a rate schedule, or is not
+    /// slower than its rate group.
+    #[error("slower rate group of {role}: {reason}")]
+    SlowerRate {
+        /// The node.
+        role: NodeRole,
+        /// Why.
+        reason: &'static str,
+    },
     /// A rate schedule is not strictly increasing inside the run, has a zero divider, or is for a
     /// node that must run every tick.
     #[error("rate schedule of {role}, change {index}: {reason}")]
@@ -165,6 +184,35 @@ pub struct Topology {
     input_timeout_ns: [Option<u64>; NODE_ROLES.len()],
     /// Per role: once its estimate is stale, the raw measurements stand in for it.
     raw_stand_in: [bool; NODE_ROLES.len()],
+    /// Per role, the divider of the slower rate group it may be moved to at run time (0: none).
+    slower: [u32; NODE_ROLES.len()],
+    /// Per role, the frame it runs in its slower group from (0: not moved).
+    slowed_from: SlowedFrom,
+}
+
+/// Per role, the frame from which it runs in its slower rate group, 0 while it has not been
+/// moved: set once at run time through a shared reference (see the module doc).
+#[derive(Debug, Default)]
+struct SlowedFrom([AtomicU64; NODE_ROLES.len()]);
+
+impl SlowedFrom {
+    fn get(&self, role: NodeRole) -> u64 {
+        self.0[role as usize].load(Ordering::Acquire)
+    }
+}
+
+impl Clone for SlowedFrom {
+    fn clone(&self) -> Self {
+        SlowedFrom(core::array::from_fn(|i| {
+            AtomicU64::new(self.0[i].load(Ordering::Acquire))
+        }))
+    }
+}
+
+impl PartialEq for SlowedFrom {
+    fn eq(&self, other: &Self) -> bool {
+        NODE_ROLES.iter().all(|r| self.get(*r) == other.get(*r))
+    }
 }
 
 /// The links of the loop plant → estimator → controller → actuator → plant, plus the estimator's
@@ -260,6 +308,8 @@ impl Topology {
             seed: 0,
             input_timeout_ns: [None; NODE_ROLES.len()],
             raw_stand_in: [false; NODE_ROLES.len()],
+            slower: [0; NODE_ROLES.len()],
+            slowed_from: SlowedFrom::default(),
         })
     }
 
@@ -298,6 +348,76 @@ impl Topology {
         Ok(self)
     }
 
+    /// `self` with a slower rate group `role` may be moved to at run time: every `divider`-th
+    /// frame ([`Topology::slow_down`]). Call before [`Topology::with_network`], which sizes
+    /// histories from the dividers.
+    ///
+    /// # Errors
+    /// [`TopologyError::SlowerRate`]: the scheduler or the logger (they run every tick), a node
+    /// with a rate schedule, a divider not larger than the node's.
+    pub fn with_slower_rate(mut self, role: NodeRole, divider: u32) -> Result<Self, TopologyError> {
+        let bad = |reason| TopologyError::SlowerRate { role, reason };
+        if matches!(role, NodeRole::Scheduler | NodeRole::Logger) {
+            return Err(bad("the scheduler and the logger run on every tick"));
+        }
+        if !self.changes[role as usize].is_empty() {
+            return Err(bad(
+                "a node with a rate schedule cannot also be moved at run time",
+            ));
+        }
+        if divider <= self.dividers[role as usize] {
+            return Err(bad("its divider must be larger than the node's"));
+        }
+        self.slower[role as usize] = divider;
+        Ok(self)
+    }
+
+    /// The divider of `role`'s slower rate group, when it has one
+    /// ([`Topology::with_slower_rate`]).
+    #[must_use]
+    pub fn slower_divider(&self, role: NodeRole) -> Option<u32> {
+        Some(self.slower[role as usize]).filter(|d| *d > 0)
+    }
+
+    /// Moves `role` to its slower rate group from frame `from` on (it runs at `from`,
+    /// `from + divider`, …); the same call in every process gives the same frames from then on.
+    /// Returns whether `role` runs in its slower group from `from`: false when it has none,
+    /// `from` is not inside the run (after frame 0, before the end frame), or it was moved
+    /// from another frame already (the move happens once). No allocation.
+    pub fn slow_down(&self, role: NodeRole, from: u64) -> bool {
+        if self.slower[role as usize] == 0 || from == 0 || from >= self.last_frame {
+            return false;
+        }
+        match self.slowed_from.0[role as usize].compare_exchange(
+            0,
+            from,
+            Ordering::AcqRel,
+            Ordering::Acquire,
+        ) {
+            Ok(_) => true,
+            Err(already) => already == from,
+        }
+    }
+
+    /// The frame `role` runs in its slower rate group from, once moved ([`Topology::slow_down`]).
+    #[must_use]
+    pub fn slowed_from(&self, role: NodeRole) -> Option<u64> {
+        Some(self.slowed_from.get(role)).filter(|f| *f > 0)
+    }
+
+    /// Takes up the moves to slower rate groups `tick` carries ([`Tick::slowed_from`]), before
+    /// anything of its frame is computed; whether any was new to this topology.
+    pub fn take_up(&self, tick: &Tick) -> bool {
+        let mut new = false;
+        for role in NODE_ROLES {
+            let from = tick.slowed_from[role as usize];
+            if from > 0 && self.slowed_from(role).is_none() {
+                new |= self.slow_down(role, from);
+            }
+        }
+        new
+    }
+
     /// `role`'s scheduled rate changes (empty without a schedule).
     #[must_use]
     pub fn rate_changes(&self, role: NodeRole) -> &[RateChange] {
@@ -306,6 +426,10 @@ impl Topology {
 
     /// The rate group `role` is in at frame `k`: its first frame and its divider.
     fn segment(&self, role: NodeRole, k: u64) -> (u64, u64) {
+        let slowed = self.slowed_from.get(role);
+        if slowed > 0 && k >= slowed {
+            return (slowed, u64::from(self.slower[role as usize]));
+        }
         let changes = &self.changes[role as usize];
         // Schedules are short (a few changes): a scan is cheaper than a search and never allocates.
         match changes.iter().rev().find(|c| c.frame <= k) {
@@ -327,6 +451,7 @@ impl Topology {
             .iter()
             .map(|c| c.divider)
             .fold(self.dividers[role as usize], u32::max)
+            .max(self.slower[role as usize])
     }
 
     /// The smallest rate divider `role` ever has.
@@ -399,6 +524,14 @@ impl Topology {
 
     /// How many frames of `role`'s rate group lie in `0..=x` (not counting the end tick).
     fn group_frames_up_to(&self, role: NodeRole, x: u64) -> u64 {
+        let slowed = self.slowed_from.get(role);
+        if slowed > 0 && x >= slowed {
+            // A node moved at run time has no schedule (`with_slower_rate`): its first group's
+            // frames before the move, then the slower group's.
+            let d = u64::from(self.dividers[role as usize]);
+            let ds = u64::from(self.slower[role as usize]);
+            return (slowed - 1) / d + 1 + (x - slowed) / ds + 1;
+        }
         let changes = &self.changes[role as usize];
         let mut count = 0;
         let mut start = 0;
@@ -535,7 +668,8 @@ impl Topology {
                 let producer = l.topic.producer()?;
                 let p = self.min_divider(producer);
                 let c = self.max_divider(l.consumer);
-                let changes = self.changes[producer as usize].len();
+                let changes = self.changes[producer as usize].len()
+                    + usize::from(self.slower[producer as usize] > 0);
                 Some(c.div_ceil(p) as usize + 1 + changes)
             })
             .max()
@@ -621,7 +755,8 @@ impl Topology {
     }
 
     /// The newest frame ≤ `k` in which `role` ran, if any.
-    fn last_run(&self, role: NodeRole, k: u64) -> u64 {
+    #[must_use]
+    pub fn last_run(&self, role: NodeRole, k: u64) -> u64 {
         if k == self.last_frame {
             k
         } else {
@@ -712,6 +847,79 @@ mod tests {
 
     fn scalar(dividers: [u32; 6]) -> Topology {
         Topology::new(1000.0, dividers, standard_links(), 1.0).unwrap()
+    }
+
+    #[test]
+    fn a_node_moved_to_its_slower_group_runs_there_from_that_frame_in_every_copy_alike() {
+        let t = scalar([1, 1, 10, 10, 1, 1])
+            .with_slower_rate(NodeRole::Controller, 20)
+            .unwrap();
+        // Sized for the slower group from the start, moved by nobody yet.
+        assert_eq!(t.max_divider(NodeRole::Controller), 20);
+        assert_eq!(t.slower_divider(NodeRole::Controller), Some(20));
+        assert_eq!(t.slowed_from(NodeRole::Controller), None);
+        let copy = t.clone();
+        assert!(t.runs(NodeRole::Controller, 40));
+        // Moved from frame 30 (a frame of its 10-frame group): 30, 50, 70, …
+        assert!(t.slow_down(NodeRole::Controller, 30));
+        let ran: Vec<u64> = (0..=90)
+            .filter(|k| t.runs(NodeRole::Controller, *k))
+            .collect();
+        assert_eq!(ran, [0, 10, 20, 30, 50, 70, 90]);
+        assert_eq!(t.divider_at(NodeRole::Controller, 29), 10);
+        assert_eq!(t.divider_at(NodeRole::Controller, 30), 20);
+        // Its consumer is released its newest command: that of frame 30 until 50.
+        let to_actuator = *t
+            .links()
+            .iter()
+            .find(|l| l.topic == Topic::ActuatorCommand && l.consumer == NodeRole::Actuator)
+            .expect("the command link");
+        assert_eq!(t.release(&to_actuator, 45), 30);
+        assert_eq!(t.release(&to_actuator, 50), 50);
+        // Frames of its group in (20, 71): 30, 50, 70; in (0, 25): 10, 20.
+        assert_eq!(t.scheduled_between(NodeRole::Controller, 20, 71), 3);
+        assert_eq!(t.scheduled_between(NodeRole::Controller, 0, 25), 2);
+        assert_eq!(t.frame_time(NodeRole::Controller, 50, Some(30)).dt, 0.02);
+        // Once: the same frame again is no change, another is refused.
+        assert!(t.slow_down(NodeRole::Controller, 30));
+        assert!(!t.slow_down(NodeRole::Controller, 60));
+        assert_eq!(t.slowed_from(NodeRole::Controller), Some(30));
+        // A copy that takes up the tick carrying it agrees frame for frame; one moved by no
+        // tick does not.
+        assert_ne!(copy, t);
+        let mut tick = t.tick(31);
+        tick.slowed_from[NodeRole::Controller as usize] = 30;
+        assert!(copy.take_up(&tick));
+        assert!(!copy.take_up(&tick), "taken up once");
+        assert_eq!(copy, t);
+        // Not inside the run, or a node without a slower group: nothing moves.
+        let other = scalar([1, 1, 10, 10, 1, 1])
+            .with_slower_rate(NodeRole::Controller, 20)
+            .unwrap();
+        assert!(!other.slow_down(NodeRole::Controller, 0));
+        assert!(!other.slow_down(NodeRole::Controller, 1000));
+        assert!(!other.slow_down(NodeRole::Estimator, 30));
+    }
+
+    #[test]
+    fn a_slower_group_must_be_slower_and_for_a_node_without_a_schedule() {
+        let refused = |r: Result<Topology, TopologyError>| match r {
+            Err(TopologyError::SlowerRate { reason, .. }) => reason,
+            other => panic!("{other:?}"),
+        };
+        let t = || scalar([1, 1, 10, 10, 1, 1]);
+        assert!(refused(t().with_slower_rate(NodeRole::Scheduler, 2)).contains("every tick"));
+        assert!(refused(t().with_slower_rate(NodeRole::Controller, 10)).contains("larger"));
+        let scheduled = t()
+            .with_rate_schedule(
+                NodeRole::Controller,
+                vec![RateChange {
+                    frame: 100,
+                    divider: 20,
+                }],
+            )
+            .unwrap();
+        assert!(refused(scheduled.with_slower_rate(NodeRole::Controller, 40)).contains("schedule"));
     }
 
     #[test]
