@@ -1032,6 +1032,7 @@ sensors = [
         "jam",
         "`jam` cannot be injected into sensor:q",
     );
+
     // The scheduler checks a request itself too: a surface's fault named for a sensor, sent on
     // the command channel as no command line would send it, is refused with why.
     {

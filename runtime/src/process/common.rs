@@ -1,7 +1,8 @@
 //! What every process of a group shares — the scheduler, the step-core shells and the logger: the
 //! run's [`NodeContext`], [`NodeError`], start-up (signals, pinning, the transport), the alarm,
-//! waits bounded by a watchdog, tick reception, heartbeats sent outside a step, fault injection
-//! and the wall clock.
+//! waits bounded by a watchdog, tick reception, heartbeats sent outside a step, fault injection,
+//! the wall clock, and the run's processes looked up in /proc (for `aeroloop inject`, the
+//! sweep of dead runs and the scheduler's look at who died).
 //!
 //! Why one file: these are the process side's conventions (how long a node waits, what it does on
 //! SIGTERM, how a fault is injected), and each process must follow them the same way. Kept in one
@@ -9,7 +10,7 @@
 use super::signals;
 use crate::log::LogError;
 use crate::scenario::{
-    CatchUp, Corruption, FaultKind, FaultSection, LogDurability, OverrunPolicy, RunMode,
+    CatchUp, Corruption, FaultKind, FaultSection, LogDurability, OverrunPolicy, RunMode, Target,
     WaitStrategy, MAX_LOG_WINDOW,
 };
 use crate::time::Topology;
@@ -623,4 +624,81 @@ pub fn wall_now_ns() -> u64 {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_nanos() as u64)
         .unwrap_or(0)
+}
+
+// ---- The run's processes, looked up in /proc -----------------------------------------------
+// Here, not in the modules that use them (inject, sweep, the scheduler): no process module
+// imports another.
+
+/// Processes (not zombies) whose command line carries `--run-id <run>`. Read from `/proc` by
+/// hand: a dozen lines, where a process-listing crate would bring a dependency for one loop.
+#[must_use]
+pub fn processes_of(run: &RunId) -> Vec<u32> {
+    let Ok(entries) = std::fs::read_dir("/proc") else {
+        return Vec::new();
+    };
+    entries
+        .flatten()
+        .filter_map(|e| {
+            let pid = e.file_name().to_string_lossy().parse::<u32>().ok()?;
+            let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
+            let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
+            let ours = args
+                .windows(2)
+                .any(|w| w[0] == b"--run-id" && w[1] == run.as_str().as_bytes());
+            let stat = std::fs::read_to_string(e.path().join("stat")).ok()?;
+            let zombie = stat
+                .rsplit(')')
+                .next()
+                .is_some_and(|r| r.trim_start().starts_with('Z'));
+            (ours && !zombie).then_some(pid)
+        })
+        .collect()
+}
+
+/// The process of `target` in `run`, if alive: the first live process carrying the run id whose
+/// command line is `aeroloop node <role> ...` (or, for the launcher, `aeroloop run ...`).
+#[must_use]
+pub fn process_of(run: &RunId, target: Target) -> Option<u32> {
+    processes_for(run, target).into_iter().next()
+}
+
+/// Every live process of `target` in `run` (a restarted node's successor may be starting while
+/// the process it replaces is not reaped yet).
+#[must_use]
+pub fn processes_for(run: &RunId, target: Target) -> Vec<u32> {
+    processes_of(run)
+        .into_iter()
+        .filter(|pid| is_process_of(*pid, target))
+        .collect()
+}
+
+/// Whether process `pid`'s command line is that of `target`: `aeroloop node <role> ...`, or for
+/// the launcher `aeroloop run ...`.
+fn is_process_of(pid: u32, target: Target) -> bool {
+    let Ok(cmd) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
+        return false;
+    };
+    let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
+    match target {
+        Target::Node(role) => args
+            .windows(2)
+            .any(|w| w[0] == b"node" && w[1] == role.name().as_bytes()),
+        Target::Launcher => args.get(1).is_some_and(|a| *a == b"run"),
+        // A link, a sensor or a surface is no process: its fault is the scheduler's.
+        Target::Link(..) | Target::Sensor(_) | Target::Surface(_) => false,
+    }
+}
+
+/// Per role (by role id): whether `run` has a live `aeroloop node <role>` process — one look
+/// at /proc for every role.
+#[must_use]
+pub fn roles_alive(run: &RunId) -> [bool; aeroloop_schemas::NODE_ROLES.len()] {
+    let mut alive = [false; aeroloop_schemas::NODE_ROLES.len()];
+    for pid in processes_of(run) {
+        for role in aeroloop_schemas::NODE_ROLES {
+            alive[role as usize] |= is_process_of(pid, Target::Node(role));
+        }
+    }
+    alive
 }

@@ -15,11 +15,12 @@
 //! node's shell to damage what it publishes or to spin before each step, or tell the plant or the
 //! actuator which of its parts failed how — so they need the answer. A signal goes out even when no answer comes (the
 //! scheduler may be the one stopped). The faults' words are [`crate::scenario::Injection`]'s.
-use super::sweep::processes_of;
+use super::common::processes_of;
+pub use super::common::{process_of, processes_for, roles_alive};
 pub use crate::scenario::{Injection, InjectionParseError, Target};
 use crate::time::STEP_ROLES;
 use crate::transport::{RunId, TransportBuilder};
-use aeroloop_schemas::{event_code, severity, Event};
+use aeroloop_schemas::{event_code, severity, Event, EVENT_TEXT_LEN};
 use std::time::Duration;
 
 /// How long an injection waits for the scheduler to record it.
@@ -48,6 +49,13 @@ pub enum InjectError {
         /// The fault.
         fault: Injection,
     },
+    /// The request, as the scheduler records it, would not fit an event's text: it would be
+    /// recorded cut, and read back as another.
+    #[error("the request `{request}` is {} bytes, more than the {EVENT_TEXT_LEN} the log records of it: write the value with fewer digits or name the part more briefly", request.len())]
+    RequestTooLong {
+        /// The request.
+        request: String,
+    },
     /// The scheduler did not take a fault only it can do (a link cut, a corruption): no
     /// answer, or it refused (the text says why).
     #[error("`{fault}` into {target} was not done in run `{run}`: {why}")]
@@ -75,53 +83,6 @@ pub enum InjectError {
         /// The OS error.
         source: std::io::Error,
     },
-}
-
-/// The process of `target` in `run`, if alive: the first live process carrying the run id whose
-/// command line is `aeroloop node <role> ...` (or, for the launcher, `aeroloop run ...`).
-#[must_use]
-pub fn process_of(run: &RunId, target: Target) -> Option<u32> {
-    processes_for(run, target).into_iter().next()
-}
-
-/// Every live process of `target` in `run` (a restarted node's successor may be starting while
-/// the process it replaces is not reaped yet).
-#[must_use]
-pub fn processes_for(run: &RunId, target: Target) -> Vec<u32> {
-    processes_of(run)
-        .into_iter()
-        .filter(|pid| is_process_of(*pid, target))
-        .collect()
-}
-
-/// Whether process `pid`'s command line is that of `target`: `aeroloop node <role> ...`, or for
-/// the launcher `aeroloop run ...`.
-fn is_process_of(pid: u32, target: Target) -> bool {
-    let Ok(cmd) = std::fs::read(format!("/proc/{pid}/cmdline")) else {
-        return false;
-    };
-    let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
-    match target {
-        Target::Node(role) => args
-            .windows(2)
-            .any(|w| w[0] == b"node" && w[1] == role.name().as_bytes()),
-        Target::Launcher => args.get(1).is_some_and(|a| *a == b"run"),
-        // A link, a sensor or a surface is no process: its fault is the scheduler's.
-        Target::Link(..) | Target::Sensor(_) | Target::Surface(_) => false,
-    }
-}
-
-/// Per role (by role id): whether `run` has a live `aeroloop node <role>` process — one look
-/// at /proc for every role.
-#[must_use]
-pub fn roles_alive(run: &RunId) -> [bool; aeroloop_schemas::NODE_ROLES.len()] {
-    let mut alive = [false; aeroloop_schemas::NODE_ROLES.len()];
-    for pid in processes_of(run) {
-        for role in aeroloop_schemas::NODE_ROLES {
-            alive[role as usize] |= is_process_of(pid, Target::Node(role));
-        }
-    }
-    alive
 }
 
 /// What was done, when (CLOCK_MONOTONIC, the clock of the log's stamps).
@@ -205,6 +166,10 @@ pub fn inject(run: &RunId, target: Target, fault: Injection) -> Result<Injected,
         ) => return Err(InjectError::Mismatch { target, fault }),
         _ => false,
     };
+    let (request, _) = fault.request(target);
+    if request.len() > EVENT_TEXT_LEN {
+        return Err(InjectError::RequestTooLong { request });
+    }
     if by_scheduler {
         // Done by the scheduler's ticks: without its answer nothing was done.
         if processes_of(run).is_empty() {
@@ -259,4 +224,38 @@ pub fn inject(run: &RunId, target: Target, fault: Injection) -> Result<Injected,
         sent_ns,
         continued_ns,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_request_the_log_could_not_record_whole_is_refused_before_the_run_is_asked() {
+        // The longest sensor name (40 bytes) with a bias of many digits: 78 bytes of request.
+        let target: Target = format!("sensor:{}", "s".repeat(40))
+            .parse()
+            .expect("a sensor");
+        let fault: Injection = "bias=-0.000012345678901234567".parse().expect("a bias");
+        let (request, _) = fault.request(target);
+        assert!(request.len() > EVENT_TEXT_LEN, "{request}");
+        // No such run: the length is refused first, naming the request.
+        let run = RunId::new("rnone").expect("a run id");
+        match inject(&run, target, fault) {
+            Err(e @ InjectError::RequestTooLong { .. }) => {
+                let said = e.to_string();
+                assert!(
+                    said.contains(&request) && said.contains("more than the 64"),
+                    "{said}"
+                );
+            }
+            other => panic!("{other:?}"),
+        }
+        // The same fault into a short name fits, and goes on to look for the run.
+        let short: Target = "sensor:q".parse().expect("a sensor");
+        assert!(matches!(
+            inject(&run, short, fault),
+            Err(InjectError::NoSuchRun(_))
+        ));
+    }
 }

@@ -316,7 +316,7 @@ impl Scheduler<'_> {
 
     /// Says `node_gone` of every member with no live process whose death was not said yet.
     fn say_who_is_gone(&mut self, k: u64) -> Result<(), NodeError> {
-        let alive = super::inject::roles_alive(&self.ctx.run);
+        let alive = super::common::roles_alive(&self.ctx.run);
         for role in members() {
             let i = role as usize;
             let incarnation = self.reports.incarnation[i];
@@ -516,7 +516,7 @@ impl Scheduler<'_> {
                 let target = Target::Node(role);
                 // The incarnation that went silent, never a successor already starting.
                 let silent = u32::from(self.reports.incarnation[i]);
-                for pid in super::inject::processes_for(&self.ctx.run, target) {
+                for pid in super::common::processes_for(&self.ctx.run, target) {
                     if incarnation_of(pid).is_some_and(|n| n <= silent) {
                         // SAFETY: kill(2) of this run's own node process, found by run id and
                         // role.

@@ -4,6 +4,7 @@
 //! and every `aeroloop run` before it starts, sweep such runs: a run is removed only when no
 //! process carries its run id, none of its iceoryx2 nodes is alive, and nothing of it changed
 //! for `min_age` (a run that is starting has files before it has processes).
+pub use super::common::processes_of;
 use crate::transport::{
     cleanup_run, has_live_node, leftovers, newest_change_age, runs_present, CleanupReport, RunId,
 };
@@ -72,30 +73,4 @@ fn judge(run: &RunId, min_age: Duration, dry: bool) -> SweepOutcome {
     } else {
         SweepOutcome::Removed(cleanup_run(run))
     }
-}
-
-/// Processes (not zombies) whose command line carries `--run-id <run>`. Read from `/proc` by
-/// hand: a dozen lines, where a process-listing crate would bring a dependency for one loop.
-#[must_use]
-pub fn processes_of(run: &RunId) -> Vec<u32> {
-    let Ok(entries) = std::fs::read_dir("/proc") else {
-        return Vec::new();
-    };
-    entries
-        .flatten()
-        .filter_map(|e| {
-            let pid = e.file_name().to_string_lossy().parse::<u32>().ok()?;
-            let cmd = std::fs::read(e.path().join("cmdline")).ok()?;
-            let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
-            let ours = args
-                .windows(2)
-                .any(|w| w[0] == b"--run-id" && w[1] == run.as_str().as_bytes());
-            let stat = std::fs::read_to_string(e.path().join("stat")).ok()?;
-            let zombie = stat
-                .rsplit(')')
-                .next()
-                .is_some_and(|r| r.trim_start().starts_with('Z'));
-            (ours && !zombie).then_some(pid)
-        })
-        .collect()
 }
