@@ -6,7 +6,9 @@
 //!   the kill to the actuator's hold, to its safe state, to the restarted controller's first
 //!   step, and to its backup law commanding (the actuator's `command_restored`);
 //! - **restart time of each node kind**: the estimator, actuator and controller SIGKILLed in
-//!   turn, ms from the kill to the successor's first step (`node_restarted`; frames at 1 kHz).
+//!   turn, ms from the kill to the successor's first step (`node_restarted`; frames at 1 kHz);
+//! - **a standby's takeover**: the controller with `standby = true` SIGKILLed, ms from the kill
+//!   to its standby's first step (no backoff: the standby is woken, not spawned).
 //!
 //! Then once, **kill/restart cycles** (`AEROLOOP_BENCH_CYCLES`, default 50) of the controller:
 //! cycles per minute, and what the group holds before and after (processes, descriptors,
@@ -18,7 +20,9 @@
 #[path = "../tests/common/mod.rs"]
 mod common;
 
-use common::restarts::{kill_each_once, kill_restart_cycles, kill_the_controller_once};
+use common::restarts::{
+    kill_each_once, kill_restart_cycles, kill_the_controller_once, kill_with_a_standby,
+};
 use common::scratch;
 
 fn env_or<T: std::str::FromStr>(key: &str, default: T) -> T {
@@ -45,6 +49,8 @@ fn main() {
     let mut controller: Vec<[f64; 6]> = Vec::new();
     // (estimator, actuator, controller) restart ms per round.
     let mut kinds: Vec<[f64; 3]> = Vec::new();
+    // The standby's takeover, ms per round.
+    let mut standby: Vec<f64> = Vec::new();
     let roles = ["estimator", "actuator", "controller"];
     for round in 0..rounds {
         let k = kill_the_controller_once(&dir, &format!("bfc{round}"));
@@ -76,6 +82,14 @@ fn main() {
             );
         }
         kinds.push(ms);
+        let s = kill_with_a_standby(&dir, &format!("bfs{round}"));
+        println!(
+            "round {round}: controller with a standby SIGKILLed at frame {}: the standby's first step +{} ms",
+            s.killed,
+            s.rejoined - s.killed
+        );
+        standby.push((s.rejoined - s.killed) as f64);
+        let _ = std::fs::remove_file(&s.log);
         let _ = std::fs::remove_file(&k.log);
     }
     let column = |rows: &[[f64; 6]], i: usize| median(rows.iter().map(|r| r[i]).collect());
@@ -96,6 +110,10 @@ fn main() {
             median(kinds.iter().map(|r| r[i]).collect())
         );
     }
+    println!(
+        "  takeover by the controller's standby: {:.0} ms (SIGKILL → its first step; no backoff)",
+        median(standby)
+    );
     let (before, after, per_minute, _log) = kill_restart_cycles(&dir, "bfl", cycles);
     println!(
         "  {} kill/restart cycles of the controller at {per_minute:.0} per minute; held before {before:?}, after {after:?} (processes, scheduler/actuator/controller descriptors, /dev/shm files, iceoryx2 nodes, services): {}",

@@ -3,7 +3,7 @@
 use crate::scenario::Scenario;
 use crate::wiring;
 use aeroloop_runtime::log::{segment_path, LogWriter, Summary};
-use aeroloop_runtime::process::common::{queue_depth, wall_now_ns};
+use aeroloop_runtime::process::common::{park_as_standby, queue_depth, wall_now_ns};
 use aeroloop_runtime::process::launcher::{self, GroupOutcome, Member, SchedulerWatch};
 use aeroloop_runtime::process::memory::ProcessMemory;
 use aeroloop_runtime::process::{inprocess, logger, scheduler, shell};
@@ -269,11 +269,15 @@ pub fn node(loaded: &Loaded<Scenario>, opts: &NodeOptions) -> anyhow::Result<()>
             let mode = s.mode(opts.realtime).name();
             logger::run_logger(&ctx, path, &log_header(loaded, &opts.run_id, mode))?;
         }
-        role => shell::run_core_node(
-            &ctx,
-            wiring::core_for(role, s)?,
-            wiring::slower_core_for(role, s)?,
-        )?,
+        role => {
+            // Built first: a standby parks with its cores ready, the costly part of a start.
+            let core = wiring::core_for(role, s)?;
+            let slower = wiring::slower_core_for(role, s)?;
+            if park_as_standby().context("parking as a standby")? {
+                eprintln!("aeroloop {role}: standby woken, taking over");
+            }
+            shell::run_core_node(&ctx, core, slower)?;
+        }
     }
     // Only a node that finished its run reports: the launcher then reads the file.
     ProcessMemory::now().write_if_asked()?;
@@ -301,6 +305,7 @@ pub fn report_json(result: &RunResult) -> anyhow::Result<String> {
                     "restarts": n.restarts.iter().map(|r| serde_json::json!({
                         "exit": r.exit.to_string(),
                         "respawned_after_ms": r.after.as_secs_f64() * 1e3,
+                        "standby": r.standby,
                     })).collect::<Vec<_>>(),
                 })
             })
@@ -357,10 +362,15 @@ pub fn report(result: &RunResult) -> String {
             ));
             for (i, r) in n.restarts.iter().enumerate() {
                 out.push_str(&format!(
-                    "  {:<11} restart {}: the process before ended ({}), its successor spawned {:.0} ms later\n",
+                    "  {:<11} restart {}: the process before ended ({}), its successor {} {:.0} ms later\n",
                     "",
                     i + 1,
                     r.exit,
+                    if r.standby {
+                        "(its standby) woken"
+                    } else {
+                        "spawned"
+                    },
                     r.after.as_secs_f64() * 1e3
                 ));
             }

@@ -703,6 +703,13 @@ fn a_restart_that_cannot_be_or_a_budget_that_is_not_one() {
             "needs slower_rate_divider, larger than rate_divider",
         ),
         (
+            "standby-no-restart",
+            with(&realtime, "nodes.controller", "standby = true"),
+            "standby",
+            "nodes.controller.standby",
+            "is for an estimator, controller or actuator with on_failure = \"restart\"",
+        ),
+        (
             "slower-divider-alone",
             with(&realtime, "nodes.controller", "slower_rate_divider = 20"),
             "slower_rate_divider",

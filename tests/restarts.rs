@@ -192,6 +192,50 @@ fn a_killed_controller_is_warm_started_from_the_weights_its_predecessor_publishe
 }
 
 #[test]
+fn a_standby_controller_takes_over_warm_at_once_and_another_is_parked_behind_it() {
+    // `standby = true`: the controller's successor is started with the group, its scenario
+    // loaded and its core built, and parked before it opens any port (named `al-standby`, which
+    // the lookups by role skip). Killed, the controller is replaced by it — woken, not spawned,
+    // no backoff — warm from the state its predecessor published last; the launcher parks the
+    // next one behind it.
+    let dir = scratch("restart-standby");
+    let StandbyKill {
+        killed,
+        rejoined,
+        what,
+        parked,
+        new,
+        old,
+        behind,
+        said,
+        log,
+    } = kill_with_a_standby(&dir, "rsts");
+    assert_ne!(old, parked, "the standby is not the node while parked");
+    assert_eq!(new, parked, "the parked standby took over");
+    assert!(behind != old && behind != new);
+    assert!(
+        said.contains(&format!("aeroloop: node controller's standby took over (pid {parked})"))
+            && said.contains("restart 1: the process before ended (killed by signal 9), its successor (its standby) woken")
+            && said.contains("aeroloop controller: standby woken, taking over"),
+        "{said}"
+    );
+    assert!(
+        what.starts_with("restarted: warm from frame ") && rejoined > killed,
+        "{what} at {rejoined}, killed at {killed}"
+    );
+    let gone = events_of(&log, NodeRole::Scheduler, event_code::NODE_GONE);
+    assert!(
+        gone.len() == 1 && gone[0].0 >= killed && gone[0].0 <= rejoined,
+        "node_gone despite the parked standby: {gone:?}"
+    );
+    assert!(positions(&log).iter().all(|(_, u)| u.is_finite()));
+    eprintln!(
+        "controller killed at frame {killed}: its standby's first step at {rejoined} (+{} frames at 1 kHz), {what}",
+        rejoined - killed
+    );
+}
+
+#[test]
 fn a_node_that_fails_again_at_once_spends_its_budget_and_the_group_stops_with_it_named() {
     // The controller exits at 1 s; each successor exits at its first step (the fault is due):
     // two restarts, then the third failure stops the group.

@@ -313,3 +313,90 @@ pub fn kill_restart_cycles(dir: &Path, tag: &str, cycles: u32) -> (Held, Held, f
     assert_clean(&guard.run);
     (before, after, per_minute, log)
 }
+
+/// The parked standby of `role` in `run` (`[nodes.<role>] standby`), other than `not`, once
+/// there is one (10 s at most).
+pub fn parked_standby(run: &RunId, role: &str, not: Option<u32>) -> u32 {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let found = processes_of(run).into_iter().find(|pid| {
+            Some(*pid) != not
+                && aeroloop_runtime::process::common::is_parked_standby(*pid)
+                && std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|c| {
+                    let args: Vec<&[u8]> = c.split(|b| *b == 0).collect();
+                    args.windows(2)
+                        .any(|w| w[0] == b"node" && w[1] == role.as_bytes())
+                })
+        });
+        if let Some(pid) = found {
+            return pid;
+        }
+        assert!(Instant::now() < deadline, "no standby of {role} parked");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// One SIGKILL of a controller that has a standby (`standby = true`, restarted warm, no backup
+/// law): what took over, and when.
+#[derive(Debug, Clone)]
+pub struct StandbyKill {
+    /// The frame the kill fell in.
+    pub killed: u64,
+    /// The successor's first step (`node_restarted`), and what it said.
+    pub rejoined: u64,
+    /// What the successor's `node_restarted` said.
+    pub what: String,
+    /// The standby parked before the kill.
+    pub parked: u32,
+    /// The controller killed.
+    pub old: u32,
+    /// The controller after it.
+    pub new: u32,
+    /// The standby parked behind the one that took over.
+    pub behind: u32,
+    /// What the launcher and the nodes said.
+    pub said: String,
+    /// The run's log.
+    pub log: PathBuf,
+}
+
+/// Flies scalar-ocm in real time for 4 s with the controller restarted on failure through a
+/// standby, SIGKILLs it once the log is half a megabyte, and reads back what followed. Panics if
+/// the group does not fly on, restarts it more than once, or leaves anything behind.
+pub fn kill_with_a_standby(dir: &Path, tag: &str) -> StandbyKill {
+    let scenario = restarting(4.0, &["controller"], 3, 10.0, false).replace(
+        "on_failure = \"restart\"\n",
+        "on_failure = \"restart\"\nstandby = true\n",
+    );
+    assert!(scenario.contains("standby = true"));
+    let path = write(dir, &format!("{tag}.toml"), &scenario);
+    let guard = RunGuard::realtime(tag);
+    let log = dir.join(format!("{tag}.alog"));
+    let child = spawn_ticking(&path, &guard.run, &log, 500_000);
+    let parked = parked_standby(&guard.run, "controller", None);
+    let old = pid_of(&guard.run, "controller").expect("the controller runs");
+    let killed_ns = kill(&guard.run, "controller");
+    let new = successor(&guard.run, "controller", old);
+    let behind = parked_standby(&guard.run, "controller", Some(parked));
+    let out = child.wait_with_output().expect("launcher exits");
+    let said = text(&out);
+    assert!(out.status.success(), "the group flies on: {said}");
+    // Nothing of the run is left: the one parked behind ended with the group.
+    assert_clean(&guard.run);
+    let killed = frame_at(&due_times(&log), killed_ns);
+    let restarted = events_of(&log, NodeRole::Controller, event_code::NODE_RESTARTED);
+    assert_eq!(restarted.len(), 1, "{restarted:?}");
+    let (rejoined, n, what) = restarted[0].clone();
+    assert_eq!(n, 1.0, "the first restart");
+    StandbyKill {
+        killed,
+        rejoined,
+        what,
+        parked,
+        old,
+        new,
+        behind,
+        said,
+        log,
+    }
+}

@@ -93,6 +93,71 @@ pub const INCARNATION_ENV: &str = "AEROLOOP_INCARNATION";
 /// which the successor's core warm-starts from ([`read_warm_state`]).
 pub const WARM_STATE_ENV: &str = "AEROLOOP_WARM_STATE";
 
+/// The environment variable the launcher sets on a standby (`[nodes.<role>] standby`): the
+/// process loads the scenario and builds its core, then parks ([`park_as_standby`]) until the
+/// launcher wakes it to take over.
+pub const STANDBY_ENV: &str = "AEROLOOP_STANDBY";
+
+/// What a parked standby's `/proc/<pid>/comm` says: the lookups by role
+/// ([`processes_for`], [`roles_alive`]) skip it — it is not the node yet.
+pub const STANDBY_NAME: &str = "al-standby";
+
+/// The signal that wakes a parked standby.
+pub const TAKE_OVER: libc::c_int = libc::SIGUSR1;
+
+/// A standby ([`STANDBY_ENV`]) parks here: with [`TAKE_OVER`] blocked it names itself
+/// [`STANDBY_NAME`] — so the launcher, which wakes only a process that has, never sends the
+/// signal while its default action would still kill it — and waits for it; then it takes its
+/// name and signal mask back and returns, to join the run as a restarted node. Any other signal
+/// acts as it would (a SIGTERM ends it: it has opened nothing). Without [`STANDBY_ENV`] it
+/// returns at once. Returns whether it parked.
+///
+/// # Errors
+/// The signal mask cannot be set or the signal cannot be waited for (the OS error).
+pub fn park_as_standby() -> std::io::Result<bool> {
+    if std::env::var_os(STANDBY_ENV).is_none() {
+        return Ok(false);
+    }
+    // By hand with libc: sigwait on one signal is four calls, no crate wraps it more simply.
+    // SAFETY: a sigset_t initialised by sigemptyset before use; the calls only read and write
+    // the sets passed and this thread's mask.
+    unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        let mut old: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        libc::sigaddset(&mut set, TAKE_OVER);
+        if libc::pthread_sigmask(libc::SIG_BLOCK, &set, &mut old) != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+        set_name(STANDBY_NAME);
+        let mut got: libc::c_int = 0;
+        let waited = libc::sigwait(&set, &mut got);
+        set_name("aeroloop");
+        libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut());
+        if waited != 0 {
+            return Err(std::io::Error::from_raw_os_error(waited));
+        }
+    }
+    Ok(true)
+}
+
+/// Sets this thread's name (`/proc/<pid>/comm` for the main thread).
+fn set_name(name: &str) {
+    let mut bytes = [0u8; 16];
+    let n = name.len().min(15);
+    bytes[..n].copy_from_slice(&name.as_bytes()[..n]);
+    // SAFETY: PR_SET_NAME reads a NUL-terminated string of at most 16 bytes, which `bytes` is.
+    unsafe {
+        libc::prctl(libc::PR_SET_NAME, bytes.as_ptr() as libc::c_ulong, 0, 0, 0);
+    }
+}
+
+/// Whether process `pid` is a parked standby ([`STANDBY_NAME`]).
+#[must_use]
+pub fn is_parked_standby(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/comm")).is_ok_and(|c| c.trim_end() == STANDBY_NAME)
+}
+
 /// The environment variable the launcher sets on every member: the file it writes the cause to
 /// when it stops the group (the blamed role's name, or `-`, on the first line; the cause on the
 /// second), which the logger, stopping, says as the log's last record
@@ -140,10 +205,17 @@ pub fn read_warm_state() -> Result<Option<aeroloop_schemas::CoreState>, WarmStat
         return Ok(None);
     };
     let shown = path.to_string_lossy().into_owned();
-    let bytes = std::fs::read(&path).map_err(|source| WarmStateError::Read {
-        path: shown.clone(),
-        source,
-    })?;
+    let bytes = match std::fs::read(&path) {
+        Ok(bytes) => bytes,
+        // A standby is told where its state will be before there is one: none was kept.
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(source) => {
+            return Err(WarmStateError::Read {
+                path: shown,
+                source,
+            })
+        }
+    };
     postcard::from_bytes(&bytes)
         .map(Some)
         .map_err(|e| WarmStateError::Decode {
@@ -681,9 +753,12 @@ fn is_process_of(pid: u32, target: Target) -> bool {
     };
     let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
     match target {
-        Target::Node(role) => args
-            .windows(2)
-            .any(|w| w[0] == b"node" && w[1] == role.name().as_bytes()),
+        // A parked standby is not the node yet.
+        Target::Node(role) => {
+            args.windows(2)
+                .any(|w| w[0] == b"node" && w[1] == role.name().as_bytes())
+                && !is_parked_standby(pid)
+        }
         Target::Launcher => args.get(1).is_some_and(|a| *a == b"run"),
         // A link, a sensor or a surface is no process: its fault is the scheduler's.
         Target::Link(..) | Target::Sensor(_) | Target::Surface(_) => false,

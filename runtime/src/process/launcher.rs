@@ -12,7 +12,10 @@
 //! also removed every [`CLEAN_DEAD_EVERY`] while the group runs. A restarted step node is
 //! warm-started: the launcher keeps the newest state each such node publishes
 //! ([`CoreState`], after every step), takes what is left of it when the node dies — before its
-//! ports are removed — and hands it to the successor in a file ([`WARM_STATE_ENV`]).
+//! ports are removed — and hands it to the successor in a file ([`WARM_STATE_ENV`]). With
+//! `standby`, the successor is started in advance and parked ([`STANDBY_ENV`]): on a failure
+//! the launcher wakes it ([`TAKE_OVER`]) instead of spawning one after the backoff, and parks
+//! the next behind it.
 //!
 //! The scheduler's own liveness is watched here, in real time ([`SchedulerWatch`]): the launcher
 //! sees every tick, and a scheduler that issues none for its `liveness_fatal_frames` is declared
@@ -22,7 +25,9 @@
 //! Each child is reaped with `wait4`, which gives what the kernel counted for it — peak resident
 //! set size, context switches (wake-ups), CPU time — and each writes its steady-state allocation
 //! count to a file the launcher names ([`super::memory`]); both go into its [`NodeReport`].
-use super::common::{INCARNATION_ENV, VERDICT_ENV, WARM_STATE_ENV};
+use super::common::{
+    is_parked_standby, INCARNATION_ENV, STANDBY_ENV, TAKE_OVER, VERDICT_ENV, WARM_STATE_ENV,
+};
 use super::memory::{ProcessMemory, REPORT_ENV};
 use super::signals;
 use crate::scenario::RestartPolicy;
@@ -198,8 +203,10 @@ pub struct Restart {
     /// How the process it replaced ended.
     pub exit: NodeExit,
     /// From the launcher seeing that end to spawning the successor (the backoff and the
-    /// dead-node cleanup).
+    /// dead-node cleanup), or to waking its standby.
     pub after: Duration,
+    /// The successor was the node's standby (`standby`), woken, not spawned.
+    pub standby: bool,
 }
 
 /// One node to launch: its role, its prepared command (the launcher adds its environment) and,
@@ -294,6 +301,8 @@ struct Slot {
     restarts: Vec<Restart>,
     /// A step node restarted on failure: the states it publishes.
     state: Option<KeptState>,
+    /// Its standby (`standby`): its successor, started and parked.
+    standby: Option<Child>,
 }
 
 /// What a step node restarted on failure has learned: its [`CoreState`] topic, and the newest
@@ -506,6 +515,7 @@ pub fn launch(
         let state = kept_state(watcher.as_ref(), role, restart.is_some());
         match command.spawn() {
             Ok(child) => slots.push(Slot {
+                standby: None,
                 role,
                 command,
                 budget: restart.map(RestartBudget::new),
@@ -522,6 +532,13 @@ pub fn launch(
                 break;
             }
         }
+    }
+
+    for slot in slots
+        .iter_mut()
+        .filter(|s| s.budget.as_ref().is_some_and(|b| b.policy().standby))
+    {
+        park_standby(slot, &state_of(slot.role));
     }
 
     let mut blame = Blame::default();
@@ -589,6 +606,15 @@ pub fn launch(
                         // Its ports go now, before its successor makes its own (a publisher slot
                         // stays taken until then): survivors' next send or receive sees it gone.
                         remove_dead_nodes(run);
+                        if take_over(slot, now, &exit, &state_of(slot.role)) {
+                            eprintln!(
+                                "aeroloop: node {}'s standby took over (pid {})",
+                                slot.role,
+                                slot.child.id()
+                            );
+                            park_standby(slot, &state_of(slot.role));
+                            continue;
+                        }
                         slot.pending = Some((now + backoff, now, exit));
                         continue;
                     }
@@ -681,6 +707,14 @@ pub fn launch(
     drop(ticks);
     for slot in &mut slots {
         slot.state = None;
+        // A parked standby has opened nothing: it ends with the group.
+        if let Some(mut standby) = slot.standby.take() {
+            // SAFETY: kill(2) on our own, not yet reaped child: the pid cannot be reused.
+            unsafe {
+                libc::kill(standby.id() as libc::pid_t, libc::SIGKILL);
+            }
+            let _ = standby.wait();
+        }
     }
     drop(watcher);
     let cleanup = cleanup_run(run);
@@ -721,6 +755,75 @@ pub fn launch(
         wall: started.elapsed(),
         cleanup,
     })
+}
+
+/// Starts `slot`'s standby: its next successor, parked ([`STANDBY_ENV`]) with its restart count
+/// and where its warm state will be. A standby that cannot be started leaves the restarts to
+/// the backoff (said).
+fn park_standby(slot: &mut Slot, state_file: &Path) {
+    let n = slot.restarts.len() + 1;
+    slot.command
+        .env(INCARNATION_ENV, n.to_string())
+        .env(STANDBY_ENV, "1")
+        .env(WARM_STATE_ENV, state_file);
+    let spawned = slot.command.spawn();
+    slot.command.env_remove(STANDBY_ENV);
+    match spawned {
+        Ok(child) => slot.standby = Some(child),
+        Err(e) => eprintln!(
+            "aeroloop: warning: {}'s standby could not be started ({e}): it is restarted after its backoff",
+            slot.role
+        ),
+    }
+}
+
+/// How long the launcher waits for a standby to have parked before it gives up on it.
+const PARK_PATIENCE: Duration = Duration::from_secs(5);
+
+/// Wakes `slot`'s standby to take over from its failed process (seen at `seen`, ended with
+/// `exit`), its warm state written to `state_file` first (or the old one removed); returns
+/// whether it did. A standby not parked within [`PARK_PATIENCE`], or gone, is given up on (the
+/// restart then waits for its backoff).
+fn take_over(slot: &mut Slot, seen: Instant, exit: &NodeExit, state_file: &Path) -> bool {
+    let Some(mut standby) = slot.standby.take() else {
+        return false;
+    };
+    match slot.state.as_ref().map(|k| k.hand_over(state_file)) {
+        Some(Ok(true)) => {}
+        _ => {
+            let _ = std::fs::remove_file(state_file);
+        }
+    }
+    let pid = standby.id();
+    let since = Instant::now();
+    while !is_parked_standby(pid) {
+        if since.elapsed() > PARK_PATIENCE || !matches!(standby.try_wait(), Ok(None)) {
+            eprintln!(
+                "aeroloop: warning: {}'s standby (pid {pid}) never parked: restarting it after its backoff",
+                slot.role
+            );
+            // SAFETY: kill(2) on our own child, reaped just below.
+            unsafe {
+                libc::kill(pid as libc::pid_t, libc::SIGKILL);
+            }
+            let _ = standby.wait();
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    // SAFETY: kill(2) on our own, not yet reaped child (parked: the signal is blocked and
+    // waited for, so it wakes it).
+    unsafe {
+        libc::kill(pid as libc::pid_t, TAKE_OVER);
+    }
+    slot.child = standby;
+    slot.usage = None;
+    slot.restarts.push(Restart {
+        exit: exit.clone(),
+        after: seen.elapsed(),
+        standby: true,
+    });
+    true
 }
 
 /// Why the launcher stops the group, as [`VERDICT_ENV`]'s file holds it: the blamed role's name
@@ -783,6 +886,7 @@ fn respawn(
     slot.restarts.push(Restart {
         exit: exit.clone(),
         after: seen.elapsed(),
+        standby: false,
     });
     Ok(())
 }
@@ -816,6 +920,7 @@ mod tests {
             max: 3,
             window: Duration::from_secs(10),
             backoff: Duration::from_millis(50),
+            standby: false,
         };
         let mut b = RestartBudget::new(policy);
         let t0 = Instant::now();
@@ -837,6 +942,7 @@ mod tests {
             max: 40,
             window: Duration::from_secs(1),
             backoff: Duration::from_millis(300),
+            standby: false,
         };
         assert_eq!(long.backoff_before(30), Duration::from_secs(1));
     }

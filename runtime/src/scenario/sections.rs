@@ -288,6 +288,9 @@ pub struct RestartPolicy {
     pub window: std::time::Duration,
     /// The wait before the first restart in the window; doubled for each further one.
     pub backoff: std::time::Duration,
+    /// A successor is started in advance and parked, built up to its core: on a failure it
+    /// takes over at once (no backoff) and another is parked behind it (`standby`).
+    pub standby: bool,
 }
 
 impl RestartPolicy {
@@ -412,6 +415,11 @@ pub struct NodeSection {
     /// The controller only: once restarted, fly the backup law — the fixed baseline, adaptation
     /// off (said by a `backup_law` event); default false (the same law, cold).
     pub backup_law: bool,
+    /// `on_failure = "restart"`, a step node (estimator, controller, actuator): keep a standby —
+    /// its successor started in advance, its scenario loaded and its core built, parked before
+    /// it opens any port; on a failure it takes over at once (the backoff does not apply, the
+    /// budget does) and the launcher parks another behind it; default false.
+    pub standby: bool,
     /// Real time: what the scheduler does when the node is late (`liveness_warn_frames`),
     /// before it is declared failed; default `warn`.
     pub on_late: LateResponse,
@@ -444,6 +452,7 @@ impl Default for NodeSection {
             restart_window_s: 60.0,
             restart_backoff_ms: 100,
             backup_law: false,
+            standby: false,
             on_late: LateResponse::default(),
             slower_rate_divider: None,
             on_estimate_lost: EstimateLoss::default(),
@@ -550,6 +559,7 @@ impl NodeSection {
                 self.restart_window_s.clamp(1e-3, MAX_RESTART_WINDOW_S),
             ),
             backoff: std::time::Duration::from_millis(self.restart_backoff_ms),
+            standby: self.standby,
         })
     }
 
@@ -739,6 +749,12 @@ impl NodesSection {
                         "\"restart\" needs [run] mode = \"realtime\": in lockstep a lost node stops the run cleanly",
                     ));
                 }
+            }
+            if n.standby && (role == NodeRole::Logger || n.on_failure != FailureResponse::Restart) {
+                out.push(ValueError::new(
+                    key("standby"),
+                    "is for an estimator, controller or actuator with on_failure = \"restart\" (the successor it starts in advance)",
+                ));
             }
             if n.backup_law
                 && (role != NodeRole::Controller || n.on_failure != FailureResponse::Restart)
