@@ -607,13 +607,17 @@ impl Scenario {
             }
             node.rate_schedule.clear();
         }
-        // The inner loop states its design period; from `frame` on it is designed at the
-        // controller's period then in force (`period_s` is the first period's).
-        let period = s.period_s(NodeRole::Controller);
-        if let ControllerConfig::InnerLoop(c) = &mut s.controller {
+        s.design_inner_loop_at_its_period();
+        s
+    }
+
+    /// The inner loop states its design period (`period_s`, the first rate group's): a scenario
+    /// of a later rate group designs it at the controller's period then in force.
+    fn design_inner_loop_at_its_period(&mut self) {
+        let period = self.period_s(NodeRole::Controller);
+        if let ControllerConfig::InnerLoop(c) = &mut self.controller {
             c.inner_loop.period_s = period;
         }
-        s
     }
 
     /// The scenario as `role` runs once moved to its slower rate group (`[nodes.<role>] on_late
@@ -627,10 +631,7 @@ impl Scenario {
             .filter(|_| node.on_late == LateResponse::SlowerRate)?;
         let mut s = self.clone();
         s.nodes.get_mut(role).rate_divider = divider;
-        let period = s.period_s(NodeRole::Controller);
-        if let (NodeRole::Controller, ControllerConfig::InnerLoop(c)) = (role, &mut s.controller) {
-            c.inner_loop.period_s = period;
-        }
+        s.design_inner_loop_at_its_period();
         Some(s)
     }
 

@@ -147,9 +147,7 @@ fn a_controller_stopped_from_outside_in_real_time_sends_the_actuator_to_its_safe
         number_after(&said, "at monotonic"),
         number_after(&said, "SIGCONT at monotonic"),
     );
-    let out = child.wait_with_output().expect("launcher exits");
-    assert!(out.status.success(), "the group flies on: {}", text(&out));
-    assert_clean(&guard.run);
+    flew_on(child, &guard.run);
 
     let due = due_times(&log);
     let frame_at = |ns: u64| {
@@ -619,9 +617,7 @@ fn a_link_cut_from_outside_is_recorded_and_the_actuator_goes_safe_then_back() {
     };
     let cut_at = inject("actuator_command:actuator", "cut:200ms");
     let stop_at = inject("controller", "stop:20ms");
-    let out = child.wait_with_output().expect("launcher exits");
-    assert!(out.status.success(), "{}", text(&out));
-    assert_clean(&guard.run);
+    flew_on(child, &guard.run);
 
     let injected = events_of(&log, NodeRole::Scheduler, event_code::FAULT_INJECTED);
     assert_eq!(
@@ -706,9 +702,7 @@ fn a_corruption_injected_from_outside_never_reaches_the_plant_and_the_actuator_g
     );
     std::thread::sleep(std::time::Duration::from_millis(600));
     let estimate_at = inject("estimator", "corrupt:wrong_schema");
-    let out = child.wait_with_output().expect("launcher exits");
-    assert!(out.status.success(), "{}", text(&out));
-    assert_clean(&guard.run);
+    flew_on(child, &guard.run);
 
     let injected = events_of(&log, NodeRole::Scheduler, event_code::FAULT_INJECTED);
     assert_eq!(
@@ -842,9 +836,7 @@ fn a_late_controller_is_degraded_to_its_backup_law_before_it_is_declared_failed(
     let child = spawn_ticking(&path, &guard.run, &log, 500_000);
     let said = inject_ok(&guard.run, "controller", "slow:150ms:600ms");
     let slow_at = number_after(&said, "recorded in the log at frame");
-    let out = child.wait_with_output().expect("launcher exits");
-    assert!(out.status.success(), "degraded, not failed: {}", text(&out));
-    assert_clean(&guard.run);
+    flew_on(child, &guard.run);
 
     let injected = events_of(&log, NodeRole::Scheduler, event_code::FAULT_INJECTED);
     assert_eq!(
@@ -1061,9 +1053,7 @@ sensors = [
     }
     std::thread::sleep(std::time::Duration::from_millis(700));
     let hard_over_at = inject("surface:rudder", "hard_over=max:200ms");
-    let out = child.wait_with_output().expect("launcher exits");
-    assert!(out.status.success(), "{}", text(&out));
-    assert_clean(&guard.run);
+    flew_on(child, &guard.run);
 
     // Recorded, each with its duration.
     let injected = events_of(&log, NodeRole::Scheduler, event_code::FAULT_INJECTED);
@@ -1348,9 +1338,7 @@ fn a_controller_that_keeps_overrunning_is_moved_to_a_slower_rate_group_and_keeps
         let child = spawn_ticking(&path, &guard.run, &log, 300_000);
         let said = inject_ok(&guard.run, "controller", "slow:15ms");
         let slow_at = number_after(&said, "recorded in the log at frame");
-        let out = child.wait_with_output().expect("launcher exits");
-        assert!(out.status.success(), "{tag}: {}", text(&out));
-        assert_clean(&guard.run);
+        flew_on(child, &guard.run);
         runs.push((log, slow_at));
     }
     let (log, slow_at) = &runs[0];

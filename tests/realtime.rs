@@ -144,9 +144,7 @@ fn a_stalled_logger_does_not_hold_the_loop_and_accounts_for_what_it_missed() {
     let child = spawn_ticking(&path, &guard.run, &log, 100_000);
     let logger = pid_of(&guard.run, "logger").expect("the logger runs");
     stop_for(logger, Duration::from_millis(1500));
-    let out = child.wait_with_output().expect("launcher exits");
-    assert!(out.status.success(), "{}", text(&out));
-    assert_clean(&guard.run);
+    flew_on(child, &guard.run);
 
     let s = Summary::from_path(&log).expect("the log stays readable");
     assert!(s.tail.is_clean());

@@ -311,9 +311,7 @@ fn a_lost_estimator_is_stood_in_for_by_the_raw_measurements_until_its_successor_
     let old = pid_of(&guard.run, "estimator").expect("the estimator runs");
     let killed_ns = kill(&guard.run, "estimator");
     successor(&guard.run, "estimator", old);
-    let out = child.wait_with_output().expect("launcher exits");
-    assert!(out.status.success(), "{}", text(&out));
-    assert_clean(&guard.run);
+    flew_on(child, &guard.run);
 
     let killed = frame_at(&due_times(&log), killed_ns);
     let raw = events(&log, NodeRole::Controller, event_code::RAW_MEASUREMENTS);

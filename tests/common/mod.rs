@@ -155,6 +155,16 @@ impl Drop for RunGuard {
     }
 }
 
+/// Waits for the launcher `child` of `run` to end, asserts the group flew on to the end (exit
+/// 0) and left nothing behind ([`assert_clean`]); returns what it said.
+pub fn flew_on(child: std::process::Child, run: &RunId) -> String {
+    let out = child.wait_with_output().expect("launcher exits");
+    let said = text(&out);
+    assert!(out.status.success(), "the group flies on: {said}");
+    assert_clean(run);
+    said
+}
+
 /// Asserts that nothing of `run` is left: no process, no shared-memory file, no iceoryx2 directory.
 pub fn assert_clean(run: &RunId) {
     let procs = processes_of(run);

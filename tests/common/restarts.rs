@@ -124,10 +124,7 @@ pub fn kill_once(dir: &Path, tag: &str, scenario: &str, role: &str) -> OneKill {
     let killed_ns = kill(&guard.run, role);
     let successor = successor(&guard.run, role, old);
     let spawned_ms = (aeroloop_runtime::process::clock::monotonic_ns() - killed_ns) as f64 * 1e-6;
-    let out = child.wait_with_output().expect("launcher exits");
-    let said = text(&out);
-    assert!(out.status.success(), "the group flies on: {said}");
-    assert_clean(&guard.run);
+    let said = flew_on(child, &guard.run);
     OneKill {
         killed: frame_at(&due_times(&log), killed_ns),
         log,
@@ -209,9 +206,7 @@ pub fn kill_each_once(dir: &Path, tag: &str, roles: &[&str]) -> Vec<(String, u64
         kills.push((*role, at));
         std::thread::sleep(Duration::from_millis(400));
     }
-    let out = child.wait_with_output().expect("launcher exits");
-    assert!(out.status.success(), "{}", text(&out));
-    assert_clean(&guard.run);
+    flew_on(child, &guard.run);
     assert!(positions(&log).iter().all(|(_, u)| u.is_finite()));
     let due = due_times(&log);
     kills
@@ -378,11 +373,8 @@ pub fn kill_with_a_standby(dir: &Path, tag: &str) -> StandbyKill {
     let killed_ns = kill(&guard.run, "controller");
     let new = successor(&guard.run, "controller", old);
     let behind = parked_standby(&guard.run, "controller", Some(parked));
-    let out = child.wait_with_output().expect("launcher exits");
-    let said = text(&out);
-    assert!(out.status.success(), "the group flies on: {said}");
     // Nothing of the run is left: the one parked behind ended with the group.
-    assert_clean(&guard.run);
+    let said = flew_on(child, &guard.run);
     let killed = frame_at(&due_times(&log), killed_ns);
     let restarted = events_of(&log, NodeRole::Controller, event_code::NODE_RESTARTED);
     assert_eq!(restarted.len(), 1, "{restarted:?}");

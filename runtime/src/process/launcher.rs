@@ -324,7 +324,7 @@ impl KeptState {
     }
 
     /// Writes the newest state to `path` for a successor; whether there was one to write.
-    fn hand_over(&self, path: &Path) -> std::io::Result<bool> {
+    fn write(&self, path: &Path) -> std::io::Result<bool> {
         let Some(state) = &self.newest else {
             return Ok(false);
         };
@@ -332,6 +332,33 @@ impl KeptState {
         std::fs::write(path, bytes)?;
         Ok(true)
     }
+}
+
+/// Hands `slot`'s newest state to its successor in `path`: whether it is there. Without one (or
+/// when it cannot be written, said) any older file is removed, so a successor told of `path`
+/// starts cold rather than from a state of before.
+fn hand_over_state(slot: &Slot, path: &Path) -> bool {
+    match slot.state.as_ref().map(|k| k.write(path)) {
+        Some(Ok(true)) => return true,
+        Some(Err(e)) => eprintln!(
+            "aeroloop: warning: cannot write {}'s state to {}: {e}; it restarts cold",
+            slot.role,
+            path.display()
+        ),
+        _ => {}
+    }
+    let _ = std::fs::remove_file(path);
+    false
+}
+
+/// SIGKILLs a child of ours and reaps it.
+fn kill_and_reap(child: &mut Child) {
+    // SAFETY: kill(2) on our own, not yet reaped child: the pid cannot be reused before the
+    // wait below.
+    unsafe {
+        libc::kill(child.id() as libc::pid_t, libc::SIGKILL);
+    }
+    let _ = child.wait();
 }
 
 /// The subscriber of `role`'s states when it is a step node restarted on failure (none when the
@@ -709,11 +736,7 @@ pub fn launch(
         slot.state = None;
         // A parked standby has opened nothing: it ends with the group.
         if let Some(mut standby) = slot.standby.take() {
-            // SAFETY: kill(2) on our own, not yet reaped child: the pid cannot be reused.
-            unsafe {
-                libc::kill(standby.id() as libc::pid_t, libc::SIGKILL);
-            }
-            let _ = standby.wait();
+            kill_and_reap(&mut standby);
         }
     }
     drop(watcher);
@@ -788,12 +811,8 @@ fn take_over(slot: &mut Slot, seen: Instant, exit: &NodeExit, state_file: &Path)
     let Some(mut standby) = slot.standby.take() else {
         return false;
     };
-    match slot.state.as_ref().map(|k| k.hand_over(state_file)) {
-        Some(Ok(true)) => {}
-        _ => {
-            let _ = std::fs::remove_file(state_file);
-        }
-    }
+    // The standby was told of the file when it was parked.
+    hand_over_state(slot, state_file);
     let pid = standby.id();
     let since = Instant::now();
     while !is_parked_standby(pid) {
@@ -802,11 +821,7 @@ fn take_over(slot: &mut Slot, seen: Instant, exit: &NodeExit, state_file: &Path)
                 "aeroloop: warning: {}'s standby (pid {pid}) never parked: restarting it after its backoff",
                 slot.role
             );
-            // SAFETY: kill(2) on our own child, reaped just below.
-            unsafe {
-                libc::kill(pid as libc::pid_t, libc::SIGKILL);
-            }
-            let _ = standby.wait();
+            kill_and_reap(&mut standby);
             return false;
         }
         std::thread::sleep(Duration::from_millis(1));
@@ -816,14 +831,26 @@ fn take_over(slot: &mut Slot, seen: Instant, exit: &NodeExit, state_file: &Path)
     unsafe {
         libc::kill(pid as libc::pid_t, TAKE_OVER);
     }
-    slot.child = standby;
+    note_successor(slot, standby, seen, exit, true);
+    true
+}
+
+/// `successor` replaces `slot`'s failed process (seen at `seen`, ended with `exit`), woken
+/// from standby or spawned.
+fn note_successor(
+    slot: &mut Slot,
+    successor: Child,
+    seen: Instant,
+    exit: &NodeExit,
+    standby: bool,
+) {
+    slot.child = successor;
     slot.usage = None;
     slot.restarts.push(Restart {
         exit: exit.clone(),
         after: seen.elapsed(),
-        standby: true,
+        standby,
     });
-    true
 }
 
 /// Why the launcher stops the group, as [`VERDICT_ENV`]'s file holds it: the blamed role's name
@@ -865,29 +892,13 @@ fn respawn(
 ) -> std::io::Result<()> {
     let n = slot.restarts.len() + 1;
     slot.command.env(INCARNATION_ENV, n.to_string());
-    match slot.state.as_ref().map(|k| k.hand_over(state_file)) {
-        Some(Ok(true)) => {
-            slot.command.env(WARM_STATE_ENV, state_file);
-        }
-        Some(Err(e)) => {
-            eprintln!(
-                "aeroloop: warning: cannot write {}'s state to {}: {e}; it restarts cold",
-                slot.role,
-                state_file.display()
-            );
-            slot.command.env_remove(WARM_STATE_ENV);
-        }
-        _ => {
-            slot.command.env_remove(WARM_STATE_ENV);
-        }
+    if hand_over_state(slot, state_file) {
+        slot.command.env(WARM_STATE_ENV, state_file);
+    } else {
+        slot.command.env_remove(WARM_STATE_ENV);
     }
-    slot.child = slot.command.spawn()?;
-    slot.usage = None;
-    slot.restarts.push(Restart {
-        exit: exit.clone(),
-        after: seen.elapsed(),
-        standby: false,
-    });
+    let successor = slot.command.spawn()?;
+    note_successor(slot, successor, seen, exit, false);
     Ok(())
 }
 

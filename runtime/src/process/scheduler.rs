@@ -543,21 +543,17 @@ impl Scheduler<'_> {
             let is_late = missing || overrun_warn.is_some_and(|w| overran >= u64::from(w));
             let behind = if missing { missed } else { overran };
             if is_late && !self.late[i] {
-                let e = if missing {
-                    Event::new(
-                        severity::WARNING,
-                        event_code::NODE_LATE,
-                        missed as f64,
-                        role.name(),
-                    )
+                let why = if missing {
+                    role.name().to_string()
                 } else {
-                    Event::new(
-                        severity::WARNING,
-                        event_code::NODE_LATE,
-                        overran as f64,
-                        &format!("{role}: overran {overran} of its last {look_back} frames"),
-                    )
+                    format!("{role}: overran {overran} of its last {look_back} frames")
                 };
+                let e = Event::new(
+                    severity::WARNING,
+                    event_code::NODE_LATE,
+                    behind as f64,
+                    &why,
+                );
                 self.send_event(e, k, t)?;
                 if self.ctx.degrade[i] && self.degraded & role.bit() == 0 {
                     // Degrade before isolating: its backup law from the next tick on (latched);

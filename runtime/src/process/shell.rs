@@ -384,10 +384,12 @@ pub fn run_core_node(
                 if tick.backup_law & role.bit() != 0 {
                     runner.degrade();
                 }
+                // Whether the core steps this frame (not skipped, not republished).
+                let stepped = matches!(action, Action::Step | Action::StepAtDeadline);
                 // A slow fault's extra compute, and one injected from outside (`aeroloop
                 // inject`, which the tick carries): spent in the frames the node steps, as a
                 // slower core would (a frame skipped or republished computes nothing).
-                if matches!(action, Action::Step | Action::StepAtDeadline) {
+                if stepped {
                     let injected = tick.slow_us.get(role as usize).copied().unwrap_or(0);
                     busy_for_us(slow_us.saturating_add(u64::from(injected)));
                 }
@@ -396,7 +398,6 @@ pub fn run_core_node(
                 if tick.header.publish_ns != 0 {
                     runner.note_tick_hop(p.received_ns.saturating_sub(tick.header.publish_ns));
                 }
-                let stepped_now = matches!(action, Action::Step | Action::StepAtDeadline);
                 let produced = match action {
                     Action::Step => runner.step(topo, &tick, &inbox),
                     Action::StepAtDeadline => runner.step_at_deadline(topo, &tick, &inbox),
@@ -438,8 +439,7 @@ pub fn run_core_node(
                     }
                     let then = upcoming.iter().find_map(|f| topo.chain(*f).next());
                     ports.publish(topo, p, &tick, ended.saturating_sub(begun), then)?;
-                    if let Some(publisher) = ports.state.as_ref().filter(|_| stepped_now) {
-                        let k = tick.header.frame;
+                    if let Some(publisher) = ports.state.as_ref().filter(|_| stepped) {
                         if runner.save_state(k, tick.header.sample_time_ns, &mut state) {
                             publisher.send(&state)?;
                         }
@@ -451,7 +451,6 @@ pub fn run_core_node(
                 }
                 // A step that ended after its deadline is an overrun, counted in the next
                 // heartbeat (this one is out already).
-                let stepped = matches!(action, Action::Step | Action::StepAtDeadline);
                 let deadline = tick.due_ns + deadline_off;
                 if ctx.mode == RunMode::Realtime && stepped && ended > deadline {
                     runner.note_overrun((ended - deadline) as f64 * 1e-9);

@@ -426,16 +426,22 @@ impl Topology {
 
     /// The rate group `role` is in at frame `k`: its first frame and its divider.
     fn segment(&self, role: NodeRole, k: u64) -> (u64, u64) {
-        let slowed = self.slowed_from.get(role);
-        if slowed > 0 && k >= slowed {
-            return (slowed, u64::from(self.slower[role as usize]));
-        }
-        let changes = &self.changes[role as usize];
         // Schedules are short (a few changes): a scan is cheaper than a search and never allocates.
-        match changes.iter().rev().find(|c| c.frame <= k) {
+        match self.changes_in_force(role).filter(|c| c.frame <= k).last() {
             Some(c) => (c.frame, u64::from(c.divider)),
             None => (0, u64::from(self.dividers[role as usize])),
         }
+    }
+
+    /// `role`'s rate changes as they stand, in frame order: its schedule, then the move to its
+    /// slower rate group once it was made ([`Topology::slow_down`]; a node with a slower group
+    /// has no schedule, so the order holds). No allocation.
+    fn changes_in_force(&self, role: NodeRole) -> impl Iterator<Item = RateChange> + '_ {
+        let moved = self.slowed_from(role).map(|frame| RateChange {
+            frame,
+            divider: self.slower[role as usize],
+        });
+        self.changes[role as usize].iter().copied().chain(moved)
     }
 
     /// The rate divider of `role` at frame `k`.
@@ -524,19 +530,10 @@ impl Topology {
 
     /// How many frames of `role`'s rate group lie in `0..=x` (not counting the end tick).
     fn group_frames_up_to(&self, role: NodeRole, x: u64) -> u64 {
-        let slowed = self.slowed_from.get(role);
-        if slowed > 0 && x >= slowed {
-            // A node moved at run time has no schedule (`with_slower_rate`): its first group's
-            // frames before the move, then the slower group's.
-            let d = u64::from(self.dividers[role as usize]);
-            let ds = u64::from(self.slower[role as usize]);
-            return (slowed - 1) / d + 1 + (x - slowed) / ds + 1;
-        }
-        let changes = &self.changes[role as usize];
         let mut count = 0;
         let mut start = 0;
         let mut d = u64::from(self.dividers[role as usize]);
-        for c in changes {
+        for c in self.changes_in_force(role) {
             if c.frame > x {
                 break;
             }
