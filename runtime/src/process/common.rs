@@ -99,7 +99,7 @@ pub const WARM_STATE_ENV: &str = "AEROLOOP_WARM_STATE";
 pub const STANDBY_ENV: &str = "AEROLOOP_STANDBY";
 
 /// What a parked standby's `/proc/<pid>/comm` says: the lookups by role
-/// ([`processes_for`], [`roles_alive`]) skip it — it is not the node yet.
+/// ([`processes_for`], [`oldest_alive`]) skip it — it is not the node yet.
 pub const STANDBY_NAME: &str = "al-standby";
 
 /// The signal that wakes a parked standby.
@@ -765,15 +765,22 @@ fn is_process_of(pid: u32, target: Target) -> bool {
     }
 }
 
-/// Per role (by role id): whether `run` has a live `aeroloop node <role>` process — one look
-/// at /proc for every role.
+/// Per role (by role id): the oldest incarnation ([`incarnation_of`]) among `run`'s live
+/// `aeroloop node <role>` processes, `None` when none is — one look at /proc for every role.
+/// Whether the process of a given incarnation is gone is this, not whether the role has any
+/// process: its successor (a standby woken at once) may already be running.
 #[must_use]
-pub fn roles_alive(run: &RunId) -> [bool; aeroloop_schemas::NODE_ROLES.len()] {
-    let mut alive = [false; aeroloop_schemas::NODE_ROLES.len()];
+pub fn oldest_alive(run: &RunId) -> [Option<u32>; aeroloop_schemas::NODE_ROLES.len()] {
+    let mut oldest = [None; aeroloop_schemas::NODE_ROLES.len()];
     for pid in processes_of(run) {
         for role in aeroloop_schemas::NODE_ROLES {
-            alive[role as usize] |= is_process_of(pid, Target::Node(role));
+            if is_process_of(pid, Target::Node(role)) {
+                if let Some(n) = incarnation_of(pid) {
+                    let slot: &mut Option<u32> = &mut oldest[role as usize];
+                    *slot = Some(slot.map_or(n, |m| m.min(n)));
+                }
+            }
         }
     }
-    alive
+    oldest
 }

@@ -16,7 +16,7 @@
 //! actuator which of its parts failed how — so they need the answer. A signal goes out even when no answer comes (the
 //! scheduler may be the one stopped). The faults' words are [`crate::scenario::Injection`]'s.
 use super::common::processes_of;
-pub use super::common::{process_of, processes_for, roles_alive};
+pub use super::common::{oldest_alive, process_of, processes_for};
 pub use crate::scenario::{Injection, InjectionParseError, Target};
 use crate::time::STEP_ROLES;
 use crate::transport::{RunId, TransportBuilder};

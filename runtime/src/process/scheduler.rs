@@ -314,13 +314,15 @@ impl Scheduler<'_> {
         Ok(())
     }
 
-    /// Says `node_gone` of every member with no live process whose death was not said yet.
+    /// Says `node_gone` of every member whose newest incarnation heard from has no live process
+    /// (only a successor, or nothing), once per incarnation.
     fn say_who_is_gone(&mut self, k: u64) -> Result<(), NodeError> {
-        let alive = super::common::roles_alive(&self.ctx.run);
+        let oldest = super::common::oldest_alive(&self.ctx.run);
         for role in members() {
             let i = role as usize;
             let incarnation = self.reports.incarnation[i];
-            if self.gone[i] == Some(incarnation) || !self.reports.joined[i] || alive[i] {
+            let alive = oldest[i].is_some_and(|n| n <= u32::from(incarnation));
+            if self.gone[i] == Some(incarnation) || !self.reports.joined[i] || alive {
                 continue;
             }
             self.gone[i] = Some(incarnation);
