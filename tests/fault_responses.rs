@@ -1320,15 +1320,20 @@ fn a_controller_that_keeps_overrunning_is_moved_to_a_slower_rate_group_and_keeps
     // Real time, 1 kHz, the controller every 10 ms. `aeroloop inject RUN controller slow:15ms`
     // makes each of its steps 15 ms long to the end of the run: each ends past its deadline (an
     // overrun) and the frame due meanwhile is skipped. With `on_late = "slower_rate"` and
-    // `slower_rate_divider = 20` the scheduler moves it to a 20 ms rate group from its next frame
+    // `slower_rate_divider = 40` the scheduler moves it to a 40 ms rate group from its next frame
     // on — every tick from then says so, every process takes it up — and its core for that
     // period goes on warm: it steps every frame of its group (none skipped), and its consumers
-    // expect its commands every 20 ms. Each step still ends past its deadline — the base frame's,
+    // expect its commands every 40 ms (a 20 ms group would leave a 15 ms step 5 ms of slack,
+    // which a loaded CI machine eats: it skipped 11 of 100 frames there once). Each step still ends past its deadline — the base frame's,
     // which a 15 ms step cannot meet at any rate — so the move is latched and there is no
     // `node_back`. The same slowing with a warning only leaves it skipping every other frame to
     // the end: the measure of what the move buys.
     let dir = scratch("slower-rate");
-    let slower = overrun_watched(4.0, "on_late = \"slower_rate\"\nslower_rate_divider = 20\n");
+    const SLOWER: u64 = 40;
+    let slower = overrun_watched(
+        4.0,
+        &format!("on_late = \"slower_rate\"\nslower_rate_divider = {SLOWER}\n"),
+    );
     let warned = overrun_watched(4.0, "");
     let mut runs = Vec::new();
     for (tag, scenario) in [("slwr", &slower), ("slww", &warned)] {
@@ -1351,7 +1356,9 @@ fn a_controller_that_keeps_overrunning_is_moved_to_a_slower_rate_group_and_keeps
     assert_eq!(degraded.len(), 1, "once, latched: {degraded:?}");
     let (degraded_at, overran, what) = &degraded[0];
     let from: u64 = what
-        .strip_prefix("controller: slower group, every 20 frames from ")
+        .strip_prefix(&format!(
+            "controller: slower group, every {SLOWER} frames from "
+        ))
         .and_then(|f| f.parse().ok())
         .unwrap_or_else(|| panic!("{what:?}"));
     // Warned of, for its overruns, and moved at the same frame, after the slowing began; the
@@ -1373,14 +1380,14 @@ fn a_controller_that_keeps_overrunning_is_moved_to_a_slower_rate_group_and_keeps
             assert_eq!(carried, 0, "tick {k}");
         }
     }
-    // The controller's steps from the move on are on the 20-frame grid, and after a settling
-    // second it steps every one of them; its core went on warm, at 20 ms.
+    // The controller's steps from the move on are on the 40-frame grid, and after a settling
+    // second it steps every one of them; its core went on warm, at 40 ms.
     let rate = events_of(log, NodeRole::Controller, event_code::RATE_CHANGED);
     assert_eq!(
         rate,
         [(
-            from + 20,
-            0.02,
+            from + SLOWER,
+            SLOWER as f64 / 1000.0,
             "rate group changed: slower, warm".to_string()
         )]
     );
@@ -1391,7 +1398,7 @@ fn a_controller_that_keeps_overrunning_is_moved_to_a_slower_rate_group_and_keeps
         .filter(|k| *k >= from && *k < 4000)
         .collect();
     assert!(
-        after.iter().all(|k| (k - from).is_multiple_of(20)),
+        after.iter().all(|k| (k - from).is_multiple_of(SLOWER)),
         "{after:?}"
     );
     let settled: Vec<u64> = after
@@ -1399,9 +1406,9 @@ fn a_controller_that_keeps_overrunning_is_moved_to_a_slower_rate_group_and_keeps
         .copied()
         .filter(|k| *k >= from + 1000)
         .collect();
-    let grid = (4000 - (from + 1000)).div_ceil(20);
-    // Nearly every one: a shared machine may make a 15 ms step miss a 20 ms frame now and
-    // then (CI once skipped 3 of 124), which is what the comparison below weighs.
+    let grid = (4000 - (from + 1000)).div_ceil(SLOWER);
+    // Nearly every one: a shared machine may make a step miss its frame now and then, which is
+    // what the comparison below weighs.
     assert!(
         settled.len() as u64 * 10 >= grid * 9,
         "{} of {grid} slower frames stepped",
@@ -1410,11 +1417,11 @@ fn a_controller_that_keeps_overrunning_is_moved_to_a_slower_rate_group_and_keeps
     // Warm: the weights went on across the move (within one update of those before it).
     let before = tel
         .iter()
-        .rfind(|(k, ..)| *k < from + 20)
+        .rfind(|(k, ..)| *k < from + SLOWER)
         .expect("a step before");
     let first = tel
         .iter()
-        .find(|(k, ..)| *k >= from + 20)
+        .find(|(k, ..)| *k >= from + SLOWER)
         .expect("a step after");
     let one_update = tel
         .windows(2)
@@ -1443,7 +1450,7 @@ fn a_controller_that_keeps_overrunning_is_moved_to_a_slower_rate_group_and_keeps
     let (warned_log, _) = &runs[1];
     let (kept_overruns, kept_skipped) = counted_over(warned_log, 2000, 4000);
     // Warned of only, it skips every other of its 200 frames; moved, it keeps up, but for what
-    // the machine's noise costs (at most a tenth of that, measured 0 to 3).
+    // the machine's noise costs (at most a tenth of that).
     assert!(
         kept_skipped >= 50,
         "{kept_skipped} frames skipped without it"
@@ -1455,7 +1462,7 @@ fn a_controller_that_keeps_overrunning_is_moved_to_a_slower_rate_group_and_keeps
     assert!(positions(log).iter().all(|(_, u)| u.is_finite()));
     eprintln!(
         "controller slowed to 15 ms steps at frame {slow_at}: warned of and moved at {degraded_at} \
-         (+{}), every 20 frames from {from}; over frames 2000..4000 moved: {moved_skipped} frames \
+         (+{}), every {SLOWER} frames from {from}; over frames 2000..4000 moved: {moved_skipped} frames \
          skipped, {moved_overruns} overruns; warned of only: {kept_skipped} skipped, \
          {kept_overruns} overruns",
         degraded_at - slow_at
