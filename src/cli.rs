@@ -2,7 +2,7 @@
 //! scenario, log file).
 use crate::run::{self, NodeOptions, RunOptions};
 use crate::scenario;
-use aeroloop_runtime::log::{export_csv, ExportOptions, Summary};
+use aeroloop_runtime::log::{export_csv, export_mcap, read_series, ExportOptions, Summary};
 use aeroloop_runtime::process::launcher::{GroupOutcome, SECONDARY_FAILURE_EXIT};
 use aeroloop_runtime::process::{profile, NodeError, INCARNATION_ENV};
 use aeroloop_runtime::transport::RunId;
@@ -83,8 +83,10 @@ struct SystemdArgs {
 enum LogCmd {
     /// Run metrics: tracking error, control effort, samples per topic, gaps.
     Summary(SummaryArgs),
-    /// Export the log as CSV, one file per topic.
+    /// Export the log as CSV (one file per topic) or MCAP (for Foxglove, PlotJuggler).
     Export(ExportArgs),
+    /// Draw signals of the log against time into a PNG.
+    Plot(PlotArgs),
 }
 
 // The arguments of `aeroloop run` (a plain comment: a doc comment here would replace the subcommand's).
@@ -192,12 +194,32 @@ struct SummaryArgs {
 struct ExportArgs {
     /// The log file.
     log: PathBuf,
-    /// The output directory.
+    /// Write one CSV file per topic into this directory.
+    #[arg(long, required_unless_present = "mcap")]
+    csv: Option<PathBuf>,
+    /// Write an MCAP file: a channel per topic and source, JSON messages, log time = simulated time.
     #[arg(long)]
-    csv: PathBuf,
-    /// Add the wall-clock publish/receive columns.
+    mcap: Option<PathBuf>,
+    /// Add the wall-clock publish/receive columns to the CSV (the MCAP file always has them).
     #[arg(long)]
     wall_clock: bool,
+}
+
+// The arguments of `aeroloop log plot` (a plain comment: a doc comment here would replace the subcommand's).
+#[derive(Debug, Args)]
+struct PlotArgs {
+    /// The log file.
+    log: PathBuf,
+    /// A signal, TOPIC.FIELD or TOPIC/SOURCE.FIELD (e.g. sensors.phi_rad,
+    /// controller_telemetry.e_q_rad_s); the fields are the CSV export's columns. Repeat it.
+    #[arg(long = "signal", required = true)]
+    signals: Vec<String>,
+    /// The PNG to write (default: the log's path with .png).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Every signal in one panel instead of one panel each.
+    #[arg(long)]
+    overlay: bool,
 }
 
 // The arguments of `aeroloop bench` (a plain comment: a doc comment here would replace the subcommand's).
@@ -419,6 +441,9 @@ pub fn main() -> ExitCode {
         Cmd::Log {
             command: LogCmd::Export(args),
         } => log_export(&args),
+        Cmd::Log {
+            command: LogCmd::Plot(args),
+        } => log_plot(&args),
         Cmd::Deploy {
             command: DeployCmd::Systemd(args),
         } => deploy_systemd(&args),
@@ -664,18 +689,71 @@ fn log_summary(args: &SummaryArgs) -> ExitCode {
     }
 }
 
-/// `aeroloop log export`: one CSV file per topic.
+/// `aeroloop log export`: one CSV file per topic, an MCAP file, or both.
 fn log_export(args: &ExportArgs) -> ExitCode {
-    let opts = ExportOptions {
-        wall_clock: args.wall_clock,
-    };
-    match export_csv(&args.log, &args.csv, opts) {
-        Ok(stats) => {
-            for f in &stats.files {
-                println!("{}: {} rows", f.path.display(), f.rows);
+    if let Some(dir) = &args.csv {
+        let opts = ExportOptions {
+            wall_clock: args.wall_clock,
+        };
+        match export_csv(&args.log, dir, opts) {
+            Ok(stats) => {
+                for f in &stats.files {
+                    println!("{}: {} rows", f.path.display(), f.rows);
+                }
             }
+            Err(e) => return bad_input(e),
+        }
+    }
+    if let Some(file) = &args.mcap {
+        match export_mcap(&args.log, file) {
+            Ok(stats) => {
+                let messages: u64 = stats.channels.iter().map(|c| c.messages).sum();
+                println!(
+                    "{}: {messages} messages on {} channels",
+                    stats.path.display(),
+                    stats.channels.len()
+                );
+            }
+            Err(e) => return bad_input(e),
+        }
+    }
+    ExitCode::SUCCESS
+}
+
+/// `aeroloop log plot`: signals of a log against simulated time, into a PNG.
+fn log_plot(args: &PlotArgs) -> ExitCode {
+    let series = match read_series(&args.log, &args.signals) {
+        Ok(s) => s,
+        Err(e) => return bad_input(e),
+    };
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| args.log.with_extension("png"));
+    let title = args.log.display().to_string();
+    let panels = if args.overlay {
+        vec![crate::plot::Panel::overlaid(
+            &args.signals.join(", "),
+            series,
+        )]
+    } else {
+        crate::plot::Panel::one_per_series(series)
+    };
+    match crate::plot::draw(&out, &title, &panels) {
+        Ok(()) => {
+            let points: usize = panels
+                .iter()
+                .flat_map(|p| p.series.iter())
+                .map(|s| s.points.len())
+                .sum();
+            println!(
+                "{}: {} signals, {points} points",
+                out.display(),
+                args.signals.len()
+            );
             ExitCode::SUCCESS
         }
+        Err(e @ crate::plot::PlotError::Font) => failed(e),
         Err(e) => bad_input(e),
     }
 }

@@ -9,7 +9,9 @@
 pub mod cli;
 pub mod deploy;
 pub mod margin;
+pub mod plot;
 pub mod run;
 pub mod scenario;
+pub mod signals;
 pub mod trim;
 pub mod wiring;

@@ -70,6 +70,7 @@ pub fn log_header(loaded: &Loaded<Scenario>, run: &RunId, mode: &str) -> LogHead
             aeroloop_version: env!("CARGO_PKG_VERSION").to_string(),
             mode: mode.to_string(),
         },
+        signals: loaded.value.signal_names(),
     }
 }
 

@@ -23,8 +23,9 @@ pub const MAGIC: [u8; 8] = *b"AEROLOG\0";
 /// Version of this file format. 5: heartbeats carry their sender's incarnation; 6: ticks carry
 /// the corruption injected into each node; 7: ticks carry the sensor and surface faults injected
 /// from outside, an event's text holds 64 bytes; 8: ticks carry the frame each node was moved
-/// to its slower rate group from (an older log is refused by version rather than misread).
-pub const FORMAT_VERSION: u32 = 8;
+/// to its slower rate group from; 9: the header names every signal ([`SignalNames`]) (an older
+/// log is refused by version rather than misread).
+pub const FORMAT_VERSION: u32 = 9;
 /// Record kind of a [`WallClockStamp`].
 pub const WALL_CLOCK_KIND: u16 = 0x100;
 /// Bytes of a record's frame before the payload.
@@ -77,6 +78,86 @@ pub struct LogHeader {
     pub seed: u64,
     /// The run's provenance.
     pub provenance: Provenance,
+    /// What each entry of the topics' arrays is, as the scenario names it.
+    pub signals: SignalNames,
+}
+
+/// One named signal: an entry of a sample's array.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Signal {
+    /// Its name as the scenario gives it, unit suffix included where the scenario has one
+    /// (`phi_rad`, `q_rad_s`, `elevator_left`).
+    pub name: String,
+    /// Its unit (`rad`, `rad/s`, `deg`, `ft`, `%`); empty where the scenario gives none
+    /// (study 001's normalised scalar plant).
+    pub unit: String,
+}
+
+impl Signal {
+    /// A signal whose unit is read off its name's suffix (`q_rad_s` → `rad/s`, see
+    /// [`unit_of`]).
+    #[must_use]
+    pub fn named(name: &str) -> Signal {
+        Signal {
+            name: name.to_string(),
+            unit: unit_of(name).to_string(),
+        }
+    }
+
+    /// A signal with its unit given.
+    #[must_use]
+    pub fn with_unit(name: &str, unit: &str) -> Signal {
+        Signal {
+            name: name.to_string(),
+            unit: unit.to_string(),
+        }
+    }
+}
+
+/// The unit a signal's name ends in, by the naming the F-16 model and the scenarios use
+/// (`vt_ft_s`, `alpha_rad`, `p_rad_s`, `altitude_ft`, `power_pct`, `elevator_deg`); empty when
+/// the name carries none.
+#[must_use]
+pub fn unit_of(name: &str) -> &'static str {
+    const SUFFIXES: [(&str, &str); 10] = [
+        ("_rad_s", "rad/s"),
+        ("_deg_s", "deg/s"),
+        ("_ft_s", "ft/s"),
+        ("_m_s", "m/s"),
+        ("_rad", "rad"),
+        ("_deg", "deg"),
+        ("_ft", "ft"),
+        ("_m", "m"),
+        ("_pct", "%"),
+        ("_s", "s"),
+    ];
+    SUFFIXES
+        .iter()
+        .find(|(suffix, _)| name.len() > suffix.len() && name.ends_with(suffix))
+        .map_or("", |(_, unit)| unit)
+}
+
+/// The names of a run's signals, per array of the samples that carry them, in array order.
+/// Written by the launcher from the scenario; a list shorter than a sample's array (or empty)
+/// leaves the rest unnamed, and the tools then call an entry by its array and index (`y3`).
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct SignalNames {
+    /// The sensors' values (the plant's outputs, or the `[sensors]` set's readings).
+    pub sensors: Vec<Signal>,
+    /// The estimate's state values.
+    pub estimate: Vec<Signal>,
+    /// The estimate's parameters (ε̂, or the identified θ̂ channel by channel).
+    pub parameters: Vec<Signal>,
+    /// The actuator commands (the controller's virtual controls).
+    pub commands: Vec<Signal>,
+    /// The surfaces whose positions (and rates) the actuator publishes.
+    pub surfaces: Vec<Signal>,
+    /// The effective controls the surfaces amount to.
+    pub effective: Vec<Signal>,
+    /// The controller's tracked channels (its telemetry's `x_m` and `e`).
+    pub tracked: Vec<Signal>,
+    /// The controller's references (its telemetry's `r`).
+    pub references: Vec<Signal>,
 }
 
 /// The measured times of one sample, kept apart from its content: every stamp is
@@ -345,13 +426,16 @@ pub fn decode_file_header(bytes: &[u8]) -> Result<(LogHeader, usize), RecordErro
     if computed != stored {
         return Err(RecordError::Checksum { stored, computed });
     }
-    let header: LogHeader = postcard::from_bytes(body).map_err(|e| RecordError::Payload {
+    let payload_error = |e: postcard::Error| RecordError::Payload {
         kind: 0,
         reason: e.to_string(),
-    })?;
-    if header.format_version != FORMAT_VERSION {
-        return Err(RecordError::UnsupportedVersion(header.format_version));
+    };
+    // The version first: another version's header need not decode as this one's.
+    let (version, _) = postcard::take_from_bytes::<u32>(body).map_err(payload_error)?;
+    if version != FORMAT_VERSION {
+        return Err(RecordError::UnsupportedVersion(version));
     }
+    let header: LogHeader = postcard::from_bytes(body).map_err(payload_error)?;
     Ok((header, end))
 }
 
@@ -574,6 +658,10 @@ mod tests {
             scenario_text: "[run]\n".into(),
             seed: 7,
             provenance: Provenance::default(),
+            signals: SignalNames {
+                sensors: vec![Signal::named("phi_rad"), Signal::with_unit("x", "")],
+                ..SignalNames::default()
+            },
         };
         let bytes = encode_file_header(&h).unwrap();
         let (back, used) = decode_file_header(&bytes).unwrap();

@@ -4,10 +4,12 @@
 //! sample, written only for topics that have samples. Every file starts with the columns
 //! `topic,source,frame,seq,sample_time_s,flags`, then — only with [`ExportOptions::wall_clock`] —
 //! `publish_ns,receive_ns,exec_ns` (CLOCK_MONOTONIC, from the wall-clock record that follows the
-//! sample; empty if
-//! it is missing), then the topic's value columns (`y0..`, `x0..`, `u_c0..`, `saturated,u0..,rate0..`,
-//! `theta_norm,u_ad_norm,adaptation_on,x_m0..,e0..,r0..`, ...). Array columns run up to the
-//! largest length seen in the log for that topic; entries beyond a sample's own length are empty.
+//! sample; empty if it is missing), then the topic's value columns, named as the scenario names
+//! its signals (`phi_rad`, `q_rad_s`, `elevator_left`, `rate_elevator_left`, `x_m_q_rad_s`,
+//! `e_q_rad_s`; an entry the log's header does not name by its array and index: `y3`, `u_c0`,
+//! see [`super::signals`]), and a tick's link tables and orders or an event's text. Array columns
+//! run up to the largest length seen in the log for that topic; entries beyond a sample's own
+//! length are empty.
 //!
 //! Design decision: one file per topic rather than one file for the whole log. Each topic then
 //! has fixed, named columns that load straight into a data frame; a single file would need the
@@ -19,10 +21,11 @@
 //! `{}` would also round-trip but prints `1e-300` as three hundred digits. Two lockstep runs give
 //! byte-identical files unless wall-clock columns are asked for.
 use super::reader::{LogReadError, LogReader, TailState};
+use super::signals::{topic_index, value_cells, value_columns, widen, Cell, TopicWidths, Widths};
 use crate::scenario::Corruption;
-use aeroloop_schemas::record::{Record, WallClockStamp};
+use aeroloop_schemas::record::{Record, SignalNames, WallClockStamp};
 use aeroloop_schemas::{
-    link_status, part_fault, Heartbeat, NodeRole, Topic, HOP_TOPICS, NO_RELEASE,
+    link_status, part_fault, Heartbeat, NodeRole, Tick, Topic, HOP_TOPICS, NO_RELEASE,
 };
 use std::fmt::Write as _;
 use std::fs::{self, File};
@@ -82,38 +85,7 @@ pub enum ExportError {
     },
 }
 
-/// Array widths per topic: the largest length seen.
-#[derive(Debug, Default, Clone, Copy)]
-struct Widths {
-    /// `len` of the topic's main arrays.
-    len: usize,
-    /// `r_len` for controller telemetry, `param_len` for estimates.
-    r_len: usize,
-}
-
-fn widen(w: &mut [Widths; 8], record: &Record) {
-    let Some(t) = record.topic() else { return };
-    let w = &mut w[topic_index(t)];
-    let (len, r_len) = match record {
-        Record::Sensors(s) => (s.values().len(), 0),
-        Record::Estimate(s) => (s.values().len(), s.parameters().len()),
-        Record::ActuatorCommand(s) => (s.values().len(), 0),
-        Record::SurfacePositions(s) => (s.values().len(), 0),
-        Record::ControllerTelemetry(s) => (
-            (s.len as usize).min(s.e.len()),
-            (s.r_len as usize).min(s.r.len()),
-        ),
-        _ => (0, 0),
-    };
-    w.len = w.len.max(len);
-    w.r_len = w.r_len.max(r_len);
-}
-
-fn topic_index(t: Topic) -> usize {
-    Topic::ALL.iter().position(|x| *x == t).unwrap_or(0)
-}
-
-fn columns(topic: Topic, w: Widths, wall_clock: bool) -> String {
+fn columns(topic: Topic, w: Widths, names: &SignalNames, wall_clock: bool) -> String {
     let mut c = String::from("topic,source,frame,seq,sample_time_s,flags");
     if wall_clock {
         c.push_str(",publish_ns,receive_ns,exec_ns");
@@ -124,41 +96,14 @@ fn columns(topic: Topic, w: Widths, wall_clock: bool) -> String {
             }
         }
     }
-    let arr = |c: &mut String, name: &str, n: usize| {
-        for i in 0..n {
-            let _ = write!(c, ",{name}{i}");
-        }
-    };
+    for column in value_columns(topic, w, names) {
+        c.push(',');
+        c.push_str(&column.name);
+    }
     match topic {
-        Topic::Tick => c.push_str(
-            ",dt_ns,run_mask,tick_flags,link_count,due_ns,skipped,links,link_status,link_delay_ticks,orders",
-        ),
-        Topic::Sensors => arr(&mut c, "y", w.len),
-        Topic::Estimate => {
-            c.push_str(",excitation,estimate_flags");
-            arr(&mut c, "x", w.len);
-            arr(&mut c, "param", w.r_len);
-            arr(&mut c, "param_variance", w.r_len);
-        }
-        Topic::ActuatorCommand => arr(&mut c, "u_c", w.len),
-        Topic::SurfacePositions => {
-            c.push_str(",saturated");
-            arr(&mut c, "u", w.len);
-            arr(&mut c, "rate", w.len);
-            arr(&mut c, "effective", w.len);
-        }
-        Topic::ControllerTelemetry => {
-            c.push_str(",theta_norm,u_ad_norm,adaptation_on");
-            arr(&mut c, "x_m", w.len);
-            arr(&mut c, "e", w.len);
-            arr(&mut c, "r", w.r_len);
-        }
-        Topic::Heartbeat => c.push_str(
-            ",state,frame_done,steps,rejected_inputs,held_inputs,overruns,frames_skipped,late_inputs",
-        ),
-        Topic::Event => c.push_str(",severity,code,value,text"),
-        // Not logged: never a file of the export.
-        Topic::CoreState => {}
+        Topic::Tick => c.push_str(",links,link_status,link_delay_ticks,orders"),
+        Topic::Event => c.push_str(",text"),
+        _ => {}
     }
     c.push('\n');
     c
@@ -167,16 +112,6 @@ fn columns(topic: Topic, w: Widths, wall_clock: bool) -> String {
 /// Shortest round-trip float formatting (see the module docs).
 fn num(out: &mut String, x: f64) {
     let _ = write!(out, ",{x:?}");
-}
-
-/// `n` cells from `values`, empty past `values.len()`.
-fn cells(out: &mut String, values: &[f64], n: usize) {
-    for i in 0..n {
-        match values.get(i) {
-            Some(v) => num(out, *v),
-            None => out.push(','),
-        }
-    }
 }
 
 fn source_name(id: u16) -> String {
@@ -197,7 +132,13 @@ fn text_field(out: &mut String, s: &str) {
 
 /// Writes the row of `record` (a sample) into `out`, wall-clock cells included when `wall` is
 /// `Some`.
-fn row(out: &mut String, record: &Record, w: Widths, wall: Option<Option<&WallClockStamp>>) {
+fn row(
+    out: &mut String,
+    cells: &mut Vec<Cell>,
+    record: &Record,
+    w: Widths,
+    wall: Option<Option<&WallClockStamp>>,
+) {
     let (Some(topic), Some(h)) = (record.topic(), record.header()) else {
         return;
     };
@@ -229,141 +170,98 @@ fn row(out: &mut String, record: &Record, w: Widths, wall: Option<Option<&WallCl
             }
         }
     }
+    cells.clear();
+    value_cells(record, w, cells);
+    for cell in cells.iter() {
+        match *cell {
+            Cell::Empty => out.push(','),
+            Cell::Int(i) => {
+                let _ = write!(out, ",{i}");
+            }
+            Cell::Num(x) => num(out, x),
+        }
+    }
     match record {
         Record::Tick(t) => {
-            let _ = write!(
-                out,
-                ",{},{},{},{},{},{},",
-                t.dt_ns, t.run_mask, t.tick_flags, t.link_count, t.due_ns, t.skipped
-            );
-            // Links as `topic>consumer=frame` separated by spaces (`-`: nothing released).
-            for (i, l) in t.links().iter().enumerate() {
-                if i > 0 {
-                    out.push(' ');
-                }
-                let topic = Topic::from_id(l.topic)
-                    .map_or_else(|| format!("#{}", l.topic), |t| t.name().to_string());
-                let _ = write!(out, "{topic}>{}=", source_name(l.consumer));
-                if l.frame == NO_RELEASE {
-                    out.push('-');
-                } else {
-                    let _ = write!(out, "{}", l.frame);
-                }
-            }
-            // Per link, in the same order: how the network released the frame (`*` marks a
-            // link with a network model), and the delay it came with, ticks.
-            out.push(',');
-            for (i, l) in t.links().iter().enumerate() {
-                if i > 0 {
-                    out.push(' ');
-                }
-                out.push_str(link_status::name(l.status));
-                if l.modelled() {
-                    out.push('*');
-                }
-            }
-            out.push(',');
-            for (i, l) in t.links().iter().enumerate() {
-                if i > 0 {
-                    out.push(' ');
-                }
-                let _ = write!(out, "{}", l.delay_ticks);
-            }
-            // The scheduler's orders to the nodes' shells, `role:what` separated by spaces:
-            // an injected corruption or slowing, a degrade to the backup law or to a slower
-            // rate group (the frame it runs there from).
-            out.push(',');
-            let mut first = true;
-            let mut order = |out: &mut String, role: NodeRole, what: &str| {
-                if !first {
-                    out.push(' ');
-                }
-                first = false;
-                let _ = write!(out, "{role}:{what}");
-            };
-            for role in aeroloop_schemas::NODE_ROLES {
-                let code = t.corruption(role);
-                if code != 0 {
-                    let how = Corruption::from_code(code)
-                        .map_or_else(|| format!("code {code}"), |c| c.name().to_string());
-                    order(out, role, &format!("corrupt={how}"));
-                }
-                let us = t.slow_us[role as usize];
-                if us > 0 {
-                    order(out, role, &format!("slow_us={us}"));
-                }
-                if t.backup_law & role.bit() != 0 {
-                    order(out, role, "backup_law");
-                }
-                let from = t.slowed_from[role as usize];
-                if from > 0 {
-                    order(out, role, &format!("slower_from={from}"));
-                }
-            }
-            // A sensor's or surface's fault, by its index (`plant:sensor2:bias=0.02`).
-            for f in t.part_faults() {
-                let (role, part) = if part_fault::is_sensor(f.kind) {
-                    (NodeRole::Plant, "sensor")
-                } else {
-                    (NodeRole::Actuator, "surface")
-                };
-                let name = part_fault::name(f.kind);
-                let what = match f.kind {
-                    part_fault::STUCK | part_fault::JAM => format!("{part}{}:{name}", f.index),
-                    _ => format!("{part}{}:{name}={}", f.index, f.value),
-                };
-                order(out, role, &what);
+            for text in tick_text(t) {
+                out.push(',');
+                out.push_str(&text);
             }
         }
-        Record::Sensors(s) => cells(out, s.values(), w.len),
-        Record::Estimate(s) => {
-            let np = s.parameters().len();
-            num(out, s.excitation);
-            let _ = write!(out, ",{}", s.estimate_flags);
-            cells(out, s.values(), w.len);
-            cells(out, s.parameters(), w.r_len);
-            cells(out, &s.param_variance[..np], w.r_len);
-        }
-        Record::ActuatorCommand(s) => cells(out, s.values(), w.len),
-        Record::SurfacePositions(s) => {
-            let n = s.values().len();
-            let _ = write!(out, ",{}", s.saturated);
-            cells(out, s.values(), w.len);
-            cells(out, &s.rate[..n], w.len);
-            cells(out, s.effective_values(), w.len);
-        }
-        Record::ControllerTelemetry(s) => {
-            let n = (s.len as usize).min(s.e.len());
-            let nr = (s.r_len as usize).min(s.r.len());
-            num(out, s.theta_norm);
-            num(out, s.u_ad_norm);
-            let _ = write!(out, ",{}", s.adaptation_on);
-            cells(out, &s.x_m[..n], w.len);
-            cells(out, &s.e[..n], w.len);
-            cells(out, &s.r[..nr], w.r_len);
-        }
-        Record::Heartbeat(b) => {
-            let _ = write!(
-                out,
-                ",{},{},{},{},{},{},{},{}",
-                b.state,
-                b.frame_done,
-                b.steps,
-                b.rejected_inputs,
-                b.held_inputs,
-                b.overruns,
-                b.frames_skipped,
-                b.late_inputs
-            );
-        }
-        Record::Event(e) => {
-            let _ = write!(out, ",{},{}", e.severity, e.code);
-            num(out, e.value);
-            text_field(out, e.text());
-        }
-        Record::WallClock(_) => {}
+        Record::Event(e) => text_field(out, e.text()),
+        _ => {}
     }
     out.push('\n');
+}
+
+/// The tick's text columns: `links`, `link_status`, `link_delay_ticks` and `orders`.
+pub(super) fn tick_text(t: &Tick) -> [String; 4] {
+    // Links as `topic>consumer=frame` separated by spaces (`-`: nothing released).
+    let mut links = String::new();
+    for (i, l) in t.links().iter().enumerate() {
+        if i > 0 {
+            links.push(' ');
+        }
+        let topic = Topic::from_id(l.topic)
+            .map_or_else(|| format!("#{}", l.topic), |t| t.name().to_string());
+        let _ = write!(links, "{topic}>{}=", source_name(l.consumer));
+        if l.frame == NO_RELEASE {
+            links.push('-');
+        } else {
+            let _ = write!(links, "{}", l.frame);
+        }
+    }
+    // Per link, in the same order: how the network released the frame (`*` marks a link with
+    // a network model), and the delay it came with, ticks.
+    let mut status = String::new();
+    let mut delays = String::new();
+    for (i, l) in t.links().iter().enumerate() {
+        if i > 0 {
+            status.push(' ');
+            delays.push(' ');
+        }
+        status.push_str(link_status::name(l.status));
+        if l.modelled() {
+            status.push('*');
+        }
+        let _ = write!(delays, "{}", l.delay_ticks);
+    }
+    // The scheduler's orders to the nodes' shells, `role:what` separated by spaces: an injected
+    // corruption or slowing, a degrade to the backup law or to a slower rate group (the frame it
+    // runs there from), a sensor's or surface's fault by its index (`plant:sensor2:bias=0.02`).
+    let mut orders: Vec<String> = Vec::new();
+    for role in aeroloop_schemas::NODE_ROLES {
+        let code = t.corruption(role);
+        if code != 0 {
+            let how = Corruption::from_code(code)
+                .map_or_else(|| format!("code {code}"), |c| c.name().to_string());
+            orders.push(format!("{role}:corrupt={how}"));
+        }
+        let us = t.slow_us[role as usize];
+        if us > 0 {
+            orders.push(format!("{role}:slow_us={us}"));
+        }
+        if t.backup_law & role.bit() != 0 {
+            orders.push(format!("{role}:backup_law"));
+        }
+        let from = t.slowed_from[role as usize];
+        if from > 0 {
+            orders.push(format!("{role}:slower_from={from}"));
+        }
+    }
+    for f in t.part_faults() {
+        let (role, part) = if part_fault::is_sensor(f.kind) {
+            (NodeRole::Plant, "sensor")
+        } else {
+            (NodeRole::Actuator, "surface")
+        };
+        let name = part_fault::name(f.kind);
+        orders.push(match f.kind {
+            part_fault::STUCK | part_fault::JAM => format!("{role}:{part}{}:{name}", f.index),
+            _ => format!("{role}:{part}{}:{name}={}", f.index, f.value),
+        });
+    }
+    [links, status, delays, orders.join(" ")]
 }
 
 struct Sink {
@@ -374,7 +272,9 @@ struct Sink {
 
 struct Writer<'a> {
     dir: &'a Path,
-    widths: [Widths; 8],
+    widths: TopicWidths,
+    names: SignalNames,
+    cells: Vec<Cell>,
     wall_clock: bool,
     sinks: Vec<Option<Sink>>,
     line: String,
@@ -397,7 +297,7 @@ impl Writer<'_> {
                 source,
             })?;
             let mut out = BufWriter::new(file);
-            out.write_all(columns(topic, self.widths[i], self.wall_clock).as_bytes())
+            out.write_all(columns(topic, self.widths[i], &self.names, self.wall_clock).as_bytes())
                 .map_err(|source| ExportError::Write {
                     path: path.clone(),
                     source,
@@ -405,7 +305,13 @@ impl Writer<'_> {
             self.sinks[i] = Some(Sink { path, out, rows: 0 });
         }
         self.line.clear();
-        row(&mut self.line, record, self.widths[i], wall);
+        row(
+            &mut self.line,
+            &mut self.cells,
+            record,
+            self.widths[i],
+            wall,
+        );
         if let Some(sink) = self.sinks[i].as_mut() {
             sink.out
                 .write_all(self.line.as_bytes())
@@ -419,8 +325,13 @@ impl Writer<'_> {
     }
 }
 
-fn matches(record: &Record, stamp: &WallClockStamp) -> bool {
-    match (record.topic(), record.header()) {
+/// Calls `each` with every sample of `reader`, in log order, and the wall-clock record that
+/// follows it (`None` when it is missing: a torn tail, a damaged record).
+pub(super) fn with_stamps(
+    reader: &mut LogReader,
+    mut each: impl FnMut(&Record, Option<&WallClockStamp>) -> Result<(), ExportError>,
+) -> Result<(), ExportError> {
+    let same = |record: &Record, stamp: &WallClockStamp| match (record.topic(), record.header()) {
         (Some(t), Some(h)) => {
             stamp.topic == t as u16
                 && stamp.source == h.source
@@ -428,7 +339,39 @@ fn matches(record: &Record, stamp: &WallClockStamp) -> bool {
                 && stamp.seq == h.seq
         }
         _ => false,
+    };
+    // A sample waits for the record after it.
+    let mut pending: Option<Record> = None;
+    for e in reader.records() {
+        let record = e?.record;
+        match (&record, pending.take()) {
+            (Record::WallClock(stamp), Some(p)) if same(&p, stamp) => each(&p, Some(stamp))?,
+            (_, prev) => {
+                if let Some(p) = prev {
+                    each(&p, None)?;
+                }
+                if record.topic().is_some() {
+                    pending = Some(record);
+                }
+            }
+        }
     }
+    if let Some(p) = pending {
+        each(&p, None)?;
+    }
+    Ok(())
+}
+
+/// The array widths of every topic in the log at `log` (a first pass over it), and the names of
+/// its signals.
+pub(super) fn widths_of(log: &Path) -> Result<(TopicWidths, SignalNames), LogReadError> {
+    let mut widths = TopicWidths::default();
+    let mut reader = LogReader::open(log)?;
+    let names = reader.header().signals.clone();
+    for e in reader.records() {
+        widen(&mut widths, &e?.record);
+    }
+    Ok((widths, names))
 }
 
 /// Exports the log at `log` as one CSV per topic into `out_dir` (created if missing; files of the
@@ -438,13 +381,7 @@ pub fn export_csv(
     out_dir: &Path,
     options: ExportOptions,
 ) -> Result<ExportStats, ExportError> {
-    let mut widths = [Widths::default(); 8];
-    {
-        let mut reader = LogReader::open(log)?;
-        for e in reader.records() {
-            widen(&mut widths, &e?.record);
-        }
-    }
+    let (widths, names) = widths_of(log)?;
     fs::create_dir_all(out_dir).map_err(|source| ExportError::CreateDir {
         path: out_dir.to_path_buf(),
         source,
@@ -452,36 +389,17 @@ pub fn export_csv(
     let mut w = Writer {
         dir: out_dir,
         widths,
+        names,
+        cells: Vec::new(),
         wall_clock: options.wall_clock,
         sinks: (0..8).map(|_| None).collect(),
         line: String::new(),
     };
     let mut reader = LogReader::open(log)?;
-    // With wall-clock columns a sample's row waits for the record after it.
-    let mut pending: Option<Record> = None;
-    for e in reader.records() {
-        let record = e?.record;
-        if !options.wall_clock {
-            w.write(&record, None)?;
-            continue;
-        }
-        match (&record, pending.take()) {
-            (Record::WallClock(stamp), Some(p)) if matches(&p, stamp) => {
-                w.write(&p, Some(Some(stamp)))?;
-            }
-            (_, prev) => {
-                if let Some(p) = prev {
-                    w.write(&p, Some(None))?;
-                }
-                if record.topic().is_some() {
-                    pending = Some(record);
-                }
-            }
-        }
-    }
-    if let Some(p) = pending {
-        w.write(&p, Some(None))?;
-    }
+    let wall_clock = options.wall_clock;
+    with_stamps(&mut reader, |record, stamp| {
+        w.write(record, wall_clock.then_some(stamp))
+    })?;
     let mut files = Vec::new();
     for (i, sink) in w.sinks.into_iter().enumerate() {
         let Some(mut sink) = sink else { continue };

@@ -34,6 +34,7 @@
 //!     scenario_text: String::new(),
 //!     seed: 1,
 //!     provenance: Provenance::default(),
+//!     signals: Default::default(),
 //! };
 //! let mut writer = LogWriter::create(&path, &header)?;
 //! let mut enc = RecordEncoder::default();
@@ -57,8 +58,11 @@
 
 mod export;
 mod frame;
+mod mcap_file;
 mod network;
 mod reader;
+mod series;
+mod signals;
 mod summary;
 mod window;
 mod writer;
@@ -68,10 +72,15 @@ mod tests;
 
 pub use export::{export_csv, ExportError, ExportOptions, ExportStats, ExportedFile};
 pub use frame::{Collected, Collecting, FrameLog, Logged, ReceivedAt};
+pub use mcap_file::{export_mcap, McapChannel, McapStats, MCAP_PROVENANCE};
 pub use network::{DelayPercentiles, LinkNetwork};
 pub use reader::{
     segment_path, Damage, LogEntry, LogReadError, LogReader, RawEntry, Records, SegmentEnd,
     TailState,
+};
+pub use series::{read_series, Series, SeriesError, SignalRef};
+pub use signals::{
+    topic_index, value_cells, value_columns, widen, Cell, Column, TopicWidths, Widths,
 };
 pub use summary::{
     gap_cause, EventCount, FaultLine, FrameKeeping, Gap, LinkHop, NodeTiming, Percentiles,

@@ -23,6 +23,7 @@ fn header(run_id: &str, started: u64) -> LogHeader {
             aeroloop_version: "0.1.0".into(),
             mode: "lockstep".into(),
         },
+        signals: Default::default(),
     }
 }
 
