@@ -55,6 +55,15 @@ enum Cmd {
     /// Find the time-delay margin (and the jitter margin) of a scenario's loop by simulation:
     /// a delay added on chosen links, bisected between stable and unstable, on every core.
     Margin(Box<MarginArgs>),
+    /// The runs alive on this machine, with their scenario, log and processes.
+    Ps(crate::observe::PsArgs),
+    /// Serve a running group to Foxglove over its WebSocket protocol, read-only.
+    Live(LiveArgs),
+    /// Look at a running group's topics from outside, read-only: list, echo, hz, iox2-config.
+    Topic {
+        #[command(subcommand)]
+        command: crate::observe::TopicCmd,
+    },
 }
 
 #[derive(Debug, Subcommand)]
@@ -112,6 +121,23 @@ struct RunArgs {
     /// Fly on wall-clock frames at the base rate (as `[run] mode = "realtime"`).
     #[arg(long, conflicts_with = "in_process")]
     realtime: bool,
+    /// Serve the running group to Foxglove (WebSocket, foxglove.websocket.v1) on this address
+    /// (default 127.0.0.1:8765).
+    #[arg(long, num_args = 0..=1, default_missing_value = crate::live::DEFAULT_ADDR, conflicts_with = "in_process")]
+    live: Option<String>,
+}
+
+// The arguments of `aeroloop live` (a plain comment: a doc comment here would replace the subcommand's).
+#[derive(Debug, Args)]
+struct LiveArgs {
+    /// The run id (`aeroloop ps` lists them).
+    run: String,
+    /// The address to serve on.
+    #[arg(long, default_value = crate::live::DEFAULT_ADDR)]
+    addr: String,
+    /// Seconds to wait for the run to come alive (when started beside it).
+    #[arg(long, default_value_t = 0.0)]
+    wait: f64,
 }
 
 // The arguments of `aeroloop check` (a plain comment: a doc comment here would replace the subcommand's).
@@ -369,7 +395,7 @@ struct BenchPeerArgs {
 /// Exit code for bad input.
 const BAD_INPUT: u8 = 2;
 
-fn bad_input(msg: impl std::fmt::Display) -> ExitCode {
+pub(crate) fn bad_input(msg: impl std::fmt::Display) -> ExitCode {
     eprintln!("error: {msg}");
     ExitCode::from(BAD_INPUT)
 }
@@ -383,7 +409,7 @@ fn is_peer_failure(e: &anyhow::Error) -> bool {
     )
 }
 
-fn failed(msg: impl std::fmt::Display) -> ExitCode {
+pub(crate) fn failed(msg: impl std::fmt::Display) -> ExitCode {
     eprintln!("error: {msg}");
     ExitCode::FAILURE
 }
@@ -451,6 +477,9 @@ pub fn main() -> ExitCode {
         Cmd::BenchPeer(args) => bench_peer(&args),
         Cmd::Margin(args) => margin(&args),
         Cmd::Clean(args) => clean(&args),
+        Cmd::Ps(args) => crate::observe::ps(&args),
+        Cmd::Live(args) => live(&args),
+        Cmd::Topic { command } => crate::observe::topic(&command),
         Cmd::Inject(args) => inject(&args),
     }
 }
@@ -544,6 +573,24 @@ fn run_scenario(args: RunArgs) -> ExitCode {
             }
         }
     }
+    // The live view: a process of its own beside the group, which ends with the run.
+    let mut live_view = match &args.live {
+        Some(addr) => {
+            let exe = match std::env::current_exe() {
+                Ok(e) => e,
+                Err(e) => return failed(format!("locating the aeroloop binary: {e}")),
+            };
+            match std::process::Command::new(exe)
+                .args(["live", run_id.as_str(), "--addr", addr, "--wait", "30"])
+                .stdin(std::process::Stdio::null())
+                .spawn()
+            {
+                Ok(child) => Some(child),
+                Err(e) => return failed(format!("starting the live view: {e}")),
+            }
+        }
+        None => None,
+    };
     let opts = RunOptions {
         in_process: args.in_process,
         log: Some(log),
@@ -552,7 +599,30 @@ fn run_scenario(args: RunArgs) -> ExitCode {
         progress: !args.json,
         realtime: args.realtime,
     };
-    match run::run(&loaded, &opts) {
+    let result = run::run(&loaded, &opts);
+    if let Some(child) = live_view.as_mut() {
+        // It ends by itself once no process of the run is left; this bounds the wait.
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(2);
+        while matches!(child.try_wait(), Ok(None)) && std::time::Instant::now() < deadline {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        if matches!(child.try_wait(), Ok(None)) {
+            // Told to stop, it closes its viewers and says what it sent.
+            if let Ok(pid) = libc::pid_t::try_from(child.id()) {
+                // SAFETY: a signal to our own child, which has not been reaped yet.
+                unsafe {
+                    libc::kill(pid, libc::SIGTERM);
+                }
+            }
+            let deadline = std::time::Instant::now() + std::time::Duration::from_secs(1);
+            while matches!(child.try_wait(), Ok(None)) && std::time::Instant::now() < deadline {
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+            let _ = child.kill();
+        }
+        let _ = child.wait();
+    }
+    match result {
         Ok(result) => {
             if args.json {
                 match run::report_json(&result) {
@@ -572,6 +642,34 @@ fn run_scenario(args: RunArgs) -> ExitCode {
             }
         }
         Err(e) => failed(format!("{e:#}")),
+    }
+}
+
+/// `aeroloop live`: a running group served to Foxglove.
+fn live(args: &LiveArgs) -> ExitCode {
+    if !(args.wait.is_finite() && args.wait >= 0.0) {
+        return bad_input(format!("--wait {}: give seconds, 0 or more", args.wait));
+    }
+    let served = crate::live::serve(
+        &args.run,
+        &args.addr,
+        std::time::Duration::from_secs_f64(args.wait),
+        |at| {
+            eprintln!("aeroloop: live view of run {} on ws://{at} (Foxglove: open a connection, Foxglove WebSocket)", args.run)
+        },
+    );
+    match served {
+        Ok(s) => {
+            eprintln!(
+                "aeroloop: live view ended: {} viewer(s), {} messages sent, {} dropped (a viewer slower than the run)",
+                s.viewers, s.sent, s.dropped
+            );
+            ExitCode::SUCCESS
+        }
+        Err(crate::live::LiveError::Observe(
+            e @ aeroloop_runtime::process::observer::ObserveError::Transport(_),
+        )) => failed(e),
+        Err(e) => bad_input(e),
     }
 }
 

@@ -8,7 +8,9 @@
 
 pub mod cli;
 pub mod deploy;
+pub mod live;
 pub mod margin;
+pub(crate) mod observe;
 pub mod plot;
 pub mod run;
 pub mod scenario;

@@ -6,6 +6,7 @@ use aeroloop_runtime::log::{segment_path, LogWriter, Summary};
 use aeroloop_runtime::process::common::{park_as_standby, queue_depth, wall_now_ns};
 use aeroloop_runtime::process::launcher::{self, GroupOutcome, Member, SchedulerWatch};
 use aeroloop_runtime::process::memory::ProcessMemory;
+use aeroloop_runtime::process::observer::{run_info_path, RunInfo};
 use aeroloop_runtime::process::{inprocess, logger, scheduler, shell};
 use aeroloop_runtime::scenario::{FaultKind, Loaded, RunMode};
 use aeroloop_runtime::transport::RunId;
@@ -228,6 +229,24 @@ pub fn run(loaded: &Loaded<Scenario>, opts: &RunOptions) -> anyhow::Result<RunRe
         warn_frames: watched.liveness_warn_frames,
         fatal_frames: watched.liveness_fatal_frames,
     });
+    // What the run is, for the tools that look at it from outside (`aeroloop ps`, `topic`).
+    let info = RunInfo {
+        run_id: run.to_string(),
+        name: s.run.name.clone(),
+        scenario: loaded.path.display().to_string(),
+        log: log.clone(),
+        mode: s.mode(opts.realtime).name().to_string(),
+        launcher_pid: std::process::id(),
+        started_wall_ns: wall_now_ns(),
+        base_rate_hz: s.scheduler.base_rate_hz,
+        signals: s.signal_names(),
+    };
+    if let Err(e) = info.write(&run) {
+        eprintln!(
+            "aeroloop: warning: cannot write {}: `aeroloop ps` and `topic` will not name this run's signals ({e})",
+            run_info_path(&run).display()
+        );
+    }
     let outcome = launcher::launch(&run, depth, nodes, scheduler_watch, |k| {
         bar.set_position(k + 1)
     })?;

@@ -9,12 +9,12 @@ use common::*;
 use std::path::PathBuf;
 
 /// A 10 s scalar-ocm scenario with `faults` appended.
-fn scenario(name: &str, faults: &str) -> (PathBuf, PathBuf) {
+fn scenario(name: &str, faults: &str) -> (PathBuf, common::Scratch) {
     scenario_of(name, faults, 10.0)
 }
 
 /// A scalar-ocm scenario of `seconds` with `faults` appended.
-fn scenario_of(name: &str, faults: &str, seconds: f64) -> (PathBuf, PathBuf) {
+fn scenario_of(name: &str, faults: &str, seconds: f64) -> (PathBuf, common::Scratch) {
     let dir = scratch(name);
     let text = format!(
         "{}\n{faults}\n",

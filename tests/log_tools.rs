@@ -13,7 +13,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// A 4-second F-16 flight (study 000's stabilator-jam scenario, shortened) in lockstep.
-fn f16_log(tag: &str) -> (PathBuf, PathBuf) {
+fn f16_log(tag: &str) -> (common::Scratch, PathBuf) {
     let dir = scratch(tag);
     let full =
         std::fs::read_to_string(root().join("deploy/f16-ocm-stab-jam.toml")).expect("deploy");

@@ -50,7 +50,7 @@ fn runs() -> &'static Runs {
             ),
             mrac: lockstep("scalar-mrac.toml", &dir, "mrac.alog", &[]),
             unmodified: lockstep("scalar-unmodified.toml", &dir, "unmodified.alog", &[]),
-            dir,
+            dir: dir.until_exit(),
         }
     })
 }

@@ -22,12 +22,71 @@ pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// A fresh directory for one test's files.
-pub fn scratch(name: &str) -> PathBuf {
+/// A fresh directory for one test's files, removed when the test ends well and kept, for a
+/// look, when it fails (a test's logs can be hundreds of MB: left behind, a few hundred runs
+/// of the suite filled this machine's disk).
+pub struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = PathBuf;
+
+    fn deref(&self) -> &PathBuf {
+        &self.0
+    }
+}
+
+impl AsRef<Path> for Scratch {
+    fn as_ref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("kept for a look: {}", self.0.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
+/// Directories removed when the test process exits ([`Scratch::until_exit`]).
+static AT_EXIT: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+extern "C" fn remove_at_exit() {
+    if let Ok(dirs) = AT_EXIT.lock() {
+        for d in dirs.iter() {
+            let _ = std::fs::remove_dir_all(d);
+        }
+    }
+}
+
+impl Scratch {
+    /// The directory for the rest of the test process (files a `static` shares between its
+    /// tests), removed when the process exits.
+    pub fn until_exit(self) -> PathBuf {
+        let dir = self.0.clone();
+        std::mem::forget(self);
+        if let Ok(mut dirs) = AT_EXIT.lock() {
+            if dirs.is_empty() {
+                // SAFETY: registers a plain function with no captured state; it runs once at exit.
+                unsafe {
+                    libc::atexit(remove_at_exit);
+                }
+            }
+            dirs.push(dir.clone());
+        }
+        dir
+    }
+}
+
+/// A fresh directory for one test's files ([`Scratch`]).
+pub fn scratch(name: &str) -> Scratch {
     let dir = std::env::temp_dir().join(format!("aeroloop-test-{}-{}", name, std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir
+    Scratch(dir)
 }
 
 static NEXT: AtomicU32 = AtomicU32::new(0);

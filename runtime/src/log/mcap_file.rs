@@ -18,7 +18,7 @@
 //! Compression is off: the crate's codecs are C libraries, and a log's samples are small.
 use super::export::{tick_text, widths_of, with_stamps, ExportError};
 use super::reader::{LogReader, TailState};
-use super::signals::{topic_index, value_cells, value_columns, Cell, Column, TopicWidths};
+use super::signals::{topic_index, value_cells, value_columns, Cell, Column, TopicWidths, Widths};
 use aeroloop_schemas::record::{LogHeader, Record, SignalNames, WallClockStamp, FORMAT_VERSION};
 use aeroloop_schemas::{Heartbeat, NodeRole, Topic, HOP_TOPICS};
 use serde_json::{json, Map, Value};
@@ -60,8 +60,8 @@ fn source_name(id: u16) -> String {
     NodeRole::from_id(id).map_or_else(|| format!("#{id}"), |r| r.name().to_string())
 }
 
-/// The JSON Schema of `topic`'s messages.
-fn schema_of(topic: Topic, columns: &[Column]) -> Value {
+/// The JSON Schema of `topic`'s messages ([`sample_json`]), its value columns `columns`.
+pub fn topic_json_schema(topic: Topic, columns: &[Column]) -> Value {
     let mut props = Map::new();
     let mut put = |name: &str, kind: &str, description: &str| {
         let mut p = Map::new();
@@ -146,7 +146,7 @@ impl McapSink<'_> {
         let schema = match self.channels.schemas[ti] {
             Some(s) => s,
             None => {
-                let data = schema_of(topic, &self.channels.columns[ti]).to_string();
+                let data = topic_json_schema(topic, &self.channels.columns[ti]).to_string();
                 let s = self
                     .writer
                     .add_schema(
@@ -189,53 +189,14 @@ impl McapSink<'_> {
         };
         let (id, at) = self.channel(topic, h.source)?;
         let ti = topic_index(topic);
-        let mut m = Map::new();
-        m.insert("frame".into(), json!(h.frame));
-        m.insert("seq".into(), json!(h.seq));
-        m.insert("source".into(), json!(source_name(h.source)));
-        m.insert("sample_time_s".into(), json!(h.sample_time_ns as f64 / 1e9));
-        m.insert("flags".into(), json!(h.flags));
-        if let Some(s) = stamp {
-            m.insert("publish_ns".into(), json!(s.publish_ns));
-            m.insert("receive_ns".into(), json!(s.receive_ns));
-            m.insert("exec_ns".into(), json!(s.exec_ns));
-            if topic == Topic::Heartbeat {
-                for (i, t) in (0..HOP_TOPICS)
-                    .filter_map(|i| Heartbeat::hop_topic(i).map(|t| (i, t)))
-                    .map(|(i, t)| (s.hop_ns[i], t))
-                {
-                    m.insert(format!("hop_{}_ns", t.name()), json!(i));
-                }
-            }
-        }
-        self.cells.clear();
-        value_cells(record, self.widths[ti], &mut self.cells);
-        for (c, cell) in self.channels.columns[ti].iter().zip(&self.cells) {
-            match *cell {
-                Cell::Empty => {}
-                Cell::Int(i) => {
-                    m.insert(c.name.clone(), json!(i));
-                }
-                // serde_json writes a non-finite float as null.
-                Cell::Num(x) => {
-                    m.insert(c.name.clone(), json!(x));
-                }
-            }
-        }
-        match record {
-            Record::Tick(t) => {
-                let [links, status, delays, orders] = tick_text(t);
-                m.insert("links".into(), json!(links));
-                m.insert("link_status".into(), json!(status));
-                m.insert("link_delay_ticks".into(), json!(delays));
-                m.insert("orders".into(), json!(orders));
-            }
-            Record::Event(e) => {
-                m.insert("text".into(), json!(e.text()));
-            }
-            _ => {}
-        }
-        let data = Value::Object(m).to_string();
+        let m = sample_json(
+            record,
+            stamp,
+            self.widths[ti],
+            &self.channels.columns[ti],
+            &mut self.cells,
+        );
+        let data = m.to_string();
         let log_time = u64::try_from(h.sample_time_ns).unwrap_or(0);
         let header = mcap::records::MessageHeader {
             channel_id: id,
@@ -250,6 +211,70 @@ impl McapSink<'_> {
         self.channels.written[at].messages += 1;
         Ok(())
     }
+}
+
+/// A sample as the JSON object of its topic's schema ([`topic_json_schema`]): the common
+/// fields, the measured stamps when `stamp` is given, the value columns (`columns`, for arrays
+/// of widths `w`; an entry past the sample's length is left out, a non-finite value is `null`)
+/// and the tick's or event's text. `cells` is scratch space. The message of the MCAP export, of
+/// `aeroloop topic echo --json` and of the live view.
+pub fn sample_json(
+    record: &Record,
+    stamp: Option<&WallClockStamp>,
+    w: Widths,
+    columns: &[Column],
+    cells: &mut Vec<Cell>,
+) -> Value {
+    let (Some(topic), Some(h)) = (record.topic(), record.header()) else {
+        return Value::Null;
+    };
+    let mut m = Map::new();
+    m.insert("frame".into(), json!(h.frame));
+    m.insert("seq".into(), json!(h.seq));
+    m.insert("source".into(), json!(source_name(h.source)));
+    m.insert("sample_time_s".into(), json!(h.sample_time_ns as f64 / 1e9));
+    m.insert("flags".into(), json!(h.flags));
+    if let Some(s) = stamp {
+        m.insert("publish_ns".into(), json!(s.publish_ns));
+        m.insert("receive_ns".into(), json!(s.receive_ns));
+        m.insert("exec_ns".into(), json!(s.exec_ns));
+        if topic == Topic::Heartbeat {
+            for (i, t) in (0..HOP_TOPICS)
+                .filter_map(|i| Heartbeat::hop_topic(i).map(|t| (i, t)))
+                .map(|(i, t)| (s.hop_ns[i], t))
+            {
+                m.insert(format!("hop_{}_ns", t.name()), json!(i));
+            }
+        }
+    }
+    cells.clear();
+    value_cells(record, w, cells);
+    for (c, cell) in columns.iter().zip(cells.iter()) {
+        match *cell {
+            Cell::Empty => {}
+            Cell::Int(i) => {
+                m.insert(c.name.clone(), json!(i));
+            }
+            // serde_json writes a non-finite float as null.
+            Cell::Num(x) => {
+                m.insert(c.name.clone(), json!(x));
+            }
+        }
+    }
+    match record {
+        Record::Tick(t) => {
+            let [links, status, delays, orders] = tick_text(t);
+            m.insert("links".into(), json!(links));
+            m.insert("link_status".into(), json!(status));
+            m.insert("link_delay_ticks".into(), json!(delays));
+            m.insert("orders".into(), json!(orders));
+        }
+        Record::Event(e) => {
+            m.insert("text".into(), json!(e.text()));
+        }
+        _ => {}
+    }
+    Value::Object(m)
 }
 
 fn provenance(h: &LogHeader) -> BTreeMap<String, String> {

@@ -72,7 +72,9 @@ mod tests;
 
 pub use export::{export_csv, ExportError, ExportOptions, ExportStats, ExportedFile};
 pub use frame::{Collected, Collecting, FrameLog, Logged, ReceivedAt};
-pub use mcap_file::{export_mcap, McapChannel, McapStats, MCAP_PROVENANCE};
+pub use mcap_file::{
+    export_mcap, sample_json, topic_json_schema, McapChannel, McapStats, MCAP_PROVENANCE,
+};
 pub use network::{DelayPercentiles, LinkNetwork};
 pub use reader::{
     segment_path, Damage, LogEntry, LogReadError, LogReader, RawEntry, Records, SegmentEnd,

@@ -13,6 +13,7 @@ pub mod inprocess;
 pub mod launcher;
 pub mod logger;
 pub mod memory;
+pub mod observer;
 pub mod profile;
 pub mod scheduler;
 pub mod shell;

@@ -170,6 +170,40 @@ impl Transport {
         Ok(Subscriber { port, service })
     }
 
+    /// A read-only subscriber of `T`'s topic as published by `source`, for a tool watching a
+    /// running group (`aeroloop topic`, the live view): it opens the service the run made —
+    /// never creates one, so a topic the run does not have is an error — with the deepest
+    /// queue the service allows. The run's publishers overwrite its oldest samples when it falls
+    /// behind (the services' safe overflow): it can never slow or block the loop, and what it
+    /// missed shows as gaps in the samples' sequence numbers.
+    pub fn observer<T: Sample + ZeroCopySend + 'static>(
+        &self,
+        source: NodeRole,
+    ) -> Result<Subscriber<T>, TransportError> {
+        let service = self.service_name(T::TOPIC, source);
+        let name = service_name(&service)?;
+        let factory = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .open()
+            .map_err(|source| TransportError::Observe {
+                service: service.clone(),
+                source,
+            })?;
+        use iceoryx2::service::port_factory::PortFactory as _;
+        let depth = factory.static_config().subscriber_max_buffer_size().max(1);
+        let port = factory
+            .subscriber_builder()
+            .buffer_size(depth)
+            .create()
+            .map_err(|source| TransportError::Subscriber {
+                service: service.clone(),
+                source,
+            })?;
+        Ok(Subscriber { port, service })
+    }
+
     fn command_service(&self) -> Result<(CommandFactory, String), TransportError> {
         let service = format!("aeroloop/{}/command", self.run);
         let name = service_name(&service)?;

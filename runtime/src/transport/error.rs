@@ -11,7 +11,9 @@ use iceoryx2::port::update_connections::ConnectionFailure;
 use iceoryx2::port::{ReceiveError, SendError};
 use iceoryx2::prelude::SemanticStringError;
 use iceoryx2::service::builder::event::EventOpenOrCreateError;
-use iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError;
+use iceoryx2::service::builder::publish_subscribe::{
+    PublishSubscribeOpenError, PublishSubscribeOpenOrCreateError,
+};
 use iceoryx2::service::builder::request_response::RequestResponseOpenOrCreateError;
 use iceoryx2::service::port_factory::client::ClientCreateError;
 use iceoryx2::service::port_factory::server::ServerCreateError;
@@ -111,6 +113,23 @@ pub enum TransportError {
         /// iceoryx2's reason.
         #[source]
         source: PublisherCreateError,
+    },
+    /// An observer found no such service of the run (it never creates one).
+    #[error("opening {service} to observe it")]
+    Observe {
+        /// Service name.
+        service: String,
+        /// iceoryx2's reason.
+        #[source]
+        source: PublishSubscribeOpenError,
+    },
+    /// The run's services could not be listed.
+    #[error("listing the services of run {run}: {reason}")]
+    List {
+        /// Run id.
+        run: String,
+        /// iceoryx2's reason.
+        reason: String,
     },
     /// A subscriber could not be created.
     #[error("creating subscriber on {service}")]

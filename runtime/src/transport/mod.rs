@@ -31,7 +31,7 @@ pub use error::{IoError, TransportError};
 pub use ports::{Doorbell, Publisher, Ring, Ringer, Rings, Subscriber};
 pub use run::{
     cleanup_run, has_live_node, leftovers, newest_change_age, remove_dead_nodes, run_config,
-    runs_present, CleanupReport, RunId, RunIdError,
+    runs_present, services_of, CleanupReport, RunId, RunIdError, ServiceListing,
 };
 pub use service::{FastIpc, QueueDepth, Svc};
 pub use sets::{

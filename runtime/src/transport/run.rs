@@ -211,6 +211,52 @@ pub fn has_live_node(run: &RunId) -> bool {
     live
 }
 
+/// One service of a run, as iceoryx2 lists it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ServiceListing {
+    /// Its name, `aeroloop/<run>/<topic>[/<source>]`.
+    pub name: String,
+    /// `publish_subscribe`, `event` or `request_response`.
+    pub pattern: &'static str,
+    /// The nodes attached to it (alive or not yet cleaned up).
+    pub nodes: usize,
+    /// A publish-subscribe service's subscriber queue depth (0 for the others).
+    pub depth: usize,
+}
+
+/// Every service of `run`, sorted by name.
+pub fn services_of(run: &RunId) -> Result<Vec<ServiceListing>, TransportError> {
+    use iceoryx2::service::static_config::messaging_pattern::MessagingPattern;
+    use iceoryx2::service::Service as _;
+    let cfg = run_config(run)?;
+    let mut out = Vec::new();
+    Svc::list(&cfg, |s| {
+        let pattern = match s.static_details.messaging_pattern() {
+            MessagingPattern::PublishSubscribe(_) => "publish_subscribe",
+            MessagingPattern::Event(_) => "event",
+            MessagingPattern::RequestResponse(_) => "request_response",
+            _ => "other",
+        };
+        let depth = match s.static_details.messaging_pattern() {
+            MessagingPattern::PublishSubscribe(p) => p.subscriber_max_buffer_size(),
+            _ => 0,
+        };
+        out.push(ServiceListing {
+            name: s.static_details.name().to_string(),
+            pattern,
+            nodes: s.dynamic_details.as_ref().map_or(0, |d| d.nodes.len()),
+            depth,
+        });
+        CallbackProgression::Continue
+    })
+    .map_err(|e| TransportError::List {
+        run: run.to_string(),
+        reason: format!("{e:?}"),
+    })?;
+    out.sort_by(|a, b| a.name.cmp(&b.name));
+    Ok(out)
+}
+
 /// How long ago the newest of `run`'s resources was modified (`None`: nothing found, or no
 /// time readable).
 #[must_use]
