@@ -25,6 +25,9 @@ enum Cmd {
     Run(RunArgs),
     /// Validate a scenario without running it.
     Check(CheckArgs),
+    /// Show what loading a scenario computed: gains, reference models and poles, P, Γ, the L1
+    /// condition, the F-16 trim and linearisation — read back from the cores the run would step.
+    Design(DesignArgs),
     /// One process of a group (started by `aeroloop run`).
     Node(NodeArgs),
     /// Trim the Stevens & Lewis F-16 and print the trim, its linearisation and modes.
@@ -138,6 +141,16 @@ struct LiveArgs {
     /// Seconds to wait for the run to come alive (when started beside it).
     #[arg(long, default_value_t = 0.0)]
     wait: f64,
+}
+
+// The arguments of `aeroloop design` (a plain comment: a doc comment here would replace the subcommand's).
+#[derive(Debug, Args)]
+struct DesignArgs {
+    /// The scenario file.
+    scenario: PathBuf,
+    /// JSON instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 // The arguments of `aeroloop check` (a plain comment: a doc comment here would replace the subcommand's).
@@ -478,6 +491,7 @@ pub fn main() -> ExitCode {
         Cmd::Margin(args) => margin(&args),
         Cmd::Clean(args) => clean(&args),
         Cmd::Ps(args) => crate::observe::ps(&args),
+        Cmd::Design(args) => design(&args),
         Cmd::Live(args) => live(&args),
         Cmd::Topic { command } => crate::observe::topic(&command),
         Cmd::Inject(args) => inject(&args),
@@ -535,6 +549,28 @@ fn check(args: &CheckArgs) -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => bad_input(e),
+    }
+}
+
+/// `aeroloop design`: what loading the scenario computed.
+fn design(args: &DesignArgs) -> ExitCode {
+    let loaded = match load_and_build(&args.scenario) {
+        Ok(l) => l,
+        Err(e) => return bad_input(e),
+    };
+    match crate::design::design(&loaded.value) {
+        Ok(d) if args.json => match serde_json::to_string_pretty(&d) {
+            Ok(j) => {
+                println!("{j}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => failed(e),
+        },
+        Ok(d) => {
+            print!("{}", d.render());
+            ExitCode::SUCCESS
+        }
+        Err(e) => failed(format!("{e:#}")),
     }
 }
 

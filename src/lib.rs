@@ -8,6 +8,7 @@
 
 pub mod cli;
 pub mod deploy;
+pub mod design;
 pub mod live;
 pub mod margin;
 pub(crate) mod observe;

@@ -528,6 +528,12 @@ pub struct StateFeedback {
 }
 
 impl StateFeedback {
+    /// The gain `K` (`m × n`).
+    #[must_use]
+    pub fn gain(&self) -> &DMatrix<f64> {
+        &self.k
+    }
+
     /// The law, or every problem of `config`.
     ///
     /// # Errors

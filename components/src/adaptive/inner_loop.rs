@@ -302,6 +302,12 @@ impl InnerLoopController {
         }
     }
 
+    /// The reference model, as discretised for the loop's period.
+    #[must_use]
+    pub fn reference(&self) -> &SecondOrderReferenceModel {
+        &self.reference
+    }
+
     /// The baseline (its pseudo-control, gains, allocation).
     #[must_use]
     pub fn baseline(&self) -> &PiDynamicInversion {

@@ -113,8 +113,9 @@ pub use law::{
     EULER_CHECK_REGRESSOR_NORM,
 };
 pub use reference::{
-    LinearReferenceConfig, LinearReferenceModel, LinearReferenceSample, SecondOrderAxisConfig,
-    SecondOrderReferenceConfig, SecondOrderReferenceModel, SecondOrderSample,
+    LinearReferenceConfig, LinearReferenceModel, LinearReferenceSample, SecondOrderAxis,
+    SecondOrderAxisConfig, SecondOrderReferenceConfig, SecondOrderReferenceModel,
+    SecondOrderSample,
 };
 pub use state_loop::{
     SlowActuatorConfig, SlowActuatorLawInput, StateBaselineConfig, StateFeedbackDesignConfig,

@@ -705,6 +705,27 @@ impl StateLoopController {
     /// The adaptive law, when configured.
     #[must_use]
     pub fn law(&self) -> Option<&AdaptiveLaw> {
+        self.law_ref()
+    }
+
+    /// The reference model (for the LQR baseline, its nominal closed loop).
+    #[must_use]
+    pub fn reference(&self) -> &LinearReferenceModel {
+        &self.reference
+    }
+
+    /// The baseline's gain and its kind: the LQR's `K = [K_x K_ξ]`, the fixed `K`, or the
+    /// slow-actuator form's `K = B⁻¹ A`.
+    #[must_use]
+    pub fn baseline_gain(&self) -> (&'static str, &DMatrix<f64>) {
+        match &self.baseline {
+            Baseline::Lqr(l) => ("lqr_integral", l.gain()),
+            Baseline::Feedback(f) => ("state_feedback", f.gain()),
+            Baseline::Slow(s) => ("slow_actuator", &s.k),
+        }
+    }
+
+    fn law_ref(&self) -> Option<&AdaptiveLaw> {
         self.augmentation.as_ref().map(|a| &a.law)
     }
 

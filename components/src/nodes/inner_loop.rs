@@ -187,6 +187,12 @@ impl InnerLoopNode {
             was_active: false,
         })
     }
+
+    /// The controller core it steps (for `aeroloop design`, which shows what it was built with).
+    #[must_use]
+    pub fn core(&self) -> &InnerLoopController {
+        &self.core
+    }
 }
 
 impl StepCore for InnerLoopNode {

@@ -174,6 +174,12 @@ impl StateLoopNode {
             was_active: false,
         })
     }
+
+    /// The controller core it steps (for `aeroloop design`).
+    #[must_use]
+    pub fn core(&self) -> &StateLoopController {
+        &self.core
+    }
 }
 
 impl StepCore for StateLoopNode {

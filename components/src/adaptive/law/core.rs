@@ -184,6 +184,17 @@ impl AdaptiveLaw {
         self.p.nrows()
     }
 
+    /// `Γ` as a matrix (for `aeroloop design`; it allocates, and no step calls it).
+    #[must_use]
+    pub fn gamma(&self) -> DMatrix<f64> {
+        let n = self.basis_len();
+        match &self.gamma {
+            Gain::Scalar(g) => DMatrix::identity(n, n) * *g,
+            Gain::Diagonal(d) => DMatrix::from_diagonal(d),
+            Gain::Full(m) => m.clone(),
+        }
+    }
+
     /// `P`, the solution of `P A_m + A_mᵀ P = −Q`.
     #[must_use]
     pub fn p(&self) -> &DMatrix<f64> {

@@ -121,6 +121,18 @@ impl LinearReferenceModel {
         })
     }
 
+    /// `(A_m, B_m)` as configured (for `aeroloop design`).
+    #[must_use]
+    pub fn continuous(&self) -> (&DMatrix<f64>, &DMatrix<f64>) {
+        (&self.a, &self.b)
+    }
+
+    /// `(A_d, B_d)`, the zero-order hold the model steps with.
+    #[must_use]
+    pub fn discrete(&self) -> (&DMatrix<f64>, &DMatrix<f64>) {
+        (&self.ad, &self.bd)
+    }
+
     /// The order `n` of the model.
     #[must_use]
     pub fn order(&self) -> usize {

@@ -31,7 +31,8 @@ mod sine;
 
 pub use linear::{LinearReferenceConfig, LinearReferenceModel, LinearReferenceSample};
 pub use second_order::{
-    SecondOrderAxisConfig, SecondOrderReferenceConfig, SecondOrderReferenceModel, SecondOrderSample,
+    SecondOrderAxis, SecondOrderAxisConfig, SecondOrderReferenceConfig, SecondOrderReferenceModel,
+    SecondOrderSample,
 };
 pub use sine::ReferenceConfig;
 pub(crate) use sine::SineReferenceModel;

@@ -68,6 +68,22 @@ pub struct SecondOrderSample<'a> {
     pub acceleration: &'a [f64],
 }
 
+/// One axis of a [`SecondOrderReferenceModel`]: `ω²`, `2ζω`, its gain, and its zero-order-hold
+/// discretisation `(A_d, B_d)` at the controller period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SecondOrderAxis {
+    /// `ω²`.
+    pub omega2: f64,
+    /// `2ζω`.
+    pub two_zeta_omega: f64,
+    /// The pilot input's gain.
+    pub gain: f64,
+    /// `A_d`.
+    pub ad: Matrix2<f64>,
+    /// `B_d`.
+    pub bd: Vector2<f64>,
+}
+
 /// Study 000's per-axis handling-qualities model (Eqs. (20)–(23)), exact under a zero-order hold.
 ///
 /// Call contract: see the module docs. `step(δ)` takes one pilot input per axis.
@@ -137,6 +153,18 @@ impl SecondOrderReferenceModel {
     #[must_use]
     pub fn axes(&self) -> usize {
         self.state.len()
+    }
+
+    /// Axis `i` as the model steps it (for `aeroloop design`).
+    #[must_use]
+    pub fn axis(&self, i: usize) -> Option<SecondOrderAxis> {
+        Some(SecondOrderAxis {
+            omega2: *self.omega2.get(i)?,
+            two_zeta_omega: *self.two_zeta_omega.get(i)?,
+            gain: *self.gain.get(i)?,
+            ad: *self.ad.get(i)?,
+            bd: *self.bd.get(i)?,
+        })
     }
 
     /// Returns the sample at `t_k` with the pilot input `delta` (one per axis) and advances the
