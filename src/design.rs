@@ -13,7 +13,9 @@ use aeroloop_components::adaptive::{
     AdaptiveLaw, ErrorDynamics, ErrorPropagation, EULER_CHECK_REGRESSOR_NORM,
 };
 use aeroloop_components::f16::{linearise, LinearisationConfig, CONTROL_NAMES, STATE_NAMES};
-use aeroloop_components::{F16PlantNode, InnerLoopNode, L1Node, StateLoopNode};
+use aeroloop_components::{
+    AntiWindupNode, ControllerNode, F16PlantNode, InnerLoopNode, L1Node, MiacNode, StateLoopNode,
+};
 use aeroloop_schemas::NodeRole;
 use nalgebra::DMatrix;
 use serde::Serialize;
@@ -79,6 +81,14 @@ impl Items {
             what: what.to_string(),
             value,
         });
+    }
+
+    fn euler(&mut self, rho: f64, phi: f64) {
+        self.put(
+            "law.euler_spectral_radius",
+            "the Γ·T check `check` makes: the spectral radius of the frozen-regressor loop's one-period map at ‖Φ‖ = regressor_norm (stable below 1)",
+            json!({"radius": rho, "regressor_norm": phi, "stable": rho < 1.0}),
+        );
     }
 
     fn law(&mut self, law: &AdaptiveLaw) {
@@ -177,11 +187,7 @@ pub fn design(s: &Scenario) -> anyhow::Result<DesignReport> {
                     aug.law
                         .euler_spectral_radius(&dynamics, period, phi, ErrorPropagation::Euler)
                 {
-                    items.put(
-                        "law.euler_spectral_radius",
-                        "the Γ·T check: the spectral radius of the frozen-regressor loop's one-period map at ‖Φ‖ = regressor_norm (stable below 1)",
-                        json!({"radius": rho, "regressor_norm": phi, "stable": rho < 1.0}),
-                    );
+                    items.euler(rho, phi);
                 }
             }
         }
@@ -209,6 +215,9 @@ pub fn design(s: &Scenario) -> anyhow::Result<DesignReport> {
             match core.law() {
                 Some(law) => items.law(law),
                 None => not_shown.push("no adaptive augmentation".to_string()),
+            }
+            if let Some((rho, phi)) = c.loop_config().euler_check(period) {
+                items.euler(rho, phi);
             }
         }
         ControllerConfig::L1(c) => {
@@ -257,23 +266,82 @@ pub fn design(s: &Scenario) -> anyhow::Result<DesignReport> {
                 ),
             }
         }
-        ControllerConfig::Scalar(_)
-        | ControllerConfig::AntiWindup(_)
-        | ControllerConfig::Miac(_) => {
-            not_shown.push(format!(
-                "the {kind} controller's design (not yet shown by this command)"
-            ));
+        ControllerConfig::Scalar(c) => {
+            let node = ControllerNode::new(c)?;
+            let core = node.core();
+            let (k_x, k_r) = core.gains();
+            items.put(
+                "baseline.k_x",
+                "k_x of the nominal u = k_x x + k_r r, for the ε in force",
+                json!(k_x),
+            );
+            items.put("baseline.k_r", "k_r", json!(k_r));
+            items.put(
+                "epsilon",
+                "ε the gains are computed with",
+                json!(core.epsilon()),
+            );
+            let (c_e, c_theta) = core.law_coefficients();
+            items.put(
+                "law.coefficients",
+                "Θ̇ = −Φ (c_e e − c_θ Φᵀ Θ): c_e = Γ p g, c_θ = Γ ν p g² / a_m (0 for MRAC)",
+                json!({"c_e": c_e, "c_theta": c_theta}),
+            );
+            items.put("law.theta0", "Θ at the start", json!(core.weights()));
+        }
+        ControllerConfig::AntiWindup(c) => {
+            let node = AntiWindupNode::new(c, period)?;
+            let core = node.core();
+            let (a_m, b) = core.error_dynamics();
+            items.put("law.a_m", "A_m of the error dynamics", rows(a_m));
+            items.put("law.b", "B of the error dynamics", rows(b));
+            items.put("law.a_m_poles", "poles of A_m, [re, im]", poles(a_m));
+            items.put(
+                "law.p",
+                "P, the solution of A_mᵀ P + P A_m = −Q",
+                rows(core.p()),
+            );
+            items.put("law.k0", "the gains at the start", rows(core.gains()));
+            let (a_d, b_d) = core.reference().discrete();
+            items.put(
+                "reference.a_d",
+                "the reference model's zero-order hold A_d",
+                rows(a_d),
+            );
+            items.put("reference.b_d", "B_d", rows(b_d));
+        }
+        ControllerConfig::Miac(c) => {
+            let node = MiacNode::new(c, period)?;
+            items.put(
+                "model.parameters",
+                "the initial model's θ = [a1 … a_na, b1 … b_nb] the design starts from",
+                json!(node.design_parameters().collect::<Vec<f64>>()),
+            );
+            if let Some(rst) = node.rst() {
+                let d = rst.design();
+                items.put("rst.r", "R(q⁻¹)", json!(d.r.coefficients()));
+                items.put("rst.s", "S(q⁻¹)", json!(d.s.coefficients()));
+                items.put("rst.t", "T(q⁻¹)", json!(d.t.coefficients()));
+                items.put(
+                    "rst.closed_loop",
+                    "P(q⁻¹), the closed-loop polynomial placed",
+                    json!(rst.closed_loop_polynomial().coefficients()),
+                );
+            }
+            if let Some(gpc) = node.gpc() {
+                items.put(
+                    "gpc.gain",
+                    "the GPC gain row applied to the predicted errors",
+                    json!(gpc.gain()),
+                );
+            }
         }
     }
-    if !items
-        .0
-        .iter()
-        .any(|i| i.name == "law.euler_spectral_radius")
-    {
-        not_shown.push(
-            "the forward-Euler (Γ·T) check's spectral radius (shown for the inner loop only)"
-                .to_string(),
-        );
+    if matches!(kind, "anti_windup" | "l1") {
+        // Their checks bound Γ·T through the law's own sub-steps and are not a single radius.
+        not_shown.push(format!(
+            "a Γ·T spectral radius: the {kind} controller's check is not one"
+        ));
     }
     if let PlantConfig::F16(p) = &s.plant {
         let plant = F16PlantNode::new(p)?;

@@ -143,6 +143,7 @@ fn the_state_loops_lqr_design_is_the_cores_with_a_stable_reference_and_its_exact
         assert!(p[0].as_f64().expect("re") < 0.0, "{p}");
     }
     let (ad, bd) = zoh(a_m, b_m, period);
+    assert_eq!(item(&d, "law.euler_spectral_radius")["stable"], true);
     assert!((matrix(item(&d, "reference.a_d")) - ad).abs().max() < 1e-10);
     assert!((matrix(item(&d, "reference.b_d")) - bd).abs().max() < 1e-10);
 }
@@ -193,4 +194,53 @@ fn design_refuses_a_scenario_that_does_not_load_by_its_key() {
         .output()
         .expect("runs");
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+}
+
+#[test]
+fn the_scalar_controllers_gains_are_study_001s_closed_forms_and_miac_shows_its_cores_design() {
+    let d = design_json("scalar-ocm.toml");
+    // deploy/scalar-ocm.toml: a = −1, b = 1, a_m = −5, b_m = 1, ε = 0.1, λ = −1, Γ = 1000,
+    // ν = 0.5, the slow-actuator command with the law on b. With ελ = −0.1:
+    // k_x = (a/b)(a_m/(ελ) − 1) = −49, k_r = a b_m/(b ελ) = 10, p = −1/(2 a_m) = 0.1,
+    // c_e = Γ p b = 100, c_θ = Γ ν p b²/a_m = −10.
+    let (a, b, a_m, b_m, el, gamma, nu) =
+        (-1.0f64, 1.0f64, -5.0f64, 1.0f64, -0.1f64, 1000.0f64, 0.5f64);
+    let p = -1.0 / (2.0 * a_m);
+    let close = |name: &str, want: f64| {
+        let got = item(&d, name).as_f64().unwrap_or_else(|| panic!("{name}"));
+        assert!(
+            (got - want).abs() < 1e-9 * want.abs().max(1.0),
+            "{name}: {got} vs {want}"
+        );
+    };
+    close("baseline.k_x", (a / b) * (a_m / el - 1.0));
+    close("baseline.k_r", a * b_m / (b * el));
+    close("epsilon", 0.1);
+    let law = item(&d, "law.coefficients");
+    assert!((law["c_e"].as_f64().expect("c_e") - gamma * p * b).abs() < 1e-9);
+    assert!((law["c_theta"].as_f64().expect("c_θ") - gamma * nu * p * b * b / a_m).abs() < 1e-9);
+
+    for file in ["linear-miac-gpc.toml", "linear-miac-rst.toml"] {
+        let d = design_json(file);
+        let loaded = load(&root().join("deploy").join(file)).expect("loads");
+        let ControllerConfig::Miac(c) = &loaded.value.controller else {
+            panic!("a MIAC controller");
+        };
+        let node =
+            aeroloop_components::MiacNode::new(c, loaded.value.period_s(NodeRole::Controller))
+                .expect("builds");
+        assert_eq!(
+            numbers(item(&d, "model.parameters")),
+            node.design_parameters().collect::<Vec<f64>>()
+        );
+        match (node.gpc(), node.rst()) {
+            (Some(g), None) => assert_eq!(numbers(item(&d, "gpc.gain")), g.gain()),
+            (None, Some(r)) => {
+                assert_eq!(numbers(item(&d, "rst.r")), r.design().r.coefficients());
+                assert_eq!(numbers(item(&d, "rst.s")), r.design().s.coefficients());
+                assert_eq!(numbers(item(&d, "rst.t")), r.design().t.coefficients());
+            }
+            other => panic!("{file}: {other:?}"),
+        }
+    }
 }

@@ -331,6 +331,28 @@ impl StateFeedbackDesignConfig {
 }
 
 impl StateLoopConfig {
+    /// The spectral radius of the Γ·T check validation makes
+    /// ([`AdaptiveLawConfig::euler_spectral_radius`] on the designed loop's error dynamics, exact
+    /// error propagation, at `‖Φ‖` = `regressor_norm` or its default), and that norm: what
+    /// `aeroloop design` shows. `None` without an augmentation or a valid design.
+    #[must_use]
+    pub fn euler_check(&self, period_s: f64) -> Option<(f64, f64)> {
+        let aug = self.augmentation.as_ref()?;
+        let mut c = Checks::default();
+        let design = self.design(&mut c, period_s)?;
+        let phi = aug
+            .law
+            .regressor_norm
+            .unwrap_or(crate::adaptive::EULER_CHECK_REGRESSOR_NORM);
+        let rho = aug.law.euler_spectral_radius(
+            &design.error_dynamics(),
+            period_s,
+            phi,
+            ErrorPropagation::Exact,
+        )?;
+        Some((rho, phi))
+    }
+
     /// Every problem of this config for a controller period of `period_s` (empty when valid),
     /// keys dotted from this table: the baseline's (`baseline.q`, `baseline.k`...), a
     /// non-stabilising gain, the basis, `Γ`, `Q`, `Θ₀` fitting the loop, and a `Γ` forward Euler

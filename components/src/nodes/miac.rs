@@ -415,6 +415,16 @@ impl MiacNode {
         }
     }
 
+    /// The R-S-T design in force (`R`, `S`, `T` and the closed-loop polynomial), when the design
+    /// is R-S-T.
+    #[must_use]
+    pub fn rst(&self) -> Option<&RstController> {
+        match &self.design {
+            Design::Rst(c) => Some(c),
+            Design::Gpc(_) => None,
+        }
+    }
+
     /// The parameters `[a…, b…]` of the design in force.
     pub fn design_parameters(&self) -> impl Iterator<Item = f64> + '_ {
         self.supervisor.last_good().parameters()

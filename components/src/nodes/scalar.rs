@@ -114,6 +114,12 @@ impl ControllerNode {
             epsilon_from_estimate: config.epsilon_source == EpsilonSource::Estimator,
         })
     }
+
+    /// The controller core it steps (for `aeroloop design`).
+    #[must_use]
+    pub fn core(&self) -> &ScalarController {
+        &self.core
+    }
 }
 
 impl StepCore for ControllerNode {

@@ -49,7 +49,9 @@ pub struct EpsilonEstimate {
 }
 
 impl StateLoopNodeConfig {
-    fn loop_config(&self) -> StateLoopConfig {
+    /// The loop the node steps, as its config (for `aeroloop design`'s Γ·T check).
+    #[must_use]
+    pub fn loop_config(&self) -> StateLoopConfig {
         StateLoopConfig {
             baseline: self.baseline.clone(),
             augmentation: self.augmentation.clone(),

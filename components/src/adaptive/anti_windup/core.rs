@@ -226,7 +226,19 @@ impl AntiWindupMrac {
         self.b.ncols()
     }
 
-    /// `P`, the solution of `A_mᵀ P + P A_m = −Q`.
+    /// The reference model.
+    #[must_use]
+    pub fn reference(&self) -> &LinearReferenceModel {
+        &self.reference
+    }
+
+    /// `(A_m, B)` of the error dynamics the law is built on.
+    #[must_use]
+    pub fn error_dynamics(&self) -> (&DMatrix<f64>, &DMatrix<f64>) {
+        (&self.a_m, &self.b)
+    }
+
+    /// `P`, the solution of `P A_m + A_mᵀ P = −Q`.
     #[must_use]
     pub fn p(&self) -> &DMatrix<f64> {
         &self.p

@@ -135,6 +135,18 @@ impl ScalarController {
         self.epsilon
     }
 
+    /// The nominal gains `(k_x, k_r)` of `u = k_x x + k_r r`, for the ε in force.
+    #[must_use]
+    pub fn gains(&self) -> (f64, f64) {
+        (self.k_x, self.k_r)
+    }
+
+    /// The law's coefficients `(c_e, c_θ)` = `(Γ p g, Γ ν p g² / a_m)`: `Θ̇ = −Φ (c_e e − c_θ Φᵀ Θ)`.
+    #[must_use]
+    pub fn law_coefficients(&self) -> (f64, f64) {
+        (self.c_e, self.c_theta)
+    }
+
     /// The weights `Θ` (length 1 for the unmodified command, 2 for the slow-actuator one).
     #[must_use]
     pub fn weights(&self) -> &[f64] {
