@@ -173,6 +173,22 @@ fn the_topic_tools_show_a_running_group_as_it_publishes_named_as_its_scenario_na
         parsed["global"]["root-path"].as_str(),
         guard.run.root_dir().to_str()
     );
+    // As iceoryx2's own tools read it (`iox2 service list` lists with the standard IPC
+    // service): loaded by iceoryx2, it lists the run's services.
+    use iceoryx2::prelude::{CallbackProgression, FilePath, SemanticString};
+    use iceoryx2::service::Service as _;
+    let path = FilePath::new(config.to_str().expect("utf-8").as_bytes()).expect("a file path");
+    let iox2 = iceoryx2::config::Config::from_file(&path).expect("iceoryx2 loads it");
+    let mut listed = Vec::new();
+    iceoryx2::service::ipc::Service::list(&iox2, |s| {
+        listed.push(s.static_details.name().to_string());
+        CallbackProgression::Continue
+    })
+    .expect("iceoryx2 lists the run's services");
+    assert!(
+        listed.contains(&format!("aeroloop/{run}/sensors")),
+        "{listed:?}"
+    );
 
     flew_on(child, &guard.run);
     let mut recorded = BTreeMap::new();
