@@ -38,6 +38,8 @@ struct Flight {
     adapting: bool,
     /// Whether any telemetry sample had adaptation on.
     ever_adapting: bool,
+    /// Frames in which the plant's state would have gone non-finite (nothing published).
+    non_finite_frames: u64,
     /// The first surface's position in the last surface sample, deg from trim.
     last_surface0: f64,
 }
@@ -59,6 +61,7 @@ fn fly(log: &Path, t_fail: f64) -> Flight {
         beta_max_deg: 0.0,
         adapting: true,
         ever_adapting: false,
+        non_finite_frames: 0,
         last_surface0: f64::NAN,
     };
     let (mut nb, mut na) = (0usize, 0usize);
@@ -83,6 +86,12 @@ fn fly(log: &Path, t_fail: f64) -> Flight {
             Record::Sensors(s) => {
                 let ts = s.header.sample_time_ns as f64 * 1e-9;
                 let y = s.values();
+                if y.is_empty() {
+                    // A frame the plant published nothing in: its state would have gone
+                    // non-finite (a departure beyond any physical state; event output_non_finite).
+                    f.non_finite_frames += 1;
+                    continue;
+                }
                 assert_eq!(y.len(), 13, "the F-16 publishes its 13 states");
                 let (vt, alpha, beta, phi) = (
                     y[0],
@@ -174,6 +183,7 @@ fn assert_no_departure(name: &str, f: &Flight) {
         f.vt_max
     );
     assert!(f.beta_max_deg < 2.0, "{name}: |β| {}°", f.beta_max_deg);
+    assert_eq!(f.non_finite_frames, 0, "{name}: the state stays finite");
 }
 
 #[test]
@@ -181,8 +191,9 @@ fn ocm_holds_the_pitch_rate_through_the_aft_cg_shift() {
     let (o, b) = flights("f16-ocm-aft-cg.toml", "f16-aft-cg");
     // Healthy, both track the reference model closely (measured: OCM 0.0040, baseline 0.0064).
     assert!(o.q_before < 0.01 && b.q_before < 0.01, "{o:?} {b:?}");
-    // After the shift the baseline alone oscillates with growing amplitude (measured RMS q
-    // error 0.136, α swinging ±17° about trim); OCM keeps it bounded (0.016, |Δα| ≤ 3.1°).
+    // After the shift the baseline alone oscillates with growing amplitude and departs (with the
+    // book's damping table it tumbles until its state would go non-finite); OCM keeps it
+    // bounded (measured 0.016, |Δα| ≤ 3.1°).
     assert!(o.q_after < 0.03, "OCM after: {}", o.q_after);
     assert!(
         b.q_after > 4.0 * o.q_after,

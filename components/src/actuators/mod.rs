@@ -137,8 +137,9 @@ pub enum ActuatorStepError {
 /// driven by `model`:
 ///
 /// - surfaces `elevator_left`, `elevator_right` (±25°, 60 °/s), `aileron` (±21.5°, 80 °/s),
-///   `rudder` (±30°, 120 °/s) — limits from the table file's `[constants]`, rates those of the
-///   book's actuator models (S&L §4.4);
+///   `rudder` (±30°, 120 °/s) — the deflection limits and rate limits of NASA TP-1538 (Nguyen
+///   et al., 1979), as the table file's `[constants]` also gives them (a test keeps the two
+///   equal);
 /// - virtual controls `[elevator, aileron, rudder]`; both halves are commanded with the virtual
 ///   elevator (the aileron surface stands for S&L's differential aileron);
 /// - effective controls `[elevator_deg, aileron_deg, rudder_deg]` (the F-16's controls 1–3;
@@ -204,5 +205,41 @@ pub fn study_000_fourth_order() -> ActuatorModelConfig {
             zeta: 0.7,
         },
         delay_s: 0.01,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_split_elevators_limits_and_rates_are_tp_1538s_as_the_table_file_gives_them() {
+        let model = ActuatorModelConfig::FirstOrder {
+            lambda_per_s: 20.2,
+            delay_s: 0.0,
+        };
+        let set = f16_split_elevator(model);
+        let c = crate::f16::F16Data::embedded().expect("tables").constants;
+        let want = [
+            (
+                "elevator_left",
+                c.elevator_limit_deg,
+                c.elevator_rate_limit_deg_s,
+            ),
+            (
+                "elevator_right",
+                c.elevator_limit_deg,
+                c.elevator_rate_limit_deg_s,
+            ),
+            ("aileron", c.aileron_limit_deg, c.aileron_rate_limit_deg_s),
+            ("rudder", c.rudder_limit_deg, c.rudder_rate_limit_deg_s),
+        ];
+        for (s, (name, limit, rate)) in set.surfaces.iter().zip(want) {
+            assert_eq!(
+                (s.name.as_str(), s.min_deg, s.max_deg, s.rate_limit_deg_s),
+                (name, -limit, limit, rate)
+            );
+        }
+        assert_eq!(c.actuator_lambda_rad_s, 20.2);
     }
 }

@@ -132,6 +132,14 @@ pub struct F16Constants {
     pub aileron_limit_deg: f64,
     /// Rudder deflection limit, deg.
     pub rudder_limit_deg: f64,
+    /// The first-order actuator lag of TP-1538 (Nguyen et al., 1979) on every surface, rad/s.
+    pub actuator_lambda_rad_s: f64,
+    /// Elevator rate limit of TP-1538, deg/s.
+    pub elevator_rate_limit_deg_s: f64,
+    /// Aileron rate limit of TP-1538, deg/s.
+    pub aileron_rate_limit_deg_s: f64,
+    /// Rudder rate limit of TP-1538, deg/s.
+    pub rudder_rate_limit_deg_s: f64,
 }
 
 /// The nine damping derivatives at one angle of attack (book routine `DAMP`).
@@ -636,6 +644,16 @@ fn check_constants(c: &F16Constants) -> Result<(), TableError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_damping_table_has_the_books_entries_not_the_smoothed_ones() {
+        // Stevens & Lewis Appendix A (and TP-1538, base plus leading-edge-flap increment):
+        // CYp at α = 45° is −2.27 and Cmq at α = −5° is −0.540; Morelli's smoothed copy has
+        // −0.227 and −5.40.
+        let t = F16Data::embedded().expect("tables");
+        assert_eq!(t.damping(45.0).cyp, -2.27);
+        assert_eq!(t.damping(-5.0).cmq, -0.54);
+    }
 
     #[test]
     fn cell_extrapolates_on_the_end_intervals() {
