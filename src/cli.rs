@@ -8,7 +8,7 @@ use aeroloop_runtime::process::{profile, NodeError, INCARNATION_ENV};
 use aeroloop_runtime::transport::RunId;
 use aeroloop_schemas::NodeRole;
 use clap::{Args, Parser, Subcommand};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 /// aeroloop: adaptive flight control as a process group over iceoryx2 shared memory.
@@ -683,17 +683,12 @@ fn run_scenario(args: RunArgs) -> ExitCode {
 
 /// `aeroloop live`: a running group served to Foxglove.
 fn live(args: &LiveArgs) -> ExitCode {
-    if !(args.wait.is_finite() && args.wait >= 0.0) {
+    let Ok(wait) = std::time::Duration::try_from_secs_f64(args.wait) else {
         return bad_input(format!("--wait {}: give seconds, 0 or more", args.wait));
-    }
-    let served = crate::live::serve(
-        &args.run,
-        &args.addr,
-        std::time::Duration::from_secs_f64(args.wait),
-        |at| {
-            eprintln!("aeroloop: live view of run {} on ws://{at} (Foxglove: open a connection, Foxglove WebSocket)", args.run)
-        },
-    );
+    };
+    let served = crate::live::serve(&args.run, &args.addr, wait, |at| {
+        eprintln!("aeroloop: live view of run {} on ws://{at} (Foxglove: open a connection, Foxglove WebSocket)", args.run)
+    });
     match served {
         Ok(s) => {
             eprintln!(
@@ -704,7 +699,8 @@ fn live(args: &LiveArgs) -> ExitCode {
         }
         Err(crate::live::LiveError::Observe(
             e @ aeroloop_runtime::process::observer::ObserveError::Transport(_),
-        )) => failed(e),
+        )) => failed(format!("{:#}", anyhow::Error::new(e))),
+        Err(e @ crate::live::LiveError::Signals(_)) => failed(e),
         Err(e) => bad_input(e),
     }
 }
@@ -839,6 +835,9 @@ fn log_export(args: &ExportArgs) -> ExitCode {
         }
     }
     if let Some(file) = &args.mcap {
+        if let Err(e) = not_the_log(file, &args.log, "--mcap") {
+            return bad_input(e);
+        }
         match export_mcap(&args.log, file) {
             Ok(stats) => {
                 let messages: u64 = stats.channels.iter().map(|c| c.messages).sum();
@@ -854,6 +853,22 @@ fn log_export(args: &ExportArgs) -> ExitCode {
     ExitCode::SUCCESS
 }
 
+/// Refuses an output that is the log being read (writing it would destroy what is read).
+fn not_the_log(out: &Path, log: &Path, flag: &str) -> Result<(), String> {
+    let same = match (std::fs::canonicalize(out), std::fs::canonicalize(log)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if same {
+        Err(format!(
+            "{flag} {}: that is the log being read; choose another file",
+            out.display()
+        ))
+    } else {
+        Ok(())
+    }
+}
+
 /// `aeroloop log plot`: signals of a log against simulated time, into a PNG.
 fn log_plot(args: &PlotArgs) -> ExitCode {
     let series = match read_series(&args.log, &args.signals) {
@@ -864,6 +879,9 @@ fn log_plot(args: &PlotArgs) -> ExitCode {
         .out
         .clone()
         .unwrap_or_else(|| args.log.with_extension("png"));
+    if let Err(e) = not_the_log(&out, &args.log, "--out") {
+        return bad_input(e);
+    }
     let title = args.log.display().to_string();
     let panels = if args.overlay {
         vec![crate::plot::Panel::overlaid(

@@ -31,6 +31,8 @@ use tungstenite::{Message, WebSocket};
 pub const SUBPROTOCOL: &str = "foxglove.websocket.v1";
 /// Foxglove's default address.
 pub const DEFAULT_ADDR: &str = "127.0.0.1:8765";
+/// The longest a viewer's handshake may keep the view waiting, per read.
+const HANDSHAKE: Duration = Duration::from_millis(250);
 /// Bytes a viewer's connection may hold unsent before its messages are dropped.
 const SEND_BUFFER: usize = 1 << 20;
 
@@ -40,6 +42,9 @@ pub enum LiveError {
     /// The run could not be observed.
     #[error(transparent)]
     Observe(#[from] ObserveError),
+    /// The signal handlers could not be installed.
+    #[error("installing the signal handlers: {0}")]
+    Signals(std::io::Error),
     /// The address could not be listened on.
     #[error("cannot listen on {addr}: {source}")]
     Listen {
@@ -119,8 +124,11 @@ fn advertise(channels: &[Channel], names: &SignalNames) -> String {
 /// Completes a viewer's handshake, choosing Foxglove's subprotocol when it asks for it.
 fn handshake(stream: TcpStream) -> Option<WebSocket<TcpStream>> {
     // The handshake is short: done blocking, with a timeout, then the socket goes non-blocking.
+    // While it lasts the view serves no one (at most HANDSHAKE per read; what the run published
+    // meanwhile waits in the observers' queues, or is overwritten there and so not sent).
     stream.set_nonblocking(false).ok()?;
-    stream.set_read_timeout(Some(Duration::from_secs(2))).ok()?;
+    stream.set_read_timeout(Some(HANDSHAKE)).ok()?;
+    stream.set_write_timeout(Some(HANDSHAKE)).ok()?;
     let choose = |req: &Request, mut resp: Response| -> Result<Response, ErrorResponse> {
         let asks = req
             .headers()
@@ -221,10 +229,7 @@ pub fn serve(
     wait: Duration,
     on_listen: impl FnOnce(SocketAddr),
 ) -> Result<LiveStats, LiveError> {
-    signals::install().map_err(|source| LiveError::Listen {
-        addr: addr.to_string(),
-        source,
-    })?;
+    signals::install().map_err(LiveError::Signals)?;
     let listener = TcpListener::bind(addr).map_err(|source| LiveError::Listen {
         addr: addr.to_string(),
         source,
@@ -255,6 +260,9 @@ pub fn serve(
         Ok(false)
     };
     let (observer, topics) = loop {
+        if signals::termination_requested() {
+            return Ok(LiveStats::default());
+        }
         let attempt = Observer::attach(run).and_then(|o| Ok((ticking(&o)?, o)));
         match attempt {
             Ok((true, o)) => {

@@ -7,6 +7,7 @@ use aeroloop_runtime::process::observer::{
 };
 use aeroloop_runtime::process::signals;
 use clap::{Args, Subcommand};
+use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -215,10 +216,14 @@ fn echo(args: &TopicEchoArgs) -> ExitCode {
                     }
                     last_seq = Some(h.seq);
                 }
-                if args.json {
-                    println!("{}", text.json(&record, &observer.names));
+                let line = if args.json {
+                    text.json(&record, &observer.names).to_string()
                 } else {
-                    println!("{}", text.line(&record, &observer.names));
+                    text.line(&record, &observer.names)
+                };
+                // A closed pipe (`| head`) ends the echo.
+                if writeln!(std::io::stdout().lock(), "{line}").is_err() {
+                    break;
                 }
                 printed += 1;
             }
@@ -239,12 +244,15 @@ fn echo(args: &TopicEchoArgs) -> ExitCode {
 }
 
 fn hz(args: &TopicHzArgs) -> ExitCode {
-    if !(args.window.is_finite() && args.window > 0.0) {
-        return bad_input(format!(
-            "--window {}: give a positive number of seconds",
-            args.window
-        ));
-    }
+    let window = match Duration::try_from_secs_f64(args.window) {
+        Ok(w) if !w.is_zero() => w,
+        _ => {
+            return bad_input(format!(
+                "--window {}: give a positive number of seconds",
+                args.window
+            ))
+        }
+    };
     if let Err(e) = signals::install() {
         return failed(format!("installing the signal handlers: {e}"));
     }
@@ -252,7 +260,6 @@ fn hz(args: &TopicHzArgs) -> ExitCode {
         Ok(a) => a,
         Err(e) => return refused(e),
     };
-    let window = Duration::from_secs_f64(args.window);
     let mut reports = 0u64;
     // The first sample is the service's history (the last one before this tool came): skipped.
     let mut first = true;

@@ -4,7 +4,7 @@
 //! entry what the scenario calls it (see `aeroloop_runtime::log` `signals`). The names are the
 //! ones the scenario's author already uses — the plant's outputs (the F-16's `phi_rad`,
 //! `q_rad_s`, a linear plant's `outputs`), the `[sensors]` set's names, the surface set's
-//! virtual controls, surfaces and effective controls — and the controller's tracked channels
+//! virtual controls and surfaces — and the controller's tracked channels
 //! are the measurements it indexes (`rate_indices`, `state_indices`, `output`).
 use crate::scenario::{ActuatorConfig, ControllerConfig, PlantConfig, Scenario};
 use aeroloop_components::linear::LinearPlant;
@@ -57,11 +57,10 @@ impl Scenario {
             parameters.extend((1..=ch.na).map(|j| Signal::with_unit(&format!("{y}_a{j}"), "")));
             parameters.extend((1..=ch.nb).map(|j| Signal::with_unit(&format!("{y}_b{j}"), "")));
         }
-        let (commands, surfaces, effective) = match &self.actuator {
+        let (commands, surfaces) = match &self.actuator {
             ActuatorConfig::FirstOrder(_) => (
                 vec![Signal::with_unit("u_c", "")],
                 vec![Signal::with_unit("u", "")],
-                Vec::new(),
             ),
             // Surface positions and limits are in degrees (`min_deg`, `rate_limit_deg_s`).
             ActuatorConfig::SurfaceSet(set) => (
@@ -73,10 +72,6 @@ impl Scenario {
                     .iter()
                     .map(|s| Signal::with_unit(&s.name, "deg"))
                     .collect(),
-                set.effective_controls
-                    .iter()
-                    .map(|n| Signal::named(n))
-                    .collect(),
             ),
         };
         SignalNames {
@@ -85,7 +80,6 @@ impl Scenario {
             parameters,
             commands,
             surfaces,
-            effective,
             tracked,
             references,
         }
@@ -129,8 +123,6 @@ mod tests {
         );
         let commands: Vec<&str> = n.commands.iter().map(|s| s.name.as_str()).collect();
         assert_eq!(commands, ["elevator", "aileron", "rudder"]);
-        assert_eq!(n.effective[0].name, "elevator_deg");
-        assert_eq!(n.effective[0].unit, "deg");
     }
 
     #[test]

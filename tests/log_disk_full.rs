@@ -14,13 +14,16 @@ use std::time::{Duration, Instant};
 /// test fails).
 struct Tmpfs {
     dir: PathBuf,
+    /// The folder of the mount point, removed after the unmount (fields drop after `drop`).
+    _scratch: common::Scratch,
 }
 
 impl Tmpfs {
     /// `None` when this machine does not let the test mount one (not root).
     fn mount(name: &str, kib: u64) -> Option<Tmpfs> {
         // A scratch folder of its own: the test's scenario folder is made afresh after it.
-        let dir = scratch(&format!("{name}-mount")).join("tmpfs");
+        let folder = scratch(&format!("{name}-mount"));
+        let dir = folder.join("tmpfs");
         std::fs::create_dir_all(&dir).expect("mount point");
         let ok = Command::new("mount")
             .args(["-t", "tmpfs", "-o", &format!("size={kib}k"), "tmpfs"])
@@ -28,7 +31,10 @@ impl Tmpfs {
             .status()
             .is_ok_and(|s| s.success());
         if ok {
-            return Some(Tmpfs { dir });
+            return Some(Tmpfs {
+                dir,
+                _scratch: folder,
+            });
         }
         // SAFETY: geteuid has no preconditions.
         let root = unsafe { libc::geteuid() } == 0;

@@ -244,6 +244,9 @@ fn log_plot_draws_the_logs_own_series_and_the_csv_names_them_as_the_scenario_doe
     ), "{}", head("sensors.csv"));
     assert!(head("surface_positions.csv")
         .contains(",elevator_left,elevator_right,aileron,rudder,rate_elevator_left,"));
+    assert!(head("surface_positions.csv").ends_with(
+        ",effective_elevator_left,effective_elevator_right,effective_aileron,effective_rudder"
+    ));
     assert!(head("actuator_command.csv").ends_with(",elevator,aileron,rudder"));
     assert!(head("controller_telemetry.csv")
         .contains(",x_m_p_rad_s,x_m_q_rad_s,x_m_r_rad_s,e_p_rad_s,e_q_rad_s,e_r_rad_s,"));

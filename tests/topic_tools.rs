@@ -143,11 +143,21 @@ fn the_topic_tools_show_a_running_group_as_it_publishes_named_as_its_scenario_na
         ]);
         serde_json::from_str(out.trim()).unwrap_or_else(|e| panic!("{out:?}: {e}"))
     };
+    // Loose bounds (a shared machine): they catch a wrong unit or a wrong stamp, not jitter.
     let sensors = rate("sensors");
-    let hz = sensors["hz"].as_f64().expect("hz");
     let mean = sensors["mean_ms"].as_f64().expect("mean");
-    assert!((hz * mean - 1000.0).abs() < 1e-6, "{sensors}");
-    assert!(hz > 200.0 && hz < 5000.0, "about 1 kHz: {sensors}");
+    assert!(
+        mean > 0.5 && mean < 4.0,
+        "a period of about the 1 ms frame: {sensors}"
+    );
+    assert!(
+        sensors["samples"].as_u64().expect("samples") > 100,
+        "{sensors}"
+    );
+    assert!(
+        sensors["min_ms"].as_f64() <= sensors["max_ms"].as_f64(),
+        "{sensors}"
+    );
     let beats = rate("heartbeat/controller");
     assert!(
         beats["mean_ms"].as_f64().expect("mean") > 5.0 * mean,

@@ -150,10 +150,9 @@ pub struct SignalNames {
     pub parameters: Vec<Signal>,
     /// The actuator commands (the controller's virtual controls).
     pub commands: Vec<Signal>,
-    /// The surfaces whose positions (and rates) the actuator publishes.
+    /// The surfaces whose positions, rates and effective deflections (effectiveness ·
+    /// position) the actuator publishes.
     pub surfaces: Vec<Signal>,
-    /// The effective controls the surfaces amount to.
-    pub effective: Vec<Signal>,
     /// The controller's tracked channels (its telemetry's `x_m` and `e`).
     pub tracked: Vec<Signal>,
     /// The controller's references (its telemetry's `r`).

@@ -64,7 +64,8 @@ extern "C" fn remove_at_exit() {
 
 impl Scratch {
     /// The directory for the rest of the test process (files a `static` shares between its
-    /// tests), removed when the process exits.
+    /// tests), removed when the process exits — whether its tests passed or not (an exit
+    /// handler cannot tell).
     pub fn until_exit(self) -> PathBuf {
         let dir = self.0.clone();
         std::mem::forget(self);

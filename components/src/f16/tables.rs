@@ -607,6 +607,10 @@ fn check_constants(c: &F16Constants) -> Result<(), TableError> {
         ("elevator_limit_deg", c.elevator_limit_deg),
         ("aileron_limit_deg", c.aileron_limit_deg),
         ("rudder_limit_deg", c.rudder_limit_deg),
+        ("actuator_lambda_rad_s", c.actuator_lambda_rad_s),
+        ("elevator_rate_limit_deg_s", c.elevator_rate_limit_deg_s),
+        ("aileron_rate_limit_deg_s", c.aileron_rate_limit_deg_s),
+        ("rudder_rate_limit_deg_s", c.rudder_rate_limit_deg_s),
     ];
     let finite = [
         ("jxz_slugft2", c.jxz_slugft2),

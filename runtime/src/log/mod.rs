@@ -82,7 +82,7 @@ pub use reader::{
 };
 pub use series::{read_series, Series, SeriesError, SignalRef};
 pub use signals::{
-    topic_index, value_cells, value_columns, widen, Cell, Column, TopicWidths, Widths,
+    topic_index, value_cells, value_columns, widen, Cell, Column, TopicWidths, Widths, RESERVED,
 };
 pub use summary::{
     gap_cause, EventCount, FaultLine, FrameKeeping, Gap, LinkHop, NodeTiming, Percentiles,

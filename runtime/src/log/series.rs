@@ -67,6 +67,13 @@ pub enum SeriesError {
         /// The topic (and source) named.
         what: String,
     },
+    /// The samples carry no finite value of the field (an entry past every sample's length, or
+    /// only non-finite values).
+    #[error("signal {asked:?}: no sample of the log has a finite value of it")]
+    NoValues {
+        /// The request.
+        asked: String,
+    },
     /// More than one node publishes the topic.
     #[error(
         "signal {asked:?}: {topic} comes from {sources}; name one, e.g. {topic}/{first}.{field}"
@@ -166,19 +173,6 @@ pub fn read_series(log: &Path, signals: &[String]) -> Result<Vec<Series>, Series
     for (asked, r) in signals.iter().zip(&refs) {
         let ti = topic_index(r.topic);
         let columns = value_columns(r.topic, widths[ti], &names);
-        let column = columns
-            .iter()
-            .position(|c| c.name == r.field)
-            .ok_or_else(|| SeriesError::Field {
-                asked: asked.clone(),
-                topic: r.topic.name(),
-                field: r.field.clone(),
-                known: columns
-                    .iter()
-                    .map(|c| c.name.as_str())
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })?;
         let seen = &sources[ti];
         let source = match r.source {
             Some(s) if seen.contains(&(s as u16)) => s as u16,
@@ -211,6 +205,19 @@ pub fn read_series(log: &Path, signals: &[String]) -> Result<Vec<Series>, Series
                 }
             },
         };
+        let column = columns
+            .iter()
+            .position(|c| c.name == r.field)
+            .ok_or_else(|| SeriesError::Field {
+                asked: asked.clone(),
+                topic: r.topic.name(),
+                field: r.field.clone(),
+                known: columns
+                    .iter()
+                    .map(|c| c.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
         wanted.push((r.topic, source, column));
     }
     let mut out: Vec<Series> = signals
@@ -243,6 +250,14 @@ pub fn read_series(log: &Path, signals: &[String]) -> Result<Vec<Series>, Series
                 out[i].points.push((h.sample_time_ns as f64 / 1e9, v));
             }
         }
+    }
+    if let Some(empty) = out
+        .iter()
+        .find(|s| !s.points.iter().any(|(_, v)| v.is_finite()))
+    {
+        return Err(SeriesError::NoValues {
+            asked: empty.label.clone(),
+        });
     }
     Ok(out)
 }

@@ -5,7 +5,7 @@
 //! one name everywhere: the name the log's header gives it ([`SignalNames`], written by the
 //! launcher from the scenario: `phi_rad`, `q_rad_s`, `elevator_left`), prefixed by the array it
 //! sits in where a topic holds the same signal twice (`x_m_q_rad_s`, `e_q_rad_s`,
-//! `rate_elevator_left`). An entry the header does not name keeps its array-and-index name
+//! `rate_elevator_left`, `effective_elevator_left`). An entry the header does not name keeps its array-and-index name
 //! (`y3`, `x_m0`), which is also every name of a log written without a scenario.
 use aeroloop_schemas::record::{Record, Signal, SignalNames};
 use aeroloop_schemas::Topic;
@@ -46,6 +46,25 @@ pub fn widen(widths: &mut TopicWidths, record: &Record) {
     w.len = w.len.max(len);
     w.r_len = w.r_len.max(r_len);
 }
+
+/// The fields every exported sample has besides its value columns: a value column never takes
+/// one of these names.
+pub const RESERVED: [&str; 14] = [
+    "topic",
+    "source",
+    "frame",
+    "seq",
+    "sample_time_s",
+    "flags",
+    "publish_ns",
+    "receive_ns",
+    "exec_ns",
+    "links",
+    "link_status",
+    "link_delay_ticks",
+    "orders",
+    "text",
+];
 
 /// One value column.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -111,11 +130,13 @@ impl Columns {
     }
 
     /// The columns, a repeated name made unique by its position (`name#3`): a scenario's two
-    /// sensors of one source, say.
+    /// sensors of one source, say, or a sensor named like a common field (`frame`, `source`),
+    /// which would otherwise hide it in a CSV header or a JSON message.
     fn finish(mut self) -> Vec<Column> {
-        for i in 1..self.out.len() {
-            if self.out[..i].iter().any(|c| c.name == self.out[i].name) {
-                self.out[i].name = format!("{}#{i}", self.out[i].name);
+        for i in 0..self.out.len() {
+            let name = &self.out[i].name;
+            if RESERVED.contains(&name.as_str()) || self.out[..i].iter().any(|c| &c.name == name) {
+                self.out[i].name = format!("{name}#{i}");
             }
         }
         self.out
@@ -155,7 +176,8 @@ pub fn value_columns(topic: Topic, w: Widths, names: &SignalNames) -> Vec<Column
             c.array(&names.surfaces, "", "u", w.len);
             let rates: Vec<Signal> = names.surfaces.iter().map(rate_of).collect();
             c.array(&rates, "rate_", "rate", w.len);
-            c.array(&names.effective, "", "effective", w.len);
+            // What the airframe feels of each surface: effectiveness · position.
+            c.array(&names.surfaces, "effective_", "effective", w.len);
         }
         Topic::ControllerTelemetry => {
             c.scalar("theta_norm", "", false);
@@ -320,6 +342,15 @@ mod tests {
         let cols = value_columns(Topic::Sensors, Widths { len: 2, r_len: 0 }, &dup);
         assert_eq!(cols[0].name, "q");
         assert_eq!(cols[1].name, "q#1");
+        let clash = SignalNames {
+            sensors: vec![Signal::named("frame"), Signal::named("source")],
+            ..SignalNames::default()
+        };
+        let cols = value_columns(Topic::Sensors, Widths { len: 2, r_len: 0 }, &clash);
+        assert_eq!(
+            (cols[0].name.as_str(), cols[1].name.as_str()),
+            ("frame#0", "source#1")
+        );
     }
 
     #[test]

@@ -430,15 +430,16 @@ impl SampleText {
 pub struct Rate {
     /// Samples received in the window.
     pub samples: usize,
-    /// Samples per second (intervals over their total time).
+    /// Samples the publisher published per second (sequence numbers over their time).
     pub hz: f64,
-    /// Mean interval between publishes, ms.
+    /// Mean period between publishes, ms (an interval across missed samples counts as that
+    /// many periods).
     pub mean_ms: f64,
-    /// Shortest interval, ms.
+    /// Shortest period, ms.
     pub min_ms: f64,
-    /// Longest interval, ms.
+    /// Longest period, ms.
     pub max_ms: f64,
-    /// Standard deviation of the intervals (the jitter), ms.
+    /// Standard deviation of the periods (the jitter), ms.
     pub std_ms: f64,
     /// Samples the observer missed (gaps in the sequence numbers).
     pub missed: u64,
@@ -451,9 +452,14 @@ pub fn rate_of(stamps_ns: &[u64], seqs: &[u64]) -> Option<Rate> {
     if stamps_ns.len() < 2 {
         return None;
     }
+    // Each interval over the publishes it spans: samples this tool missed (overwritten while it
+    // was behind) are periods the publisher kept, not one long one.
     let intervals: Vec<f64> = stamps_ns
         .windows(2)
-        .map(|w| w[1].saturating_sub(w[0]) as f64 / 1e6)
+        .zip(seqs.windows(2))
+        .map(|(t, s)| {
+            t[1].saturating_sub(t[0]) as f64 / 1e6 / s[1].saturating_sub(s[0]).max(1) as f64
+        })
         .collect();
     let n = intervals.len() as f64;
     let mean = intervals.iter().sum::<f64>() / n;
@@ -502,16 +508,19 @@ mod tests {
 
     #[test]
     fn a_rate_is_read_off_the_publish_stamps_and_a_gap_in_the_sequence_is_a_missed_sample() {
-        // 1 ms apart, one interval 2 ms long where seq 3 was missed.
+        // Published every 1 ms; seq 3 was missed by the tool: the 2 ms gap is two periods.
         let stamps = [0, 1_000_000, 2_000_000, 4_000_000, 5_000_000];
         let seqs = [0, 1, 2, 4, 5];
         let r = rate_of(&stamps, &seqs).expect("a rate");
         assert_eq!(r.samples, 5);
-        assert!((r.mean_ms - 1.25).abs() < 1e-12);
-        assert!((r.hz - 800.0).abs() < 1e-9);
-        assert_eq!((r.min_ms, r.max_ms, r.missed), (1.0, 2.0, 1));
-        // std of [1, 1, 2, 1] about 1.25: sqrt(3·0.0625 + 0.5625)/2 = sqrt(0.1875)
-        assert!((r.std_ms - 0.1875f64.sqrt()).abs() < 1e-12);
+        assert!((r.mean_ms - 1.0).abs() < 1e-12);
+        assert!((r.hz - 1000.0).abs() < 1e-9);
+        assert_eq!((r.min_ms, r.max_ms, r.std_ms, r.missed), (1.0, 1.0, 0.0, 1));
+        // Jitter: periods 1, 3, 2 ms (mean 2, std sqrt(2/3)).
+        let r = rate_of(&[0, 1_000_000, 4_000_000, 6_000_000], &[7, 8, 9, 10]).expect("a rate");
+        assert!((r.mean_ms - 2.0).abs() < 1e-12 && (r.hz - 500.0).abs() < 1e-9);
+        assert!((r.std_ms - (2.0f64 / 3.0).sqrt()).abs() < 1e-12);
+        assert_eq!((r.min_ms, r.max_ms, r.missed), (1.0, 3.0, 0));
         assert!(rate_of(&[5], &[0]).is_none());
     }
 

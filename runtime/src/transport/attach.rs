@@ -12,6 +12,10 @@ use iceoryx2::prelude::{EventId, NodeName, ServiceName};
 use iceoryx2::signal_handling_mode::SignalHandlingMode;
 use iceoryx2_bb_elementary_traits::zero_copy_send::ZeroCopySend;
 
+/// Subscriber slots of a service an observer leaves free: the one a restarted node's successor
+/// takes while the process it replaces is not yet cleaned up.
+pub const OBSERVER_RESERVE: usize = 1;
+
 /// Quiets iceoryx2's own logging to errors (once per process, before the first node).
 pub fn quiet_iceoryx2() {
     iceoryx2::prelude::set_log_level(iceoryx2::prelude::LogLevel::Error);
@@ -192,6 +196,18 @@ impl Transport {
                 source,
             })?;
         use iceoryx2::service::port_factory::PortFactory as _;
+        // Never the slot a restarted node's successor needs: one stays free for it.
+        let (taken, max) = (
+            factory.dynamic_config().number_of_subscribers(),
+            factory.static_config().max_subscribers(),
+        );
+        if taken + OBSERVER_RESERVE >= max {
+            return Err(TransportError::ObserverRefused {
+                service,
+                taken,
+                max,
+            });
+        }
         let depth = factory.static_config().subscriber_max_buffer_size().max(1);
         let port = factory
             .subscriber_builder()

@@ -123,6 +123,16 @@ pub enum TransportError {
         #[source]
         source: PublishSubscribeOpenError,
     },
+    /// An observer would take a subscriber slot the group may need.
+    #[error("{service} has {taken} of its {max} subscriber slots taken: the last is kept for a restarted node, so no more observers of it")]
+    ObserverRefused {
+        /// Service name.
+        service: String,
+        /// Subscribers connected.
+        taken: usize,
+        /// The service's maximum.
+        max: usize,
+    },
     /// The run's services could not be listed.
     #[error("listing the services of run {run}: {reason}")]
     List {

@@ -25,7 +25,7 @@ mod service;
 mod sets;
 
 pub use alarm::Alarm;
-pub use attach::{quiet_iceoryx2, Transport, TransportBuilder};
+pub use attach::{quiet_iceoryx2, Transport, TransportBuilder, OBSERVER_RESERVE};
 pub use command::{CommandClient, CommandError, CommandServer};
 pub use error::{IoError, TransportError};
 pub use ports::{Doorbell, Publisher, Ring, Ringer, Rings, Subscriber};
