@@ -638,11 +638,7 @@ fn run_scenario(args: RunArgs) -> ExitCode {
     let result = run::run(&loaded, &opts);
     if let Some(child) = live_view.as_mut() {
         // It ends by itself once no process of the run is left; this bounds the wait.
-        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(2);
-        while matches!(child.try_wait(), Ok(None)) && std::time::Instant::now() < deadline {
-            std::thread::sleep(std::time::Duration::from_millis(20));
-        }
-        if matches!(child.try_wait(), Ok(None)) {
+        if !exited_within(child, std::time::Duration::from_secs(2)) {
             // Told to stop, it closes its viewers and says what it sent.
             if let Ok(pid) = libc::pid_t::try_from(child.id()) {
                 // SAFETY: a signal to our own child, which has not been reaped yet.
@@ -650,11 +646,9 @@ fn run_scenario(args: RunArgs) -> ExitCode {
                     libc::kill(pid, libc::SIGTERM);
                 }
             }
-            let deadline = std::time::Instant::now() + std::time::Duration::from_secs(1);
-            while matches!(child.try_wait(), Ok(None)) && std::time::Instant::now() < deadline {
-                std::thread::sleep(std::time::Duration::from_millis(20));
+            if !exited_within(child, std::time::Duration::from_secs(1)) {
+                let _ = child.kill();
             }
-            let _ = child.kill();
         }
         let _ = child.wait();
     }
@@ -678,6 +672,20 @@ fn run_scenario(args: RunArgs) -> ExitCode {
             }
         }
         Err(e) => failed(format!("{e:#}")),
+    }
+}
+
+/// Whether `child` has exited (or cannot be waited for) within `patience`.
+fn exited_within(child: &mut std::process::Child, patience: std::time::Duration) -> bool {
+    let deadline = std::time::Instant::now() + patience;
+    loop {
+        if !matches!(child.try_wait(), Ok(None)) {
+            return true;
+        }
+        if std::time::Instant::now() >= deadline {
+            return false;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
     }
 }
 

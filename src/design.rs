@@ -392,8 +392,10 @@ pub fn design(s: &Scenario) -> anyhow::Result<DesignReport> {
     })
 }
 
-fn number(x: f64) -> String {
-    format!("{x:.6}")
+/// A value as the text report shows it: numbers to six decimals, anything else as JSON.
+fn cell(v: &Value) -> String {
+    v.as_f64()
+        .map_or_else(|| v.to_string(), |x| format!("{x:.6}"))
 }
 
 impl DesignReport {
@@ -409,34 +411,21 @@ impl DesignReport {
             match &i.value {
                 Value::Array(a) if a.iter().all(Value::is_array) => {
                     for row in a {
-                        let cells: Vec<String> = row
-                            .as_array()
-                            .into_iter()
-                            .flatten()
-                            .map(|v| v.as_f64().map_or_else(|| v.to_string(), number))
-                            .collect();
+                        let cells: Vec<String> =
+                            row.as_array().into_iter().flatten().map(cell).collect();
                         out.push_str(&format!("  [{}]\n", cells.join(", ")));
                     }
                 }
                 Value::Array(a) => {
-                    let cells: Vec<String> = a
-                        .iter()
-                        .map(|v| v.as_f64().map_or_else(|| v.to_string(), number))
-                        .collect();
+                    let cells: Vec<String> = a.iter().map(cell).collect();
                     out.push_str(&format!("  [{}]\n", cells.join(", ")));
                 }
                 Value::Object(o) => {
                     for (k, v) in o {
-                        out.push_str(&format!(
-                            "  {k} = {}\n",
-                            v.as_f64().map_or_else(|| v.to_string(), number)
-                        ));
+                        out.push_str(&format!("  {k} = {}\n", cell(v)));
                     }
                 }
-                v => out.push_str(&format!(
-                    "  {}\n",
-                    v.as_f64().map_or_else(|| v.to_string(), number)
-                )),
+                v => out.push_str(&format!("  {}\n", cell(v))),
             }
         }
         for n in &self.not_shown {

@@ -21,7 +21,9 @@
 //! `{}` would also round-trip but prints `1e-300` as three hundred digits. Two lockstep runs give
 //! byte-identical files unless wall-clock columns are asked for.
 use super::reader::{LogReadError, LogReader, TailState};
-use super::signals::{topic_index, value_cells, value_columns, widen, Cell, TopicWidths, Widths};
+use super::signals::{
+    source_name, topic_index, value_cells, value_columns, widen, Cell, TopicWidths, Widths,
+};
 use crate::scenario::Corruption;
 use aeroloop_schemas::record::{Record, SignalNames, WallClockStamp};
 use aeroloop_schemas::{
@@ -112,10 +114,6 @@ fn columns(topic: Topic, w: Widths, names: &SignalNames, wall_clock: bool) -> St
 /// Shortest round-trip float formatting (see the module docs).
 fn num(out: &mut String, x: f64) {
     let _ = write!(out, ",{x:?}");
-}
-
-fn source_name(id: u16) -> String {
-    NodeRole::from_id(id).map_or_else(|| format!("#{id}"), |r| r.name().to_string())
 }
 
 /// A CSV field: quoted when it holds a comma, quote or line break.

@@ -18,9 +18,11 @@
 //! Compression is off: the crate's codecs are C libraries, and a log's samples are small.
 use super::export::{tick_text, widths_of, with_stamps, ExportError};
 use super::reader::{LogReader, TailState};
-use super::signals::{topic_index, value_cells, value_columns, Cell, Column, TopicWidths, Widths};
+use super::signals::{
+    source_name, topic_index, value_cells, value_columns, Cell, Column, TopicWidths, Widths,
+};
 use aeroloop_schemas::record::{LogHeader, Record, SignalNames, WallClockStamp, FORMAT_VERSION};
-use aeroloop_schemas::{Heartbeat, NodeRole, Topic, HOP_TOPICS};
+use aeroloop_schemas::{Heartbeat, Topic, HOP_TOPICS};
 use serde_json::{json, Map, Value};
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -55,10 +57,6 @@ pub struct McapStats {
 
 /// The name of the metadata record holding the run's provenance.
 pub const MCAP_PROVENANCE: &str = "aeroloop";
-
-fn source_name(id: u16) -> String {
-    NodeRole::from_id(id).map_or_else(|| format!("#{id}"), |r| r.name().to_string())
-}
 
 /// The JSON Schema of `topic`'s messages ([`sample_json`]), its value columns `columns`.
 pub fn topic_json_schema(topic: Topic, columns: &[Column]) -> Value {

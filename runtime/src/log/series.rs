@@ -4,9 +4,8 @@
 //! `controller_telemetry.e_q_rad_s`, `heartbeat/controller.overruns`), `FIELD` being a value
 //! column of the topic as [`super::signals`] names it — the CSV's column names. The source may
 //! be left out where one node publishes the topic; heartbeats and events need it.
-use super::export::widths_of;
 use super::reader::{LogReadError, LogReader};
-use super::signals::{topic_index, value_cells, value_columns, Cell};
+use super::signals::{topic_index, value_cells, value_columns, widen, Cell, TopicWidths};
 use aeroloop_schemas::{NodeRole, Topic};
 use std::path::Path;
 
@@ -156,12 +155,15 @@ pub fn read_series(log: &Path, signals: &[String]) -> Result<Vec<Series>, Series
         .iter()
         .map(|s| s.parse())
         .collect::<Result<_, _>>()?;
-    let (widths, names) = widths_of(log)?;
-    // Which nodes publish each topic: a request without a source must be unambiguous.
+    // One first pass: the array widths, and which nodes publish each topic (a request without
+    // a source must be unambiguous).
     let mut reader = LogReader::open(log)?;
+    let names = reader.header().signals.clone();
+    let mut widths = TopicWidths::default();
     let mut sources: Vec<Vec<u16>> = vec![Vec::new(); Topic::ALL.len()];
     for e in reader.records() {
         let record = e?.record;
+        widen(&mut widths, &record);
         if let (Some(t), Some(h)) = (record.topic(), record.header()) {
             let seen = &mut sources[topic_index(t)];
             if !seen.contains(&h.source) {
@@ -170,6 +172,7 @@ pub fn read_series(log: &Path, signals: &[String]) -> Result<Vec<Series>, Series
         }
     }
     let mut wanted = Vec::new();
+    let mut out: Vec<Series> = Vec::new();
     for (asked, r) in signals.iter().zip(&refs) {
         let ti = topic_index(r.topic);
         let columns = value_columns(r.topic, widths[ti], &names);
@@ -218,19 +221,13 @@ pub fn read_series(log: &Path, signals: &[String]) -> Result<Vec<Series>, Series
                     .collect::<Vec<_>>()
                     .join(", "),
             })?;
+        out.push(Series {
+            label: asked.clone(),
+            unit: columns[column].unit.clone(),
+            points: Vec::new(),
+        });
         wanted.push((r.topic, source, column));
     }
-    let mut out: Vec<Series> = signals
-        .iter()
-        .zip(&wanted)
-        .map(|(asked, (topic, _, column))| Series {
-            label: asked.clone(),
-            unit: value_columns(*topic, widths[topic_index(*topic)], &names)[*column]
-                .unit
-                .clone(),
-            points: Vec::new(),
-        })
-        .collect();
     let mut reader = LogReader::open(log)?;
     let mut cells = Vec::new();
     for e in reader.records() {

@@ -8,7 +8,7 @@
 //! `rate_elevator_left`, `effective_elevator_left`). An entry the header does not name keeps its array-and-index name
 //! (`y3`, `x_m0`), which is also every name of a log written without a scenario.
 use aeroloop_schemas::record::{Record, Signal, SignalNames};
-use aeroloop_schemas::Topic;
+use aeroloop_schemas::{NodeRole, Topic};
 
 /// Array widths of one topic in a log: the largest lengths seen.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
@@ -26,6 +26,12 @@ pub type TopicWidths = [Widths; Topic::ALL.len()];
 #[must_use]
 pub fn topic_index(topic: Topic) -> usize {
     Topic::ALL.iter().position(|t| *t == topic).unwrap_or(0)
+}
+
+/// A sample source's name as the tools show it (`plant`; `#7` for an id that is no node).
+#[must_use]
+pub(super) fn source_name(id: u16) -> String {
+    NodeRole::from_id(id).map_or_else(|| format!("#{id}"), |r| r.name().to_string())
 }
 
 /// Widens `widths` to hold `record`'s arrays.

@@ -5,6 +5,7 @@
 //! any length and can also be fed in process (tests, the in-process mode) without a file.
 use super::network::{self, LinkNetwork, NetworkBuilder};
 use super::reader::{Damage, LogReadError, LogReader, TailState};
+use super::signals::source_name;
 use aeroloop_schemas::record::{LogHeader, Record};
 use aeroloop_schemas::{event_code, severity, Heartbeat, NodeRole, Topic};
 use hdrhistogram::Histogram;
@@ -318,10 +319,6 @@ pub struct SegmentSummary {
     pub last_frame: Option<u64>,
     /// How it ends (torn where its logger was lost while writing, or clean).
     pub tail: TailState,
-}
-
-fn source_name(id: u16) -> String {
-    NodeRole::from_id(id).map_or_else(|| format!("#{id}"), |r| r.name().to_string())
 }
 
 fn topic_name(id: u16) -> String {

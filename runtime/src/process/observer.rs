@@ -10,7 +10,9 @@
 //! tool falls behind: a tool can never slow or block the loop, and counts what it missed from
 //! the gaps in the samples' sequence numbers.
 use super::common::{is_parked_standby, processes_for, processes_of};
-use crate::log::{sample_json, value_cells, value_columns, widen, Cell, TopicWidths};
+use crate::log::{
+    sample_json, topic_index, value_cells, value_columns, widen, Cell, Column, TopicWidths, Widths,
+};
 use crate::scenario::Target;
 use crate::transport::{
     has_live_node, run_config, runs_present, services_of, RunId, ServiceListing, Subscriber,
@@ -367,25 +369,32 @@ impl Observer {
 #[derive(Debug, Default)]
 pub struct SampleText {
     cells: Vec<Cell>,
+    /// The columns last named per topic, and the widths they were named for: a topic's arrays
+    /// keep their lengths from sample to sample, so they are named once, not per sample.
+    columns: Vec<(Topic, Widths, Vec<Column>)>,
 }
 
 impl SampleText {
     /// The sample as JSON.
     pub fn json(&mut self, record: &Record, names: &SignalNames) -> serde_json::Value {
-        let (w, columns) = Self::columns_of(record, names);
-        sample_json(record, None, w, &columns, &mut self.cells)
+        let Some((w, i)) = self.columns_of(record, names) else {
+            return serde_json::Value::Null;
+        };
+        sample_json(record, None, w, &self.columns[i].2, &mut self.cells)
     }
 
     /// The sample as one line: `frame K t S s: name value unit, …` (and an event's text).
     pub fn line(&mut self, record: &Record, names: &SignalNames) -> String {
-        let (Some(_), Some(h)) = (record.topic(), record.header()) else {
+        let Some(h) = record.header() else {
             return String::new();
         };
-        let (w, columns) = Self::columns_of(record, names);
+        let Some((w, i)) = self.columns_of(record, names) else {
+            return String::new();
+        };
         self.cells.clear();
         value_cells(record, w, &mut self.cells);
         let mut parts = Vec::new();
-        for (c, cell) in columns.iter().zip(&self.cells) {
+        for (c, cell) in self.columns[i].2.iter().zip(&self.cells) {
             let v = match cell {
                 Cell::Empty => continue,
                 Cell::Int(i) => i.to_string(),
@@ -410,17 +419,27 @@ impl SampleText {
         line
     }
 
-    fn columns_of(
-        record: &Record,
-        names: &SignalNames,
-    ) -> (crate::log::Widths, Vec<crate::log::Column>) {
+    /// The widths of `record`'s arrays and the index of its topic's columns for them in
+    /// `self.columns` (named anew only when the topic or its widths are new).
+    fn columns_of(&mut self, record: &Record, names: &SignalNames) -> Option<(Widths, usize)> {
+        let topic = record.topic()?;
         let mut widths = TopicWidths::default();
         widen(&mut widths, record);
-        let Some(topic) = record.topic() else {
-            return (crate::log::Widths::default(), Vec::new());
+        let w = widths[topic_index(topic)];
+        let i = match self.columns.iter().position(|(t, _, _)| *t == topic) {
+            Some(i) => {
+                if self.columns[i].1 != w {
+                    self.columns[i] = (topic, w, value_columns(topic, w, names));
+                }
+                i
+            }
+            None => {
+                self.columns
+                    .push((topic, w, value_columns(topic, w, names)));
+                self.columns.len() - 1
+            }
         };
-        let w = widths[crate::log::topic_index(topic)];
-        (w, value_columns(topic, w, names))
+        Some((w, i))
     }
 }
 
