@@ -1407,10 +1407,11 @@ fn a_controller_that_keeps_overrunning_is_moved_to_a_slower_rate_group_and_keeps
         .filter(|k| *k >= from + 1000)
         .collect();
     let grid = (4000 - (from + 1000)).div_ceil(SLOWER);
-    // Nearly every one: a shared machine may make a step miss its frame now and then, which is
-    // what the comparison below weighs.
+    // Most of them: a shared machine makes a step miss its frame now and then (a clean-clone CI
+    // run beside a build stepped 54 of 62), which the comparison below weighs against the run
+    // that is not moved; this only says the slower grid is the one it flies.
     assert!(
-        settled.len() as u64 * 10 >= grid * 9,
+        settled.len() as u64 * 4 >= grid * 3,
         "{} of {grid} slower frames stepped",
         settled.len()
     );
