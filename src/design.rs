@@ -206,11 +206,12 @@ pub fn design(s: &Scenario) -> anyhow::Result<DesignReport> {
             );
             items.put("reference.b_m", "B_m", rows(b_m));
             items.put("reference.poles", "poles of A_m, [re, im]", poles(a_m));
-            items.put(
-                "reference.a_d",
-                "A_d, the zero-order hold at the controller period",
-                rows(a_d),
-            );
+            let sampled = if baseline == "lqr_integral" {
+                "A_d, the sampled map the model steps with: the exact sampled nominal loop (u held, ξ by forward Euler)"
+            } else {
+                "A_d, the zero-order hold at the controller period"
+            };
+            items.put("reference.a_d", sampled, rows(a_d));
             items.put("reference.b_d", "B_d", rows(b_d));
             match core.law() {
                 Some(law) => items.law(law),

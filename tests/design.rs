@@ -5,6 +5,7 @@
 mod common;
 
 use aeroloop::scenario::{load, ControllerConfig};
+use aeroloop_components::adaptive::StateBaselineConfig;
 use aeroloop_components::{InnerLoopNode, L1Node, StateLoopNode};
 use aeroloop_schemas::NodeRole;
 use common::{aeroloop, root, scratch, text, write};
@@ -119,7 +120,7 @@ fn the_inner_loops_design_is_the_cores_with_gains_2_zeta_omega_and_the_holds_of_
 }
 
 #[test]
-fn the_state_loops_lqr_design_is_the_cores_with_a_stable_reference_and_its_exact_hold() {
+fn the_state_loops_lqr_design_is_the_cores_with_a_stable_reference_and_its_exact_sampled_loop() {
     let d = design_json("linear-lqr-ocm.toml");
     let loaded = load(&root().join("deploy/linear-lqr-ocm.toml")).expect("loads");
     let ControllerConfig::StateLoop(c) = &loaded.value.controller else {
@@ -138,14 +139,34 @@ fn the_state_loops_lqr_design_is_the_cores_with_a_stable_reference_and_its_exact
         matrix(item(&d, "law.p")),
         *core.law().expect("augmented").p()
     );
-    // Independently: the LQR closed loop is stable, and the hold shown is exp(A_m T).
+    // Independently: the LQR closed loop is stable, and the map shown is the exact sampled
+    // nominal loop — the plant's hold under u = −K [x; ξ], ξ by forward Euler:
+    // Φ = [[A_d − B_d K_x, −B_d K_ξ], [−T C, I]], Γ = [0; T I].
     for p in item(&d, "reference.poles").as_array().expect("poles") {
         assert!(p[0].as_f64().expect("re") < 0.0, "{p}");
     }
-    let (ad, bd) = zoh(a_m, b_m, period);
+    let _ = b_m;
+    let StateBaselineConfig::LqrIntegral(lqr) = &c.loop_config().baseline else {
+        panic!("an LQR baseline");
+    };
+    let rows = |r: &Vec<Vec<f64>>| DMatrix::from_fn(r.len(), r[0].len(), |i, j| r[i][j]);
+    let (a, b, c_out) = (rows(&lqr.a), rows(&lqr.b), rows(&lqr.c));
+    let (n, m, p) = (a.nrows(), b.ncols(), c_out.nrows());
+    let (pa, pb) = zoh(&a, &b, period);
+    let k_x = k.view((0, 0), (m, n)).into_owned();
+    let k_xi = k.view((0, n), (m, p)).into_owned();
+    let mut phi = DMatrix::zeros(n + p, n + p);
+    phi.view_mut((0, 0), (n, n)).copy_from(&(&pa - &pb * &k_x));
+    phi.view_mut((0, n), (n, p)).copy_from(&(-(&pb * &k_xi)));
+    phi.view_mut((n, 0), (p, n)).copy_from(&(&c_out * -period));
+    phi.view_mut((n, n), (p, p)).fill_with_identity();
+    let mut gamma = DMatrix::zeros(n + p, p);
+    gamma.view_mut((n, 0), (p, p)).fill_with_identity();
+    gamma *= period;
     assert_eq!(item(&d, "law.euler_spectral_radius")["stable"], true);
-    assert!((matrix(item(&d, "reference.a_d")) - ad).abs().max() < 1e-10);
-    assert!((matrix(item(&d, "reference.b_d")) - bd).abs().max() < 1e-10);
+    assert!((matrix(item(&d, "reference.a_d")) - phi).abs().max() < 1e-10);
+    assert!((matrix(item(&d, "reference.b_d")) - gamma).abs().max() < 1e-10);
+    assert_eq!(a_m.nrows(), n + p);
 }
 
 #[test]

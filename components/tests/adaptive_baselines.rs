@@ -161,7 +161,7 @@ fn ocm_augmentation() -> AugmentationConfig {
                 epsilon: 0.1,
             },
             divergence: DivergenceConfig {
-                max_weight_norm: 100.0,
+                max_weight_norm: 19.0,
                 max_u_ad: 100.0,
             },
             enable_at_s: 0.0,

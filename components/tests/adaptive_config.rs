@@ -38,7 +38,8 @@ fn law(gamma: GainConfig, q: Vec<Vec<f64>>) -> AdaptiveLawConfig {
             epsilon: 0.1,
         },
         divergence: DivergenceConfig {
-            max_weight_norm: 100.0,
+            // Below θ_max = 10: a trip one column can reach.
+            max_weight_norm: 9.0,
             max_u_ad: 100.0,
         },
         enable_at_s: 0.0,
@@ -273,6 +274,67 @@ fn law_parameters_and_windows_are_checked() {
     check(&errors, "disable_at_s", "later than enable_at_s");
 }
 
+#[test]
+fn a_non_scalar_gamma_with_the_projection_is_refused() {
+    // Proj(θ, −ΓY) keeps the bound but not V̇ ≤ 0 unless Γ = γI.
+    for gamma in [
+        GainConfig::Diagonal(vec![1.0, 2.0]),
+        GainConfig::Matrix(vec![vec![2.0, 0.1], vec![0.1, 2.0]]),
+    ] {
+        let c = law(gamma.clone(), eye(1, 1.0));
+        check(
+            &c.validate(),
+            "gamma",
+            "non-scalar Γ with bound = projection",
+        );
+        // With the clip it stands.
+        let mut clipped = c.clone();
+        clipped.bound = WeightBoundConfig::NormClip { max_norm: 5.0 };
+        assert_eq!(clipped.validate(), [], "{gamma:?}");
+    }
+    // γ I in any spelling is scalar.
+    for gamma in [
+        GainConfig::Diagonal(vec![3.0, 3.0]),
+        GainConfig::Matrix(vec![vec![3.0, 0.0], vec![0.0, 3.0]]),
+    ] {
+        assert_eq!(law(gamma.clone(), eye(1, 1.0)).validate(), [], "{gamma:?}");
+    }
+}
+
+#[test]
+fn a_divergence_trip_the_bound_keeps_out_of_reach_is_refused() {
+    // Three columns each within θ_max = 10 (projection) or max_norm = 10 (clip): ‖Θ‖_F ≤ √3·10 =
+    // 17.32. A trip at 1000 (the F-16 scenarios had it against 34.6) can never fire.
+    for bound in [
+        WeightBoundConfig::Projection {
+            theta_max: 10.0,
+            epsilon: 0.1,
+        },
+        WeightBoundConfig::NormClip { max_norm: 10.0 },
+    ] {
+        let mut c = law(GainConfig::Scalar(1.0), eye(6, 2.0));
+        c.bound = bound;
+        c.divergence.max_weight_norm = 1000.0;
+        let errors = c.validate_for(4, 6, 3);
+        check(
+            &errors,
+            "divergence.max_weight_norm",
+            "can never trip: the bound keeps every column of Θ (3 of them) within 10, so ‖Θ‖_F ≤ √3 · 10 = 17.3205",
+        );
+        c.divergence.max_weight_norm = 17.33;
+        assert!(!c.validate_for(4, 6, 3).is_empty(), "just above the reach");
+        c.divergence.max_weight_norm = 17.3;
+        assert_eq!(
+            c.validate_for(4, 6, 3),
+            [],
+            "just below: a trip that can fire"
+        );
+        // One column: the reach is the column bound itself.
+        c.divergence.max_weight_norm = 10.0;
+        assert!(!c.validate_for(4, 6, 1).is_empty());
+    }
+}
+
 const SCENARIO: &str = r#"
 period_s = 0.01
 
@@ -297,7 +359,7 @@ law = { kind = "ocm", nu = 1.0 }
 gamma = 10.0
 q = [[2.0, 0.0, 0.0, 0.0], [0.0, 2.0, 0.0, 0.0], [0.0, 0.0, 2.0, 0.0], [0.0, 0.0, 0.0, 2.0]]
 bound = { kind = "projection", theta_max = 10.0, epsilon = 0.1 }
-divergence = { max_weight_norm = 100.0, max_u_ad = 50.0 }
+divergence = { max_weight_norm = 9.0, max_u_ad = 50.0 }
 enable_at_s = 5.0
 disable_at_s = 20.0
 

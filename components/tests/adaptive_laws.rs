@@ -29,7 +29,8 @@ fn law_config(law: LawConfig, gamma: GainConfig, q: Vec<Vec<f64>>) -> AdaptiveLa
             epsilon: 0.1,
         },
         divergence: DivergenceConfig {
-            max_weight_norm: 1e4,
+            // Below θ_max = 1e3: a trip one column can reach.
+            max_weight_norm: 900.0,
             max_u_ad: 1e6,
         },
         enable_at_s: 0.0,
@@ -180,11 +181,13 @@ fn mrac_lyapunov_function_decreases_and_the_error_vanishes() {
     let k = lqr(&a, &b, &DMatrix::identity(2, 2), &DMatrix::identity(1, 1)).expect("lqr");
     let theta_star = [1.5, -0.8];
     let gamma_diag = [20.0, 40.0];
-    let config = law_config(
+    let mut config = law_config(
         LawConfig::Mrac,
         GainConfig::Diagonal(gamma_diag.to_vec()),
         vec![vec![1.0, 0.0], vec![0.0, 1.0]],
     );
+    // A diagonal Γ takes the clip (never reached here), not the projection, which refuses it.
+    config.bound = WeightBoundConfig::NormClip { max_norm: 1e3 };
     let period = 1e-3;
     let mut lp = Loop::new(&a, &b, &k, &theta_star, &[0.5, -0.3], &config, period);
     let p = lp.law.p().clone();
@@ -250,6 +253,7 @@ fn scalar_fast_adaptation(law: LawConfig) -> (Vec<f64>, f64) {
         theta_max: 50.0,
         epsilon: 0.1,
     };
+    config.divergence.max_weight_norm = 49.0;
     let mut law = scalar_law(&config, period);
     let mut baseline = StateFeedback::new(&StateFeedbackConfig {
         k: vec![vec![4.0]],
@@ -502,6 +506,9 @@ fn projection_keeps_each_weight_column_inside_its_bound() {
         theta_max: 2.0,
         epsilon: 0.1,
     };
+    // The trip must be one the weights can reach (below θ_max): just below it, it tells a
+    // projection that let the weights out.
+    config.divergence.max_weight_norm = 1.999;
     let mut law = scalar_law(&config, 1e-3);
     let mut max: f64 = 0.0;
     for k in 0..20_000 {

@@ -59,14 +59,20 @@ fn config(gamma: GainConfig) -> InnerLoopConfig {
         augmentation: Some(AugmentationConfig {
             law: AdaptiveLawConfig {
                 law: LawConfig::Ocm { nu: 1.0 },
+                // The projection with the scalar Γ; a full Γ only with the clip (the projection
+                // refuses a non-scalar Γ).
+                bound: if gamma.is_uniform() {
+                    WeightBoundConfig::Projection {
+                        theta_max: 10.0,
+                        epsilon: 0.1,
+                    }
+                } else {
+                    WeightBoundConfig::NormClip { max_norm: 10.0 }
+                },
                 gamma,
                 q,
-                bound: WeightBoundConfig::Projection {
-                    theta_max: 10.0,
-                    epsilon: 0.1,
-                },
                 divergence: DivergenceConfig {
-                    max_weight_norm: 1e3,
+                    max_weight_norm: 9.0,
                     max_u_ad: 1e3,
                 },
                 enable_at_s: 0.0,

@@ -20,7 +20,7 @@ fn mrac(gamma: f64, q: Vec<Vec<f64>>) -> AdaptiveLawConfig {
             epsilon: 0.1,
         },
         divergence: DivergenceConfig {
-            max_weight_norm: 1e3,
+            max_weight_norm: 49.0,
             max_u_ad: 1e3,
         },
         enable_at_s: 0.0,
@@ -481,4 +481,173 @@ fn slow_actuator_designs_are_checked_and_reset_restores_epsilon() {
     assert_eq!(c.epsilon(0), Some(0.5));
     c.reset();
     assert_eq!(c.epsilon(0), Some(0.1));
+}
+
+/// The largest real part of the frozen-regressor MRAC loop `ė = A_m e + B_plant y`,
+/// `ẏ = −g (P B_law)ᵀ e`, computed here from its definition (P of `A_m = −5 I`, `Q = I` is
+/// `0.1 I`), independently of the law's own check.
+fn frozen_abscissa(
+    b_plant: &nalgebra::DMatrix<f64>,
+    b_law: &nalgebra::DMatrix<f64>,
+    g: f64,
+) -> f64 {
+    use nalgebra::DMatrix;
+    let n = b_plant.nrows();
+    let a_m = DMatrix::<f64>::identity(n, n) * -5.0;
+    let p = DMatrix::<f64>::identity(n, n) * 0.1;
+    let mut m = DMatrix::zeros(2 * n, 2 * n);
+    m.view_mut((0, 0), (n, n)).copy_from(&a_m);
+    m.view_mut((0, n), (n, n)).copy_from(b_plant);
+    m.view_mut((n, 0), (n, n))
+        .copy_from(&((&p * b_law).transpose() * -g));
+    m.complex_eigenvalues()
+        .iter()
+        .map(|z| z.re)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+#[test]
+fn the_slow_actuator_law_on_b_is_refused_where_it_is_no_lyapunov_design() {
+    use aeroloop_components::adaptive::{
+        ErrorDynamics, ErrorPropagation, SlowActuatorConfig, SlowActuatorLawInput,
+    };
+    use nalgebra::DMatrix;
+    // Issue 14's case: A = [[−0.5, 2], [−2, −0.5]] (Hurwitz, lightly damped), B = I, εΛ = −0.1 I.
+    let a = DMatrix::from_row_slice(2, 2, &[-0.5, 2.0, -2.0, -0.5]);
+    let b1 = a
+        .clone()
+        .lu()
+        .solve(&DMatrix::identity(2, 2))
+        .expect("A invertible")
+        * -0.1;
+    let eye = DMatrix::<f64>::identity(2, 2);
+    // Why: in slow time the weight error enters through B₁. At Γ‖Φ‖² = 1e4 the loop designed on B
+    // is unstable (+2.08), the one designed on B₁ stable (−0.53).
+    let on_b = frozen_abscissa(&b1, &eye, 1e4);
+    let on_b1 = frozen_abscissa(&b1, &b1, 1e4);
+    assert!((on_b - 2.08).abs() < 0.01, "on B: {on_b}");
+    assert!((on_b1 + 0.53).abs() < 0.01, "on B₁: {on_b1}");
+    let config = |gain| StateLoopConfig {
+        baseline: StateBaselineConfig::SlowActuator(SlowActuatorConfig {
+            a: vec![vec![-0.5, 2.0], vec![-2.0, -0.5]],
+            b: vec![vec![1.0, 0.0], vec![0.0, 1.0]],
+            a_m: vec![vec![-5.0, 0.0], vec![0.0, -5.0]],
+            b_m: vec![vec![1.0, 0.0], vec![0.0, 1.0]],
+            epsilon: vec![0.1, 0.1],
+            lambda: vec![-1.0, -1.0],
+            law_input_gain: gain,
+        }),
+        augmentation: Some(AugmentationConfig {
+            law: mrac(1.0, vec![vec![1.0, 0.0], vec![0.0, 1.0]]),
+            basis: BasisConfig {
+                terms: vec![BasisTerm::Bias],
+                dynamic_pressure_ref: None,
+            },
+        }),
+    };
+    let errors = config(SlowActuatorLawInput::B).validate(T);
+    assert!(
+        errors.iter().any(|e| e.key == "baseline.law_input_gain"
+            && e.reason.contains("symmetric positive definite")
+            && e.reason.contains("\"b1\"")),
+        "{errors:#?}"
+    );
+    assert_eq!(config(SlowActuatorLawInput::B1).validate(T), []);
+
+    // Where B⁻¹B₁ is symmetric positive definite (a diagonal A) the B form stands, and the Γ·T
+    // check models it in slow time: the weight error through B₁, the law on B.
+    let diagonal = |gamma: f64| StateLoopConfig {
+        baseline: StateBaselineConfig::SlowActuator(SlowActuatorConfig {
+            a: vec![vec![-1.0, 0.0], vec![0.0, -2.0]],
+            b: vec![vec![1.0, 0.0], vec![0.0, 1.0]],
+            a_m: vec![vec![-5.0, 0.0], vec![0.0, -5.0]],
+            b_m: vec![vec![1.0, 0.0], vec![0.0, 1.0]],
+            epsilon: vec![0.1, 0.1],
+            lambda: vec![-1.0, -1.0],
+            law_input_gain: SlowActuatorLawInput::B,
+        }),
+        augmentation: Some(AugmentationConfig {
+            law: mrac(gamma, vec![vec![1.0, 0.0], vec![0.0, 1.0]]),
+            basis: BasisConfig {
+                terms: vec![BasisTerm::Bias],
+                dynamic_pressure_ref: None,
+            },
+        }),
+    };
+    let radii = |gamma: f64| {
+        let (rho, phi) = diagonal(gamma).euler_check(T).expect("a radius");
+        let a_m = DMatrix::<f64>::identity(2, 2) * -5.0;
+        // B₁ = A⁻¹ B εΛ = diag(−1, −2)⁻¹ · (−0.1) = diag(0.1, 0.05).
+        let b1_diag = DMatrix::from_row_slice(2, 2, &[0.1, 0.0, 0.0, 0.05]);
+        let law = mrac(gamma, vec![vec![1.0, 0.0], vec![0.0, 1.0]]);
+        let slow_time = law
+            .euler_spectral_radius(
+                &ErrorDynamics::new(a_m.clone(), eye.clone()).with_plant_input(b1_diag),
+                T,
+                phi,
+                ErrorPropagation::Exact,
+            )
+            .expect("radius");
+        let fast_time = law
+            .euler_spectral_radius(
+                &ErrorDynamics::new(a_m, eye.clone()),
+                T,
+                phi,
+                ErrorPropagation::Exact,
+            )
+            .expect("radius");
+        (rho, slow_time, fast_time)
+    };
+    // Γ = 1e4: the (A_m, B) model would refuse it (radius ≥ 1), the slow-time loop takes it.
+    let (rho, slow, fast) = radii(1e4);
+    assert_eq!(rho, slow, "the check flies the slow-time model");
+    assert!(fast >= 1.0 && slow < 1.0, "fast {fast}, slow {slow}");
+    assert_eq!(diagonal(1e4).validate(T), []);
+    // Γ = 1e5: unstable in slow time too, and refused.
+    let (rho, _, _) = radii(1e5);
+    assert!(rho >= 1.0, "{rho}");
+    let errors = diagonal(1e5).validate(T);
+    assert!(
+        errors.iter().any(|e| e.key == "augmentation.law.gamma"),
+        "{errors:#?}"
+    );
+}
+
+#[test]
+fn the_lqr_reference_is_the_exact_sampled_nominal_loop_so_the_error_is_zero_on_the_nominal_plant() {
+    // ẋ = −x + u, a unit step. With the continuous loop's zero-order hold as the reference the
+    // error was O(T) (max |e_ξ| 0.0074, 0.0037, 0.0018 at T = 0.02, 0.01, 0.005: issue 14); the
+    // exact sampled loop tracks the nominal plant to rounding.
+    let config = StateLoopConfig {
+        baseline: StateBaselineConfig::LqrIntegral(LqrIntegralConfig {
+            a: vec![vec![-1.0]],
+            b: vec![vec![1.0]],
+            c: vec![vec![1.0]],
+            q: vec![vec![1.0, 0.0], vec![0.0, 1.0]],
+            r: vec![vec![1.0]],
+        }),
+        augmentation: Some(AugmentationConfig {
+            law: mrac(1.0, vec![vec![1.0, 0.0], vec![0.0, 1.0]]),
+            basis: BasisConfig {
+                terms: vec![BasisTerm::State],
+                dynamic_pressure_ref: None,
+            },
+        }),
+    };
+    for period in [0.02, 0.01, 0.005] {
+        let mut c = StateLoopController::new(&config, period).expect("valid");
+        // The nominal plant, exactly under the held command: x⁺ = e^{−T} x + (1 − e^{−T}) u.
+        let decay = (-period).exp();
+        let mut x = 0.0_f64;
+        let mut worst = 0.0_f64;
+        let steps = (10.0 / period) as usize;
+        for k in 0..steps {
+            c.step(k as f64 * period, &[x], &[1.0]).expect("lengths");
+            worst = c.error().iter().fold(worst, |w, e| w.max(e.abs()));
+            x = decay * x + (1.0 - decay) * c.command()[0];
+        }
+        assert!(worst < 1e-12, "T = {period}: max |e| = {worst:e}");
+        // And the loop did move: x follows the step (a constant r, the integral settles C x → r).
+        assert!((x - 1.0).abs() < 0.05, "T = {period}: x = {x}");
+    }
 }

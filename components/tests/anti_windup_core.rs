@@ -38,7 +38,7 @@ fn scalar(anti_windup: bool, gamma: f64, rate: bool) -> AntiWindupConfig {
         k0: None,
         bound: WeightBoundConfig::NormClip { max_norm: 1e4 },
         divergence: AntiWindupDivergence {
-            max_gain_norm: 1e5,
+            max_gain_norm: 9e3,
             max_command: 1e9,
         },
         regressor_max: 8.0,
@@ -350,6 +350,28 @@ fn bad_configs_are_refused_with_the_key() {
     let mut c = scalar(true, 5.0, true);
     c.lambda_sign = vec![0.5];
     assert_eq!(keys(&c, dt), ["lambda_sign[0]"]);
+    // The clip keeps ‖K‖ ≤ 1e4 (one column): a trip at 1e5 could never fire (the deploy
+    // scenarios had it); just below the clip it can.
+    let mut c = scalar(true, 5.0, true);
+    c.divergence.max_gain_norm = 1e5;
+    assert_eq!(keys(&c, dt), ["divergence.max_gain_norm"]);
+    c.divergence.max_gain_norm = 1e4;
+    assert_eq!(keys(&c, dt), ["divergence.max_gain_norm"]);
+    c.divergence.max_gain_norm = 9999.0;
+    assert!(keys(&c, dt).is_empty());
+    // A non-scalar Γ with the projection: refused (it keeps the bound, not V̇ ≤ 0).
+    let mut c = scalar(true, 5.0, true);
+    c.bound = WeightBoundConfig::Projection {
+        theta_max: 100.0,
+        epsilon: 0.1,
+    };
+    c.divergence.max_gain_norm = 99.0;
+    assert!(
+        keys(&c, dt).is_empty(),
+        "a scalar Γ with the projection stands"
+    );
+    c.gamma = GainConfig::Diagonal(vec![5.0, 2.0]);
+    assert_eq!(keys(&c, dt), ["gamma"]);
     let mut c = integral(true, 1.0);
     assert!(keys(&c, dt).is_empty());
     c.reference.a_m[1][0] = 2.0;

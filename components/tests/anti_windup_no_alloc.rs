@@ -42,12 +42,10 @@ fn config() -> AntiWindupConfig {
         rate_max: Some(vec![10.0]),
         anti_windup: true,
         k0: None,
-        bound: WeightBoundConfig::Projection {
-            theta_max: 50.0,
-            epsilon: 0.1,
-        },
+        // A full Γ: the clip (the projection refuses a non-scalar Γ).
+        bound: WeightBoundConfig::NormClip { max_norm: 50.0 },
         divergence: AntiWindupDivergence {
-            max_gain_norm: 1e3,
+            max_gain_norm: 49.0,
             max_command: 1e6,
         },
         regressor_max: 5.0,

@@ -24,7 +24,7 @@ law = {{ kind = "mrac" }}
 gamma = 1.0
 q = [[2.0, 0.0], [0.0, 2.0]]
 bound = {{ kind = "projection", theta_max = 100.0, epsilon = 0.1 }}
-divergence = {{ max_weight_norm = 1000.0, max_u_ad = 1000.0 }}
+divergence = {{ max_weight_norm = 99.0, max_u_ad = 1000.0 }}
 theta0 = [[0.0], [1.0], [10.0], [0.0], [0.0], [0.0]]
 
 [inner_loop.augmentation.basis]

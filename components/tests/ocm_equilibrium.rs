@@ -41,7 +41,7 @@ fn config(law: LawConfig, gamma: f64) -> InnerLoopConfig {
                     epsilon: 0.1,
                 },
                 divergence: DivergenceConfig {
-                    max_weight_norm: 1000.0,
+                    max_weight_norm: 19.0,
                     max_u_ad: 1000.0,
                 },
                 enable_at_s: 0.0,

@@ -436,6 +436,34 @@ impl LqrIntegral {
         &self.a_aug - &self.b_aug * &self.k
     }
 
+    /// The exact sampled nominal loop at the controller period, `[x; ξ]_{k+1} = Φ [x; ξ]_k + Γ r_k`:
+    /// the design plant under a zero-order hold of `u_k = −K_x x_k − K_ξ ξ_k` (`A_d`, `B_d`) and
+    /// `ξ` by forward Euler, `ξ_{k+1} = ξ_k + T (r_k − C x_k)` — what this controller does, so
+    /// `Φ = [[A_d − B_d K_x, −B_d K_ξ], [−T C, I]]`, `Γ = [0; T I]`. The reference model of an
+    /// augmentation steps with it, so the tracking error is zero on the nominal plant (the zero-
+    /// order hold of the continuous closed loop differs from it by O(T): issue 14). `None` when the
+    /// plant cannot be discretised.
+    #[must_use]
+    pub fn sampled_closed_loop(&self) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+        let (n, p, m) = (self.c.ncols(), self.c.nrows(), self.b_aug.ncols());
+        let t = self.period_s;
+        let a = self.a_aug.view((0, 0), (n, n)).into_owned();
+        let b = self.b_aug.view((0, 0), (n, m)).into_owned();
+        let d = crate::math::zoh(&a, &b, t).ok()?;
+        let k_x = self.k.view((0, 0), (m, n));
+        let k_xi = self.k.view((0, n), (m, p));
+        let mut phi = DMatrix::zeros(n + p, n + p);
+        phi.view_mut((0, 0), (n, n))
+            .copy_from(&(&d.ad - &d.bd * k_x));
+        phi.view_mut((0, n), (n, p)).copy_from(&(-(&d.bd * k_xi)));
+        phi.view_mut((n, 0), (p, n)).copy_from(&(&self.c * -t));
+        phi.view_mut((n, n), (p, p)).fill_with_identity();
+        let mut gamma = DMatrix::zeros(n + p, p);
+        gamma.view_mut((n, 0), (p, p)).fill_with_identity();
+        gamma *= t;
+        Some((phi, gamma))
+    }
+
     /// The augmented input matrix `B_aug = [B; 0]`.
     #[must_use]
     pub fn augmented_input(&self) -> &DMatrix<f64> {

@@ -169,6 +169,43 @@ pub enum GainConfig {
     Matrix(Rows),
 }
 
+impl GainConfig {
+    /// Whether `Γ` is a multiple of the identity (a scalar, equal diagonal entries, or a matrix
+    /// `γ I`): the only `Γ` the projection operator keeps the Lyapunov inequality with.
+    #[must_use]
+    pub fn is_uniform(&self) -> bool {
+        match self {
+            GainConfig::Scalar(_) => true,
+            GainConfig::Diagonal(d) => d.windows(2).all(|w| w[0] == w[1]),
+            GainConfig::Matrix(rows) => {
+                let g = rows.first().and_then(|r| r.first()).copied();
+                rows.iter().enumerate().all(|(i, r)| {
+                    r.iter()
+                        .enumerate()
+                        .all(|(j, v)| if i == j { Some(*v) == g } else { *v == 0.0 })
+                })
+            }
+        }
+    }
+}
+
+/// The refusal of a non-uniform `Γ` with the projection bound (issue 14): `Θ̇ = Γ Proj(θ, −Y)`
+/// applied as `Proj(θ, −Γ Y)` keeps the bound but not `V̇ ≤ 0`, which needs the projection in
+/// `Γ`'s own metric. Recorded under `key`.
+pub(crate) fn check_gain_with_bound(
+    c: &mut crate::config::Checks,
+    key: &str,
+    gamma: &GainConfig,
+    bound: &WeightBoundConfig,
+) {
+    if matches!(bound, WeightBoundConfig::Projection { .. }) && !gamma.is_uniform() {
+        c.fail(
+            key,
+            "a non-scalar Γ with bound = projection: the projection applied to Γ's update keeps the bound but not the Lyapunov inequality (which needs the projection in Γ's metric); use a scalar Γ, or bound = { kind = \"norm_clip\", … }",
+        );
+    }
+}
+
 /// The bound on the weights (one is required: every law carries one).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
@@ -198,6 +235,22 @@ impl WeightBoundConfig {
             }
             WeightBoundConfig::NormClip { max_norm } => c.positive("bound.max_norm", max_norm),
         }
+    }
+
+    /// The bound on each column's norm (`θ_max` or `max_norm`).
+    #[must_use]
+    pub fn column_norm(&self) -> f64 {
+        match *self {
+            WeightBoundConfig::Projection { theta_max, .. } => theta_max,
+            WeightBoundConfig::NormClip { max_norm } => max_norm,
+        }
+    }
+
+    /// The largest `‖Θ‖_F` the bound lets `columns` columns reach: `√columns ·` the column bound
+    /// (the projection can overshoot it by `O(Γ T)` per step before it pulls back).
+    #[must_use]
+    pub fn largest_frobenius_norm(&self, columns: usize) -> f64 {
+        (columns as f64).sqrt() * self.column_norm()
     }
 }
 

@@ -71,7 +71,7 @@
 //!     gamma: GainConfig::Scalar(100.0),
 //!     q: vec![vec![1.0]],
 //!     bound: WeightBoundConfig::Projection { theta_max: 10.0, epsilon: 0.1 },
-//!     divergence: DivergenceConfig { max_weight_norm: 100.0, max_u_ad: 1e3 },
+//!     divergence: DivergenceConfig { max_weight_norm: 9.0, max_u_ad: 1e3 },
 //!     enable_at_s: 0.0,
 //!     disable_at_s: None,
 //!     theta0: None,

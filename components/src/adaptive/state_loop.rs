@@ -112,8 +112,11 @@ struct Design {
     baseline: Baseline,
     /// `(A_m, B_m)` of the reference model.
     reference: (DMatrix<f64>, DMatrix<f64>),
-    /// `B` of the error dynamics.
+    /// `B` of the error dynamics (the law's).
     b: DMatrix<f64>,
+    /// Where the weight error enters when it is not through `b` (the slow-actuator loop's law on
+    /// `B`, flown through `B₁` in slow time): the forward-Euler check's plant input.
+    plant_b: Option<DMatrix<f64>>,
     /// Plant states `n`, references `p`, inputs `m`.
     n: usize,
     p: usize,
@@ -163,7 +166,13 @@ impl SlowActuatorConfig {
     fn design(
         &self,
         c: &mut Checks,
-    ) -> Option<(SlowActuator, DMatrix<f64>, DMatrix<f64>, DMatrix<f64>)> {
+    ) -> Option<(
+        SlowActuator,
+        DMatrix<f64>,
+        DMatrix<f64>,
+        DMatrix<f64>,
+        Option<DMatrix<f64>>,
+    )> {
         let a = checked_square(c, "a", &self.a);
         let n = a.as_ref().map(DMatrix::nrows);
         let b = checked_matrix(
@@ -242,27 +251,43 @@ impl SlowActuatorConfig {
             );
             return None;
         };
-        let law_b = match self.law_input_gain {
-            SlowActuatorLawInput::B => b.clone(),
-            SlowActuatorLawInput::B1 => {
-                let Some(a_inv_b) = a.clone().lu().solve(&b) else {
-                    c.fail(
-                        "a",
-                        "must be invertible for law_input_gain = \"b1\" (B₁ = A⁻¹ B ε Λ)",
-                    );
-                    return None;
-                };
-                let mut b1 = a_inv_b;
-                for (j, mut col) in b1.column_iter_mut().enumerate() {
-                    col *= self.epsilon.get(j).copied().unwrap_or(1.0)
-                        * self.lambda.get(j).copied().unwrap_or(-1.0);
-                }
-                b1
-            }
-        };
         if self.epsilon.len() != m || self.lambda.len() != m {
             return None;
         }
+        // The slow-time input B₁ = A⁻¹ B ε Λ (A is Hurwitz here, so invertible).
+        let Some(mut b1) = a.clone().lu().solve(&b) else {
+            c.fail(
+                "a",
+                "must be invertible for the slow-actuator command (B₁ = A⁻¹ B ε Λ)",
+            );
+            return None;
+        };
+        for (j, mut col) in b1.column_iter_mut().enumerate() {
+            col *= self.epsilon[j] * self.lambda[j];
+        }
+        let (law_b, plant_b) = match self.law_input_gain {
+            SlowActuatorLawInput::B1 => (b1.clone(), None),
+            SlowActuatorLawInput::B => {
+                // In slow time the weight error enters through B₁ = B M, M = B⁻¹ B₁, while the
+                // law updates on B: V = eᵀ P e + tr(Θ̃ M Θ̃ᵀ)/γ cancels the cross terms of V̇ only
+                // when M is symmetric positive definite — always for one input (ελ/a > 0), not
+                // in general (issue 14: A = [[−0.5, 2], [−2, −0.5]], B = I is refused here).
+                let m_b = b.clone().lu().solve(&b1)?;
+                let asym = (&m_b - m_b.transpose()).norm();
+                let sym = (&m_b + m_b.transpose()) * 0.5;
+                let lowest = sym.symmetric_eigenvalues().min();
+                if asym > 1e-9 * m_b.norm().max(f64::MIN_POSITIVE) || lowest <= 0.0 {
+                    c.fail(
+                        "law_input_gain",
+                        &format!(
+                            "\"b\" is a Lyapunov design only when B⁻¹ B₁ = B⁻¹ A⁻¹ B ε Λ is symmetric positive definite (always for one input); here its asymmetry is {asym:.3e} and its symmetric part's smallest eigenvalue {lowest:.3e}: design the law on the slow-time input, law_input_gain = \"b1\""
+                        ),
+                    );
+                    return None;
+                }
+                (b.clone(), Some(b1))
+            }
+        };
         Some((
             SlowActuator {
                 k,
@@ -278,6 +303,7 @@ impl SlowActuatorConfig {
             a_m,
             b_m,
             law_b,
+            plant_b,
         ))
     }
 }
@@ -386,6 +412,7 @@ impl StateLoopConfig {
                                 baseline: Baseline::Lqr(lqr),
                                 reference: (a_m, b_m),
                                 b,
+                                plant_b: None,
                                 n,
                                 p,
                                 m,
@@ -402,14 +429,17 @@ impl StateLoopConfig {
                 }
             }
             StateBaselineConfig::SlowActuator(config) => {
-                config.design(&mut sub).map(|(slow, a_m, b_m, b)| Design {
-                    n: a_m.nrows(),
-                    p: b_m.ncols(),
-                    m: b.ncols(),
-                    baseline: Baseline::Slow(slow),
-                    reference: (a_m, b_m),
-                    b,
-                })
+                config
+                    .design(&mut sub)
+                    .map(|(slow, a_m, b_m, b, plant_b)| Design {
+                        n: a_m.nrows(),
+                        p: b_m.ncols(),
+                        m: b.ncols(),
+                        baseline: Baseline::Slow(slow),
+                        reference: (a_m, b_m),
+                        b,
+                        plant_b,
+                    })
             }
             StateBaselineConfig::StateFeedback(config) => {
                 config.design(&mut sub).map(|(f, a_m, b_m, b)| Design {
@@ -419,6 +449,7 @@ impl StateLoopConfig {
                     baseline: Baseline::Feedback(f),
                     reference: (a_m, b_m),
                     b,
+                    plant_b: None,
                 })
             }
         };
@@ -476,7 +507,11 @@ impl Design {
     }
 
     fn error_dynamics(&self) -> ErrorDynamics {
-        ErrorDynamics::new(self.reference.0.clone(), self.b.clone())
+        let d = ErrorDynamics::new(self.reference.0.clone(), self.b.clone());
+        match &self.plant_b {
+            Some(pb) => d.with_plant_input(pb.clone()),
+            None => d,
+        }
     }
 }
 
@@ -546,6 +581,20 @@ impl StateLoopController {
         .map_err(|e| InvalidConfig {
             errors: e.errors.into_iter().map(|x| x.within("baseline")).collect(),
         })?;
+        // LQR with integral action: the model is the exact sampled nominal loop (ξ by forward
+        // Euler, u held), not the hold of the continuous one, so e = 0 on the nominal plant.
+        let reference = match &design.baseline {
+            Baseline::Lqr(lqr) => lqr
+                .sampled_closed_loop()
+                .and_then(|(ad, bd)| reference.with_sampled_map(ad, bd))
+                .ok_or_else(|| InvalidConfig {
+                    errors: vec![ConfigError::new(
+                        "baseline",
+                        "the sampled nominal loop cannot be formed (the plant does not discretise)",
+                    )],
+                })?,
+            _ => reference,
+        };
         let augmentation = match &config.augmentation {
             None => None,
             Some(aug) => {

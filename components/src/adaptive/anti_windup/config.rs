@@ -255,7 +255,23 @@ impl AntiWindupConfig {
             );
         }
         self.bound.check(c);
+        crate::adaptive::common::check_gain_with_bound(c, "gamma", &self.gamma, &self.bound);
         c.positive("divergence.max_gain_norm", self.divergence.max_gain_norm);
+        // A trip the bound keeps ‖K‖_F from ever reaching is no guard (issue 14): refused.
+        if let Some(m) = m.filter(|m| *m > 0) {
+            let reach = self.bound.largest_frobenius_norm(m);
+            let max = self.divergence.max_gain_norm;
+            if max.is_finite() && reach.is_finite() && max >= reach {
+                c.fail(
+                    "divergence.max_gain_norm",
+                    &format!(
+                        "{max} can never trip: the bound keeps every column of K ({m} of them) within {}, so ‖K‖_F ≤ √{m} · {} = {reach:.4}; choose a value below it",
+                        self.bound.column_norm(),
+                        self.bound.column_norm()
+                    ),
+                );
+            }
+        }
         c.positive("divergence.max_command", self.divergence.max_command);
         c.positive("regressor_max", self.regressor_max);
         check_window(c, self.enable_at_s, self.disable_at_s);

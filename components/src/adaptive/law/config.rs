@@ -2,8 +2,9 @@
 //! divergence trip, the time window, and the forward-Euler stability check of `Γ·T` on the error
 //! dynamics the law is designed on ([`ErrorDynamics`]).
 use crate::adaptive::common::{
-    check_positive_definite, check_window, checked_matrix, forward_euler_map, positive_entries,
-    to_matrix, DivergenceConfig, GainConfig, Rows, WeightBoundConfig,
+    check_gain_with_bound, check_positive_definite, check_window, checked_matrix,
+    forward_euler_map, positive_entries, to_matrix, DivergenceConfig, GainConfig, Rows,
+    WeightBoundConfig,
 };
 use crate::config::{Checks, ConfigError};
 use crate::math::{solve_lyapunov_p, spectral_radius};
@@ -120,6 +121,20 @@ impl AdaptiveLawConfig {
                 ),
             );
         }
+        // A trip the bound keeps the weights from ever reaching is no guard (issue 14): refused,
+        // as the L1 controller refuses its own.
+        let reach = self.bound.largest_frobenius_norm(n_inputs);
+        let max = self.divergence.max_weight_norm;
+        if n_inputs > 0 && max.is_finite() && reach.is_finite() && max >= reach {
+            c.fail(
+                "divergence.max_weight_norm",
+                &format!(
+                    "{max} can never trip: the bound keeps every column of Θ ({n_inputs} of them) within {}, so ‖Θ‖_F ≤ √{n_inputs} · {} = {reach:.4}; choose a value below it",
+                    self.bound.column_norm(),
+                    self.bound.column_norm()
+                ),
+            );
+        }
         if let Some(t0) = &self.theta0 {
             let _ = checked_matrix(
                 &mut c,
@@ -152,6 +167,7 @@ impl AdaptiveLawConfig {
             check_positive_definite(c, "q", &q);
         }
         self.bound.check(c);
+        check_gain_with_bound(c, "gamma", &self.gamma, &self.bound);
         self.divergence.check(c);
         if let Some(phi) = self.regressor_norm {
             c.positive("regressor_norm", phi);
@@ -198,11 +214,17 @@ impl AdaptiveLawConfig {
         phi: f64,
         error: ErrorPropagation,
     ) -> Option<f64> {
-        let ErrorDynamics { a_m, b } = dynamics;
+        let ErrorDynamics { a_m, b, plant_b } = dynamics;
         let (ne, k) = b.shape();
         if !a_m.is_square() || a_m.nrows() != ne || k == 0 || self.q.len() != ne {
             return None;
         }
+        // The law updates on its own B; the weight error acts through the plant's input.
+        let plant_b = match plant_b {
+            Some(pb) if pb.shape() == b.shape() => pb,
+            Some(_) => return None,
+            None => b,
+        };
         let q = to_matrix(&self.q).ok().filter(|q| q.shape() == (ne, ne))?;
         let p = solve_lyapunov_p(a_m, &q).ok()?;
         let w = (&p * b).transpose() * a_m.clone().lu().solve(b)?;
@@ -226,7 +248,7 @@ impl AdaptiveLawConfig {
         let g = gamma * phi * phi;
         let mut m = DMatrix::zeros(ne + k, ne + k);
         m.view_mut((0, 0), (ne, ne)).copy_from(a_m);
-        m.view_mut((0, ne), (ne, k)).copy_from(b);
+        m.view_mut((0, ne), (ne, k)).copy_from(plant_b);
         m.view_mut((ne, 0), (k, ne))
             .copy_from(&((&p * b).transpose() * -g));
         let mut m22 = w.transpose() * (g * nu);
@@ -239,7 +261,7 @@ impl AdaptiveLawConfig {
         // (A_m, B).
         let mut map = forward_euler_map(&m, period_s);
         if error == ErrorPropagation::Exact {
-            let d = crate::math::zoh(a_m, b, period_s).ok()?;
+            let d = crate::math::zoh(a_m, plant_b, period_s).ok()?;
             map.view_mut((0, 0), (ne, ne)).copy_from(&d.ad);
             map.view_mut((0, ne), (ne, k)).copy_from(&d.bd);
         }
@@ -318,15 +340,30 @@ fn to_shape(rows: &[Vec<f64>]) -> (usize, usize) {
 pub struct ErrorDynamics {
     /// `A_m` (`n_e × n_e`, Hurwitz).
     pub a_m: DMatrix<f64>,
-    /// `B` (`n_e × k`).
+    /// `B` (`n_e × k`): the input matrix the law is designed on.
     pub b: DMatrix<f64>,
+    /// The input through which the weight error really enters the error dynamics, where it is
+    /// not the law's `B` (`n_e × k`): study 001's slow-actuator loop designed on `B` is flown, in
+    /// slow time, through `B₁ = A⁻¹ B ε Λ`. Only the forward-Euler check reads it (`None`: `B`).
+    pub plant_b: Option<DMatrix<f64>>,
 }
 
 impl ErrorDynamics {
     /// The pair as given.
     #[must_use]
     pub fn new(a_m: DMatrix<f64>, b: DMatrix<f64>) -> Self {
-        ErrorDynamics { a_m, b }
+        ErrorDynamics {
+            a_m,
+            b,
+            plant_b: None,
+        }
+    }
+
+    /// The same law's dynamics, with the weight error entering through `plant_b` instead of `B`.
+    #[must_use]
+    pub fn with_plant_input(mut self, plant_b: DMatrix<f64>) -> Self {
+        self.plant_b = Some(plant_b);
+        self
     }
 
     /// Study 000's PI/DI rate loop, Eqs. (26)–(27): for `e = [∫(x_m − x); x_m − x]`,
@@ -342,6 +379,6 @@ impl ErrorDynamics {
             a_m[(k + i, k + i)] = -k_p[i];
             b[(k + i, i)] = 1.0;
         }
-        ErrorDynamics { a_m, b }
+        ErrorDynamics::new(a_m, b)
     }
 }

@@ -91,7 +91,7 @@ impl AdaptiveLaw {
         n_basis: usize,
         period_s: f64,
     ) -> Result<Self, AdaptiveLawError> {
-        let ErrorDynamics { a_m, b } = dynamics;
+        let ErrorDynamics { a_m, b, .. } = dynamics;
         let (ne, k) = b.shape();
         if a_m.nrows() == 0
             || !a_m.is_square()

@@ -127,7 +127,22 @@ impl LinearReferenceModel {
         (&self.a, &self.b)
     }
 
-    /// `(A_d, B_d)`, the zero-order hold the model steps with.
+    /// The model stepping with the sampled map `(A_d, B_d)` given instead of its own zero-order
+    /// hold (a loop whose sampled behaviour is not the hold of its continuous one: LQR with a
+    /// forward-Euler integrator); the continuous pair still gives the derivative. `None` when the
+    /// shapes are not the model's.
+    #[must_use]
+    pub fn with_sampled_map(mut self, ad: DMatrix<f64>, bd: DMatrix<f64>) -> Option<Self> {
+        if ad.shape() != self.ad.shape() || bd.shape() != self.bd.shape() {
+            return None;
+        }
+        self.ad = ad;
+        self.bd = bd;
+        Some(self)
+    }
+
+    /// `(A_d, B_d)`, the sampled map the model steps with: its zero-order hold, or the map given
+    /// to [`LinearReferenceModel::with_sampled_map`].
     #[must_use]
     pub fn discrete(&self) -> (&DMatrix<f64>, &DMatrix<f64>) {
         (&self.ad, &self.bd)
