@@ -58,6 +58,9 @@ enum Cmd {
     /// Find the time-delay margin (and the jitter margin) of a scenario's loop by simulation:
     /// a delay added on chosen links, bisected between stable and unstable, on every core.
     Margin(Box<MarginArgs>),
+    /// Fly a study of deploy/studies/ — every variant its own process group, several at once —
+    /// and write its report: figures, a metrics table, the paper's claims judged.
+    Study(StudyArgs),
     /// The runs alive on this machine, with their scenario, log and processes.
     Ps(crate::observe::PsArgs),
     /// Serve a running group to Foxglove over its WebSocket protocol, read-only.
@@ -67,6 +70,30 @@ enum Cmd {
         #[command(subcommand)]
         command: crate::observe::TopicCmd,
     },
+}
+
+// The arguments of `aeroloop study` (a plain comment: a doc comment here would replace the subcommand's).
+#[derive(Debug, Args)]
+struct StudyArgs {
+    /// The studies, by number (000 … 004).
+    #[arg(required_unless_present = "all")]
+    ids: Vec<String>,
+    /// Every study in the studies' folder.
+    #[arg(long, conflicts_with = "ids")]
+    all: bool,
+    /// The studies' folder.
+    #[arg(long, default_value = "deploy/studies")]
+    dir: PathBuf,
+    /// The report folder (default runs/study-<id>); with several studies, one folder per study
+    /// (study-<id>) under it.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Variants flown at once (default: the machine's cores).
+    #[arg(long, value_parser = clap::value_parser!(u16).range(1..=256))]
+    jobs: Option<u16>,
+    /// Fly every variant for at most this many simulated seconds (the report says so).
+    #[arg(long)]
+    duration: Option<f64>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -492,6 +519,7 @@ pub fn main() -> ExitCode {
         Cmd::Clean(args) => clean(&args),
         Cmd::Ps(args) => crate::observe::ps(&args),
         Cmd::Design(args) => design(&args),
+        Cmd::Study(args) => study(&args),
         Cmd::Live(args) => live(&args),
         Cmd::Topic { command } => crate::observe::topic(&command),
         Cmd::Inject(args) => inject(&args),
@@ -571,6 +599,109 @@ fn design(args: &DesignArgs) -> ExitCode {
             ExitCode::SUCCESS
         }
         Err(e) => failed(format!("{e:#}")),
+    }
+}
+
+/// `aeroloop study`: flies each study asked for and writes its report; exit 1 when a variant
+/// failed or a claim was not judged as its manifest expects, 2 on bad input.
+fn study(args: &StudyArgs) -> ExitCode {
+    use crate::study;
+    if let Some(d) = args.duration.filter(|d| !d.is_finite() || *d <= 0.0) {
+        return bad_input(format!("--duration {d}: give a positive number of seconds"));
+    }
+    let ids = if args.all {
+        match study::study_ids(&args.dir) {
+            Ok(ids) if !ids.is_empty() => ids,
+            Ok(_) => {
+                return bad_input(format!(
+                    "{}: no study.toml in any folder",
+                    args.dir.display()
+                ))
+            }
+            Err(e) => return bad_input(e),
+        }
+    } else {
+        args.ids.clone()
+    };
+    // Every manifest is checked before anything flies.
+    let mut manifests = Vec::new();
+    for id in &ids {
+        match study::load(&args.dir, id) {
+            Ok(m) => manifests.push(m),
+            Err(e) => return bad_input(e),
+        }
+    }
+    let exe = match std::env::current_exe() {
+        Ok(e) => e,
+        Err(e) => return failed(format!("cannot find the aeroloop binary: {e}")),
+    };
+    let jobs = args.jobs.map_or_else(
+        || std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get),
+        usize::from,
+    );
+    let command = std::iter::once("aeroloop".to_string())
+        .chain(std::env::args().skip(1))
+        .collect::<Vec<_>>()
+        .join(" ");
+    let mut all_well = true;
+    for m in &manifests {
+        let out = match (&args.out, manifests.len()) {
+            (Some(o), 1) => o.clone(),
+            (Some(o), _) => o.join(format!("study-{}", m.id)),
+            (None, _) => PathBuf::from("runs").join(format!("study-{}", m.id)),
+        };
+        let opts = study::StudyOptions {
+            out,
+            jobs,
+            duration_s: args.duration,
+            exe: exe.clone(),
+            command: command.clone(),
+            progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+        };
+        let started = std::time::Instant::now();
+        let prepared = match study::prepare(m, &opts) {
+            Ok(p) => p,
+            Err(e @ study::StudyError::Output { .. }) => return failed(e),
+            Err(e) => return bad_input(e),
+        };
+        eprintln!(
+            "study {}: {} variants, {} at once, report in {}",
+            m.id,
+            prepared.len(),
+            jobs.min(prepared.len()),
+            opts.out.display()
+        );
+        let flown = study::fly(&m.id, &prepared, &opts);
+        let report = match study::report::write(m, &flown, &opts, started) {
+            Ok(r) => r,
+            Err(e) => return failed(e),
+        };
+        println!("study {} — {}", report.id, report.title);
+        for c in &report.claims {
+            let mark = if c.as_expected() { "ok " } else { "!! " };
+            println!("  {mark}{:?}: {} — {}", c.verdict, c.says, c.evidence);
+        }
+        let failures = report
+            .variants
+            .iter()
+            .filter(|v| v.failed.is_some())
+            .count();
+        let unexpected = report.claims.iter().filter(|c| !c.as_expected()).count();
+        println!(
+            "  {} variants ({failures} failed), {} claims ({unexpected} not as expected), {} figures; {:.1} s wall, {:.1} s of variants; {}",
+            report.variants.len(),
+            report.claims.len(),
+            report.figures.iter().filter(|f| f.failed.is_none()).count(),
+            report.wall_s,
+            report.variants_wall_s,
+            opts.out.join("report.md").display()
+        );
+        all_well &= failures == 0 && unexpected == 0;
+    }
+    if all_well {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
     }
 }
 

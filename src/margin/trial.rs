@@ -15,6 +15,8 @@ use aeroloop_schemas::{NodeRole, Topic};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
+pub use crate::overrides::{apply_overrides, Override};
+
 /// One link a delay is inserted on: a topic as seen by one consumer.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct LinkRef {
@@ -211,89 +213,6 @@ pub fn scenario_text(
         }
     }
     toml::to_string(&doc).map_err(|e| TrialError::Toml(e.to_string()))
-}
-
-/// One `--set KEY=VALUE` (a dotted key into the scenario's tables, a TOML value) or, with no
-/// value, an `--unset KEY`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Override {
-    /// The dotted key, e.g. `controller.l1.gamma`.
-    pub key: String,
-    /// The value (`None`: remove the key).
-    pub value: Option<toml::Value>,
-}
-
-impl Override {
-    /// Parses `KEY=VALUE` (`VALUE` as TOML: `1e4`, `"text"`, `{ kind = "x" }`, `[1, 2]`).
-    pub fn set(s: &str) -> Result<Self, String> {
-        let (key, value) = s
-            .split_once('=')
-            .ok_or_else(|| format!("--set {s:?}: write KEY=VALUE, e.g. controller.l1.gamma=1e4"))?;
-        let key = key.trim();
-        let parsed: toml::Table =
-            format!("v = {}", value.trim())
-                .parse()
-                .map_err(|e: toml::de::Error| {
-                    format!("--set {key}: the value is not TOML: {}", e.message())
-                })?;
-        let value = parsed
-            .get("v")
-            .cloned()
-            .ok_or_else(|| format!("--set {key}: no value"))?;
-        Ok(Override {
-            key: key.to_string(),
-            value: Some(value),
-        })
-    }
-
-    /// `--unset KEY`.
-    #[must_use]
-    pub fn unset(key: &str) -> Self {
-        Override {
-            key: key.trim().to_string(),
-            value: None,
-        }
-    }
-}
-
-/// The scenario `original` with each override applied in order; a key whose parent tables do not
-/// exist is refused (a typo would otherwise add a table the loader refuses far from its cause),
-/// as is unsetting a key that is not there.
-pub fn apply_overrides(original: &str, overrides: &[Override]) -> Result<String, String> {
-    let mut doc: toml::Table = original
-        .parse()
-        .map_err(|e: toml::de::Error| format!("the scenario's TOML: {e}"))?;
-    for o in overrides {
-        let parts: Vec<&str> = o.key.split('.').collect();
-        let (last, parents) = parts
-            .split_last()
-            .filter(|(l, _)| !l.is_empty())
-            .ok_or_else(|| format!("--set/--unset {:?}: an empty key", o.key))?;
-        let mut table = &mut doc;
-        for (i, p) in parents.iter().enumerate() {
-            table = match table.get_mut(*p) {
-                Some(toml::Value::Table(t)) => t,
-                _ => {
-                    return Err(format!(
-                        "--set/--unset {}: the scenario has no table [{}]",
-                        o.key,
-                        parts[..=i].join(".")
-                    ))
-                }
-            };
-        }
-        match &o.value {
-            Some(v) => {
-                table.insert((*last).to_string(), v.clone());
-            }
-            None => {
-                if table.remove(*last).is_none() {
-                    return Err(format!("--unset {}: the scenario has no such key", o.key));
-                }
-            }
-        }
-    }
-    toml::to_string(&doc).map_err(|e| format!("the scenario's TOML: {e}"))
 }
 
 /// Makes the `file` of every empirical delay under `link` absolute against `base_dir`.
@@ -520,36 +439,6 @@ mod tests {
         )
         .expect("edited");
         assert!(out.contains("/base/d.csv"), "{out}");
-    }
-
-    #[test]
-    fn overrides_set_and_unset_keys_and_refuse_what_is_not_there() {
-        let text =
-            "[controller]\nkind = \"l1\"\n[controller.l1]\ngamma = 100000.0\nlipschitz = 3.0\n";
-        let out = apply_overrides(
-            text,
-            &[
-                Override::set("controller.l1.gamma=1e4").expect("parses"),
-                Override::set("controller.l1.filter = { kind = \"first_order\" }").expect("parses"),
-                Override::unset("controller.l1.lipschitz"),
-            ],
-        )
-        .expect("applied");
-        let doc: toml::Table = out.parse().expect("toml");
-        let l1 = &doc["controller"]["l1"];
-        assert_eq!(l1["gamma"].as_float(), Some(1e4));
-        assert_eq!(l1["filter"]["kind"].as_str(), Some("first_order"));
-        assert!(l1.get("lipschitz").is_none());
-        let e = apply_overrides(
-            text,
-            &[Override::set("controler.l1.gamma=1").expect("parses")],
-        )
-        .expect_err("refused");
-        assert!(e.contains("[controler]"), "{e}");
-        let e = apply_overrides(text, &[Override::unset("controller.l1.k")]).expect_err("refused");
-        assert!(e.contains("controller.l1.k"), "{e}");
-        assert!(Override::set("controller.l1.gamma").is_err());
-        assert!(Override::set("controller.l1.gamma=[1,").is_err());
     }
 
     #[test]

@@ -1,0 +1,300 @@
+//! The studies as reports (`aeroloop study`): every study of `deploy/studies/` flown in full, its
+//! variants as real process groups, and its report checked — every claim judged as its manifest
+//! expects (the margins are the claims' own ratios and bounds: e.g. a larger Γ tracks better while
+//! the weights stay under the projection's bound, a small ν is less damped, bank and sideslip
+//! return to wings level only with adaptation at a small ν), the figures real PNGs, and the data a
+//! figure plots equal to the log's own CSV export. Bad manifests are refused by key.
+mod common;
+
+use aeroloop_runtime::transport::RunId;
+use common::*;
+use std::collections::BTreeMap;
+use std::path::Path;
+
+fn json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// The rows of a CSV file: header and cells.
+fn csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .expect("a header")
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let rows = lines
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    (header, rows)
+}
+
+fn column(header: &[String], name: &str) -> usize {
+    header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name} in {header:?}"))
+}
+
+#[test]
+fn every_study_reports_its_claims_as_expected_with_figures_from_the_logs() {
+    let dir = scratch("studies");
+    let out = dir.join("reports");
+    let child = aeroloop()
+        .args(["study", "--all", "--jobs", "2", "--dir"])
+        .arg(root().join("deploy/studies"))
+        .arg("--out")
+        .arg(&out)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("aeroloop study starts");
+    let pid = child.id();
+    let done = child.wait_with_output().expect("aeroloop study ends");
+    let said = text(&done);
+    eprintln!("{said}");
+    assert!(done.status.success(), "{said}");
+
+    let studies = ["000", "001", "002", "003", "004"];
+    for id in studies {
+        let folder = out.join(format!("study-{id}"));
+        let report = json(&folder.join("report.json"));
+        assert_eq!(report["id"], id);
+        let variants = report["variants"].as_array().expect("variants");
+        assert!(
+            variants.len() >= 4,
+            "study {id}: {} variants",
+            variants.len()
+        );
+        for (i, v) in variants.iter().enumerate() {
+            assert!(v["failed"].is_null(), "study {id}: {v}");
+            // Every variant's group ended and left nothing behind (run ids s<id>-<pid>-<i>).
+            let run = RunId::new(&format!("s{id}-{}-{i}", pid % 1_000_000)).expect("run id");
+            assert_clean(&run);
+            assert!(folder.join(v["log"].as_str().expect("log")).is_file());
+            let copy = folder
+                .join("scenarios")
+                .join(format!("{}.toml", v["name"].as_str().expect("name")));
+            assert!(copy.is_file(), "{}", copy.display());
+        }
+        let claims = report["claims"].as_array().expect("claims");
+        assert!(claims.len() >= 3, "study {id}: {} claims", claims.len());
+        for c in claims {
+            let expected = if c["expected"] == true {
+                "confirmed"
+            } else {
+                "not_confirmed"
+            };
+            assert_eq!(
+                c["verdict"], expected,
+                "study {id}: {} — {}",
+                c["says"], c["evidence"]
+            );
+        }
+        let figures = report["figures"].as_array().expect("figures");
+        assert!(!figures.is_empty(), "study {id} has figures");
+        for f in figures {
+            assert!(f["failed"].is_null(), "study {id}: {f}");
+            let png = std::fs::read(folder.join(f["png"].as_str().expect("png"))).expect("png");
+            assert!(
+                png.starts_with(b"\x89PNG\r\n\x1a\n") && png.len() > 10_000,
+                "study {id}: {} is not a drawn PNG ({} bytes)",
+                f["png"],
+                png.len()
+            );
+        }
+        let md = std::fs::read_to_string(folder.join("report.md")).expect("report.md");
+        assert!(
+            md.contains("## Claims") && md.contains("## Metrics"),
+            "{id}"
+        );
+        assert!(
+            md.contains("aeroloop study"),
+            "{id}: the command that made it"
+        );
+        for f in figures {
+            assert!(md.contains(f["png"].as_str().expect("png")), "{id}: {f}");
+        }
+    }
+
+    // Claims the issue names, read back with their numbers: study 000's larger Γ tracks better
+    // with the weights bounded, the bank comes back only with adaptation at a small ν.
+    let s000 = json(&out.join("study-000/report.json"));
+    let metric = |variant: &str, name: &str| -> f64 {
+        s000["variants"]
+            .as_array()
+            .and_then(|vs| vs.iter().find(|v| v["name"] == variant))
+            .and_then(|v| v["metrics"][name].as_f64())
+            .unwrap_or_else(|| panic!("{variant}.{name}"))
+    };
+    assert!(metric("gamma-50", "q_err_l2_sweep") < metric("gamma-0.5", "q_err_l2_sweep"));
+    assert!(metric("gamma-50", "theta_peak") < 34.7);
+    assert!(metric("b-baseline", "phi_end") > 1.0 && metric("b-ocm-nu0.1", "phi_end") < 0.6);
+
+    // The figure's data are the log's: study 003's anti-windup state against the CSV export.
+    let folder = out.join("study-003");
+    let exported = dir.join("csv-003");
+    let o = aeroloop()
+        .args(["log", "export"])
+        .arg(folder.join("logs/anti-windup.alog"))
+        .arg("--csv")
+        .arg(&exported)
+        .output()
+        .expect("log export runs");
+    assert!(o.status.success(), "{}", text(&o));
+    let (h, rows) = csv(&exported.join("sensors.csv"));
+    let (t, x) = (column(&h, "sample_time_s"), column(&h, "x"));
+    let from_log: Vec<(f64, f64)> = rows
+        .iter()
+        .map(|r| (r[t].parse().expect("t"), r[x].parse().expect("x")))
+        .collect();
+    let (fh, frows) = csv(&folder.join("figures/anti-windup.csv"));
+    let (panel, variant, ft, fv) = (
+        column(&fh, "panel"),
+        column(&fh, "variant"),
+        column(&fh, "t_s"),
+        column(&fh, "value"),
+    );
+    let plotted: Vec<(f64, f64)> = frows
+        .iter()
+        .filter(|r| r[panel] == "state x" && r[variant] == "anti-windup")
+        .map(|r| (r[ft].parse().expect("t"), r[fv].parse().expect("v")))
+        .collect();
+    assert_eq!(plotted.len(), from_log.len(), "every sample plotted once");
+    assert!(plotted.len() > 10_000);
+    for (a, b) in plotted.iter().zip(&from_log) {
+        assert!((a.0 - b.0).abs() < 1e-9 && a.1 == b.1, "{a:?} vs {b:?}");
+    }
+
+    // The metrics table has every variant's row.
+    let (mh, mrows) = csv(&out.join("study-001/metrics.csv"));
+    let by_name: BTreeMap<&str, &Vec<String>> = mrows.iter().map(|r| (r[0].as_str(), r)).collect();
+    let e_rms = column(&mh, "e_rms");
+    let ocm: f64 = by_name["ocm"][e_rms].parse().expect("a number");
+    let unmodified: f64 = by_name["unmodified"][e_rms].parse().expect("a number");
+    assert!(unmodified > 3.0 * ocm, "{unmodified} vs {ocm}");
+}
+
+/// Writes a study folder `<dir>/<id>/study.toml` with `text`.
+fn manifest(dir: &Path, id: &str, text: &str) {
+    std::fs::create_dir_all(dir.join(id)).expect("folder");
+    std::fs::write(dir.join(id).join("study.toml"), text).expect("manifest");
+}
+
+#[test]
+fn bad_study_manifests_are_refused_by_key() {
+    let dir = scratch("studies-bad");
+    let scenario = root().join("deploy/scalar-ocm.toml");
+    let head = format!(
+        "id = \"7\"\ntitle = \"t\"\npaper = \"p\"\n[[variant]]\nname = \"a\"\nscenario = \"{}\"\nreproduces = \"r\"\n",
+        scenario.display()
+    );
+    let metric = "[[metric]]\nname = \"m\"\nlabel = \"l\"\nsignals = [\"controller_telemetry.e_x\"]\nkind = \"rms\"\n";
+    let cases: Vec<(String, &str)> = vec![
+        (
+            format!("{head}{metric}[[claim]]\nsays = \"s\"\npaper = \"p\"\nmetric = \"m\"\nascending = [\"a\", \"b\"]\n"),
+            "claim[0].ascending[1]: no variant \"b\"",
+        ),
+        (
+            format!("{head}{metric}[[claim]]\nsays = \"s\"\npaper = \"p\"\nmetric = \"n\"\nbelow = 1.0\nvariants = [\"a\"]\n"),
+            "claim[0].metric: no metric \"n\"",
+        ),
+        (
+            format!("{head}{metric}[[claim]]\nsays = \"s\"\npaper = \"p\"\nmetric = \"m\"\nbelow = 1.0\nabove = 0.0\nvariants = [\"a\"]\n"),
+            "claim[0]: give exactly one of",
+        ),
+        (
+            format!("{head}{metric}[[claim]]\nsays = \"s\"\npaper = \"p\"\nmetric = \"m\"\nbelow = 1.0\nvariants = [\"a\"]\nexpected = false\n"),
+            "claim[0].note",
+        ),
+        (
+            format!("{head}[[metric]]\nname = \"m\"\nlabel = \"l\"\nsignals = [\"e_x\"]\nkind = \"rms\"\n"),
+            "metric[0].signals[0]",
+        ),
+        (
+            format!("{head}[[metric]]\nname = \"m\"\nlabel = \"l\"\nsignals = [\"sensors.x\"]\nkind = \"median\"\n"),
+            "kind",
+        ),
+        (
+            head.replace("name = \"a\"", "name = \"A b\""),
+            "variant[0].name",
+        ),
+        (
+            head.replace(&scenario.display().to_string(), "/nonexistent.toml"),
+            "variant[0].scenario",
+        ),
+    ];
+    for (i, (body, expect)) in cases.iter().enumerate() {
+        let studies = dir.join(format!("case{i}"));
+        manifest(&studies, "7", body);
+        let o = aeroloop()
+            .args(["study", "7", "--dir"])
+            .arg(&studies)
+            .arg("--out")
+            .arg(dir.join(format!("out{i}")))
+            .output()
+            .expect("runs");
+        let said = text(&o);
+        assert_eq!(o.status.code(), Some(2), "case {i}: {said}");
+        assert!(said.contains(expect), "case {i}: {expect:?} not in {said}");
+        assert!(
+            !dir.join(format!("out{i}/logs")).exists(),
+            "case {i}: nothing flown"
+        );
+    }
+    // A variant whose change names a table the scenario does not have: refused by variant and key.
+    let studies = dir.join("case-set");
+    manifest(
+        &studies,
+        "7",
+        &format!("{head}set = {{ \"controler.gamma\" = 1.0 }}\n"),
+    );
+    let o = aeroloop()
+        .args(["study", "7", "--dir"])
+        .arg(&studies)
+        .arg("--out")
+        .arg(dir.join("out-set"))
+        .output()
+        .expect("runs");
+    let said = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{said}");
+    assert!(
+        said.contains("variant \"a\"") && said.contains("[controler]"),
+        "{said}"
+    );
+    // An unknown study is named with the ones there are.
+    let o = aeroloop()
+        .args(["study", "999", "--dir"])
+        .arg(root().join("deploy/studies"))
+        .output()
+        .expect("runs");
+    let said = text(&o);
+    assert_eq!(o.status.code(), Some(2), "{said}");
+    assert!(
+        said.contains("no study \"999\"") && said.contains("000"),
+        "{said}"
+    );
+    // A report folder that holds something else is not overwritten.
+    let busy = dir.join("busy");
+    std::fs::create_dir_all(&busy).expect("folder");
+    std::fs::write(busy.join("notes.txt"), "mine").expect("file");
+    let studies = dir.join("case-ok");
+    manifest(&studies, "7", &head);
+    let o = aeroloop()
+        .args(["study", "7", "--dir"])
+        .arg(&studies)
+        .arg("--out")
+        .arg(&busy)
+        .output()
+        .expect("runs");
+    let said = text(&o);
+    assert_ne!(o.status.code(), Some(0), "{said}");
+    assert!(said.contains("not a study's report folder"), "{said}");
+    assert_eq!(
+        std::fs::read_to_string(busy.join("notes.txt")).expect("kept"),
+        "mine"
+    );
+}
