@@ -202,7 +202,22 @@ impl Scenario {
             out.extend(self.check_surface_count());
             out.extend(self.check_plant_effect());
         }
-        let estimator = self.estimator.validate();
+        let mut estimator = self.estimator.validate();
+        if self.estimator.subtract_trim && !matches!(self.plant, PlantConfig::F16(_)) {
+            estimator.push(ConfigError::new(
+                "subtract_trim",
+                "needs an F-16 plant: the trim it subtracts is the one the F-16 plant solves",
+            ));
+        }
+        if self.estimator.subtract_trim
+            && self.nodes.controller.on_estimate_lost
+                == aeroloop_runtime::scenario::EstimateLoss::RawMeasurements
+        {
+            out.push(ValueError::new(
+                "nodes.controller.on_estimate_lost".to_string(),
+                "\"raw_measurements\" with estimator.subtract_trim: the controller reads deviations from trim, which the raw measurements are not; use the default (hold the last estimate)".to_string(),
+            ));
+        }
         let estimator_ok = estimator.is_empty();
         out.extend(component(estimator, "estimator"));
         let controller = match &self.controller {

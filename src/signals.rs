@@ -75,7 +75,15 @@ impl Scenario {
             ),
         };
         SignalNames {
-            estimate: sensors.clone(),
+            // An estimate of deviations from trim says so: d_alpha_rad is α − α_trim.
+            estimate: if self.estimator.subtract_trim {
+                sensors
+                    .iter()
+                    .map(|s| Signal::with_unit(&format!("d_{}", s.name), &s.unit))
+                    .collect()
+            } else {
+                sensors.clone()
+            },
             sensors,
             parameters,
             commands,

@@ -107,6 +107,25 @@ impl StepCore for RateScheduled {
     }
 }
 
+/// What the estimator subtracts for `[estimator] subtract_trim`: the plant's trimmed outputs
+/// (`trim`, named `outputs`), in the order the sensors sample publishes them — the outputs
+/// themselves, or with `[sensors]` each sensor's source output (by name).
+fn trim_offsets(outputs: &[String], trim: &[f64], sources: Option<&[&str]>) -> Vec<f64> {
+    match sources {
+        None => trim.to_vec(),
+        Some(sources) => sources
+            .iter()
+            .map(|src| {
+                outputs
+                    .iter()
+                    .position(|n| n == src)
+                    .and_then(|i| trim.get(i).copied())
+                    .unwrap_or(0.0)
+            })
+            .collect(),
+    }
+}
+
 /// The core of `role` for the period `s` gives it from the start.
 fn single_core(role: NodeRole, s: &Scenario) -> anyhow::Result<Box<dyn StepCore>> {
     Ok(match role {
@@ -120,7 +139,27 @@ fn single_core(role: NodeRole, s: &Scenario) -> anyhow::Result<Box<dyn StepCore>
             (PlantConfig::F16(p), None) => Box::new(F16PlantNode::new(p)?),
             (PlantConfig::F16(p), Some(m)) => Box::new(F16PlantNode::new(p)?.with_sensors(m)?),
         },
-        NodeRole::Estimator => Box::new(EstimatorNode::new(&s.estimator)?),
+        NodeRole::Estimator => {
+            let node = EstimatorNode::new(&s.estimator)?;
+            match (&s.plant, s.estimator.subtract_trim) {
+                // The F-16 plant trims itself on construction: its trimmed state is what the
+                // estimate is the deviation from — the plant publishes its state, or with
+                // [sensors] each sensor measures one of its outputs, by name.
+                (PlantConfig::F16(p), true) => {
+                    let trim = F16PlantNode::new(p)?.trim().state;
+                    let sources: Option<Vec<&str>> = s
+                        .sensors
+                        .as_ref()
+                        .map(|set| set.sensors.iter().map(|m| m.source.as_str()).collect());
+                    let offsets = trim_offsets(&p.output_names(), &trim, sources.as_deref());
+                    Box::new(node.with_offsets(&offsets))
+                }
+                (_, true) => anyhow::bail!(
+                    "estimator.subtract_trim needs an F-16 plant (the trim it subtracts)"
+                ),
+                (_, false) => Box::new(node),
+            }
+        }
         NodeRole::Controller => match &s.controller {
             ControllerConfig::Scalar(c) => Box::new(ControllerNode::new(c)?),
             ControllerConfig::InnerLoop(c) => Box::new(InnerLoopNode::new(c)?),
@@ -177,4 +216,25 @@ pub fn slower_cores(s: &Scenario) -> anyhow::Result<Vec<Box<dyn StepCore>>> {
         cores.extend(slower_core_for(role, s)?);
     }
     Ok(cores)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::trim_offsets;
+
+    #[test]
+    fn the_trim_is_subtracted_from_each_sensor_by_its_source() {
+        let outputs = ["vt_ft_s", "alpha_rad", "q_rad_s"].map(String::from);
+        let trim = [528.1, 0.064, 0.0];
+        assert_eq!(trim_offsets(&outputs, &trim, None), trim);
+        // Sensors in another order, one measuring the same output twice.
+        assert_eq!(
+            trim_offsets(
+                &outputs,
+                &trim,
+                Some(&["alpha_rad", "vt_ft_s", "alpha_rad"])
+            ),
+            [0.064, 528.1, 0.064]
+        );
+    }
 }

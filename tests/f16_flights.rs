@@ -189,26 +189,31 @@ fn assert_no_departure(name: &str, f: &Flight) {
 #[test]
 fn ocm_holds_the_pitch_rate_through_the_aft_cg_shift() {
     let (o, b) = flights("f16-ocm-aft-cg.toml", "f16-aft-cg");
-    // Healthy, both track the reference model closely (measured: OCM 0.0040, baseline 0.0064).
+    // Healthy, both track the reference model closely (measured: OCM 0.0036, baseline 0.0049).
     assert!(o.q_before < 0.01 && b.q_before < 0.01, "{o:?} {b:?}");
-    // After the shift the baseline alone oscillates with growing amplitude and departs (with the
-    // book's damping table it tumbles until its state would go non-finite); OCM keeps it
-    // bounded (measured 0.016, |Δα| ≤ 3.1°).
+    // After the shift the baseline alone stays stable but tracks about three times worse (the
+    // paper's "stable, low damping": with A₁₂ inverted on the deviations from trim it no longer
+    // departs, as it did without); OCM follows the commanded pitch rate (measured RMS 0.0141 vs
+    // 0.0419, |Δα| 3.0° vs 4.4°).
     assert!(o.q_after < 0.03, "OCM after: {}", o.q_after);
     assert!(
-        b.q_after > 4.0 * o.q_after,
+        b.q_after > 2.0 * o.q_after,
         "after: OCM {} vs baseline {}",
         o.q_after,
         b.q_after
     );
     assert!(o.dalpha_after_deg < 5.0, "OCM |Δα| {}", o.dalpha_after_deg);
     assert!(
-        b.dalpha_after_deg > 2.0 * o.dalpha_after_deg,
+        b.dalpha_after_deg > 1.2 * o.dalpha_after_deg,
         "|Δα| OCM {} vs baseline {}",
         o.dalpha_after_deg,
         b.dalpha_after_deg
     );
     assert_no_departure("aft CG, OCM", &o);
+    assert_eq!(
+        b.non_finite_frames, 0,
+        "the baseline alone stays finite too"
+    );
 }
 
 #[test]
@@ -219,7 +224,7 @@ fn ocm_flies_the_jammed_left_stabilator() {
     assert_eq!(b.last_surface0, 2.5);
     assert!(o.q_before < 0.01 && b.q_before < 0.01, "{o:?} {b:?}");
     // The jam rolls the aircraft through the split-tail asymmetry; the baseline's integrators
-    // hold it, OCM better (measured RMS after: q 0.0148 vs 0.0259, p 0.0171 vs 0.0292).
+    // hold it, OCM better (measured RMS after: q 0.0138 vs 0.0232, p 0.0185 vs 0.0343).
     assert!(o.all_after < 0.02, "OCM after: {}", o.all_after);
     assert!(
         o.all_after < 0.75 * b.all_after,
@@ -286,4 +291,61 @@ fn bad_f16_scenarios_are_refused_by_check() {
         &aft.replace("xcg = 0.40 }", "xcg = 1.40 }"),
         "plant.changes[0].xcg",
     );
+    // The trim subtracted while the controller would fall back on raw (absolute) measurements.
+    refused(
+        &dir,
+        "raw.toml",
+        &aft.replace(
+            "[nodes.controller]\n",
+            "[nodes.controller]\non_estimate_lost = \"raw_measurements\"\n",
+        ),
+        "nodes.controller.on_estimate_lost",
+    );
+    // A trim to subtract from a plant that has none.
+    let scalar = std::fs::read_to_string(root().join("deploy/scalar-ocm.toml")).expect("scalar");
+    refused(
+        &dir,
+        "scalar-trim.toml",
+        &format!("{scalar}\n[estimator]\nsubtract_trim = true\n"),
+        "estimator.subtract_trim",
+    );
+}
+
+#[test]
+fn the_estimate_is_the_deviation_from_the_plants_trim() {
+    // The inner loop inverts A₁₂ z on z = [Δα, Δβ] (Eq. (24)): the estimator subtracts the trim the
+    // plant solved, so at the start (at trim) the estimate is zero where the sensors read the trim.
+    let dir = scratch("f16-deviation");
+    let log = run_ok(
+        &dir,
+        "jam",
+        &std::fs::read_to_string(root().join("deploy/f16-ocm-stab-jam.toml"))
+            .expect("scenario")
+            .replace("duration_s = 40.0", "duration_s = 0.5"),
+        &["--in-process"],
+    );
+    let mut reader = LogReader::open(&log).expect("log");
+    let (mut sensors, mut estimate) = (None, None);
+    for entry in reader.records() {
+        match entry.expect("record").record {
+            Record::Sensors(s) if sensors.is_none() => sensors = Some(s.values().to_vec()),
+            Record::Estimate(e) if estimate.is_none() => estimate = Some(e.values().to_vec()),
+            _ => {}
+        }
+    }
+    let (y, x) = (sensors.expect("sensors"), estimate.expect("an estimate"));
+    // vt, α and altitude at trim (528.1 ft/s, α_trim 3.66°, 15,000 ft); their deviations zero.
+    assert!(
+        (y[0] - 528.1).abs() < 1e-6 && (y[1].to_degrees() - 3.66).abs() < 0.01,
+        "{y:?}"
+    );
+    assert!((y[11] - 15_000.0).abs() < 1e-6, "{y:?}");
+    for i in [0, 1, 2, 11] {
+        assert!(
+            x[i].abs() < 1e-6,
+            "estimate[{i}] = {} (sensors {})",
+            x[i],
+            y[i]
+        );
+    }
 }

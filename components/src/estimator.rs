@@ -29,6 +29,13 @@ pub struct PassThroughEstimatorConfig {
     /// Identification channels; their parameters fill `params` in this order.
     #[serde(default)]
     pub ident: Vec<IdentChannelConfig>,
+    /// The estimate is each measurement's deviation from the plant's trim (an F-16 plant's
+    /// trimmed state), so an inner loop reads the `z = [Δα, Δβ, …]` of study 000's Eq. (24) and
+    /// can invert the coupling A₁₂ z. The wiring hands the trim to the node
+    /// ([`crate::EstimatorNode::with_offsets`]); identification channels still read the
+    /// measurements themselves.
+    #[serde(default)]
+    pub subtract_trim: bool,
 }
 
 impl PassThroughEstimatorConfig {
@@ -67,6 +74,8 @@ impl PassThroughEstimatorConfig {
 pub struct PassThroughEstimator {
     x: [f64; MAX_STATES],
     len: usize,
+    /// Subtracted from each measurement (zero: the estimate is the measurement).
+    offsets: [f64; MAX_STATES],
 }
 
 impl PassThroughEstimator {
@@ -76,11 +85,29 @@ impl PassThroughEstimator {
         Self::default()
     }
 
-    /// The estimate for the measurements `y`.
+    /// The estimator with `offsets` subtracted from the measurements (at most [`MAX_STATES`];
+    /// measurements past the offsets given are passed as they are).
+    #[must_use]
+    pub fn with_offsets(mut self, offsets: &[f64]) -> Self {
+        let n = offsets.len().min(MAX_STATES);
+        self.offsets = [0.0; MAX_STATES];
+        self.offsets[..n].copy_from_slice(&offsets[..n]);
+        self
+    }
+
+    /// The offsets subtracted.
+    #[must_use]
+    pub fn offsets(&self) -> &[f64; MAX_STATES] {
+        &self.offsets
+    }
+
+    /// The estimate for the measurements `y`: `y − offsets`.
     #[must_use]
     pub fn step(&mut self, y: &[f64]) -> &[f64] {
         self.len = y.len().min(MAX_STATES);
-        self.x[..self.len].copy_from_slice(&y[..self.len]);
+        for ((x, y), o) in self.x[..self.len].iter_mut().zip(y).zip(&self.offsets) {
+            *x = y - o;
+        }
         &self.x[..self.len]
     }
 }
@@ -94,6 +121,13 @@ mod tests {
     fn estimate_is_the_measurement() {
         let mut e = PassThroughEstimator::new(&PassThroughEstimatorConfig::default());
         assert_eq!(e.step(&[1.0, -2.0]), &[1.0, -2.0]);
+        let mut d =
+            PassThroughEstimator::new(&PassThroughEstimatorConfig::default()).with_offsets(&[0.5]);
+        assert_eq!(
+            d.step(&[1.0, -2.0]),
+            &[0.5, -2.0],
+            "the deviation from the offset"
+        );
         assert_eq!(e.step(&[3.0; MAX_STATES + 2]).len(), MAX_STATES);
         assert!(toml::from_str::<PassThroughEstimatorConfig>("gain = 1").is_err());
     }

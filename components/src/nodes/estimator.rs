@@ -76,6 +76,14 @@ impl EstimatorNode {
         })
     }
 
+    /// The node whose estimate is the measurements less `offsets` (the plant's trim, for
+    /// [`PassThroughEstimatorConfig::subtract_trim`]).
+    #[must_use]
+    pub fn with_offsets(mut self, offsets: &[f64]) -> Self {
+        self.core = self.core.with_offsets(offsets);
+        self
+    }
+
     /// Steps every identification channel and writes their results into `est`.
     fn identify(
         &mut self,
