@@ -197,19 +197,23 @@ pub fn prepare(m: &Manifest, opts: &StudyOptions) -> Result<Vec<Prepared>, Study
         let original = std::fs::read_to_string(&base)
             .map_err(|e| bad(format!("{}: cannot read: {e}", base.display())))?;
         let mut overrides = v.overrides();
-        let loaded =
-            crate::scenario::load_text(&base, &original).map_err(|e| bad(format!("{e:#}")))?;
+        let load = |text: &str| {
+            crate::scenario::load_text(&base, text)
+                .map_err(|e| bad(format!("with its changes ({}): {e:#}", describe_changes(v))))
+        };
+        let mut text = apply_overrides(&original, &overrides).map_err(bad)?;
+        let mut loaded = load(&text)?;
+        // Shortened after the variant's own changes, which may set the duration themselves.
         let mut duration_s = loaded.value.run.duration_s;
         if let Some(d) = opts.duration_s.filter(|d| *d < duration_s) {
             overrides.push(crate::overrides::Override {
                 key: "run.duration_s".into(),
                 value: Some(toml::Value::Float(d)),
             });
+            text = apply_overrides(&original, &overrides).map_err(bad)?;
+            loaded = load(&text)?;
             duration_s = d;
         }
-        let text = apply_overrides(&original, &overrides).map_err(bad)?;
-        let loaded = crate::scenario::load_text(&base, &text)
-            .map_err(|e| bad(format!("with its changes ({}): {e:#}", describe_changes(v))))?;
         crate::wiring::all_cores(&loaded.value)
             .map_err(|e| bad(format!("the blocks cannot be built: {e:#}")))?;
         let scenario = opts.out.join("scenarios").join(format!("{}.toml", v.name));
