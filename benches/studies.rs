@@ -5,18 +5,10 @@
 //! `AEROLOOP_BENCH_ROUNDS` (default 1) rounds; `AEROLOOP_BENCH_STUDIES` (default every study of
 //! deploy/studies, comma-separated) which ones. Medians over the rounds, every round printed.
 //! Run: `cargo bench --bench studies`.
+use aeroloop_bench::stats::median;
 use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    match v.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => v[n / 2],
-        n => (v[n / 2 - 1] + v[n / 2]) / 2.0,
-    }
-}
 
 /// Flies study `id` with `jobs` at once into `out`; its wall time, s.
 fn fly(id: &str, jobs: usize, out: &PathBuf) -> f64 {

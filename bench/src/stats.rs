@@ -183,9 +183,28 @@ impl Summary {
     }
 }
 
+/// The median of `v` (the mean of the middle two for an even count; NaN when empty): the one
+/// the benches quote over their rounds.
+#[must_use]
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => (v[n / 2 - 1] + v[n / 2]) / 2.0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_median_of_odd_even_and_empty_rounds() {
+        assert_eq!(median(vec![3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(vec![4.0, 1.0, 3.0, 2.0]), 2.5);
+        assert!(median(Vec::new()).is_nan());
+    }
 
     /// Whether `got` is `want` within the histogram's 0.1 % precision.
     fn close(got: u64, want: u64) -> bool {

@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 pub type MetricValue = Result<f64, String>;
 
 /// `metric` of the series of its signals (in the metric's order), read from one log.
-pub fn compute(metric: &Metric, series: &[Series]) -> MetricValue {
+pub fn compute<'a>(metric: &Metric, series: impl IntoIterator<Item = &'a Series>) -> MetricValue {
     let from = metric.from_s.unwrap_or(f64::NEG_INFINITY);
     let to = metric.to_s.unwrap_or(f64::INFINITY);
     let mut total = 0.0;

@@ -169,16 +169,17 @@ pub fn write(
             .filter(|f| metric.applies_to(&f.prepared.variant.name))
         {
             let name = &f.prepared.variant.name;
-            let got: Result<Vec<Series>, String> = metric
+            // The series read once per variant, lent to every metric (not copied).
+            let got: Result<Vec<&Series>, String> = metric
                 .signals
                 .iter()
                 .map(|s| match series.get(name).and_then(|v| v.get(s)) {
-                    Some(Ok(x)) => Ok(x.clone()),
+                    Some(Ok(x)) => Ok(x),
                     Some(Err(e)) => Err(e.clone()),
                     None => Err(format!("{s}: not read")),
                 })
                 .collect();
-            by_variant.insert(name.clone(), got.and_then(|s| compute(metric, &s)));
+            by_variant.insert(name.clone(), got.and_then(|s| compute(metric, s)));
         }
     }
     let claims: Vec<ClaimReport> = m

@@ -244,7 +244,9 @@ impl SlowActuatorConfig {
             ok
         });
         let (a, b, a_m, b_m) = (a?, b?, a_m?, b_m?);
-        let Some(k) = b.clone().lu().solve(&a) else {
+        // B is factored once: for K = B⁻¹ A here and B⁻¹ B₁ below.
+        let b_lu = b.clone().lu();
+        let Some(k) = b_lu.solve(&a) else {
             c.fail(
                 "b",
                 "must be invertible (the command inverts the plant's input matrix)",
@@ -272,7 +274,7 @@ impl SlowActuatorConfig {
                 // law updates on B: V = eᵀ P e + tr(Θ̃ M Θ̃ᵀ)/γ cancels the cross terms of V̇ only
                 // when M is symmetric positive definite — always for one input (ελ/a > 0), not
                 // in general (issue 14: A = [[−0.5, 2], [−2, −0.5]], B = I is refused here).
-                let m_b = b.clone().lu().solve(&b1)?;
+                let m_b = b_lu.solve(&b1)?;
                 let asym = (&m_b - m_b.transpose()).norm();
                 let sym = (&m_b + m_b.transpose()) * 0.5;
                 let lowest = sym.symmetric_eigenvalues().min();
