@@ -417,7 +417,7 @@ struct MarginArgs {
     #[arg(long)]
     run_id: Option<String>,
     /// Change the scenario before the search: KEY=VALUE, a dotted key and a TOML value (e.g.
-    /// controller.l1.gamma=1e4); repeatable.
+    /// controller.l1.gamma=1e4; estimator.ident[0].na=1 for a table of an array); repeatable.
     #[arg(long = "set")]
     set: Vec<String>,
     /// Remove a key of the scenario before the search (e.g. controller.l1.lipschitz); repeatable.

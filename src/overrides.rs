@@ -2,7 +2,8 @@
 //! `aeroloop margin --set/--unset` and the study manifests' variants (`set`, `unset`) edit the
 //! scenario this way, so a variant is its base scenario plus the keys it names.
 
-/// One `--set KEY=VALUE` (a dotted key into the scenario's tables, a TOML value) or, with no
+/// One `--set KEY=VALUE` (a dotted key into the scenario's tables, `name[k]` for the k-th table
+/// of an array of tables; a TOML value) or, with no
 /// value, an `--unset KEY`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Override {
@@ -60,16 +61,25 @@ pub fn apply_overrides(original: &str, overrides: &[Override]) -> Result<String,
             .ok_or_else(|| format!("--set/--unset {:?}: an empty key", o.key))?;
         let mut table = &mut doc;
         for (i, p) in parents.iter().enumerate() {
-            table = match table.get_mut(*p) {
-                Some(toml::Value::Table(t)) => t,
-                _ => {
-                    return Err(format!(
-                        "--set/--unset {}: the scenario has no table [{}]",
-                        o.key,
-                        parts[..=i].join(".")
-                    ))
-                }
+            // `name[k]` is the k-th table of an array of tables (`[[estimator.ident]]`), spelt as
+            // the loader's errors spell it.
+            let (name, index) = split_index(p);
+            let value = table.get_mut(name);
+            let found = match (value, index) {
+                (Some(toml::Value::Table(t)), None) => Some(t),
+                (Some(toml::Value::Array(a)), Some(k)) => match a.get_mut(k) {
+                    Some(toml::Value::Table(t)) => Some(t),
+                    _ => None,
+                },
+                _ => None,
             };
+            table = found.ok_or_else(|| {
+                format!(
+                    "--set/--unset {}: the scenario has no table [{}]",
+                    o.key,
+                    parts[..=i].join(".")
+                )
+            })?;
         }
         match &o.value {
             Some(v) => {
@@ -83,6 +93,14 @@ pub fn apply_overrides(original: &str, overrides: &[Override]) -> Result<String,
         }
     }
     toml::to_string(&doc).map_err(|e| format!("the scenario's TOML: {e}"))
+}
+
+/// `ident[0]` → (`ident`, Some(0)); anything else is a plain key.
+fn split_index(part: &str) -> (&str, Option<usize>) {
+    part.strip_suffix(']')
+        .and_then(|head| head.split_once('['))
+        .and_then(|(name, k)| k.parse().ok().map(|k| (name, Some(k))))
+        .unwrap_or((part, None))
 }
 
 #[cfg(test)]
@@ -117,5 +135,28 @@ mod tests {
         assert!(e.contains("controller.l1.k"), "{e}");
         assert!(Override::set("controller.l1.gamma").is_err());
         assert!(Override::set("controller.l1.gamma=[1,").is_err());
+    }
+
+    #[test]
+    fn an_indexed_key_reaches_into_an_array_of_tables_and_a_missing_index_is_refused() {
+        let text = "[[estimator.ident]]\noutput = 1\n[[estimator.ident]]\noutput = 6\n";
+        let out = apply_overrides(
+            text,
+            &[Override::set("estimator.ident[1].na=1").expect("parses")],
+        )
+        .expect("applied");
+        let doc: toml::Table = out.parse().expect("toml");
+        let ident = doc["estimator"]["ident"].as_array().expect("array");
+        assert_eq!(ident[1]["na"].as_integer(), Some(1));
+        assert!(ident[0].get("na").is_none());
+        for key in [
+            "estimator.ident[2].na=1",
+            "estimator.ident.na=1",
+            "estimator[0].na=1",
+        ] {
+            let e =
+                apply_overrides(text, &[Override::set(key).expect("parses")]).expect_err("refused");
+            assert!(e.contains("has no table"), "{key}: {e}");
+        }
     }
 }

@@ -317,11 +317,11 @@ fn a_lost_estimator_is_stood_in_for_by_the_raw_measurements_until_its_successor_
     let raw = events(&log, NodeRole::Controller, event_code::RAW_MEASUREMENTS);
     let rejoined = events(&log, NodeRole::Estimator, event_code::NODE_RESTARTED);
     assert_eq!(rejoined.len(), 1, "{rejoined:?}");
-    // On the raw measurements whenever the estimate is more than 15 ms old: from at most 30
-    // frames after the kill (a frame late, the estimate is 20 ms old at the controller's next
-    // step) until the successor's first estimate, on the estimate again within 50 frames of
-    // that. (On a loaded machine a late estimate may start the stand-in for a frame or two
-    // before the kill or after the successor's return as well.)
+    // On the raw measurements whenever the estimate is more than 15 ms old: from at most 40
+    // frames after the kill (the 15 ms timeout, the controller's next 10 ms step, and a frame
+    // late on a loaded machine: CI saw 31) until the successor's first estimate, on the estimate
+    // again within 50 frames of that. (On a loaded machine a late estimate may start the
+    // stand-in for a frame or two before the kill or after the successor's return as well.)
     let on_at = |k: u64| {
         raw.iter()
             .rfind(|(f, _)| *f <= k)
@@ -329,12 +329,12 @@ fn a_lost_estimator_is_stood_in_for_by_the_raw_measurements_until_its_successor_
     };
     let first = rejoined[0].0;
     assert!(
-        (killed + 30..first).step_by(10).all(on_at),
+        (killed + 40..first).step_by(10).all(on_at),
         "killed at {killed}, the estimator's successor at {first}, raw measurements: {raw:?}"
     );
     let lost = *raw
         .iter()
-        .rfind(|(k, v)| *k < killed + 30 && *v > 0.0)
+        .rfind(|(k, v)| *k < killed + 40 && *v > 0.0)
         .expect("the raw measurements stood in");
     let back = *raw
         .iter()

@@ -39,6 +39,15 @@ fn column(header: &[String], name: &str) -> usize {
         .unwrap_or_else(|| panic!("no column {name} in {header:?}"))
 }
 
+/// A variant's metric as report.json gives it.
+fn reported(report: &serde_json::Value, variant: &str, name: &str) -> f64 {
+    report["variants"]
+        .as_array()
+        .and_then(|vs| vs.iter().find(|v| v["name"] == variant))
+        .and_then(|v| v["metrics"][name].as_f64())
+        .unwrap_or_else(|| panic!("{variant}.{name}"))
+}
+
 #[test]
 fn every_study_reports_its_claims_as_expected_with_figures_from_the_logs() {
     let dir = scratch("studies");
@@ -123,16 +132,16 @@ fn every_study_reports_its_claims_as_expected_with_figures_from_the_logs() {
     // Claims the issue names, read back with their numbers: study 000's larger Γ tracks better
     // with the weights bounded, the bank comes back only with adaptation at a small ν.
     let s000 = json(&out.join("study-000/report.json"));
-    let metric = |variant: &str, name: &str| -> f64 {
-        s000["variants"]
-            .as_array()
-            .and_then(|vs| vs.iter().find(|v| v["name"] == variant))
-            .and_then(|v| v["metrics"][name].as_f64())
-            .unwrap_or_else(|| panic!("{variant}.{name}"))
-    };
+    let metric = |variant: &str, name: &str| reported(&s000, variant, name);
     assert!(metric("gamma-50", "q_err_l2_sweep") < metric("gamma-0.5", "q_err_l2_sweep"));
     assert!(metric("gamma-50", "theta_peak") < 34.7);
     assert!(metric("b-baseline", "phi_end") > 1.0 && metric("b-ocm-nu0.1", "phi_end") < 1.0);
+    // Study 004's roll channel identifies the damage: the aileron gain falls to the 0.4 the
+    // damage leaves (the ratio of two metrics, which no claim judges).
+    let s004 = json(&out.join("study-004/report.json"));
+    let kept = reported(&s004, "f16-roll-rst", "roll_b1_after")
+        / reported(&s004, "f16-roll-rst", "roll_b1_before");
+    assert!((0.35..0.45).contains(&kept), "{kept}");
 
     // The figure's data are the log's: study 003's anti-windup state against the CSV export.
     let folder = out.join("study-003");
