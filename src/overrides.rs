@@ -3,8 +3,7 @@
 //! scenario this way, so a variant is its base scenario plus the keys it names.
 
 /// One `--set KEY=VALUE` (a dotted key into the scenario's tables, `name[k]` for the k-th table
-/// of an array of tables; a TOML value) or, with no
-/// value, an `--unset KEY`.
+/// of an array of tables; a TOML value) or, with no value, an `--unset KEY`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Override {
     /// The dotted key, e.g. `controller.l1.gamma`.

@@ -42,6 +42,8 @@ pub struct Panel {
     pub y_label: String,
     /// The series, overlaid.
     pub series: Vec<Series>,
+    /// The y axis's range; `None`: the data's own. Lines outside it are clipped at the frame.
+    pub y_range: Option<(f64, f64)>,
 }
 
 impl Panel {
@@ -54,6 +56,7 @@ impl Panel {
                 title: s.label.clone(),
                 y_label: axis_label(&s),
                 series: vec![s],
+                y_range: None,
             })
             .collect()
     }
@@ -75,6 +78,7 @@ impl Panel {
             title: title.to_string(),
             y_label,
             series,
+            y_range: None,
         }
     }
 }
@@ -124,6 +128,9 @@ fn ranges(panel: &Panel) -> Option<((f64, f64), (f64, f64))> {
     }
     r.map(|((x0, x1), (y0, y1))| {
         let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
+        if let Some(y) = panel.y_range {
+            return ((x0, x1), y);
+        }
         let pad = if y1 > y0 {
             0.05 * (y1 - y0)
         } else {

@@ -228,6 +228,10 @@ fn bad_study_manifests_are_refused_by_key() {
             "kind",
         ),
         (
+            format!("{head}[[figure]]\nname = \"f\"\ntitle = \"t\"\npaper = \"p\"\nvariants = [\"a\"]\n[[figure.panel]]\ntitle = \"x\"\nsignal = \"sensors.x\"\ny_range = [1.0, -1.0]\n"),
+            "figure[0].panel[0].y_range: [1, -1] is not a finite range",
+        ),
+        (
             head.replace("name = \"a\"", "name = \"A b\""),
             "variant[0].name",
         ),

@@ -120,6 +120,10 @@ pub enum Reduction {
     MeanAbs,
     /// `Σ |v[k+1] − v[k]|`, summed over the signals: control activity (total variation).
     Activity,
+    /// The time of the first non-finite sample of any of the signals (a departure: the plant's
+    /// state overflowed), or the window's last sample time when every sample is finite. The one
+    /// reduction a non-finite sample does not leave without a value.
+    FiniteUntil,
 }
 
 impl Reduction {
@@ -133,6 +137,7 @@ impl Reduction {
             Reduction::Final => "magnitude at the end",
             Reduction::MeanAbs => "mean |v|",
             Reduction::Activity => "total variation",
+            Reduction::FiniteUntil => "finite until",
         }
     }
 }
@@ -257,6 +262,10 @@ pub struct FigurePanel {
     /// The unit after scaling.
     #[serde(default)]
     pub unit: String,
+    /// The y axis's range `[low, high]` after scaling; absent: the data's own. A departed variant's
+    /// values would otherwise squash the others' into a flat line.
+    #[serde(default)]
+    pub y_range: Option<[f64; 2]>,
 }
 
 impl Manifest {
@@ -509,6 +518,14 @@ impl Manifest {
                         format!("figure[{i}].panel[{j}].scale"),
                         format!("{} is not a finite, non-zero factor", p.scale),
                     );
+                }
+                if let Some([lo, hi]) = p.y_range {
+                    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                        return bad(
+                            format!("figure[{i}].panel[{j}].y_range"),
+                            format!("[{lo}, {hi}] is not a finite range with low < high"),
+                        );
+                    }
                 }
             }
         }

@@ -31,10 +31,10 @@ pub fn compute<'a>(metric: &Metric, series: impl IntoIterator<Item = &'a Series>
                 fmt_time(to)
             ));
         }
-        if let Some((t, _)) = pts.iter().find(|(_, v)| !v.is_finite()) {
+        let non_finite = pts.iter().find(|(_, v)| !v.is_finite());
+        if let Some((t, _)) = non_finite.filter(|_| metric.kind != Reduction::FiniteUntil) {
             return Err(format!("{} is not finite at {t:.3} s", s.label));
         }
-        any = true;
         let part = match metric.kind {
             Reduction::L2 => pts
                 .windows(2)
@@ -45,18 +45,24 @@ pub fn compute<'a>(metric: &Metric, series: impl IntoIterator<Item = &'a Series>
             Reduction::Final => pts.last().map_or(0.0, |(_, v)| v * v),
             Reduction::MeanAbs => pts.iter().map(|(_, v)| v.abs()).sum::<f64>() / pts.len() as f64,
             Reduction::Activity => pts.windows(2).map(|w| (w[1].1 - w[0].1).abs()).sum(),
+            Reduction::FiniteUntil => non_finite.or(pts.last()).map_or(f64::INFINITY, |(t, _)| *t),
         };
         total = match metric.kind {
             Reduction::Peak => f64::max(total, part),
+            // The earliest over the signals.
+            Reduction::FiniteUntil if any => f64::min(total, part),
             _ => total + part,
         };
+        any = true;
     }
     if !any {
         return Err("no signal".to_string());
     }
     Ok(match metric.kind {
         Reduction::L2 | Reduction::Rms | Reduction::Final => total.sqrt(),
-        Reduction::Peak | Reduction::MeanAbs | Reduction::Activity => total,
+        Reduction::Peak | Reduction::MeanAbs | Reduction::Activity | Reduction::FiniteUntil => {
+            total
+        }
     })
 }
 
@@ -282,6 +288,18 @@ mod tests {
         windowed.to_s = Some(6.0);
         assert!(compute(&windowed, &s).is_err());
         assert!(compute(&metric(Reduction::Rms), &[series(&[(0.0, f64::NAN)])]).is_err());
+    }
+
+    #[test]
+    fn finite_until_is_the_first_non_finite_sample_of_any_signal_or_the_last_sample() {
+        let finite = series(&[(0.0, 1.0), (1.0, 2.0), (2.0, 3.0)]);
+        let departs = series(&[(0.0, 1.0), (1.5, f64::INFINITY), (2.0, f64::NAN)]);
+        let until = |s: &[Series]| compute(&metric(Reduction::FiniteUntil), s).expect("a time");
+        assert_eq!(until(std::slice::from_ref(&finite)), 2.0);
+        assert_eq!(until(&[finite.clone(), departs.clone()]), 1.5);
+        assert_eq!(until(&[departs, finite]), 1.5);
+        let early = series(&[(0.0, f64::NAN), (1.0, 1.0)]);
+        assert_eq!(until(&[early]), 0.0);
     }
 
     #[test]

@@ -309,6 +309,7 @@ fn draw_figure(
         if !p.unit.is_empty() {
             panel.y_label = p.unit.clone();
         }
+        panel.y_range = p.y_range.map(|[lo, hi]| (lo, hi));
         panels.push(panel);
     }
     let data_path = out.join(&data);
