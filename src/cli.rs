@@ -664,15 +664,21 @@ fn study(args: &StudyArgs) -> ExitCode {
             Err(e @ study::StudyError::Output { .. }) => return failed(e),
             Err(e) => return bad_input(e),
         };
+        let margins = match study::margins::prepare(m, &opts) {
+            Ok(p) => p,
+            Err(e) => return bad_input(e),
+        };
         eprintln!(
-            "study {}: {} variants, {} at once, report in {}",
+            "study {}: {} variants, {} at once, then {} margins, report in {}",
             m.id,
             prepared.len(),
             jobs.min(prepared.len()),
+            margins.len(),
             opts.out.display()
         );
         let flown = study::fly(&m.id, &prepared, &opts);
-        let report = match study::report::write(m, &flown, &opts, started) {
+        let measured = study::margins::measure(&m.id, &margins, &opts);
+        let report = match study::report::write(m, &flown, &measured, &opts, started) {
             Ok(r) => r,
             Err(e) => return failed(e),
         };
@@ -685,11 +691,13 @@ fn study(args: &StudyArgs) -> ExitCode {
             .variants
             .iter()
             .filter(|v| v.failed.is_some())
-            .count();
+            .count()
+            + report.margins.iter().filter(|x| x.failed.is_some()).count();
         let unexpected = report.claims.iter().filter(|c| !c.as_expected()).count();
         println!(
-            "  {} variants ({failures} failed), {} claims ({unexpected} not as expected), {} figures; {:.1} s wall, {:.1} s of variants; {}",
+            "  {} variants and {} margins ({failures} failed), {} claims ({unexpected} not as expected), {} figures; {:.1} s wall, {:.1} s of variants; {}",
             report.variants.len(),
+            report.margins.len(),
             report.claims.len(),
             report.figures.iter().filter(|f| f.failed.is_none()).count(),
             report.wall_s,

@@ -136,6 +136,16 @@ fn every_study_reports_its_claims_as_expected_with_figures_from_the_logs() {
     assert!(metric("gamma-50", "q_err_l2_sweep") < metric("gamma-0.5", "q_err_l2_sweep"));
     assert!(metric("gamma-50", "theta_peak") < 34.7);
     assert!(metric("b-baseline", "phi_end") > 1.0 && metric("b-ocm-nu0.1", "phi_end") < 1.0);
+    // Study 002's margin table: every search found its margins and the report shows them.
+    let s002 = json(&out.join("study-002/report.json"));
+    let margins = s002["margins"].as_array().expect("margins");
+    assert_eq!(margins.len(), 4, "{s002}");
+    for m in margins {
+        assert!(m["failed"].is_null(), "{m}");
+        assert_eq!(m["result"]["rows"].as_array().map(Vec::len), Some(6), "{m}");
+    }
+    let md = std::fs::read_to_string(out.join("study-002/report.md")).expect("report.md");
+    assert!(md.contains("## Delay margins") && md.contains("| c1-1e5 |"));
     // Study 004's roll channel identifies the damage: the aileron gain falls to the 0.4 the
     // damage leaves (the ratio of two metrics, which no claim judges).
     let s004 = json(&out.join("study-004/report.json"));
@@ -230,6 +240,18 @@ fn bad_study_manifests_are_refused_by_key() {
         (
             format!("{head}[[figure]]\nname = \"f\"\ntitle = \"t\"\npaper = \"p\"\nvariants = [\"a\"]\n[[figure.panel]]\ntitle = \"x\"\nsignal = \"sensors.x\"\ny_range = [1.0, -1.0]\n"),
             "figure[0].panel[0].y_range: [1, -1] is not a finite range",
+        ),
+        (
+            format!("{head}[[margin]]\nname = \"m1\"\nscenario = \"{}\"\nreproduces = \"r\"\nargs = [\"--json\", \"x.json\"]\n", scenario.display()),
+            "margin[0].args[0]: --json: the study sets --json itself",
+        ),
+        (
+            format!("{head}[[margin]]\nname = \"a\"\nscenario = \"{}\"\nreproduces = \"r\"\n", scenario.display()),
+            "margin[0].name: \"a\" is named twice",
+        ),
+        (
+            format!("{head}[[margin]]\nname = \"m1\"\nscenario = \"{}\"\nreproduces = \"r\"\n[[claim]]\nsays = \"s\"\npaper = \"p\"\nmetric = \"delay_margin_single\"\nbelow = 1.0\nvariants = [\"a\"]\n", scenario.display()),
+            "claim[0].variants[0]: no margin \"a\" (margins: m1)",
         ),
         (
             head.replace("name = \"a\"", "name = \"A b\""),
@@ -352,4 +374,72 @@ fn a_shortened_study_flies_every_variant_for_that_long_and_says_so() {
     // Flown again into the same folder, the earlier report's files are replaced, not refused.
     fly("1.0");
     assert_eq!(json(&out.join("report.json"))["shortened_to_s"], 1.0);
+}
+
+#[test]
+fn a_margin_in_a_study_reports_the_closed_form_delay_margin_and_judges_claims_on_it() {
+    // deploy/margin/first-order.toml: ẋ = x + u(t − τ), u = −2x, stable for τ below
+    // τ* = arccos(a/K)/√(K² − a²) with a = 1, K = 2; the run itself delays by about 2.5 ms, so the
+    // margin added is τ* less that (tests/margin.rs checks the search itself).
+    let dir = scratch("studies-margin");
+    let scenario = root().join("deploy/margin/first-order.toml");
+    let studies = dir.join("studies");
+    manifest(
+        &studies,
+        "8",
+        &format!(
+            "id = \"8\"\ntitle = \"t\"\npaper = \"p\"\n\
+             [[variant]]\nname = \"loop\"\nscenario = \"{s}\"\nreproduces = \"r\"\n\
+             [[margin]]\nname = \"k2\"\nscenario = \"{s}\"\nreproduces = \"the closed form\"\n\
+             paper = \"0.6046 s\"\nargs = [\"--break\", \"single\", \"--max-delay\", \"0.8\"]\n\
+             [[margin]]\nname = \"k3\"\nscenario = \"{s}\"\nreproduces = \"a stiffer gain\"\n\
+             set = {{ \"controller.baseline.k\" = [[3.0]] }}\nargs = [\"--break\", \"single\", \"--max-delay\", \"0.8\"]\n\
+             [[claim]]\nsays = \"within 5 ms below the closed form\"\npaper = \"p\"\n\
+             metric = \"delay_margin_single\"\nabove = 0.5996\nvariants = [\"k2\"]\n\
+             [[claim]]\nsays = \"a stiffer gain has less margin\"\npaper = \"p\"\n\
+             metric = \"delay_margin_single\"\nascending = [\"k3\", \"k2\"]\n",
+            s = scenario.display()
+        ),
+    );
+    let out = dir.join("out");
+    let o = aeroloop()
+        .args(["study", "8", "--jobs", "2", "--dir"])
+        .arg(&studies)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("runs");
+    let said = text(&o);
+    assert!(o.status.success(), "{said}");
+    let report = json(&out.join("report.json"));
+    let margin_of = |name: &str| -> f64 {
+        let m = report["margins"]
+            .as_array()
+            .and_then(|ms| ms.iter().find(|m| m["name"] == name))
+            .unwrap_or_else(|| panic!("margin {name}: {report}"));
+        assert!(m["failed"].is_null(), "{m}");
+        m["result"]["rows"][0]["margin_s"]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{m}"))
+    };
+    let closed_form = |k: f64| (1.0 / k).acos() / (k * k - 1.0).sqrt();
+    for (name, k) in [("k2", 2.0), ("k3", 3.0)] {
+        let found = margin_of(name);
+        let tau = closed_form(k);
+        assert!(
+            found < tau && found > tau - 0.005,
+            "{name}: {found} s against τ* = {tau} s"
+        );
+    }
+    for c in report["claims"].as_array().expect("claims") {
+        assert_eq!(c["verdict"], "confirmed", "{c}");
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).expect("report.md");
+    assert!(
+        md.contains("## Delay margins") && md.contains("| k2 |"),
+        "{md}"
+    );
+    assert!(
+        out.join("margins/k2.json").is_file() && out.join("scenarios/margin-k3.toml").is_file()
+    );
 }

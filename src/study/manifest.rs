@@ -66,6 +66,9 @@ pub struct Manifest {
     /// The figures drawn.
     #[serde(default, rename = "figure")]
     pub figures: Vec<Figure>,
+    /// The time-delay margins measured (`aeroloop margin`), each a row of the report's table.
+    #[serde(default, rename = "margin")]
+    pub margins: Vec<Margin>,
     /// The folder the manifest was read from (relative scenario paths are read from it).
     #[serde(skip)]
     pub dir: PathBuf,
@@ -103,6 +106,67 @@ impl Variant {
             .collect()
     }
 }
+
+/// One time-delay margin search: `aeroloop margin` on a scenario with keys changed, as a variant
+/// is. Its results are the metrics [`MARGIN_METRICS`], which claims compare across margins as
+/// they compare a metric across variants.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Margin {
+    /// Its name (as a variant's): names its files and its row; claims name it.
+    pub name: String,
+    /// The scenario, relative to the manifest's folder.
+    pub scenario: PathBuf,
+    /// Which row of the paper's table it reproduces.
+    pub reproduces: String,
+    /// Dotted keys set to TOML values.
+    #[serde(default)]
+    pub set: toml::Table,
+    /// Dotted keys removed.
+    #[serde(default)]
+    pub unset: Vec<String>,
+    /// The search's options, as `aeroloop margin` takes them (`--channels 0,1,2`, `--break
+    /// single,pairs`, …); the study gives the files, the run id and the jobs itself.
+    #[serde(default)]
+    pub args: Vec<String>,
+    /// The paper's numbers for this row, in words (e.g. `0.043 s one loop, 0.043 s two`).
+    #[serde(default)]
+    pub paper: Option<String>,
+}
+
+impl Margin {
+    /// Its scenario and changes, in a variant's shape (they are built the same way).
+    #[must_use]
+    pub fn as_variant(&self) -> Variant {
+        Variant {
+            name: self.name.clone(),
+            scenario: self.scenario.clone(),
+            reproduces: self.reproduces.clone(),
+            set: self.set.clone(),
+            unset: self.unset.clone(),
+        }
+    }
+}
+
+/// The metrics a margin search gives, s: the worst (smallest) delay margin with the loops broken
+/// one at a time, two at a time, and all at once.
+pub const MARGIN_METRICS: [&str; 3] = [
+    "delay_margin_single",
+    "delay_margin_pairs",
+    "delay_margin_all",
+];
+
+/// The options of `aeroloop margin` a study sets itself, refused in a margin's `args`.
+const MARGIN_ARGS_OF_THE_STUDY: [&str; 8] = [
+    "--json",
+    "--csv",
+    "--out",
+    "--run-id",
+    "--set",
+    "--unset",
+    "--jobs",
+    "--keep-trials",
+];
 
 /// How a metric reduces a signal's samples in its window to one number.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -313,31 +377,59 @@ impl Manifest {
             );
         }
         let mut names = BTreeSet::new();
-        for (i, v) in self.variants.iter().enumerate() {
-            let ok = !v.name.is_empty()
-                && v.name.len() <= 40
-                && v.name.bytes().all(|b| {
+        let named = self
+            .variants
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (format!("variant[{i}]"), &v.name, &v.scenario))
+            .chain(
+                self.margins
+                    .iter()
+                    .enumerate()
+                    .map(|(i, m)| (format!("margin[{i}]"), &m.name, &m.scenario)),
+            );
+        for (key, name, scenario) in named {
+            let ok = !name.is_empty()
+                && name.len() <= 40
+                && name.bytes().all(|b| {
                     b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'-' || b == b'.'
                 })
-                && !v.name.starts_with('.');
+                && !name.starts_with('.');
             if !ok {
                 return bad(
-                    format!("variant[{i}].name"),
-                    format!("{:?}: use 1 to 40 of a-z, 0-9, '-' and '.'", v.name),
+                    format!("{key}.name"),
+                    format!("{name:?}: use 1 to 40 of a-z, 0-9, '-' and '.'"),
                 );
             }
-            if !names.insert(v.name.as_str()) {
+            if !names.insert(name.as_str()) {
                 return bad(
-                    format!("variant[{i}].name"),
-                    format!("{:?} is named twice", v.name),
+                    format!("{key}.name"),
+                    format!("{name:?} is named twice (variants and margins share names)"),
                 );
             }
-            let scenario = self.dir.join(&v.scenario);
+            let scenario = self.dir.join(scenario);
             if !scenario.is_file() {
                 return bad(
-                    format!("variant[{i}].scenario"),
+                    format!("{key}.scenario"),
                     format!("{} is not a file", scenario.display()),
                 );
+            }
+        }
+        for (i, m) in self.margins.iter().enumerate() {
+            for (j, a) in m.args.iter().enumerate() {
+                let flag = a.split('=').next().unwrap_or(a);
+                if MARGIN_ARGS_OF_THE_STUDY.contains(&flag) {
+                    return bad(
+                        format!("margin[{i}].args[{j}]"),
+                        format!("{a}: the study sets {flag} itself (changes go in set/unset)"),
+                    );
+                }
+                if j == 0 && !a.starts_with("--") {
+                    return bad(
+                        format!("margin[{i}].args[{j}]"),
+                        format!("{a:?}: the scenario is the margin's own; args are options"),
+                    );
+                }
             }
         }
         let known_variant = |key: String, name: &str| -> Result<(), (String, String)> {
@@ -359,6 +451,15 @@ impl Manifest {
         };
         let mut metric_names = BTreeSet::new();
         for (i, m) in self.metrics.iter().enumerate() {
+            if MARGIN_METRICS.contains(&m.name.as_str()) {
+                return bad(
+                    format!("metric[{i}].name"),
+                    format!(
+                        "{:?} is a margin's metric, given by the [[margin]] searches",
+                        m.name
+                    ),
+                );
+            }
             if !metric_names.insert(m.name.as_str()) {
                 return bad(
                     format!("metric[{i}].name"),
@@ -402,19 +503,51 @@ impl Manifest {
                 }
             }
         }
+        let known_margin = |key: String, name: &str| -> Result<(), (String, String)> {
+            if self.margins.iter().any(|m| m.name == name) {
+                Ok(())
+            } else {
+                Err((
+                    key,
+                    format!(
+                        "no margin {name:?} (margins: {})",
+                        self.margins
+                            .iter()
+                            .map(|m| m.name.as_str())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                ))
+            }
+        };
         for (i, c) in self.claims.iter().enumerate() {
-            let Some(metric) = self.metric(&c.metric) else {
+            let on_margins = MARGIN_METRICS.contains(&c.metric.as_str());
+            if on_margins {
+                // Judged on margins, named where variants would be.
+                for (j, v) in c.ascending.iter().enumerate() {
+                    known_margin(format!("claim[{i}].ascending[{j}]"), v)?;
+                }
+                for (j, v) in c.variants.iter().enumerate() {
+                    known_margin(format!("claim[{i}].variants[{j}]"), v)?;
+                }
+            }
+            let metric = self.metric(&c.metric);
+            if metric.is_none() && !on_margins {
                 return bad(
                     format!("claim[{i}].metric"),
-                    format!("no metric {:?}", c.metric),
+                    format!(
+                        "no metric {:?} (nor a margin's: {})",
+                        c.metric,
+                        MARGIN_METRICS.join(", ")
+                    ),
                 );
-            };
-            if let Some(v) = c
-                .ascending
-                .iter()
-                .chain(&c.variants)
-                .find(|v| !metric.applies_to(v))
-            {
+            }
+            if let Some(v) = metric.and_then(|metric| {
+                c.ascending
+                    .iter()
+                    .chain(&c.variants)
+                    .find(|v| !metric.applies_to(v))
+            }) {
                 return bad(
                     format!("claim[{i}]"),
                     format!(
@@ -458,7 +591,7 @@ impl Manifest {
                         "ascending names its own variants".into(),
                     );
                 }
-                for (j, v) in c.ascending.iter().enumerate() {
+                for (j, v) in c.ascending.iter().enumerate().filter(|_| !on_margins) {
                     known_variant(format!("claim[{i}].ascending[{j}]"), v)?;
                 }
             } else {
@@ -468,7 +601,7 @@ impl Manifest {
                         "below, above and close judge the variants named here".into(),
                     );
                 }
-                for (j, v) in c.variants.iter().enumerate() {
+                for (j, v) in c.variants.iter().enumerate().filter(|_| !on_margins) {
                     known_variant(format!("claim[{i}].variants[{j}]"), v)?;
                 }
                 if let Some(x) = c.below.or(c.above).filter(|x| !x.is_finite()) {

@@ -8,6 +8,7 @@
 //! folder gets `report.md`, `report.json`, `metrics.csv`, the figures as PNG and the data each
 //! figure plots as CSV.
 pub mod manifest;
+pub mod margins;
 pub mod metrics;
 pub mod report;
 
@@ -43,6 +44,16 @@ pub enum StudyError {
         study: String,
         /// The variant.
         variant: String,
+        /// Why.
+        why: String,
+    },
+    /// A margin's scenario cannot be built.
+    #[error("study {study}, margin {margin:?}: {why}")]
+    Margin {
+        /// The study.
+        study: String,
+        /// The margin.
+        margin: String,
         /// Why.
         why: String,
     },
@@ -139,9 +150,10 @@ fn clear_out(out: &Path) -> Result<(), StudyError> {
         path: out.to_path_buf(),
         why,
     };
-    const OURS: [&str; 7] = [
+    const OURS: [&str; 8] = [
         "scenarios",
         "logs",
+        "margins",
         "figures",
         "report.md",
         "report.json",
@@ -170,7 +182,7 @@ fn clear_out(out: &Path) -> Result<(), StudyError> {
             removed.map_err(|e| err(format!("cannot remove the earlier {n}: {e}")))?;
         }
     }
-    for sub in ["scenarios", "logs", "figures"] {
+    for sub in ["scenarios", "logs", "figures", "margins"] {
         std::fs::create_dir_all(out.join(sub))
             .map_err(|e| err(format!("cannot create {sub}/: {e}")))?;
     }
@@ -193,42 +205,8 @@ pub fn prepare(m: &Manifest, opts: &StudyOptions) -> Result<Vec<Prepared>, Study
             variant: v.name.clone(),
             why,
         };
-        let base = m.dir.join(&v.scenario);
-        let original = std::fs::read_to_string(&base)
-            .map_err(|e| bad(format!("{}: cannot read: {e}", base.display())))?;
-        let mut overrides = v.overrides();
-        let load = |text: &str| {
-            crate::scenario::load_text(&base, text)
-                .map_err(|e| bad(format!("with its changes ({}): {e:#}", describe_changes(v))))
-        };
-        let mut text = apply_overrides(&original, &overrides).map_err(bad)?;
-        let mut loaded = load(&text)?;
-        // Shortened after the variant's own changes, which may set the duration themselves.
-        let mut duration_s = loaded.value.run.duration_s;
-        if let Some(d) = opts.duration_s.filter(|d| *d < duration_s) {
-            overrides.push(crate::overrides::Override {
-                key: "run.duration_s".into(),
-                value: Some(toml::Value::Float(d)),
-            });
-            text = apply_overrides(&original, &overrides).map_err(bad)?;
-            loaded = load(&text)?;
-            duration_s = d;
-        }
-        crate::wiring::all_cores(&loaded.value)
-            .map_err(|e| bad(format!("the blocks cannot be built: {e:#}")))?;
-        let scenario = opts.out.join("scenarios").join(format!("{}.toml", v.name));
-        let header = format!(
-            "# Study {} variant {:?}, written by aeroloop study: {}\n# with {}\n# {}\n\n",
-            m.id,
-            v.name,
-            base.display(),
-            describe_changes(v),
-            v.reproduces.replace('\n', " ")
-        );
-        std::fs::write(&scenario, header + &text).map_err(|e| StudyError::Output {
-            path: scenario.clone(),
-            why: format!("cannot write: {e}"),
-        })?;
+        let (scenario, duration_s) =
+            write_scenario(m, "variant", v, &format!("{}.toml", v.name), opts).map_err(bad)?;
         out.push(Prepared {
             variant: v.clone(),
             log: opts.out.join("logs").join(format!("{}.alog", v.name)),
@@ -237,6 +215,53 @@ pub fn prepare(m: &Manifest, opts: &StudyOptions) -> Result<Vec<Prepared>, Study
         });
     }
     Ok(out)
+}
+
+/// `v`'s scenario with its changes (and the study's --duration) applied, loaded and its cores
+/// built as `aeroloop check` would, written to `<out>/scenarios/<file>` with a header saying what
+/// it is: the copy and its simulated duration.
+pub(crate) fn write_scenario(
+    m: &Manifest,
+    what: &str,
+    v: &Variant,
+    file: &str,
+    opts: &StudyOptions,
+) -> Result<(PathBuf, f64), String> {
+    let base = m.dir.join(&v.scenario);
+    let original = std::fs::read_to_string(&base)
+        .map_err(|e| format!("{}: cannot read: {e}", base.display()))?;
+    let mut overrides = v.overrides();
+    let load = |text: &str| {
+        crate::scenario::load_text(&base, text)
+            .map_err(|e| format!("with its changes ({}): {e:#}", describe_changes(v)))
+    };
+    let mut text = apply_overrides(&original, &overrides)?;
+    let mut loaded = load(&text)?;
+    // Shortened after the variant's own changes, which may set the duration themselves.
+    let mut duration_s = loaded.value.run.duration_s;
+    if let Some(d) = opts.duration_s.filter(|d| *d < duration_s) {
+        overrides.push(crate::overrides::Override {
+            key: "run.duration_s".into(),
+            value: Some(toml::Value::Float(d)),
+        });
+        text = apply_overrides(&original, &overrides)?;
+        loaded = load(&text)?;
+        duration_s = d;
+    }
+    crate::wiring::all_cores(&loaded.value)
+        .map_err(|e| format!("the blocks cannot be built: {e:#}"))?;
+    let scenario = opts.out.join("scenarios").join(file);
+    let header = format!(
+        "# Study {} {what} {:?}, written by aeroloop study: {}\n# with {}\n# {}\n\n",
+        m.id,
+        v.name,
+        base.display(),
+        describe_changes(v),
+        v.reproduces.replace('\n', " ")
+    );
+    std::fs::write(&scenario, header + &text)
+        .map_err(|e| format!("{}: cannot write: {e}", scenario.display()))?;
+    Ok((scenario, duration_s))
 }
 
 /// `set a = 1, unset b`, or `no changes`.

@@ -1,6 +1,7 @@
 //! A flown study's report: the metrics of every variant, the claims judged, the figures drawn
 //! (with the data each plots beside it as CSV), `report.md`, `report.json` and `metrics.csv`.
-use super::manifest::Manifest;
+use super::manifest::{Manifest, MARGIN_METRICS};
+use super::margins::{MarginResult, Measured};
 use super::metrics::{compute, judge, sig, Judged, MetricValue, Verdict};
 use super::{describe_changes, Flown, StudyError, StudyOptions};
 use crate::plot::{self, Panel};
@@ -33,6 +34,31 @@ pub struct Report {
     pub claims: Vec<ClaimReport>,
     /// The figures drawn (file names under `figures/`).
     pub figures: Vec<FigureReport>,
+    /// The time-delay margins searched.
+    pub margins: Vec<MarginReport>,
+}
+
+/// One margin's row.
+#[derive(Debug, Clone, Serialize)]
+pub struct MarginReport {
+    /// Its name.
+    pub name: String,
+    /// What it reproduces.
+    pub reproduces: String,
+    /// Its changes to its scenario.
+    pub changes: String,
+    /// Its base scenario.
+    pub scenario: String,
+    /// The search's options.
+    pub args: String,
+    /// The paper's numbers, in words.
+    pub paper: Option<String>,
+    /// Its wall time, s.
+    pub wall_s: f64,
+    /// `None` when the search ended well, else why not.
+    pub failed: Option<String>,
+    /// What it found.
+    pub result: Option<MarginResult>,
 }
 
 /// One variant's line.
@@ -142,6 +168,7 @@ fn read_all(log: &Path, signals: &[String]) -> BTreeMap<String, Result<Series, S
 pub fn write(
     m: &Manifest,
     flown: &[Flown],
+    measured: &[Measured],
     opts: &StudyOptions,
     started: std::time::Instant,
 ) -> Result<Report, StudyError> {
@@ -182,11 +209,31 @@ pub fn write(
             by_variant.insert(name.clone(), got.and_then(|s| compute(metric, s)));
         }
     }
+    // The margins' metrics, by margin.
+    for name in MARGIN_METRICS {
+        let by_margin = values.entry(name.to_string()).or_default();
+        for x in measured {
+            let value = match &x.outcome {
+                Ok(r) => r
+                    .metric(name)
+                    .ok_or_else(|| format!("the search broke no loops that way ({name})")),
+                Err(e) => Err(format!("the search failed: {e}")),
+            };
+            by_margin.insert(x.prepared.margin.name.clone(), value);
+        }
+    }
     let claims: Vec<ClaimReport> = m
         .claims
         .iter()
         .map(|c| {
-            let unit = m.metric(&c.metric).map_or("", |x| x.unit.as_str());
+            let unit = m.metric(&c.metric).map_or(
+                if MARGIN_METRICS.contains(&c.metric.as_str()) {
+                    "s"
+                } else {
+                    ""
+                },
+                |x| x.unit.as_str(),
+            );
             let empty = BTreeMap::new();
             let Judged { verdict, evidence } =
                 judge(c, values.get(&c.metric).unwrap_or(&empty), unit);
@@ -250,6 +297,23 @@ pub fn write(
         variants,
         claims,
         figures,
+        margins: measured
+            .iter()
+            .map(|x| {
+                let margin = &x.prepared.margin;
+                MarginReport {
+                    name: margin.name.clone(),
+                    reproduces: margin.reproduces.clone(),
+                    changes: describe_changes(&margin.as_variant()),
+                    scenario: margin.scenario.display().to_string(),
+                    args: margin.args.join(" "),
+                    paper: margin.paper.clone(),
+                    wall_s: x.wall_s,
+                    failed: x.outcome.clone().err(),
+                    result: x.outcome.clone().ok(),
+                }
+            })
+            .collect(),
     };
     let write = |name: &str, text: String| {
         let path = out.join(name);
@@ -494,6 +558,9 @@ fn markdown(m: &Manifest, r: &Report) -> String {
             let _ = writeln!(s, "- {} has no `{k}`: {e}", v.name);
         }
     }
+    if !r.margins.is_empty() {
+        margins_markdown(&mut s, r);
+    }
     let _ = writeln!(s, "\n## Figures\n");
     for (f, fr) in m.figures.iter().zip(&r.figures) {
         let _ = writeln!(s, "### {} ({})\n", f.title, f.paper);
@@ -545,4 +612,106 @@ fn markdown(m: &Manifest, r: &Report) -> String {
         }
     }
     s
+}
+
+/// The margins' table: a column per set of loops broken (in the order searched), the worst with
+/// one, two and all broken, the paper's numbers; then each margin's search and changes.
+fn margins_markdown(s: &mut String, r: &Report) {
+    let found: Vec<(&MarginReport, &MarginResult)> = r
+        .margins
+        .iter()
+        .filter_map(|x| x.result.as_ref().map(|res| (x, res)))
+        .collect();
+    let mut columns: Vec<String> = Vec::new();
+    let label = |loops: &[String]| loops.join(" + ");
+    for (_, res) in &found {
+        for row in res.rows.iter().filter(|x| x.kind == "delay") {
+            let l = label(&row.loops);
+            if !columns.contains(&l) {
+                columns.push(l);
+            }
+        }
+    }
+    // Loops that are channels of one link are shown by their channel.
+    let prefix = columns
+        .iter()
+        .flat_map(|c| c.split(" + "))
+        .map(|l| l.split_once('[').map_or(l, |(p, _)| p))
+        .fold(None, |acc: Option<Option<&str>>, p| match acc {
+            None => Some(Some(p)),
+            Some(Some(q)) if q == p => Some(Some(q)),
+            _ => Some(None),
+        })
+        .flatten();
+    let short = |c: &str| match prefix {
+        Some(p) => c.replace(p, ""),
+        None => c.to_string(),
+    };
+    let _ = writeln!(s, "\n## Delay margins\n");
+    let _ = writeln!(
+        s,
+        "The largest delay added on the loops broken that keeps the loop stable, s (`aeroloop margin`: bisected on the base tick, each margin confirmed by a process group; `> x`: stable up to the largest delay tried).{}\n",
+        prefix.map_or(String::new(), |p| format!(" The loops are the channels of `{p}`."))
+    );
+    let _ = write!(s, "| margin |");
+    for c in &columns {
+        let _ = write!(s, " {} |", cell(&short(c)));
+    }
+    let _ = writeln!(s, " worst: one / two / all | the paper |");
+    let _ = writeln!(s, "|---|{}---|---|", "---|".repeat(columns.len()));
+    // Margins are multiples of the base tick: three decimals (ms) say them exactly at 1 kHz.
+    let number = |x: f64, bound: bool| {
+        if bound {
+            format!("> {x:.3}")
+        } else {
+            format!("{x:.3}")
+        }
+    };
+    for (x, res) in &found {
+        let _ = write!(s, "| {} |", x.name);
+        for c in &columns {
+            let row = res
+                .rows
+                .iter()
+                .find(|row| row.kind == "delay" && label(&row.loops) == *c);
+            let text = row.map_or("—".to_string(), |row| {
+                number(row.margin_s, row.first_unstable_s.is_none())
+            });
+            let _ = write!(s, " {text} |");
+        }
+        let worst: Vec<String> = ["single", "pairs", "all"]
+            .iter()
+            .map(|b| {
+                res.worst(b)
+                    .map_or("—".to_string(), |(v, bound)| number(v, bound))
+            })
+            .collect();
+        let _ = writeln!(
+            s,
+            " {} | {} |",
+            worst.join(" / "),
+            cell(x.paper.as_deref().unwrap_or("—"))
+        );
+    }
+    let _ = writeln!(s);
+    for x in &r.margins {
+        match &x.failed {
+            None => {
+                let _ = writeln!(
+                    s,
+                    "- `{}`: {} — `{}` with {}; `aeroloop margin {}` ({:.1} s, {} trials; its table, JSON, CSV and confirmations in `margins/`).",
+                    x.name,
+                    x.reproduces,
+                    x.scenario,
+                    x.changes,
+                    x.args,
+                    x.wall_s,
+                    x.result.as_ref().map_or(0, |r| r.trials)
+                );
+            }
+            Some(e) => {
+                let _ = writeln!(s, "- `{}`: the search FAILED: {}", x.name, cell(e));
+            }
+        }
+    }
 }
