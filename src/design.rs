@@ -9,9 +9,7 @@
 //! with the linearisation at it.
 use crate::scenario::{ControllerConfig, PlantConfig, Scenario};
 use aeroloop_components::adaptive::l1::{CHECK_TOLERANCE, OMEGA_GRID};
-use aeroloop_components::adaptive::{
-    AdaptiveLaw, ErrorDynamics, ErrorPropagation, EULER_CHECK_REGRESSOR_NORM,
-};
+use aeroloop_components::adaptive::{AdaptiveLaw, ErrorPropagation, EULER_CHECK_REGRESSOR_NORM};
 use aeroloop_components::f16::{linearise, LinearisationConfig, CONTROL_NAMES, STATE_NAMES};
 use aeroloop_components::{
     AntiWindupNode, ControllerNode, F16PlantNode, InnerLoopNode, L1Node, MiacNode, StateLoopNode,
@@ -182,10 +180,10 @@ pub fn design(s: &Scenario) -> anyhow::Result<DesignReport> {
             // error dynamics, with the core's own gains): below 1 is stable.
             if let Some(aug) = &c.inner_loop.augmentation {
                 let phi = aug.law.regressor_norm.unwrap_or(EULER_CHECK_REGRESSOR_NORM);
-                let dynamics = ErrorDynamics::pi_rate_loop(b.k_p(), b.k_i());
+                let dynamics = core.error_dynamics();
                 if let Some(rho) =
                     aug.law
-                        .euler_spectral_radius(&dynamics, period, phi, ErrorPropagation::Euler)
+                        .euler_spectral_radius(dynamics, period, phi, ErrorPropagation::Euler)
                 {
                     items.euler(rho, phi);
                 }

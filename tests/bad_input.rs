@@ -836,3 +836,37 @@ fn a_process_fault_in_process_is_refused_by_key_not_ignored() {
         assert!(!log.exists(), "{kind}: nothing flown");
     }
 }
+
+#[test]
+fn an_f16_damage_that_changes_nothing_or_too_much_and_a_slow_surface_that_is_not_there() {
+    let text = std::fs::read_to_string(root().join("deploy/f16-ocm-damage.toml")).expect("deploy");
+    let line = line_of(&text, "changes = [");
+    refused(
+        "damage-nothing",
+        &edit(&text, "changes = [", "changes = [{ t = 10.0 }]"),
+        line,
+        "plant.changes[0]: changes nothing: give xcg, damage or both",
+    );
+    refused(
+        "damage-too-much",
+        &edit(
+            &text,
+            "changes = [",
+            "changes = [{ t = 10.0, damage = { rolling_moment = -0.5, mass_factor = 0.3 } }]",
+        ),
+        line,
+        "plant.changes[0].damage.rolling_moment",
+    );
+    // A slow surface the inner loop does not have (its b1 has three columns).
+    let slow = text.replace(
+        "[controller.inner_loop.reference]",
+        "[controller.inner_loop.slow_surface]\nsurface = 3\nepsilon = 0.01\nlambda_per_s = 50.0\n\n[controller.inner_loop.reference]",
+    );
+    assert_ne!(slow, text);
+    refused(
+        "slow-surface-missing",
+        &slow,
+        line_of(&slow, "surface = 3"),
+        "controller.inner_loop.slow_surface.surface: 3 is not a surface (0..3)",
+    );
+}

@@ -5,8 +5,8 @@ use aeroloop_components::adaptive::{
     AdaptiveLawConfig, AugmentationConfig, BasisConfig, BasisTerm, DivergenceConfig, GainConfig,
     InnerLoopConfig, InnerLoopController, InnerLoopInputs, LawConfig, LinearReferenceConfig,
     LinearReferenceModel, LqrIntegral, LqrIntegralConfig, PiDynamicInversionConfig,
-    SecondOrderAxisConfig, SecondOrderReferenceConfig, SecondOrderReferenceModel, StateFeedback,
-    StateFeedbackConfig, WeightBoundConfig,
+    SecondOrderAxisConfig, SecondOrderReferenceConfig, SecondOrderReferenceModel,
+    SlowSurfaceConfig, StateFeedback, StateFeedbackConfig, WeightBoundConfig,
 };
 use aeroloop_components::math::zoh;
 use nalgebra::{DMatrix, DVector};
@@ -136,6 +136,7 @@ fn inner_loop_config(augmentation: Option<AugmentationConfig>) -> InnerLoopConfi
             .collect(),
     };
     InnerLoopConfig {
+        slow_surface: None,
         period_s: 0.01,
         baseline: PiDynamicInversionConfig {
             k_p: reference.k_p(),
@@ -370,4 +371,88 @@ fn divergence_in_flight_leaves_the_baseline_alone_flying() {
         plant.advance(&u, &z);
     }
     assert_eq!(events, 1);
+}
+
+#[test]
+fn a_slow_surface_flies_dynamic_inversion_until_engaged_then_the_quasi_steady_command() {
+    // Three surfaces (B₁ square): the plant's first, third and fifth columns. Without an
+    // augmentation u_ad = 0, so until the slow surface engages the loop is the plain one bit for
+    // bit; at the first engaged step the other surfaces keep their dynamic-inversion commands and
+    // surface 1's is study 001's Eq. (100), computed here from B₁⁻¹, A₁₁, A₁₂ and the plain loop's
+    // ẋ_d = v + A₁₁x + A₁₂z.
+    let (a11, a12, b1_wide) = plant_matrices();
+    let b1 = DMatrix::from_columns(&[b1_wide.column(0), b1_wide.column(2), b1_wide.column(4)]);
+    let mut plain_config = inner_loop_config(None);
+    plain_config.baseline.b1 = rows(&b1);
+    let slow = SlowSurfaceConfig {
+        surface: 1,
+        epsilon: 0.05,
+        lambda_per_s: 40.0,
+        engage_at_s: 0.5,
+    };
+    let mut slow_config = plain_config.clone();
+    slow_config.slow_surface = Some(slow.clone());
+    let mut plain = InnerLoopController::new(&plain_config).expect("plain");
+    let mut sp = InnerLoopController::new(&slow_config).expect("slow surface");
+    let w = b1.clone().try_inverse().expect("invertible");
+    let period = 0.01;
+    let mut z_prev = [0.0, 0.0];
+    for k in 0..60 {
+        let t = k as f64 * period;
+        let x = [0.1 * (t * 3.0).sin(), -0.05 * t, 0.02];
+        let z = [0.01 * (t * 2.0).cos(), -0.003 * t];
+        let inputs = InnerLoopInputs {
+            delta: &[0.2, 0.1, 0.0],
+            x: &x,
+            z: &z,
+            dynamic_pressure: 1.0,
+            alpha: 0.0,
+            beta: 0.0,
+        };
+        plain.step(t, &inputs).expect("plain step");
+        sp.step(t, &inputs).expect("slow step");
+        let (u_plain, u_sp) = (plain.command().to_vec(), sp.command().to_vec());
+        if t < slow.engage_at_s - 1e-9 {
+            assert_eq!(
+                u_plain, u_sp,
+                "t = {t}: dynamic inversion before the engagement"
+            );
+        } else {
+            // Only the first engaged step shares the plain loop's history.
+            let xv = DVector::from_column_slice(&x);
+            let zv = DVector::from_column_slice(&z);
+            let v = DVector::from_column_slice(plain.baseline().pseudo_control());
+            let xdot_d = &v + &a11 * &xv + &a12 * &zv;
+            let zdot = (&zv - DVector::from_column_slice(&z_prev)) / period;
+            let wj = w.row(1);
+            let el = slow.eps_lambda();
+            let expected = (wj * (&a11 * &xdot_d + &a12 * &zdot))[(0, 0)] / el
+                - (wj * (&a11 * &xv + &a12 * &zv))[(0, 0)];
+            assert!(
+                (u_sp[1] - expected).abs() < 1e-9 * (1.0 + expected.abs()),
+                "t = {t}: {} against Eq. (100)'s {expected}",
+                u_sp[1]
+            );
+            assert!((u_sp[1] - u_plain[1]).abs() > 1e-6, "it is another command");
+            assert_eq!((u_sp[0], u_sp[2]), (u_plain[0], u_plain[2]));
+            break;
+        }
+        z_prev = z;
+    }
+    // The law is designed on B = [0; G]: G's slow row is no longer the identity's.
+    let g = sp.slow_surface().expect("configured").weight_error_input();
+    assert!(
+        (g - DMatrix::<f64>::identity(3, 3)).abs().max() > 1e-3,
+        "{g}"
+    );
+    // More surfaces than axes: refused by key.
+    let mut wide = inner_loop_config(None);
+    wide.slow_surface = Some(slow);
+    let e = InnerLoopController::new(&wide)
+        .expect_err("refused")
+        .to_string();
+    assert!(
+        e.contains("slow_surface.surface") && e.contains("as many surfaces as axes"),
+        "{e}"
+    );
 }

@@ -52,6 +52,7 @@ fn law(gamma: GainConfig, q: Vec<Vec<f64>>) -> AdaptiveLawConfig {
 /// 2 axes, 3 surfaces, no `z`; OCM on `[state, bias]` (3 functions).
 fn inner_loop() -> InnerLoopConfig {
     InnerLoopConfig {
+        slow_surface: None,
         period_s: 0.01,
         reference: SecondOrderReferenceConfig {
             axes: vec![

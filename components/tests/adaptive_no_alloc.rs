@@ -5,7 +5,7 @@
 use aeroloop_components::adaptive::{
     AdaptiveLawConfig, AugmentationConfig, BasisConfig, BasisTerm, DivergenceConfig, GainConfig,
     InnerLoopConfig, InnerLoopController, InnerLoopInputs, LawConfig, PiDynamicInversionConfig,
-    SecondOrderAxisConfig, SecondOrderReferenceConfig, WeightBoundConfig,
+    SecondOrderAxisConfig, SecondOrderReferenceConfig, SlowSurfaceConfig, WeightBoundConfig,
 };
 use std::hint::black_box;
 
@@ -34,6 +34,7 @@ fn config(gamma: GainConfig) -> InnerLoopConfig {
         row[i] = 2.0;
     }
     InnerLoopConfig {
+        slow_surface: None,
         period_s: 0.01,
         baseline: PiDynamicInversionConfig {
             k_p: reference.k_p(),
@@ -163,4 +164,22 @@ fn an_inner_loop_step_with_31_basis_functions_does_not_allocate() {
         let weights = ctl.law().expect("augmented").weights().norm();
         assert!(weights > 0.0 && weights.is_finite());
     }
+}
+
+#[test]
+fn an_inner_loop_step_with_a_slow_surface_does_not_allocate() {
+    let mut c = config(GainConfig::Scalar(50.0));
+    c.slow_surface = Some(SlowSurfaceConfig {
+        surface: 1,
+        epsilon: 0.01,
+        lambda_per_s: 50.0,
+        engage_at_s: 0.05,
+    });
+    let mut ctl = InnerLoopController::new(&c).expect("valid");
+    let _ = run(&mut ctl, 0, 10); // warm up, past the engagement
+    let n = allocations_in(|| {
+        let _ = black_box(run(&mut ctl, 10, 1000));
+    });
+    assert_eq!(n, 0, "{n} allocations in 1000 steps");
+    assert!(ctl.slow_surface().is_some_and(|s| s.engaged(0.1)));
 }

@@ -21,6 +21,7 @@ fn config(law: LawConfig, gamma: f64) -> InnerLoopConfig {
         }],
     };
     InnerLoopConfig {
+        slow_surface: None,
         period_s: 0.01,
         baseline: PiDynamicInversionConfig {
             k_p: reference.k_p(),

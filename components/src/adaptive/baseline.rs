@@ -212,6 +212,26 @@ impl PiDynamicInversion {
         self.k_p.as_slice()
     }
 
+    /// `A₁₁`.
+    #[must_use]
+    pub fn a11(&self) -> &DMatrix<f64> {
+        &self.a11
+    }
+
+    /// `A₁₂` (`k × 0` without other states).
+    #[must_use]
+    pub fn a12(&self) -> &DMatrix<f64> {
+        &self.a12
+    }
+
+    /// The desired rate derivative `ẋ_d = ẋ_m + K_p (x_m − x) + K_i ∫(x_m − x)` at `t_k` (before
+    /// the step advances the integral), per axis into `out`; the caller checked the lengths.
+    pub fn desired_rate_derivative(&self, x: &[f64], x_m: &[f64], xdot_m: &[f64], out: &mut [f64]) {
+        for i in 0..self.axes() {
+            out[i] = xdot_m[i] + self.k_p[i] * (x_m[i] - x[i]) + self.k_i[i] * self.integral[i];
+        }
+    }
+
     /// The integral gains `K_i`.
     #[must_use]
     pub fn k_i(&self) -> &[f64] {

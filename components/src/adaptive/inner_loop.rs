@@ -15,6 +15,7 @@ use super::law::{
     AdaptiveLaw, AdaptiveLawConfig, AdaptiveLawError, ErrorDynamics, ErrorPropagation,
 };
 use super::reference::{SecondOrderReferenceConfig, SecondOrderReferenceModel};
+use super::slow_surface::{SlowSurface, SlowSurfaceConfig};
 use crate::config::{into_result, Checks, ConfigError, InvalidConfig};
 use crate::math::{check_len, LengthMismatch};
 use serde::{Deserialize, Serialize};
@@ -42,6 +43,11 @@ pub struct InnerLoopConfig {
     /// The adaptive augmentation; absent: the baseline alone.
     #[serde(default)]
     pub augmentation: Option<AugmentationConfig>,
+    /// Study 001's singular-perturbation command for a slow surface (its row of the command, and
+    /// the law designed on where the weight error then enters); absent: dynamic inversion of
+    /// every surface.
+    #[serde(default)]
+    pub slow_surface: Option<SlowSurfaceConfig>,
 }
 
 impl InnerLoopConfig {
@@ -56,6 +62,37 @@ impl InnerLoopConfig {
             commands: self.baseline.surfaces(),
             references: k,
         }
+    }
+
+    /// The error dynamics the law is designed on: [`ErrorDynamics::pi_rate_loop`] of the gains,
+    /// with `B = [0; G]` when a surface is slow ([`SlowSurfaceConfig`]); and the slow surface's
+    /// command. `Err((key, why))` when the slow surface's command is not defined.
+    fn law_dynamics(
+        &self,
+        baseline: &PiDynamicInversion,
+    ) -> Result<(ErrorDynamics, Option<SlowSurface>), (String, String)> {
+        let pi = ErrorDynamics::pi_rate_loop(baseline.k_p(), baseline.k_i());
+        let Some(slow) = &self.slow_surface else {
+            return Ok((pi, None));
+        };
+        let within = |(key, why): (String, String)| (format!("slow_surface.{key}"), why);
+        let parts = slow
+            .parts(
+                baseline.a11(),
+                baseline.a12(),
+                baseline.allocation().matrix(),
+            )
+            .map_err(within)?;
+        let k = baseline.axes();
+        let mut b = nalgebra::DMatrix::zeros(2 * k, k);
+        b.view_mut((k, 0), (k, k)).copy_from(&parts.g);
+        let surface = SlowSurface::new(
+            parts,
+            slow.engage_at_s,
+            baseline.other_states(),
+            self.period_s,
+        );
+        Ok((ErrorDynamics::new(pi.a_m, b), Some(surface)))
     }
 
     /// Every problem of this config (empty when valid), keys dotted from this table
@@ -80,6 +117,24 @@ impl InnerLoopConfig {
                 ),
             );
         }
+        if let Some(slow) = &self.slow_surface {
+            c.nested("slow_surface", slow.validate());
+        }
+        // The baseline as built (validated above), for the slow surface's parts.
+        let built = (baseline_ok && self.period_s > 0.0)
+            .then(|| PiDynamicInversion::new(&self.baseline, self.period_s).ok())
+            .flatten();
+        let mut dynamics = None;
+        if let (Some(b), Some(slow)) = (&built, &self.slow_surface) {
+            if slow.validate().is_empty() {
+                match self.law_dynamics(b) {
+                    Ok((d, _)) => dynamics = Some(d),
+                    Err((key, why)) => c.fail(&key, &why),
+                }
+            }
+        } else if let Some(b) = &built {
+            dynamics = self.law_dynamics(b).ok().map(|(d, _)| d);
+        }
         if let Some(aug) = &self.augmentation {
             if baseline_ok {
                 let dims = self.dimensions();
@@ -87,13 +142,11 @@ impl InnerLoopConfig {
                 let n = aug.basis.len_for(dims);
                 if basis_errors.is_empty() {
                     let law_errors = aug.law.validate_for(n, 2 * k, k);
-                    if law_errors.is_empty() && self.period_s > 0.0 {
-                        let dynamics =
-                            ErrorDynamics::pi_rate_loop(&self.baseline.k_p, &self.baseline.k_i);
+                    if let Some(dynamics) = dynamics.as_ref().filter(|_| law_errors.is_empty()) {
                         c.nested(
                             "augmentation.law",
                             aug.law.validate_discretisation(
-                                &dynamics,
+                                dynamics,
                                 self.period_s,
                                 ErrorPropagation::Euler,
                             ),
@@ -163,6 +216,9 @@ pub struct InnerLoopController {
     reference: SecondOrderReferenceModel,
     baseline: PiDynamicInversion,
     augmentation: Option<Augmentation>,
+    slow_surface: Option<SlowSurface>,
+    dynamics: ErrorDynamics,
+    xdot_d: Vec<f64>,
     x_m: Vec<f64>,
     xdot_m: Vec<f64>,
     e: Vec<f64>,
@@ -190,12 +246,17 @@ impl InnerLoopController {
             SecondOrderReferenceModel::new(&config.reference, t).map_err(within("reference"))?;
         let baseline = PiDynamicInversion::new(&config.baseline, t).map_err(within("baseline"))?;
         let k = baseline.axes();
+        let (dynamics, slow_surface) =
+            config
+                .law_dynamics(&baseline)
+                .map_err(|(key, why)| InvalidConfig {
+                    errors: vec![ConfigError::new(key, why)],
+                })?;
         let augmentation = match &config.augmentation {
             None => None,
             Some(aug) => {
                 let basis = Basis::new(&aug.basis, config.dimensions())
                     .map_err(within("augmentation.basis"))?;
-                let dynamics = ErrorDynamics::pi_rate_loop(baseline.k_p(), baseline.k_i());
                 let law =
                     AdaptiveLaw::new(&aug.law, &dynamics, basis.len(), t).map_err(|e| match e {
                         AdaptiveLawError::Config(c) => within("augmentation.law")(c),
@@ -215,6 +276,9 @@ impl InnerLoopController {
             reference,
             baseline,
             augmentation,
+            slow_surface,
+            dynamics,
+            xdot_d: vec![0.0; k],
             x_m: vec![0.0; k],
             xdot_m: vec![0.0; k],
             e: vec![0.0; 2 * k],
@@ -260,6 +324,21 @@ impl InnerLoopController {
             Some(aug) => aug.law.u_ad(),
             None => &self.zero_u_ad,
         };
+        // The slow surface's command needs ẋ_d with this step's integral, before it advances.
+        let slow_command = match &mut self.slow_surface {
+            Some(slow) => {
+                self.baseline.desired_rate_derivative(
+                    inputs.x,
+                    &self.x_m,
+                    &self.xdot_m,
+                    &mut self.xdot_d,
+                );
+                // Computed every step (ż needs the previous z), flown once engaged.
+                let u = slow.command(inputs.x, inputs.z, &self.xdot_d, u_ad);
+                slow.engaged(t).then_some((slow.surface(), u))
+            }
+            None => None,
+        };
         self.baseline.step(
             inputs.x,
             inputs.z,
@@ -268,6 +347,9 @@ impl InnerLoopController {
             u_ad,
             &mut self.u_c,
         )?;
+        if let Some((j, u)) = slow_command {
+            self.u_c[j] = u;
+        }
         self.u_prev.copy_from_slice(&self.u_c);
         Ok(InnerLoopOutput {
             adaptation,
@@ -314,6 +396,18 @@ impl InnerLoopController {
         &self.baseline
     }
 
+    /// The error dynamics the law is designed on (`B = [0; I]`, or `[0; G]` with a slow surface).
+    #[must_use]
+    pub fn error_dynamics(&self) -> &ErrorDynamics {
+        &self.dynamics
+    }
+
+    /// The slow surface's command, when configured.
+    #[must_use]
+    pub fn slow_surface(&self) -> Option<&SlowSurface> {
+        self.slow_surface.as_ref()
+    }
+
     /// The adaptive law, when configured.
     #[must_use]
     pub fn law(&self) -> Option<&AdaptiveLaw> {
@@ -355,6 +449,9 @@ impl InnerLoopController {
         self.baseline.reset();
         if let Some(aug) = &mut self.augmentation {
             aug.law.reset();
+        }
+        if let Some(slow) = &mut self.slow_surface {
+            slow.reset();
         }
         self.u_prev.fill(0.0);
         self.u_c.fill(0.0);

@@ -97,6 +97,7 @@ pub mod l1;
 pub mod law;
 pub mod reference;
 pub mod scalar;
+pub mod slow_surface;
 pub mod state_loop;
 
 pub use baseline::{
@@ -117,6 +118,7 @@ pub use reference::{
     SecondOrderAxisConfig, SecondOrderReferenceConfig, SecondOrderReferenceModel,
     SecondOrderSample,
 };
+pub use slow_surface::{SlowSurface, SlowSurfaceConfig};
 pub use state_loop::{
     SlowActuatorConfig, SlowActuatorLawInput, StateBaselineConfig, StateFeedbackDesignConfig,
     StateLoopConfig, StateLoopController, StateLoopOutput,

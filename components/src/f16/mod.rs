@@ -88,6 +88,75 @@ impl F16Config {
     }
 }
 
+/// Damage the model can express (study 001's wing loss, as far as the book's six-degree-of-freedom
+/// equations reach): constant rolling- and yawing-moment coefficient increments (the lift and
+/// drag asymmetry of a lost wing section), the mass remaining and the roll inertia remaining.
+/// Not expressible: a lateral CG shift and the products of inertia other than `Jxz` (the book's
+/// equations carry `Jxz` alone), a change of the lift curve (the tables are the whole aircraft's).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct F16Damage {
+    /// `ΔC_l`, added to the rolling-moment coefficient (positive: right wing down).
+    #[serde(default)]
+    pub rolling_moment: f64,
+    /// `ΔC_n`, added to the yawing-moment coefficient (positive: nose right).
+    #[serde(default)]
+    pub yawing_moment: f64,
+    /// The mass remaining, fraction of the book's (0.5..=1).
+    #[serde(default = "one")]
+    pub mass_factor: f64,
+    /// The roll inertia `Jxx` remaining, fraction of the book's (0.5..=1).
+    #[serde(default = "one")]
+    pub roll_inertia_factor: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+impl Default for F16Damage {
+    fn default() -> Self {
+        F16Damage {
+            rolling_moment: 0.0,
+            yawing_moment: 0.0,
+            mass_factor: 1.0,
+            roll_inertia_factor: 1.0,
+        }
+    }
+}
+
+impl F16Damage {
+    /// Every problem of this damage (empty when valid).
+    #[must_use]
+    pub fn validate(&self) -> Vec<ConfigError> {
+        let mut c = Checks::default();
+        // A coefficient beyond 0.1 is more than the aileron's whole authority (|C_lδa| ≈ 0.05 at 20°).
+        for (key, v) in [
+            ("rolling_moment", self.rolling_moment),
+            ("yawing_moment", self.yawing_moment),
+        ] {
+            c.finite_and(
+                key,
+                v,
+                v.abs() <= 0.1,
+                "must lie within ±0.1 (a coefficient)",
+            );
+        }
+        for (key, v) in [
+            ("mass_factor", self.mass_factor),
+            ("roll_inertia_factor", self.roll_inertia_factor),
+        ] {
+            c.finite_and(
+                key,
+                v,
+                (0.5..=1.0).contains(&v),
+                "must lie in 0.5..=1 (the fraction remaining)",
+            );
+        }
+        c.finish()
+    }
+}
+
 /// The trim envelope: requests outside it are refused before solving.
 ///
 /// Chosen from the table ranges: the thrust tables cover 0–50,000 ft and Mach 0–1 (beyond them

@@ -9,7 +9,7 @@
 use super::atmosphere::air_data;
 use super::engine::{power_rate, throttle_gearing, thrust};
 use super::tables::F16Data;
-use super::{F16Config, F16Error};
+use super::{F16Config, F16Damage, F16Error};
 use crate::config::InvalidConfig;
 
 /// Number of states.
@@ -102,6 +102,9 @@ pub struct F16Outputs {
 pub struct F16 {
     data: F16Data,
     xcg: f64,
+    damage: F16Damage,
+    /// The roll inertia flown (the book's times the damage's factor), slug·ft².
+    jxx: f64,
     mass: f64,
     gam: f64,
     xpq: f64,
@@ -127,18 +130,42 @@ impl F16 {
     /// [`InvalidConfig`] when `config` is invalid.
     pub fn with_data(data: F16Data, config: &F16Config) -> Result<Self, InvalidConfig> {
         crate::config::into_result(config.validate())?;
+        Ok(Self::built(data, config.xcg, F16Damage::default()))
+    }
+
+    /// The same aircraft damaged (study 001's wing loss as far as the model expresses it,
+    /// [`F16Damage`]): the moment increments added to the coefficients, the mass and roll inertia
+    /// scaled and the inertia combinations of the moment equations recomputed.
+    ///
+    /// # Errors
+    /// [`InvalidConfig`] when `damage` is invalid.
+    pub fn with_damage(self, damage: &F16Damage) -> Result<Self, InvalidConfig> {
+        crate::config::into_result(damage.validate())?;
+        Ok(Self::built(self.data, self.xcg, *damage))
+    }
+
+    fn built(data: F16Data, xcg: f64, damage: F16Damage) -> Self {
         let c = &data.constants;
-        let (jxx, jyy, jzz, jxz) = (c.jxx_slugft2, c.jyy_slugft2, c.jzz_slugft2, c.jxz_slugft2);
-        Ok(F16 {
-            mass: c.weight_lbf / c.g_ft_s2,
+        let jxx = c.jxx_slugft2 * damage.roll_inertia_factor;
+        let (jyy, jzz, jxz) = (c.jyy_slugft2, c.jzz_slugft2, c.jxz_slugft2);
+        F16 {
+            mass: c.weight_lbf * damage.mass_factor / c.g_ft_s2,
             gam: jxx * jzz - jxz * jxz,
             xpq: jxz * (jxx - jyy + jzz),
             xqr: jzz * (jzz - jyy) + jxz * jxz,
             zpq: (jxx - jyy) * jxx + jxz * jxz,
             ypr: jzz - jxx,
-            xcg: config.xcg,
+            xcg,
+            damage,
+            jxx,
             data,
-        })
+        }
+    }
+
+    /// The damage flown (none: [`F16Damage::default`]).
+    #[must_use]
+    pub fn damage(&self) -> &F16Damage {
+        &self.damage
     }
 
     /// The centre-of-gravity position, fraction of the mean aerodynamic chord.
@@ -195,7 +222,7 @@ impl F16 {
         let c = &d.constants;
         let (s, b, cbar) = (c.wing_area_ft2, c.span_ft, c.chord_ft);
         let (gd, hx) = (c.g_ft_s2, c.engine_angular_momentum_slugft2_per_s);
-        let (axx, ayy, azz, axz) = (c.jxx_slugft2, c.jyy_slugft2, c.jzz_slugft2, c.jxz_slugft2);
+        let (axx, ayy, azz, axz) = (self.jxx, c.jyy_slugft2, c.jzz_slugft2, c.jxz_slugft2);
         let (thtl, el, ail, rdr) = (u[THROTTLE], u[ELEVATOR], u[AILERON], u[RUDDER]);
 
         let vt = x[VT];
@@ -217,9 +244,15 @@ impl F16 {
         let mut czt = d.cz(alpha, beta, el);
         let dail = ail / 20.0;
         let drdr = rdr / 30.0;
-        let mut clt = d.cl(alpha, beta) + d.dlda(alpha, beta) * dail + d.dldr(alpha, beta) * drdr;
+        let mut clt = d.cl(alpha, beta)
+            + d.dlda(alpha, beta) * dail
+            + d.dldr(alpha, beta) * drdr
+            + self.damage.rolling_moment;
         let mut cmt = d.cm(alpha, el);
-        let mut cnt = d.cn(alpha, beta) + d.dnda(alpha, beta) * dail + d.dndr(alpha, beta) * drdr;
+        let mut cnt = d.cn(alpha, beta)
+            + d.dnda(alpha, beta) * dail
+            + d.dndr(alpha, beta) * drdr
+            + self.damage.yawing_moment;
 
         // Damping derivatives and the moment transfer to the actual CG.
         let tvt = 0.5 / vt;

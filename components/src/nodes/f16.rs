@@ -34,8 +34,8 @@
 use super::common::{node_event, publish_measured, set_sensor_faults, PartFaults};
 use crate::config::{Checks, ConfigError, InvalidConfig};
 use crate::f16::{
-    trim, F16Config, F16Error, Trim, TrimError, TrimRequest, TrimSolverConfig, F16, N_CONTROLS,
-    N_STATES, STATE_NAMES,
+    trim, F16Config, F16Damage, F16Error, Trim, TrimError, TrimRequest, TrimSolverConfig, F16,
+    N_CONTROLS, N_STATES, STATE_NAMES,
 };
 use crate::sensors::{SensorSet, SensorSetConfig};
 use aeroloop_schemas::{
@@ -49,14 +49,20 @@ pub const MAX_CHANGES: usize = 8;
 /// The effective controls the `effect` rows produce, in order (the F-16's controls 1–3).
 pub const EFFECTIVE_CONTROLS: [&str; 3] = ["elevator_deg", "aileron_deg", "rudder_deg"];
 
-/// A change of the centre-of-gravity position at a given time.
+/// A change of the aircraft at a given time: a CG position, a damage, or both; what it does not
+/// name stays as the change before left it.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct F16Change {
     /// Onset, s (≥ 0; strictly after the previous change).
     pub t: f64,
     /// The new CG position, fraction of the mean aerodynamic chord (0..1).
-    pub xcg: f64,
+    #[serde(default)]
+    pub xcg: Option<f64>,
+    /// The damage from then on (replacing an earlier change's), e.g. study 001's wing loss
+    /// `{ rolling_moment = -0.01, mass_factor = 0.988, roll_inertia_factor = 0.88 }`.
+    #[serde(default)]
+    pub damage: Option<F16Damage>,
 }
 
 /// The plant's config (`[plant] kind = "f16"`).
@@ -182,10 +188,18 @@ impl F16PlantConfig {
                     ),
                 );
             }
-            c.nested(
-                &format!("changes[{i}]"),
-                F16Config { xcg: ch.xcg }.validate(),
-            );
+            if let Some(xcg) = ch.xcg {
+                c.nested(&format!("changes[{i}]"), F16Config { xcg }.validate());
+            }
+            if let Some(d) = &ch.damage {
+                c.nested(&format!("changes[{i}].damage"), d.validate());
+            }
+            if ch.xcg.is_none() && ch.damage.is_none() {
+                c.fail(
+                    &format!("changes[{i}]"),
+                    "changes nothing: give xcg, damage or both",
+                );
+            }
         }
         c.finish()
     }
@@ -201,14 +215,20 @@ impl F16PlantConfig {
         let mut models = Vec::with_capacity(1 + self.changes.len());
         let data = model.data().clone();
         models.push(model);
+        // Each change's model: what it names, the rest as the model before it.
+        let (mut xcg, mut damage) = (self.xcg, F16Damage::default());
         for (i, ch) in self.changes.iter().enumerate() {
-            let key = format!("changes[{i}].xcg");
-            let m = F16::with_data(data.clone(), &F16Config { xcg: ch.xcg }).map_err(|e| {
-                e.errors
-                    .into_iter()
-                    .map(|e| ConfigError::new(key.clone(), e.reason))
-                    .collect::<Vec<_>>()
-            })?;
+            xcg = ch.xcg.unwrap_or(xcg);
+            damage = ch.damage.unwrap_or(damage);
+            let key = format!("changes[{i}]");
+            let m = F16::with_data(data.clone(), &F16Config { xcg })
+                .and_then(|m| m.with_damage(&damage))
+                .map_err(|e| {
+                    e.errors
+                        .into_iter()
+                        .map(|e| e.within(&key))
+                        .collect::<Vec<_>>()
+                })?;
             models.push(m);
         }
         Ok(Built { models, trim })
