@@ -869,4 +869,16 @@ fn an_f16_damage_that_changes_nothing_or_too_much_and_a_slow_surface_that_is_not
         line_of(&slow, "surface = 3"),
         "controller.inner_loop.slow_surface.surface: 3 is not a surface (0..3)",
     );
+    // ε̂ for a command that does not divide by it.
+    let stray = edit(
+        &text,
+        "air_data = {",
+        "air_data = { alpha_index = 1, beta_index = 2 }\nepsilon_source = \"estimator\"",
+    );
+    refused(
+        "epsilon-source-stray",
+        &stray,
+        line_of(&stray, "epsilon_source = "),
+        "controller.epsilon_source: \"estimator\" feeds the slow surface's command",
+    );
 }

@@ -389,6 +389,7 @@ fn a_slow_surface_flies_dynamic_inversion_until_engaged_then_the_quasi_steady_co
         epsilon: 0.05,
         lambda_per_s: 40.0,
         engage_at_s: 0.5,
+        engage_below_epsilon: None,
     };
     let mut slow_config = plain_config.clone();
     slow_config.slow_surface = Some(slow.clone());

@@ -174,6 +174,7 @@ fn an_inner_loop_step_with_a_slow_surface_does_not_allocate() {
         epsilon: 0.01,
         lambda_per_s: 50.0,
         engage_at_s: 0.05,
+        engage_below_epsilon: None,
     });
     let mut ctl = InnerLoopController::new(&c).expect("valid");
     let _ = run(&mut ctl, 0, 10); // warm up, past the engagement

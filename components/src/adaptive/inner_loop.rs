@@ -86,12 +86,7 @@ impl InnerLoopConfig {
         let k = baseline.axes();
         let mut b = nalgebra::DMatrix::zeros(2 * k, k);
         b.view_mut((k, 0), (k, k)).copy_from(&parts.g);
-        let surface = SlowSurface::new(
-            parts,
-            slow.engage_at_s,
-            baseline.other_states(),
-            self.period_s,
-        );
+        let surface = SlowSurface::new(slow, parts, baseline.other_states(), self.period_s);
         Ok((ErrorDynamics::new(pi.a_m, b), Some(surface)))
     }
 
@@ -406,6 +401,14 @@ impl InnerLoopController {
     #[must_use]
     pub fn slow_surface(&self) -> Option<&SlowSurface> {
         self.slow_surface.as_ref()
+    }
+
+    /// Gives the slow surface's command an estimate ε̂ ([`SlowSurface::set_epsilon`]); whether
+    /// it was taken (false without a slow surface).
+    pub fn set_slow_surface_epsilon(&mut self, epsilon: f64) -> bool {
+        self.slow_surface
+            .as_mut()
+            .is_some_and(|s| s.set_epsilon(epsilon))
     }
 
     /// The adaptive law, when configured.

@@ -37,6 +37,11 @@ pub struct SlowSurfaceConfig {
     /// stands in for it. The law is designed on `B = [0; G]` from the start.
     #[serde(default)]
     pub engage_at_s: f64,
+    /// Engaged only while the ε in use is below this (0 < x ≤ 1): with ε estimated online (the
+    /// node's `epsilon_source = "estimator"`), the command turns singular-perturbation when the
+    /// estimate says the surface has become slow, as the paper's does. Absent: by time alone.
+    #[serde(default)]
+    pub engage_below_epsilon: Option<f64>,
 }
 
 impl SlowSurfaceConfig {
@@ -58,6 +63,14 @@ impl SlowSurfaceConfig {
         );
         c.positive("lambda_per_s", self.lambda_per_s);
         c.non_negative("engage_at_s", self.engage_at_s);
+        if let Some(x) = self.engage_below_epsilon {
+            c.finite_and(
+                "engage_below_epsilon",
+                x,
+                x > 0.0 && x <= 1.0,
+                "must lie in (0, 1]",
+            );
+        }
         c.finish()
     }
 
@@ -106,7 +119,6 @@ impl SlowSurfaceConfig {
         let g = m_inv * n * w;
         Ok(SlowSurfaceParts {
             j,
-            eps_lambda: self.eps_lambda(),
             w_j: DVector::from_column_slice(w_j.as_slice()),
             w_j_a11: DVector::from_column_slice(w_j_a11.as_slice()),
             w_j_a12: DVector::from_column_slice(w_j_a12.as_slice()),
@@ -119,7 +131,6 @@ impl SlowSurfaceConfig {
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct SlowSurfaceParts {
     j: usize,
-    eps_lambda: f64,
     w_j: DVector<f64>,
     w_j_a11: DVector<f64>,
     w_j_a12: DVector<f64>,
@@ -132,6 +143,10 @@ pub(crate) struct SlowSurfaceParts {
 pub struct SlowSurface {
     parts: SlowSurfaceParts,
     engage_at_s: f64,
+    engage_below_epsilon: Option<f64>,
+    /// The ε the command divides by (the design's until [`SlowSurface::set_epsilon`]).
+    epsilon: f64,
+    lambda: f64,
     period_s: f64,
     z_prev: Vec<f64>,
     started: bool,
@@ -139,14 +154,17 @@ pub struct SlowSurface {
 
 impl SlowSurface {
     pub(crate) fn new(
+        config: &SlowSurfaceConfig,
         parts: SlowSurfaceParts,
-        engage_at_s: f64,
         n_z: usize,
         period_s: f64,
     ) -> Self {
         SlowSurface {
             parts,
-            engage_at_s,
+            engage_at_s: config.engage_at_s,
+            engage_below_epsilon: config.engage_below_epsilon,
+            epsilon: config.epsilon,
+            lambda: -config.lambda_per_s,
             period_s,
             z_prev: vec![0.0; n_z],
             started: false,
@@ -162,7 +180,23 @@ impl SlowSurface {
     /// Whether the command at `t` is the singular-perturbation one (else dynamic inversion's).
     #[must_use]
     pub fn engaged(&self, t: f64) -> bool {
-        t >= self.engage_at_s
+        t >= self.engage_at_s && self.engage_below_epsilon.is_none_or(|b| self.epsilon < b)
+    }
+
+    /// The ε the command divides by.
+    #[must_use]
+    pub fn epsilon(&self) -> f64 {
+        self.epsilon
+    }
+
+    /// Takes an estimate ε̂ for the command's `(ε̂λ)⁻¹` (the law's `G` stays the design's); a
+    /// non-finite or non-positive one is ignored (whether it was taken).
+    pub fn set_epsilon(&mut self, epsilon: f64) -> bool {
+        let ok = epsilon.is_finite() && epsilon > 0.0;
+        if ok {
+            self.epsilon = epsilon;
+        }
+        ok
     }
 
     /// `G` (`k × k`): the weight error's input to the rates.
@@ -187,7 +221,7 @@ impl SlowSurface {
         };
         self.z_prev.copy_from_slice(z);
         self.started = true;
-        (dot(&p.w_j_a11, xdot_d) + zdot_term) / p.eps_lambda
+        (dot(&p.w_j_a11, xdot_d) + zdot_term) / (self.epsilon * self.lambda)
             - dot(&p.w_j_a11, x)
             - dot(&p.w_j_a12, z)
             - dot(&p.w_j, u_ad)
@@ -214,6 +248,7 @@ mod tests {
             epsilon: 0.1,
             lambda_per_s: 1.0,
             engage_at_s: 0.0,
+            engage_below_epsilon: None,
         };
         let parts = cfg
             .parts(
@@ -224,10 +259,32 @@ mod tests {
             .expect("parts");
         let el = cfg.eps_lambda();
         assert!((parts.g[(0, 0)] - el / a).abs() < 1e-15);
-        let mut s = SlowSurface::new(parts, 0.0, 0, 0.01);
+        let mut s = SlowSurface::new(&cfg, parts, 0, 0.01);
         let (x, xdot_d, u_ad) = (0.3, -0.7, 0.05);
         let u = s.command(&[x], &[], &[xdot_d], &[u_ad]);
         let expected = (a / b) * xdot_d / el - (a / b) * x - u_ad / b;
+        assert!((u - expected).abs() < 1e-12, "{u} vs {expected}");
+        // An estimate ε̂ moves the command's (ε̂λ)⁻¹ and, with engage_below_epsilon, the
+        // engagement.
+        let gated_cfg = SlowSurfaceConfig {
+            engage_below_epsilon: Some(0.5),
+            epsilon: 1.0,
+            ..cfg.clone()
+        };
+        let gated_parts = gated_cfg
+            .parts(
+                &DMatrix::from_element(1, 1, a),
+                &DMatrix::zeros(1, 0),
+                &DMatrix::from_element(1, 1, 1.0 / b),
+            )
+            .expect("parts");
+        let mut gated = SlowSurface::new(&gated_cfg, gated_parts, 0, 0.01);
+        assert!(!gated.engaged(1.0), "ε = 1 is not slow");
+        assert!(gated.set_epsilon(0.2) && gated.engaged(1.0));
+        assert!(!gated.set_epsilon(-1.0) && !gated.set_epsilon(f64::NAN));
+        assert_eq!(gated.epsilon(), 0.2);
+        let u = gated.command(&[x], &[], &[xdot_d], &[u_ad]);
+        let expected = (a / b) * xdot_d / (-0.2) - (a / b) * x - u_ad / b;
         assert!((u - expected).abs() < 1e-12, "{u} vs {expected}");
     }
 
@@ -242,6 +299,7 @@ mod tests {
             epsilon: 0.01,
             lambda_per_s: 50.0,
             engage_at_s: 0.0,
+            engage_below_epsilon: None,
         };
         let parts = cfg.parts(&a11, &DMatrix::zeros(3, 0), &w).expect("parts");
         let mut expected = DMatrix::identity(3, 3);

@@ -7,6 +7,7 @@
 use super::common::{
     estimate_states, node_event, norm, pick_states, publish_command, publish_telemetry, PilotInput,
 };
+use crate::adaptive::scalar::EpsilonSource;
 use crate::adaptive::{BasisTerm, InnerLoopConfig, InnerLoopController, InnerLoopInputs};
 use crate::config::{into_result, Checks, ConfigError, InvalidConfig};
 use aeroloop_schemas::{
@@ -38,6 +39,10 @@ pub struct InnerLoopNodeConfig {
     /// and the constant `dynamic_pressure`.
     #[serde(default)]
     pub air_data: Option<AirDataIndices>,
+    /// Where the slow surface's command takes ε from: its configured `epsilon`, or the
+    /// estimator's ε̂ (`[estimator.epsilon]`, study 001 Eqs. (96)–(97)) when it publishes one.
+    #[serde(default)]
+    pub epsilon_source: EpsilonSource,
 }
 
 /// Estimate entries of the air data the sigma-pi basis terms multiply by.
@@ -156,6 +161,13 @@ impl InnerLoopNodeConfig {
                 );
             }
         }
+        if self.epsilon_source == EpsilonSource::Estimator && self.inner_loop.slow_surface.is_none()
+        {
+            c.fail(
+                "epsilon_source",
+                "\"estimator\" feeds the slow surface's command: configure inner_loop.slow_surface",
+            );
+        }
         PilotInput::check_schedule(&mut c, "pilot", &self.pilot, axes, |axis| {
             format!("axis {axis} does not exist (the reference model has {axes})")
         });
@@ -238,6 +250,12 @@ impl StepCore for InnerLoopNode {
             alpha,
             beta,
         };
+        if self.config.epsilon_source == EpsilonSource::Estimator {
+            // ε̂ of study 001's actuator estimator; a missing or non-positive one keeps the last.
+            if let Some(&eps) = est.parameters().first() {
+                let _ = self.core.set_slow_surface_epsilon(eps);
+            }
+        }
         let Ok(out) = self.core.step(time.t, &step_inputs) else {
             return;
         };
