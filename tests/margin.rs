@@ -267,16 +267,22 @@ fn loops_broken_one_at_a_time_have_their_own_margins_and_together_the_smaller() 
 #[test]
 fn bad_margin_input_is_refused_by_name() {
     let scenario = root().join("deploy/margin/first-order.toml");
+    let dir = scratch("margin-bad");
+    let folder = dir.join("out");
     let refused = |args: &[&str], needle: &str| {
         let out = aeroloop()
             .arg("margin")
             .arg(&scenario)
             .args(args)
+            .arg("--out")
+            .arg(&folder)
             .output()
             .expect("runs");
         assert_eq!(out.status.code(), Some(2), "{args:?}: {}", text(&out));
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(needle), "{args:?}: {err}");
+        // Refused input leaves no folder behind.
+        assert!(!folder.exists(), "{args:?}: {} left", folder.display());
     };
     refused(&["--link", "sensors:actuator"], "does not consume");
     refused(&["--link", "actuator_command"], "TOPIC:CONSUMER");

@@ -218,10 +218,25 @@ fn loop_sets(links: &[Loop], breaking: &[Breaking]) -> Vec<(Breaking, Vec<Loop>)
 /// Finds the margins of the scenario at `path` as `opts` asks.
 pub fn find(path: &Path, opts: &MarginOptions) -> Result<MarginReport, MarginError> {
     let started = std::time::Instant::now();
+    let created = !opts.work_dir.exists();
     std::fs::create_dir_all(&opts.work_dir).map_err(|source| MarginError::WorkDir {
         path: opts.work_dir.clone(),
         source,
     })?;
+    let found = find_in(path, opts, started);
+    if created && matches!(found, Err(MarginError::Options(_))) {
+        // Refused input leaves nothing behind: the folder this call made holds at most the
+        // edited scenario it refused.
+        let _ = std::fs::remove_dir_all(&opts.work_dir);
+    }
+    found
+}
+
+fn find_in(
+    path: &Path,
+    opts: &MarginOptions,
+    started: std::time::Instant,
+) -> Result<MarginReport, MarginError> {
     // The scenario as searched: the file, or with the overrides applied — written beside the
     // trials and loaded (checked) like any scenario, so a bad override is refused by its key.
     let searched = if opts.overrides.is_empty() {
