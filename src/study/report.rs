@@ -446,7 +446,7 @@ fn markdown(m: &Manifest, r: &Report) -> String {
     if let Some(d) = r.shortened_to_s {
         let _ = writeln!(
             s,
-            "**Shortened**: every variant flown for at most {d} s of simulated time; claims about later times are judged on what was flown."
+            "**Shortened**: every variant and margin search flown for at most {d} s of simulated time; claims about later times are judged on what was flown."
         );
     }
     let _ = writeln!(
