@@ -15,7 +15,10 @@
 //! (101)–(105)): the adaptive law is designed on `B = [0; G]` (Eq. (109)).
 //!
 //! `ż` is the backward difference of the other states over the loop's period (zero at the first
-//! step). `ε` here is the design's: the value the command and the law assume.
+//! step). The law's `G` is built on the configured ε (the design's); the command divides by the
+//! configured ε too until an estimate ε̂ is given ([`SlowSurface::set_epsilon`], the node's
+//! `epsilon_source = "estimator"`), and may be engaged only while that ε is small
+//! (`engage_below_epsilon`).
 use crate::config::{Checks, ConfigError};
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
@@ -146,6 +149,8 @@ pub struct SlowSurface {
     engage_below_epsilon: Option<f64>,
     /// The ε the command divides by (the design's until [`SlowSurface::set_epsilon`]).
     epsilon: f64,
+    /// The design's ε, which [`SlowSurface::reset`] returns to.
+    design_epsilon: f64,
     lambda: f64,
     period_s: f64,
     z_prev: Vec<f64>,
@@ -164,6 +169,7 @@ impl SlowSurface {
             engage_at_s: config.engage_at_s,
             engage_below_epsilon: config.engage_below_epsilon,
             epsilon: config.epsilon,
+            design_epsilon: config.epsilon,
             lambda: -config.lambda_per_s,
             period_s,
             z_prev: vec![0.0; n_z],
@@ -227,10 +233,11 @@ impl SlowSurface {
             - dot(&p.w_j, u_ad)
     }
 
-    /// Back to the first step (no `ż` yet).
+    /// Back to the state after construction: no `ż` yet, the design's ε.
     pub fn reset(&mut self) {
         self.z_prev.fill(0.0);
         self.started = false;
+        self.epsilon = self.design_epsilon;
     }
 }
 
@@ -283,6 +290,9 @@ mod tests {
         assert!(gated.set_epsilon(0.2) && gated.engaged(1.0));
         assert!(!gated.set_epsilon(-1.0) && !gated.set_epsilon(f64::NAN));
         assert_eq!(gated.epsilon(), 0.2);
+        let mut was = gated.clone();
+        was.reset();
+        assert_eq!(was.epsilon(), 1.0, "reset returns to the design's ε");
         let u = gated.command(&[x], &[], &[xdot_d], &[u_ad]);
         let expected = (a / b) * xdot_d / (-0.2) - (a / b) * x - u_ad / b;
         assert!((u - expected).abs() < 1e-12, "{u} vs {expected}");
