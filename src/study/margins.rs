@@ -4,10 +4,10 @@
 //! report it writes. The worst margin with the loops broken one, two and all at a time become the
 //! metrics [`MARGIN_METRICS`](super::manifest::MARGIN_METRICS) the claims compare.
 use super::manifest::{Manifest, Margin};
-use super::{write_scenario, StudyError, StudyOptions};
+use super::{run_child, write_scenario, StudyError, StudyOptions};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::Instant;
 
 /// A margin ready to search: its scenario copy written.
@@ -139,43 +139,23 @@ fn measure_one(study: &str, index: usize, p: &PreparedMargin, opts: &StudyOption
     let json = p.folder.with_extension("json");
     let table = p.folder.with_extension("txt");
     let stderr = p.folder.with_extension("stderr.txt");
-    let outcome = (|| -> Result<MarginResult, String> {
-        let out_file = std::fs::File::create(&table)
-            .map_err(|e| format!("{}: cannot create: {e}", table.display()))?;
-        let err_file = std::fs::File::create(&stderr)
-            .map_err(|e| format!("{}: cannot create: {e}", stderr.display()))?;
-        let status = Command::new(&opts.exe)
-            .arg("margin")
-            .arg(&p.scenario)
-            .args(&p.margin.args)
-            .arg("--out")
-            .arg(&p.folder)
-            .arg("--json")
-            .arg(&json)
-            .arg("--csv")
-            .arg(p.folder.with_extension("csv"))
-            .args(["--run-id", &run_id, "--jobs", &opts.jobs.to_string()])
-            .stdin(Stdio::null())
-            .stdout(out_file)
-            .stderr(err_file)
-            .status()
-            .map_err(|e| format!("cannot start {}: {e}", opts.exe.display()))?;
-        if !status.success() {
-            let said = std::fs::read_to_string(&stderr).unwrap_or_default();
-            let last = said
-                .lines()
-                .rev()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("");
-            return Err(format!(
-                "{status}; {last} (all of it in {})",
-                stderr.display()
-            ));
-        }
+    let mut command = Command::new(&opts.exe);
+    command
+        .arg("margin")
+        .arg(&p.scenario)
+        .args(&p.margin.args)
+        .arg("--out")
+        .arg(&p.folder)
+        .arg("--json")
+        .arg(&json)
+        .arg("--csv")
+        .arg(p.folder.with_extension("csv"))
+        .args(["--run-id", &run_id, "--jobs", &opts.jobs.to_string()]);
+    let outcome = run_child(&mut command, &table, &stderr).and_then(|()| {
         let text = std::fs::read_to_string(&json)
             .map_err(|e| format!("{}: cannot read: {e}", json.display()))?;
         serde_json::from_str(&text).map_err(|e| format!("{}: {e}", json.display()))
-    })();
+    });
     Measured {
         prepared: p.clone(),
         outcome,

@@ -348,40 +348,51 @@ fn fly_one(study: &str, index: usize, p: &Prepared, opts: &StudyOptions) -> Flow
     let run_id = format!("s{study}-{}-{index}", std::process::id() % 1_000_000);
     let summary = p.log.with_extension("summary.json");
     let stderr = p.log.with_extension("stderr.txt");
-    let outcome = (|| -> Result<(), String> {
-        let out_file = std::fs::File::create(&summary)
-            .map_err(|e| format!("{}: cannot create: {e}", summary.display()))?;
-        let err_file = std::fs::File::create(&stderr)
-            .map_err(|e| format!("{}: cannot create: {e}", stderr.display()))?;
-        let status = Command::new(&opts.exe)
-            .arg("run")
-            .arg(&p.scenario)
-            .arg("--log")
-            .arg(&p.log)
-            .args(["--run-id", &run_id, "--json"])
-            .stdin(Stdio::null())
-            .stdout(out_file)
-            .stderr(err_file)
-            .status()
-            .map_err(|e| format!("cannot start {}: {e}", opts.exe.display()))?;
-        if status.success() {
-            Ok(())
-        } else {
-            let said = std::fs::read_to_string(&stderr).unwrap_or_default();
-            let last = said
-                .lines()
-                .rev()
-                .find(|l| !l.trim().is_empty())
-                .unwrap_or("");
-            Err(format!(
-                "{status}; {last} (all of it in {})",
-                stderr.display()
-            ))
-        }
-    })();
+    let mut command = Command::new(&opts.exe);
+    command
+        .arg("run")
+        .arg(&p.scenario)
+        .arg("--log")
+        .arg(&p.log)
+        .args(["--run-id", &run_id, "--json"]);
+    let outcome = run_child(&mut command, &summary, &stderr);
     Flown {
         prepared: p.clone(),
         outcome,
         wall_s: start.elapsed().as_secs_f64(),
     }
+}
+
+/// Runs a child `aeroloop` (`command`, its arguments given) with no stdin, its stdout into
+/// `stdout` and its stderr into `stderr`; a failure says the exit status and the last line the
+/// child printed, naming the file that holds the rest.
+pub(crate) fn run_child(command: &mut Command, stdout: &Path, stderr: &Path) -> Result<(), String> {
+    let out_file = std::fs::File::create(stdout)
+        .map_err(|e| format!("{}: cannot create: {e}", stdout.display()))?;
+    let err_file = std::fs::File::create(stderr)
+        .map_err(|e| format!("{}: cannot create: {e}", stderr.display()))?;
+    let status = command
+        .stdin(Stdio::null())
+        .stdout(out_file)
+        .stderr(err_file)
+        .status()
+        .map_err(|e| {
+            format!(
+                "cannot start {}: {e}",
+                command.get_program().to_string_lossy()
+            )
+        })?;
+    if status.success() {
+        return Ok(());
+    }
+    let said = std::fs::read_to_string(stderr).unwrap_or_default();
+    let last = said
+        .lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or("");
+    Err(format!(
+        "{status}; {last} (all of it in {})",
+        stderr.display()
+    ))
 }

@@ -119,17 +119,24 @@ impl InnerLoopConfig {
         let built = (baseline_ok && self.period_s > 0.0)
             .then(|| PiDynamicInversion::new(&self.baseline, self.period_s).ok())
             .flatten();
-        let mut dynamics = None;
-        if let (Some(b), Some(slow)) = (&built, &self.slow_surface) {
-            if slow.validate().is_empty() {
-                match self.law_dynamics(b) {
-                    Ok((d, _)) => dynamics = Some(d),
-                    Err((key, why)) => c.fail(&key, &why),
-                }
+        // The law's error dynamics; none while the baseline or the slow surface is invalid
+        // (their own errors are reported above).
+        let slow_ok = self
+            .slow_surface
+            .as_ref()
+            .is_none_or(|s| s.validate().is_empty());
+        let dynamics = match built
+            .as_ref()
+            .filter(|_| slow_ok)
+            .map(|b| self.law_dynamics(b))
+        {
+            Some(Ok((d, _))) => Some(d),
+            Some(Err((key, why))) => {
+                c.fail(&key, &why);
+                None
             }
-        } else if let Some(b) = &built {
-            dynamics = self.law_dynamics(b).ok().map(|(d, _)| d);
-        }
+            None => None,
+        };
         if let Some(aug) = &self.augmentation {
             if baseline_ok {
                 let dims = self.dimensions();

@@ -107,11 +107,7 @@ impl SlowSurfaceConfig {
         let w_j_a12 = (w.row(j) * a12).transpose();
         let mut m = w.clone();
         m.set_row(j, &w_j_a11.transpose());
-        let Some(m_inv) = m
-            .clone()
-            .try_inverse()
-            .filter(|x| x.iter().all(|v| v.is_finite()))
-        else {
+        let Some(m_inv) = m.try_inverse().filter(|x| x.iter().all(|v| v.is_finite())) else {
             return Err((
                 "surface".into(),
                 "its row of B₁⁻¹ A₁₁ is dependent on the other surfaces' rows of B₁⁻¹: the quasi-steady command is not defined".into(),
