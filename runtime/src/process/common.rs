@@ -102,6 +102,10 @@ pub const STANDBY_ENV: &str = "AEROLOOP_STANDBY";
 /// ([`processes_for`], [`oldest_alive`]) skip it — it is not the node yet.
 pub const STANDBY_NAME: &str = "al-standby";
 
+/// What a standby that took over names itself: until then — while it loads and builds its core,
+/// before it parks, and parked — the lookups by role skip it ([`is_standby_not_taken_over`]).
+pub const TAKEN_OVER_NAME: &str = "al-node";
+
 /// The signal that wakes a parked standby.
 pub const TAKE_OVER: libc::c_int = libc::SIGUSR1;
 
@@ -132,7 +136,7 @@ pub fn park_as_standby() -> std::io::Result<bool> {
         set_name(STANDBY_NAME);
         let mut got: libc::c_int = 0;
         let waited = libc::sigwait(&set, &mut got);
-        set_name("aeroloop");
+        set_name(TAKEN_OVER_NAME);
         libc::pthread_sigmask(libc::SIG_SETMASK, &old, std::ptr::null_mut());
         if waited != 0 {
             return Err(std::io::Error::from_raw_os_error(waited));
@@ -152,10 +156,28 @@ fn set_name(name: &str) {
     }
 }
 
-/// Whether process `pid` is a parked standby ([`STANDBY_NAME`]).
+/// Whether process `pid` is a parked standby ([`STANDBY_NAME`]): the launcher wakes only one.
 #[must_use]
 pub fn is_parked_standby(pid: u32) -> bool {
-    std::fs::read_to_string(format!("/proc/{pid}/comm")).is_ok_and(|c| c.trim_end() == STANDBY_NAME)
+    comm_is(pid, STANDBY_NAME)
+}
+
+/// Whether process `pid` is a standby ([`STANDBY_ENV`]) that has not taken over
+/// ([`TAKEN_OVER_NAME`]): parked, or still starting before it parks. Its name alone would not
+/// say the second (it is the executable's until it parks), which once let a lookup by role take
+/// a standby just spawned for the node it was to stand behind.
+#[must_use]
+pub fn is_standby_not_taken_over(pid: u32) -> bool {
+    let standby = std::fs::read(format!("/proc/{pid}/environ")).is_ok_and(|env| {
+        let marker = format!("{STANDBY_ENV}=");
+        env.split(|b| *b == 0)
+            .any(|v| v.starts_with(marker.as_bytes()))
+    });
+    standby && !comm_is(pid, TAKEN_OVER_NAME)
+}
+
+fn comm_is(pid: u32, name: &str) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/comm")).is_ok_and(|c| c.trim_end() == name)
 }
 
 /// The environment variable the launcher sets on every member: the file it writes the cause to
@@ -753,11 +775,11 @@ fn is_process_of(pid: u32, target: Target) -> bool {
     };
     let args: Vec<&[u8]> = cmd.split(|b| *b == 0).collect();
     match target {
-        // A parked standby is not the node yet.
+        // A standby is not the node until it has taken over.
         Target::Node(role) => {
             args.windows(2)
                 .any(|w| w[0] == b"node" && w[1] == role.name().as_bytes())
-                && !is_parked_standby(pid)
+                && !is_standby_not_taken_over(pid)
         }
         Target::Launcher => args.get(1).is_some_and(|a| *a == b"run"),
         // A link, a sensor or a surface is no process: its fault is the scheduler's.
