@@ -292,6 +292,27 @@ fn the_estimator_and_the_actuator_restart_too_and_the_loop_flies_on() {
     }
 }
 
+/// Samples by frame and sample time (ns), as logged.
+type Stamps = Vec<(u64, i64)>;
+
+/// The sample times of the estimator's estimates and of the controller's commands.
+fn sample_times(log: &std::path::Path) -> (Stamps, Stamps) {
+    let mut reader = LogReader::open(log).expect("log");
+    let (mut estimates, mut commands) = (Vec::new(), Vec::new());
+    for e in reader.records() {
+        match e.expect("record").record {
+            Record::Estimate(s) if s.header.source == NodeRole::Estimator as u16 => {
+                estimates.push((s.header.frame, s.header.sample_time_ns));
+            }
+            Record::ActuatorCommand(c) if c.header.source == NodeRole::Controller as u16 => {
+                commands.push((c.header.frame, c.header.sample_time_ns));
+            }
+            _ => {}
+        }
+    }
+    (estimates, commands)
+}
+
 #[test]
 fn a_lost_estimator_is_stood_in_for_by_the_raw_measurements_until_its_successor_estimates() {
     // Real time: the estimator SIGKILLed and restarted (50 ms backoff); the controller, with an
@@ -317,24 +338,43 @@ fn a_lost_estimator_is_stood_in_for_by_the_raw_measurements_until_its_successor_
     let raw = events(&log, NodeRole::Controller, event_code::RAW_MEASUREMENTS);
     let rejoined = events(&log, NodeRole::Estimator, event_code::NODE_RESTARTED);
     assert_eq!(rejoined.len(), 1, "{rejoined:?}");
-    // On the raw measurements whenever the estimate is more than 15 ms old: from at most 40
-    // frames after the kill (the 15 ms timeout, the controller's next 10 ms step, and a frame
-    // late on a loaded machine: CI saw 31) until the successor's first estimate, on the estimate
-    // again within 50 frames of that. (On a loaded machine a late estimate may start the
-    // stand-in for a frame or two before the kill or after the successor's return as well.)
+    // On the raw measurements whenever the estimate is more than 15 ms old, by frame time: the
+    // predecessor's last estimate in the log and the controller's steps (its commands) say from
+    // which step that is — the first one more than 15 ms after that estimate — whatever the
+    // machine's load made of the wall-clock times. From then on until the successor's first
+    // estimate it flies on the stand-in, and on the estimate again within 50 frames of that. (A
+    // step may take the stand-in earlier, if the last estimate had not reached the controller
+    // by then: on a loaded machine for a frame or two before the kill as well.)
+    let first = rejoined[0].0;
+    let (estimates, commands) = sample_times(&log);
+    let last_estimate = estimates
+        .iter()
+        .filter(|(k, _)| *k < first)
+        .map(|(_, ns)| *ns)
+        .max()
+        .expect("the predecessor estimated");
+    let steps: Vec<u64> = commands
+        .iter()
+        .filter(|(k, ns)| *k < first && *ns - last_estimate > 15_000_000)
+        .map(|(k, _)| *k)
+        .collect();
+    let stale_from = *steps
+        .first()
+        .expect("a step with the estimate over 15 ms old before the successor's");
     let on_at = |k: u64| {
         raw.iter()
             .rfind(|(f, _)| *f <= k)
             .is_some_and(|(_, v)| *v > 0.0)
     };
-    let first = rejoined[0].0;
     assert!(
-        (killed + 40..first).step_by(10).all(on_at),
-        "killed at {killed}, the estimator's successor at {first}, raw measurements: {raw:?}"
+        steps.iter().all(|k| on_at(*k)),
+        "killed at {killed}, the last estimate at {} ms, stale from the step of frame {stale_from}, \
+         the estimator's successor at {first}, raw measurements: {raw:?}",
+        last_estimate / 1_000_000
     );
     let lost = *raw
         .iter()
-        .rfind(|(k, v)| *k < killed + 40 && *v > 0.0)
+        .rfind(|(k, v)| *k <= stale_from && *v > 0.0)
         .expect("the raw measurements stood in");
     let back = *raw
         .iter()
