@@ -65,6 +65,9 @@ struct Reports {
     joined: [bool; NODE_ROLES.len()],
     /// The newest incarnation heard from per role ([`Heartbeat::incarnation`]).
     incarnation: [u16; NODE_ROLES.len()],
+    /// Per role, an incarnation heard from that a newer one has since replaced: it is gone,
+    /// whether or not iceoryx2's notifier-dead event said so first.
+    replaced: [Option<u16>; NODE_ROLES.len()],
     /// Per role, the overruns counted by each of its last [`OVERRUN_WINDOW`] frame reports
     /// ([`Heartbeat::overruns`], cumulative; a ring indexed by report number), and how many
     /// frame reports it has sent.
@@ -84,6 +87,7 @@ impl Reports {
             state: [health::STARTING; NODE_ROLES.len()],
             joined: [false; NODE_ROLES.len()],
             incarnation: [0; NODE_ROLES.len()],
+            replaced: [None; NODE_ROLES.len()],
             overruns: [[0; OVERRUN_WINDOW]; NODE_ROLES.len()],
             frame_reports: [0; NODE_ROLES.len()],
         }
@@ -104,6 +108,9 @@ impl Reports {
         }
         if hb.incarnation > self.incarnation[i] {
             // A restarted node rejoins: its frames count from its first report, as at the start.
+            if self.joined[i] {
+                self.replaced[i] = Some(self.incarnation[i]);
+            }
             self.incarnation[i] = hb.incarnation;
             self.done[i] = None;
             self.frame_reports[i] = 0;
@@ -310,6 +317,35 @@ impl Scheduler<'_> {
     fn look_for_deaths(&mut self, k: u64) -> Result<(), NodeError> {
         if self.doorbell.try_wait()?.peers_gone > 0 {
             self.say_who_is_gone(k)?;
+        }
+        self.say_who_was_replaced(k)
+    }
+
+    /// Says `node_gone` of an incarnation a successor has replaced if it was not said already —
+    /// iceoryx2's event came too late (after the successor's first heartbeat had been taken) or
+    /// never: a death is never left unsaid. The text says how it was learnt.
+    fn say_who_was_replaced(&mut self, k: u64) -> Result<(), NodeError> {
+        for role in members() {
+            let i = role as usize;
+            let Some(old) = self.reports.replaced[i].take() else {
+                continue;
+            };
+            if self.gone[i].is_some_and(|g| g >= old) {
+                continue;
+            }
+            self.gone[i] = Some(old);
+            eprintln!(
+                "aeroloop scheduler: the {role} is gone (incarnation {old}: its successor joined before iceoryx2 said so), at frame {k}"
+            );
+            let text = format!("{} (replaced)", role.name());
+            let e = Event::new(
+                severity::ERROR,
+                event_code::NODE_GONE,
+                f64::from(old),
+                &text,
+            );
+            let t = self.ctx.topology.time_ns(k);
+            self.send_event(e, k, t)?;
         }
         Ok(())
     }
@@ -936,15 +972,24 @@ mod tests {
         };
         let c = NodeRole::Controller as usize;
         assert!(r.take(NodeRole::Controller, &beat(0, health::RUNNING, 130)));
-        assert_eq!(r.done[c], Some(130));
-        // Its successor announces itself: no frame done yet, so liveness waits for its first.
+        assert_eq!((r.done[c], r.replaced[c]), (Some(130), None));
+        // Its successor announces itself: no frame done yet, so liveness waits for its first;
+        // the incarnation it replaced is gone, whether iceoryx2 said so yet or not.
         assert!(r.take(NodeRole::Controller, &beat(1, health::STARTING, u64::MAX)));
         assert_eq!((r.done[c], r.incarnation[c]), (None, 1));
+        assert_eq!(r.replaced[c], Some(0));
         // A heartbeat of the killed process still queued says nothing of the node now.
         assert!(r.take(NodeRole::Controller, &beat(0, health::FAILED, 140)));
         assert_eq!((r.done[c], r.state[c]), (None, health::STARTING));
         assert!(r.take(NodeRole::Controller, &beat(1, health::RUNNING, 150)));
         assert_eq!(r.done[c], Some(150));
+        // A node first heard from as a successor (its predecessor never joined) replaced no one
+        // the scheduler knew.
+        let p = NodeRole::Plant as usize;
+        let mut plant = beat(2, health::RUNNING, 150);
+        plant.header.source = NodeRole::Plant as u16;
+        assert!(r.take(NodeRole::Plant, &plant));
+        assert_eq!((r.incarnation[p], r.replaced[p]), (2, None));
         // A failed node stops the group unless the launcher restarts it.
         assert!(r.take(NodeRole::Controller, &beat(1, health::FAILED, 150)));
         let mut restarts = [false; 6];
