@@ -94,6 +94,10 @@ struct StudyArgs {
     /// Fly every variant for at most this many simulated seconds (the report says so).
     #[arg(long)]
     duration: Option<f64>,
+    /// Leave each lockstep variant's processes to the OS scheduler instead of pinning its group
+    /// to one core (a core per variant flown at once).
+    #[arg(long)]
+    no_pin: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -657,6 +661,7 @@ fn study(args: &StudyArgs) -> ExitCode {
             exe: exe.clone(),
             command: command.clone(),
             progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+            pin: !args.no_pin,
         };
         let started = std::time::Instant::now();
         let prepared = match study::prepare(m, &opts) {

@@ -90,7 +90,7 @@ pub fn prepare(m: &Manifest, opts: &StudyOptions) -> Result<Vec<PreparedMargin>,
     m.margins
         .iter()
         .map(|margin| {
-            let (scenario, _) = write_scenario(
+            let scenario = write_scenario(
                 m,
                 "margin",
                 &margin.as_variant(),
@@ -101,7 +101,8 @@ pub fn prepare(m: &Manifest, opts: &StudyOptions) -> Result<Vec<PreparedMargin>,
                 study: m.id.clone(),
                 margin: margin.name.clone(),
                 why,
-            })?;
+            })?
+            .path;
             Ok(PreparedMargin {
                 margin: margin.clone(),
                 scenario,

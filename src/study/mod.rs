@@ -82,6 +82,10 @@ pub struct StudyOptions {
     pub command: String,
     /// Draw a progress bar (on a terminal).
     pub progress: bool,
+    /// Pin each lockstep variant's group to one core, a core per variant flown at once
+    /// (`--pin-all`): a lockstep group's processes take turns, and spread over idle cores each
+    /// handoff waits for one to wake (measured: an F-16 flight 2.6× faster on one core).
+    pub pin: bool,
 }
 
 /// The ids of the studies in `dir` (folders holding a `study.toml`), sorted.
@@ -131,6 +135,8 @@ pub struct Prepared {
     pub log: PathBuf,
     /// Its simulated duration, s.
     pub duration_s: f64,
+    /// Whether it flies in lockstep (only then is its group pinned to one core).
+    pub lockstep: bool,
 }
 
 /// What flying a variant gave.
@@ -205,28 +211,39 @@ pub fn prepare(m: &Manifest, opts: &StudyOptions) -> Result<Vec<Prepared>, Study
             variant: v.name.clone(),
             why,
         };
-        let (scenario, duration_s) =
+        let written =
             write_scenario(m, "variant", v, &format!("{}.toml", v.name), opts).map_err(bad)?;
         out.push(Prepared {
             variant: v.clone(),
             log: opts.out.join("logs").join(format!("{}.alog", v.name)),
-            scenario,
-            duration_s,
+            scenario: written.path,
+            duration_s: written.duration_s,
+            lockstep: written.mode == aeroloop_runtime::scenario::RunMode::Lockstep,
         });
     }
     Ok(out)
 }
 
+/// A variant's scenario as [`write_scenario`] wrote it.
+pub(crate) struct Written {
+    /// The copy.
+    pub path: PathBuf,
+    /// Its simulated duration, s.
+    pub duration_s: f64,
+    /// Its run mode.
+    pub mode: aeroloop_runtime::scenario::RunMode,
+}
+
 /// `v`'s scenario with its changes (and the study's --duration) applied, loaded and its cores
 /// built as `aeroloop check` would, written to `<out>/scenarios/<file>` with a header saying what
-/// it is: the copy and its simulated duration.
+/// it is.
 pub(crate) fn write_scenario(
     m: &Manifest,
     what: &str,
     v: &Variant,
     file: &str,
     opts: &StudyOptions,
-) -> Result<(PathBuf, f64), String> {
+) -> Result<Written, String> {
     let base = m.dir.join(&v.scenario);
     let original = std::fs::read_to_string(&base)
         .map_err(|e| format!("{}: cannot read: {e}", base.display()))?;
@@ -261,7 +278,11 @@ pub(crate) fn write_scenario(
     );
     std::fs::write(&scenario, header + &text)
         .map_err(|e| format!("{}: cannot write: {e}", scenario.display()))?;
-    Ok((scenario, duration_s))
+    Ok(Written {
+        path: scenario,
+        duration_s,
+        mode: loaded.value.run.mode,
+    })
 }
 
 /// `set a = 1, unset b`, or `no changes`.
@@ -296,14 +317,27 @@ pub fn fly(study: &str, prepared: &[Prepared], opts: &StudyOptions) -> Vec<Flown
     let running: Mutex<Vec<String>> = Mutex::new(Vec::new());
     let results: Mutex<Vec<Option<Flown>>> = Mutex::new(vec![None; prepared.len()]);
     let jobs = opts.jobs.clamp(1, prepared.len().max(1));
+    // The cores this process may run on: worker w pins its groups to the w-th (round the list
+    // when there are more workers than cores).
+    let cores: Vec<usize> = if opts.pin {
+        core_affinity::get_core_ids()
+            .unwrap_or_default()
+            .into_iter()
+            .map(|c| c.id)
+            .collect()
+    } else {
+        Vec::new()
+    };
     std::thread::scope(|s| {
-        for _ in 0..jobs {
-            s.spawn(|| loop {
+        for w in 0..jobs {
+            let (next, running, results, bar) = (&next, &running, &results, &bar);
+            let cpu = (!cores.is_empty()).then(|| cores[w % cores.len()]);
+            s.spawn(move || loop {
                 let i = next.fetch_add(1, Ordering::SeqCst);
                 let Some(p) = prepared.get(i) else { break };
-                set_running(&bar, &running, &p.variant.name, true);
-                let flown = fly_one(study, i, p, opts);
-                set_running(&bar, &running, &p.variant.name, false);
+                set_running(bar, running, &p.variant.name, true);
+                let flown = fly_one(study, i, p, opts, cpu.filter(|_| p.lockstep));
+                set_running(bar, running, &p.variant.name, false);
                 let line = match &flown.outcome {
                     Ok(()) => format!("  {:<28} {:>6.1} s", p.variant.name, flown.wall_s),
                     Err(e) => format!("  {:<28} FAILED: {e}", p.variant.name),
@@ -340,9 +374,15 @@ fn set_running(bar: &ProgressBar, running: &Mutex<Vec<String>>, name: &str, on: 
     }
 }
 
-/// One variant: `aeroloop run COPY --log LOG --run-id ID --json`, its summary and its stderr kept
-/// beside the log.
-fn fly_one(study: &str, index: usize, p: &Prepared, opts: &StudyOptions) -> Flown {
+/// One variant: `aeroloop run COPY --log LOG --run-id ID --json [--pin-all CPU]`, its summary
+/// and its stderr kept beside the log.
+fn fly_one(
+    study: &str,
+    index: usize,
+    p: &Prepared,
+    opts: &StudyOptions,
+    cpu: Option<usize>,
+) -> Flown {
     let start = Instant::now();
     // 1 to 24 of a-z, 0-9, '-': unique per study, process and variant.
     let run_id = format!("s{study}-{}-{index}", std::process::id() % 1_000_000);
@@ -355,6 +395,9 @@ fn fly_one(study: &str, index: usize, p: &Prepared, opts: &StudyOptions) -> Flow
         .arg("--log")
         .arg(&p.log)
         .args(["--run-id", &run_id, "--json"]);
+    if let Some(cpu) = cpu {
+        command.arg("--pin-all").arg(cpu.to_string());
+    }
     let outcome = run_child(&mut command, &summary, &stderr);
     Flown {
         prepared: p.clone(),
