@@ -83,8 +83,8 @@ pub struct StudyOptions {
     /// Draw a progress bar (on a terminal).
     pub progress: bool,
     /// Pin each lockstep variant's group to one core, a core per variant flown at once
-    /// (`--pin-all`): a lockstep group's processes take turns, and spread over idle cores each
-    /// handoff waits for one to wake (measured: an F-16 flight 2.6× faster on one core).
+    /// (`--pin-all`): a lockstep group's processes take turns, and spread over idle cores a
+    /// handoff probably waits for one to wake (measured: an F-16 flight 2.6× faster on one core).
     pub pin: bool,
 }
 
