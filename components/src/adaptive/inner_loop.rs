@@ -112,19 +112,18 @@ impl InnerLoopConfig {
                 ),
             );
         }
-        if let Some(slow) = &self.slow_surface {
-            c.nested("slow_surface", slow.validate());
-        }
+        let slow_errors = self
+            .slow_surface
+            .as_ref()
+            .map_or_else(Vec::new, SlowSurfaceConfig::validate);
+        let slow_ok = slow_errors.is_empty();
+        c.nested("slow_surface", slow_errors);
         // The baseline as built (validated above), for the slow surface's parts.
         let built = (baseline_ok && self.period_s > 0.0)
             .then(|| PiDynamicInversion::new(&self.baseline, self.period_s).ok())
             .flatten();
         // The law's error dynamics; none while the baseline or the slow surface is invalid
         // (their own errors are reported above).
-        let slow_ok = self
-            .slow_surface
-            .as_ref()
-            .is_none_or(|s| s.validate().is_empty());
         let dynamics = match built
             .as_ref()
             .filter(|_| slow_ok)

@@ -253,13 +253,16 @@ mod tests {
             engage_at_s: 0.0,
             engage_below_epsilon: None,
         };
-        let parts = cfg
-            .parts(
+        // The scalar loop's parts: A₁₁ = a, no other states, W = 1/b.
+        let scalar_parts = |cfg: &SlowSurfaceConfig| {
+            cfg.parts(
                 &DMatrix::from_element(1, 1, a),
                 &DMatrix::zeros(1, 0),
                 &DMatrix::from_element(1, 1, 1.0 / b),
             )
-            .expect("parts");
+            .expect("parts")
+        };
+        let parts = scalar_parts(&cfg);
         let el = cfg.eps_lambda();
         assert!((parts.g[(0, 0)] - el / a).abs() < 1e-15);
         let mut s = SlowSurface::new(&cfg, parts, 0, 0.01);
@@ -274,14 +277,7 @@ mod tests {
             epsilon: 1.0,
             ..cfg.clone()
         };
-        let gated_parts = gated_cfg
-            .parts(
-                &DMatrix::from_element(1, 1, a),
-                &DMatrix::zeros(1, 0),
-                &DMatrix::from_element(1, 1, 1.0 / b),
-            )
-            .expect("parts");
-        let mut gated = SlowSurface::new(&gated_cfg, gated_parts, 0, 0.01);
+        let mut gated = SlowSurface::new(&gated_cfg, scalar_parts(&gated_cfg), 0, 0.01);
         assert!(!gated.engaged(1.0), "ε = 1 is not slow");
         assert!(gated.set_epsilon(0.2) && gated.engaged(1.0));
         assert!(!gated.set_epsilon(-1.0) && !gated.set_epsilon(f64::NAN));
